@@ -1,0 +1,3 @@
+//! Message codecs, one module per message family. Pure: bytes in, values out, and back.
+
+pub mod ros2;

@@ -1,0 +1,16 @@
+//! posefix: landmark-based pose correction of robot logs.
+//!
+//! ```text
+//! source ─▶ decode ─▶ detect ─▶ pair ─▶ estimate ─▶ correct ─▶ encode ─▶ sink
+//! (io)      (codec)   (parallel per scan)  (fold in track mode)   (codec)  (io)
+//!   └──────────── every input record is copied through ─────────────────┘
+//! ```
+//!
+//! The stages in the middle are pure: they take values and return values. Only [`io`] touches
+//! bytes and files, and only [`pipeline`] uses threads.
+
+pub mod codec;
+pub mod error;
+pub mod geometry;
+pub mod landmarks;
+pub mod lego;
