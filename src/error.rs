@@ -16,8 +16,18 @@ pub struct ParseError {
 }
 
 impl ParseError {
-    pub fn new(source: impl Into<String>, line: usize, column: usize, message: impl Into<String>) -> Self {
-        ParseError { source: source.into(), line, column, message: message.into() }
+    pub fn new(
+        source: impl Into<String>,
+        line: usize,
+        column: usize,
+        message: impl Into<String>,
+    ) -> Self {
+        ParseError {
+            source: source.into(),
+            line,
+            column,
+            message: message.into(),
+        }
     }
 }
 

@@ -9,8 +9,22 @@
 //! The stages in the middle are pure: they take values and return values. Only [`io`] touches
 //! bytes and files, and only [`pipeline`] uses threads.
 
+pub mod cli;
 pub mod codec;
+pub mod commands;
+pub mod config;
+pub mod correct;
+pub mod detect;
 pub mod error;
+pub mod estimate;
+pub mod family;
 pub mod geometry;
+pub mod import;
+pub mod io;
 pub mod landmarks;
 pub mod lego;
+pub mod model;
+pub mod odometry;
+pub mod pair;
+pub mod pipeline;
+pub mod summary;

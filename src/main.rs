@@ -1,1 +1,26 @@
-fn main() {}
+//! The `posefix` binary: parse, dispatch, and map the outcome to an exit code. Nothing else.
+//!
+//! Exit codes: 0 ok, 1 error, 2 usage, 3 finished with warnings.
+
+use clap::Parser;
+use posefix::cli::Cli;
+use posefix::commands::{dispatch, Outcome};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    match dispatch(cli.command) {
+        Ok(Outcome::Ok) => ExitCode::SUCCESS,
+        Ok(Outcome::Warnings) => ExitCode::from(3),
+        Err(e) => {
+            eprintln!("posefix: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

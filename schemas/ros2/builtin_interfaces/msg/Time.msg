@@ -1,0 +1,3 @@
+# A point in time: whole seconds plus nanoseconds.
+int32 sec
+uint32 nanosec

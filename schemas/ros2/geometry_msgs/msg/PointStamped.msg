@@ -1,0 +1,3 @@
+# Stamped point.
+std_msgs/Header header
+Point point

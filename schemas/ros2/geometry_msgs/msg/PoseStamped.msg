@@ -1,0 +1,3 @@
+# Stamped pose.
+std_msgs/Header header
+Pose pose

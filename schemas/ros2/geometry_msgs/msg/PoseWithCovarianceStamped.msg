@@ -1,0 +1,3 @@
+# Stamped pose with covariance.
+std_msgs/Header header
+PoseWithCovariance pose

@@ -1,0 +1,3 @@
+# Rigid transform between two frames.
+Vector3 translation
+Quaternion rotation

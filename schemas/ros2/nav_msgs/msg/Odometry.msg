@@ -1,0 +1,5 @@
+# Estimated pose and velocity of child_frame_id in header.frame_id.
+std_msgs/Header header
+string child_frame_id
+geometry_msgs/PoseWithCovariance pose
+geometry_msgs/TwistWithCovariance twist

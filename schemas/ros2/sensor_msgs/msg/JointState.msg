@@ -1,0 +1,6 @@
+# State of a set of named joints.
+std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort

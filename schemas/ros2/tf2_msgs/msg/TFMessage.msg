@@ -1,0 +1,2 @@
+# A batch of transforms.
+geometry_msgs/TransformStamped[] transforms

@@ -1,0 +1,172 @@
+//! The command line, as clap structs only. [`crate::commands`] turns them into validated
+//! configs; the engine never sees these types.
+
+use crate::config::Mode;
+use crate::import::Sync;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Landmark-based pose correction of robot logs (MCAP).
+#[derive(Debug, Parser)]
+#[command(name = "posefix", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Correct the poses of a log: detect landmarks in every scan, align them with the map, and
+    /// write the input with the corrected poses as new channels.
+    Run(RunArgs),
+    /// Convert a log from another format into a ROS 2 MCAP.
+    Import {
+        #[command(subcommand)]
+        format: ImportFormat,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ImportFormat {
+    /// The LEGO robot log of Claus Brenner's SLAM lectures (a folder with robot4_motors.txt,
+    /// robot4_scan.txt, robot4_reference.txt and robot_arena_landmarks.txt).
+    Lego(ImportLegoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ImportLegoArgs {
+    /// Folder holding the four text files.
+    pub dir: PathBuf,
+    /// Output MCAP file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Stamps of the motor and reference records: `index` gives record i scan i's stamp (as the
+    /// lecture pairs them), `timestamps` keeps their own times.
+    #[arg(long, value_enum, default_value_t = Sync::Index)]
+    pub sync: Sync,
+    /// Seconds since the Unix epoch at which the files' millisecond clock starts.
+    #[arg(long, default_value_t = 0)]
+    pub epoch: u64,
+}
+
+/// Flags of `posefix run`. Each parameter flag overrides the config file's key of the same name
+/// (with `_` for `-`); see README.md for every key, default and unit.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Input MCAP file.
+    pub input: PathBuf,
+    /// Output MCAP file (written under a temporary name, renamed when complete).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Landmark map: JSON, CSV (header x,y[,id][,diameter]) in metres, or the lecture's
+    /// `L C x y d` text in mm. Default: the input's landmarks.json attachment.
+    #[arg(long)]
+    pub landmarks: Option<PathBuf>,
+    /// TOML file with any of the parameters below.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Also write the run's summary as JSON to this file.
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
+    /// Print nothing on stderr but errors.
+    #[arg(short, long)]
+    pub quiet: bool,
+
+    /// track: corrections feed the next scan (default); estimate: every scan on its own.
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// Estimate the scale too (similarity transform) instead of a rigid motion.
+    #[arg(long)]
+    pub similarity: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Topic of the laser scans (default: the first sensor_msgs/msg/LaserScan channel).
+    #[arg(long)]
+    pub scan_topic: Option<String>,
+    /// Topic of the odometry, Odometry or JointState (default: the first Odometry channel, else
+    /// the first JointState channel).
+    #[arg(long)]
+    pub odom_topic: Option<String>,
+    /// Topic of the ground truth, PointStamped or PoseStamped (default: /ground_truth).
+    #[arg(long)]
+    pub truth_topic: Option<String>,
+    /// Initial map pose of the odometry's child frame, metres and radians (default: the first
+    /// /initialpose message, else odom = map).
+    #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
+    pub initial_pose: Option<[f64; 3]>,
+    /// Scan derivative, metres per beam, that counts as a cylinder edge [0.1].
+    #[arg(long)]
+    pub depth_jump: Option<f64>,
+    /// From a cylinder's surface to its centre, metres [0.09].
+    #[arg(long)]
+    pub cylinder_offset: Option<f64>,
+    /// Readings below this are invalid, on top of the scan's range_min, metres [0].
+    #[arg(long)]
+    pub min_range: Option<f64>,
+    /// Pair a detection with the closest landmark only within this distance, metres [0.4].
+    #[arg(long)]
+    pub max_pair_distance: Option<f64>,
+    /// Wheel odometry: travel per radian of wheel rotation, metres [0.019996: the lecture's 0.349 mm per degree].
+    #[arg(long)]
+    pub wheel_radius: Option<f64>,
+    /// Wheel odometry: distance between the wheels, metres [0.15].
+    #[arg(long)]
+    pub wheel_base: Option<f64>,
+    /// Wheel odometry: the scanner sits this far ahead of the axle, metres [0.03].
+    #[arg(long)]
+    pub scanner_offset: Option<f64>,
+    /// JointState name of the left wheel [wheel_left_joint].
+    #[arg(long)]
+    pub left_joint: Option<String>,
+    /// JointState name of the right wheel [wheel_right_joint].
+    #[arg(long)]
+    pub right_joint: Option<String>,
+    /// Skip a scan inside an odometry gap longer than this, seconds [0.5].
+    #[arg(long)]
+    pub max_odom_gap: Option<f64>,
+    /// Frame of the map and the corrected poses [map].
+    #[arg(long)]
+    pub map_frame: Option<String>,
+    /// Frame of the odometry [odom].
+    #[arg(long)]
+    pub odom_frame: Option<String>,
+}
+
+fn parse_pose(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!(
+            "expected X,Y,YAW (three numbers), found {} value(s) in `{s}`",
+            parts.len()
+        ));
+    }
+    let mut out = [0.0f64; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p
+            .parse()
+            .map_err(|_| format!("expected a number, found `{p}`"))?;
+        if !o.is_finite() {
+            return Err(format!("expected a finite number, found `{p}`"));
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pose_flag() {
+        assert_eq!(parse_pose("1.5,-2,0.25"), Ok([1.5, -2.0, 0.25]));
+        assert!(parse_pose("1,2").is_err());
+        assert!(parse_pose("1,x,3").unwrap_err().contains("`x`"));
+    }
+
+    #[test]
+    fn clap_definition_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+}

@@ -1,0 +1,25 @@
+//! One file per subcommand, each a thin adapter from [`crate::cli`] to the engine; [`dispatch`]
+//! is the one `match`.
+
+mod import;
+mod run;
+
+use crate::cli::{Command, ImportFormat};
+
+/// How a command ended, for `main` to turn into an exit code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Everything done: exit 0.
+    Ok,
+    /// Done, but something was skipped or looked wrong: exit 3.
+    Warnings,
+}
+
+pub fn dispatch(command: Command) -> anyhow::Result<Outcome> {
+    match command {
+        Command::Run(args) => run::run(args),
+        Command::Import {
+            format: ImportFormat::Lego(args),
+        } => import::lego(args),
+    }
+}

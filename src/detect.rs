@@ -1,0 +1,209 @@
+//! Cylinder detection in one laser scan: the lecture's scan derivative, in SI units.
+//!
+//! A falling edge of the derivative (the range drops by more than `depth_jump` over two beams)
+//! opens a cylinder, a rising edge closes it, and the valid readings in between are averaged in
+//! beam index and depth. The cylinder's centre lies `cylinder_offset` behind its front surface
+//! along the mean beam.
+
+use crate::geometry::Point;
+
+/// Tunable parameters of the detector (metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectParams {
+    /// Minimum derivative magnitude, in metres per beam, that counts as an edge.
+    pub depth_jump: f64,
+    /// Distance from a cylinder's front surface to its centre.
+    pub cylinder_offset: f64,
+    /// Readings below this are invalid, in addition to the scan's own `range_min`.
+    pub min_range: f64,
+}
+
+impl Default for DetectParams {
+    fn default() -> Self {
+        DetectParams {
+            depth_jump: 0.1,
+            cylinder_offset: 0.09,
+            min_range: 0.0,
+        }
+    }
+}
+
+/// The beam geometry of a scan (sensor_msgs/LaserScan, REP-117).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeamGeometry {
+    pub angle_min: f64,
+    pub angle_increment: f64,
+    pub range_min: f64,
+    pub range_max: f64,
+}
+
+/// A detected cylinder in the laser frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cylinder {
+    /// Mean beam index of the readings on the cylinder (fractional).
+    pub beam: f64,
+    /// Bearing of the mean beam, radians, in the laser frame.
+    pub bearing: f64,
+    /// Mean measured range to the cylinder's surface.
+    pub depth: f64,
+    /// The estimated centre, laser frame: `(depth + cylinder_offset)` along `bearing`.
+    pub cyl_laser: Point,
+}
+
+/// How one reading enters the derivative.
+#[derive(Clone, Copy, PartialEq)]
+enum Reading {
+    /// A range inside `[min, range_max]`.
+    Valid(f64),
+    /// +inf: no return, far away for edge detection, never a depth.
+    Far,
+    /// NaN, -inf, below the minimum or beyond `range_max`.
+    Invalid,
+}
+
+fn classify(r: f32, min: f64, max: f64) -> Reading {
+    let r = f64::from(r);
+    if r == f64::INFINITY {
+        Reading::Far
+    } else if r >= min && r <= max {
+        Reading::Valid(r)
+    } else {
+        Reading::Invalid
+    }
+}
+
+/// The scan derivative `(r[i+1] - r[i-1]) / 2` where both neighbours count, 0 elsewhere and at
+/// both ends. A neighbour with no return counts as infinitely far.
+fn derivative(readings: &[Reading]) -> Vec<f64> {
+    let n = readings.len();
+    let mut der = vec![0.0; n];
+    for i in 1..n.saturating_sub(1) {
+        der[i] = match (readings[i - 1], readings[i + 1]) {
+            (Reading::Valid(l), Reading::Valid(r)) => (r - l) / 2.0,
+            (Reading::Valid(_), Reading::Far) => f64::INFINITY,
+            (Reading::Far, Reading::Valid(_)) => f64::NEG_INFINITY,
+            _ => 0.0,
+        };
+    }
+    der
+}
+
+/// Detects the cylinders in one scan.
+pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Vec<Cylinder> {
+    let min = beams.range_min.max(params.min_range);
+    let readings: Vec<Reading> = ranges
+        .iter()
+        .map(|&r| classify(r, min, beams.range_max))
+        .collect();
+    let der = derivative(&readings);
+
+    let mut cylinders = Vec::new();
+    let mut on_cylinder = false;
+    let (mut sum_beam, mut sum_depth, mut count) = (0.0, 0.0, 0u32);
+    for (i, (&d, reading)) in der.iter().zip(&readings).enumerate() {
+        if d < -params.depth_jump {
+            on_cylinder = true;
+            (sum_beam, sum_depth, count) = (0.0, 0.0, 0);
+        } else if d > params.depth_jump {
+            if on_cylinder && count > 0 {
+                let beam = sum_beam / f64::from(count);
+                let depth = sum_depth / f64::from(count);
+                let bearing = beams.angle_min + beam * beams.angle_increment;
+                let dist = depth + params.cylinder_offset;
+                let cyl_laser = Point::new(dist * bearing.cos(), dist * bearing.sin());
+                cylinders.push(Cylinder {
+                    beam,
+                    bearing,
+                    depth,
+                    cyl_laser,
+                });
+            }
+            on_cylinder = false;
+        } else if let Reading::Valid(r) = *reading {
+            sum_beam += i as f64;
+            sum_depth += r;
+            count += 1;
+        }
+    }
+    cylinders
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BEAMS: BeamGeometry = BeamGeometry {
+        angle_min: -0.5,
+        angle_increment: 0.01,
+        range_min: 0.02,
+        range_max: 10.0,
+    };
+
+    #[test]
+    fn one_cylinder_in_front_of_a_wall() {
+        // wall at 2 m, cylinder at 1 m over beams 10..=14
+        let mut ranges = vec![2.0f32; 30];
+        for r in &mut ranges[10..15] {
+            *r = 1.0;
+        }
+        let found = detect(&ranges, &BEAMS, &DetectParams::default());
+        assert_eq!(found.len(), 1);
+        let c = found[0];
+        // derivative opens at beam 9 and closes at 15; beams 10..=14 are averaged
+        assert!((c.beam - 12.0).abs() < 1e-12, "{c:?}");
+        assert!((c.depth - 1.0).abs() < 1e-9);
+        let bearing = -0.5 + 12.0 * 0.01;
+        assert!((c.cyl_laser.x - 1.09 * f64::cos(bearing)).abs() < 1e-9);
+        assert!((c.cyl_laser.y - 1.09 * f64::sin(bearing)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn invalid_readings_are_neither_edges_nor_depths() {
+        let mut ranges = vec![2.0f32; 30];
+        for r in &mut ranges[10..15] {
+            *r = 1.0;
+        }
+        ranges[12] = 0.01; // below range_min
+        ranges[20] = f32::NAN;
+        ranges[25] = 50.0; // beyond range_max
+        let found = detect(&ranges, &BEAMS, &DetectParams::default());
+        assert_eq!(found.len(), 1);
+        // beam 12 is skipped: beams 10, 11, 13, 14 remain
+        assert!((found[0].beam - 12.0).abs() < 1e-12);
+        assert!((found[0].depth - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn no_return_is_far_for_edges_but_never_a_depth() {
+        // inf | cylinder at 1 m | inf
+        let mut ranges = vec![f32::INFINITY; 20];
+        for r in &mut ranges[5..9] {
+            *r = 1.0;
+        }
+        let found = detect(&ranges, &BEAMS, &DetectParams::default());
+        assert_eq!(found.len(), 1);
+        assert!((found[0].depth - 1.0).abs() < 1e-9);
+        assert!((found[0].beam - 6.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn min_range_parameter_raises_the_scan_minimum() {
+        let mut ranges = vec![2.0f32; 30];
+        for r in &mut ranges[10..15] {
+            *r = 0.5;
+        }
+        let params = DetectParams {
+            min_range: 1.0,
+            ..DetectParams::default()
+        };
+        // the cylinder readings are now invalid: no edges at all
+        assert!(detect(&ranges, &BEAMS, &params).is_empty());
+    }
+
+    #[test]
+    fn short_and_empty_scans() {
+        assert!(detect(&[], &BEAMS, &DetectParams::default()).is_empty());
+        assert!(detect(&[1.0], &BEAMS, &DetectParams::default()).is_empty());
+        assert!(detect(&[1.0, 3.0], &BEAMS, &DetectParams::default()).is_empty());
+    }
+}

@@ -1,0 +1,281 @@
+//! The ROS 2 family: which schemas mean what, decoding them into [`crate::model`] values and
+//! encoding posefix's results as ROS 2 messages (REP-105 frames, `cdr`).
+
+use super::MessageKind;
+use crate::codec::ros2::{
+    self as msg, Alignment, Header, JointState, LaserScan, Message, Odometry, PointStamped, Pose,
+    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TfMessage, Time,
+    Transform, TransformStamped, Vector3,
+};
+use crate::correct::Corrected;
+use crate::detect::BeamGeometry;
+use crate::estimate::NoTransform;
+use crate::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
+use crate::model::{Scan, StampedPose, TruthSample};
+use crate::odometry::{OdomSample, WheelSample};
+
+/// The kind of a channel, by its schema name (`pkg/msg/Type` or `pkg/Type`) and encodings.
+pub fn kind_of(
+    schema_name: &str,
+    schema_encoding: &str,
+    message_encoding: &str,
+) -> Option<MessageKind> {
+    if schema_encoding != msg::SCHEMA_ENCODING || message_encoding != msg::MESSAGE_ENCODING {
+        return None;
+    }
+    let kind = match msg::normalize_type_name(schema_name).as_str() {
+        msg::LASER_SCAN => MessageKind::LaserScan,
+        msg::ODOMETRY => MessageKind::Odometry,
+        msg::JOINT_STATE => MessageKind::JointState,
+        msg::POSE_WITH_COVARIANCE_STAMPED => MessageKind::PoseWithCovarianceStamped,
+        msg::POINT_STAMPED => MessageKind::PointStamped,
+        msg::POSE_STAMPED => MessageKind::PoseStamped,
+        msg::TF_MESSAGE => MessageKind::TfMessage,
+        _ => return None,
+    };
+    Some(kind)
+}
+
+/// Checks that an input's definition of a type we decode is the standard one, so that a
+/// changed definition is rejected rather than misread.
+pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), String> {
+    let name = match kind {
+        MessageKind::LaserScan => msg::LASER_SCAN,
+        MessageKind::Odometry => msg::ODOMETRY,
+        MessageKind::JointState => msg::JOINT_STATE,
+        MessageKind::PoseWithCovarianceStamped => msg::POSE_WITH_COVARIANCE_STAMPED,
+        MessageKind::PointStamped => msg::POINT_STAMPED,
+        MessageKind::PoseStamped => msg::POSE_STAMPED,
+        MessageKind::TfMessage => msg::TF_MESSAGE,
+    };
+    let text = std::str::from_utf8(schema_data)
+        .map_err(|e| format!("{name}: schema text is not UTF-8: {e}"))?;
+    msg::check_standard(name, text)
+}
+
+fn stamp_of(h: &Header, what: &str) -> Result<u64, String> {
+    h.stamp.to_nanos().ok_or_else(|| {
+        format!(
+            "{what}: header stamp {}.{:09} s is before the epoch",
+            h.stamp.sec, h.stamp.nanosec
+        )
+    })
+}
+
+fn pose_of(p: &Pose) -> Pose2 {
+    let q = &p.orientation;
+    pose(
+        p.position.x,
+        p.position.y,
+        yaw_from_quaternion(q.x, q.y, q.z, q.w),
+    )
+}
+
+/// Decodes a LaserScan, checking its beam geometry.
+pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
+    let s = LaserScan::decode(data).map_err(|e| e.to_string())?;
+    let stamp = stamp_of(&s.header, "LaserScan")?;
+    let (amin, amax, inc) = (
+        f64::from(s.angle_min),
+        f64::from(s.angle_max),
+        f64::from(s.angle_increment),
+    );
+    if !(amin.is_finite() && amax.is_finite() && inc.is_finite())
+        || inc == 0.0
+        || (amax - amin) * inc < 0.0
+    {
+        return Err(format!(
+            "LaserScan: angles do not make a scan (angle_min {amin}, angle_max {amax}, angle_increment {inc})"
+        ));
+    }
+    if !(s.range_min >= 0.0 && s.range_max >= s.range_min) {
+        return Err(format!(
+            "LaserScan: range_min {} and range_max {} are not a range",
+            s.range_min, s.range_max
+        ));
+    }
+    let beams = BeamGeometry {
+        angle_min: amin,
+        angle_increment: inc,
+        range_min: f64::from(s.range_min),
+        range_max: f64::from(s.range_max),
+    };
+    Ok(Scan {
+        stamp,
+        frame_id: s.header.frame_id,
+        beams,
+        ranges: s.ranges,
+    })
+}
+
+/// Decodes an Odometry message into the odom-frame pose of its child frame.
+pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
+    let o = Odometry::decode(data).map_err(|e| e.to_string())?;
+    Ok(OdomSample {
+        stamp: stamp_of(&o.header, "Odometry")?,
+        odom_from_child: pose_of(&o.pose.pose),
+    })
+}
+
+/// Decodes a JointState into the two wheel angles, found by joint name (or, without names, as
+/// the first two positions).
+pub fn decode_wheels(data: &[u8], left: &str, right: &str) -> Result<WheelSample, String> {
+    let j = JointState::decode(data).map_err(|e| e.to_string())?;
+    let stamp = stamp_of(&j.header, "JointState")?;
+    let position = |joint: &str, fallback: usize| -> Result<f64, String> {
+        let index = if j.name.is_empty() {
+            Some(fallback)
+        } else {
+            j.name.iter().position(|n| n == joint)
+        };
+        let found = index.and_then(|i| j.position.get(i)).copied();
+        found.filter(|v| v.is_finite()).ok_or_else(|| {
+            format!(
+                "JointState: no finite position for joint `{joint}` (names {:?}, {} positions)",
+                j.name,
+                j.position.len()
+            )
+        })
+    };
+    Ok(WheelSample {
+        stamp,
+        left: position(left, 0)?,
+        right: position(right, 1)?,
+    })
+}
+
+/// Decodes a PoseWithCovarianceStamped (an `/initialpose`).
+pub fn decode_pose_with_covariance(data: &[u8]) -> Result<StampedPose, String> {
+    let p = PoseWithCovarianceStamped::decode(data).map_err(|e| e.to_string())?;
+    Ok(StampedPose {
+        stamp: stamp_of(&p.header, "PoseWithCovarianceStamped")?,
+        pose: pose_of(&p.pose.pose),
+    })
+}
+
+/// Decodes a ground-truth position from a PointStamped or PoseStamped.
+pub fn decode_truth(kind: MessageKind, data: &[u8]) -> Result<TruthSample, String> {
+    let (header, x, y) = match kind {
+        MessageKind::PointStamped => {
+            let p = PointStamped::decode(data).map_err(|e| e.to_string())?;
+            (p.header, p.point.x, p.point.y)
+        }
+        MessageKind::PoseStamped => {
+            let p = PoseStamped::decode(data).map_err(|e| e.to_string())?;
+            (p.header, p.pose.position.x, p.pose.position.y)
+        }
+        other => return Err(format!("{other:?} is not a ground-truth type")),
+    };
+    Ok(TruthSample {
+        stamp: stamp_of(&header, "ground truth")?,
+        position: Point::new(x, y),
+    })
+}
+
+fn header(stamp: u64, frame_id: &str) -> Header {
+    Header {
+        stamp: Time::from_nanos(stamp).unwrap_or_default(),
+        frame_id: frame_id.into(),
+    }
+}
+
+fn ros_pose(p: &Pose2) -> Pose {
+    let [x, y, z, w] = quaternion_from_yaw(yaw(p));
+    Pose {
+        position: msg::Point {
+            x: p.translation.x,
+            y: p.translation.y,
+            z: 0.0,
+        },
+        orientation: Quaternion { x, y, z, w },
+    }
+}
+
+/// One output channel of the ROS 2 family.
+pub struct OutputChannel {
+    pub topic: &'static str,
+    pub schema_name: &'static str,
+}
+
+pub const POSE_CHANNEL: OutputChannel = OutputChannel {
+    topic: "/posefix/pose",
+    schema_name: msg::POSE_WITH_COVARIANCE_STAMPED,
+};
+pub const TF_CHANNEL: OutputChannel = OutputChannel {
+    topic: "/tf",
+    schema_name: msg::TF_MESSAGE,
+};
+pub const ALIGNMENT_CHANNEL: OutputChannel = OutputChannel {
+    topic: "/posefix/alignment",
+    schema_name: msg::ALIGNMENT,
+};
+
+/// The frames the outputs are written in.
+pub struct Frames<'a> {
+    pub map: &'a str,
+    pub odom: &'a str,
+}
+
+/// `/posefix/pose`: the corrected map pose of the odometry's child frame, with the covariance
+/// of the fit.
+pub fn encode_pose(stamp: u64, c: &Corrected, similarity: bool, frames: &Frames<'_>) -> Vec<u8> {
+    PoseWithCovarianceStamped {
+        header: header(stamp, frames.map),
+        pose: PoseWithCovariance {
+            pose: ros_pose(&c.map_from_child),
+            covariance: c.alignment.covariance(&c.map_from_child, similarity),
+        },
+    }
+    .encode()
+}
+
+/// `/tf`: map→odom after the scan.
+pub fn encode_tf(stamp: u64, c: &Corrected, frames: &Frames<'_>) -> Vec<u8> {
+    let p = ros_pose(&c.map_from_odom);
+    TfMessage {
+        transforms: vec![TransformStamped {
+            header: header(stamp, frames.map),
+            child_frame_id: frames.odom.into(),
+            transform: Transform {
+                translation: Vector3 {
+                    x: p.position.x,
+                    y: p.position.y,
+                    z: 0.0,
+                },
+                rotation: p.orientation,
+            },
+        }],
+    }
+    .encode()
+}
+
+/// `/posefix/alignment`: the per-scan diagnostics.
+pub fn encode_alignment(stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
+    let a = &c.alignment;
+    let (status, t) = match a.transform {
+        Ok(t) => (Alignment::STATUS_CORRECTED, Some(t)),
+        Err(NoTransform::TooFewPairs) => (Alignment::STATUS_TOO_FEW_PAIRS, None),
+        Err(NoTransform::Degenerate) => (Alignment::STATUS_DEGENERATE, None),
+    };
+    let t0 = t.unwrap_or(crate::estimate::Similarity {
+        scale: 0.0,
+        cos: 0.0,
+        sin: 0.0,
+        tx: 0.0,
+        ty: 0.0,
+    });
+    Alignment {
+        header: header(stamp, frame_id),
+        status,
+        detections: a.detections as u32,
+        pairs: a.pairs as u32,
+        has_transform: t.is_some(),
+        scale: t0.scale,
+        cos: t0.cos,
+        sin: t0.sin,
+        tx: t0.tx,
+        ty: t0.ty,
+        residual_rms: a.residual_rms,
+    }
+    .encode()
+}

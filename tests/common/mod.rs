@@ -1,0 +1,3 @@
+#![allow(dead_code)]
+pub mod lecture;
+pub mod mcap_out;
