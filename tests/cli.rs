@@ -1,0 +1,185 @@
+//! Process-boundary tests of the `posefix` binary: exit codes, error messages a user can act
+//! on, flags over config file over defaults, and that a failed run leaves no output.
+
+#[path = "support/synth.rs"]
+mod synth;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn posefix(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_posefix")).args(args).output().expect("run posefix")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A fresh folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn summary_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn corrects_a_synthetic_log_and_exits_0() {
+    let dir = scratch("ok");
+    let (input, output, summary) = (dir.join("in.mcap"), dir.join("out.mcap"), dir.join("s.json"));
+    synth::write_log(&input, 20);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let j = summary_json(&summary);
+    assert_eq!(j["scans"], 20);
+    assert_eq!(j["scans_corrected"], 20, "{j}");
+    // the odometry is 5 % short (up to 9.5 cm at the end); the correction removes most of it
+    let corrected = j["error_corrected"]["max"].as_f64().unwrap();
+    let odometry = j["error_odometry"]["max"].as_f64().unwrap();
+    assert!(odometry > 0.09 && corrected < 0.03, "corrected {corrected} odometry {odometry}");
+    // no temporary file is left next to the output
+    let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names.len(), 3, "{names:?}");
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let o = posefix(&["run", "in.mcap"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--output"), "{}", stderr(&o));
+    let o = posefix(&["run", "in.mcap", "-o", "x.mcap", "--initial-pose", "1,2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("X,Y,YAW"), "{}", stderr(&o));
+}
+
+#[test]
+fn missing_and_non_mcap_inputs_exit_1_naming_the_file() {
+    let dir = scratch("bad-input");
+    let out = dir.join("out.mcap");
+    let o = posefix(&["run", s(&dir.join("nope.mcap")), "-o", s(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("nope.mcap"), "{}", stderr(&o));
+
+    let text = dir.join("notes.mcap");
+    std::fs::write(&text, "hello, world\n").unwrap();
+    let o = posefix(&["run", s(&text), "-o", s(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("not an MCAP file") && e.contains("68 65 6C 6C 6F"), "{e}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_bad_landmarks_file_names_line_and_column_and_writes_nothing() {
+    let dir = scratch("bad-landmarks");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 3);
+    let lm = dir.join("map.csv");
+    std::fs::write(&lm, "x,y\n1.0,2.0\n3.0,abc\n").unwrap();
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--landmarks", s(&lm)]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("map.csv:3:5"), "{e}");
+    assert!(e.contains("abc"), "{e}");
+    assert!(!output.exists());
+}
+
+#[test]
+fn a_bad_config_names_line_and_column_and_writes_nothing() {
+    let dir = scratch("bad-config");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 3);
+    let cfg = dir.join("posefix.toml");
+    std::fs::write(&cfg, "mode = \"track\"\ndepth_jmp = 0.2\n").unwrap();
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--config", s(&cfg)]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("posefix.toml:2:1") && e.contains("depth_jmp"), "{e}");
+    assert!(!output.exists());
+
+    std::fs::write(&cfg, "max_pair_distance = -1.0\n").unwrap();
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--config", s(&cfg)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("max_pair_distance"), "{}", stderr(&o));
+}
+
+#[test]
+fn flags_override_the_config_file() {
+    let dir = scratch("override");
+    let (input, output, summary) = (dir.join("in.mcap"), dir.join("out.mcap"), dir.join("s.json"));
+    synth::write_log(&input, 5);
+    let cfg = dir.join("posefix.toml");
+    // pairing radius too small for anything to pair
+    std::fs::write(&cfg, "max_pair_distance = 0.000001\n").unwrap();
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--config", s(&cfg), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(summary_json(&summary)["scans_corrected"], 0);
+    let o = posefix(&[
+        "run", s(&input), "-o", s(&output), "--config", s(&cfg), "--max-pair-distance", "0.4", "--summary", s(&summary),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(summary_json(&summary)["scans_corrected"], 5);
+}
+
+#[test]
+fn no_landmark_map_is_a_clear_error() {
+    let dir = scratch("no-map");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 3);
+    // copy the log without its attachment
+    let bytes = std::fs::read(&input).unwrap();
+    let stripped = dir.join("stripped.mcap");
+    {
+        let mut w = mcap::WriteOptions::new().profile("ros2").create(std::io::BufWriter::new(std::fs::File::create(&stripped).unwrap())).unwrap();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            w.write(&m.unwrap()).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    let o = posefix(&["run", s(&stripped), "-o", s(&output)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no landmark map") && stderr(&o).contains("--landmarks"), "{}", stderr(&o));
+    assert!(!output.exists());
+}
+
+#[test]
+fn refuses_to_overwrite_its_input() {
+    let dir = scratch("overwrite");
+    let input = dir.join("in.mcap");
+    synth::write_log(&input, 3);
+    let before = std::fs::read(&input).unwrap();
+    let link = dir.join("link.mcap");
+    std::fs::hard_link(&input, &link).unwrap();
+    for out in [&input, &link] {
+        let o = posefix(&["run", s(&input), "-o", s(out)]);
+        assert_eq!(o.status.code(), Some(1));
+        assert!(stderr(&o).contains("refusing"), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+}
+
+#[test]
+fn scans_without_odometry_are_skipped_and_counted() {
+    let dir = scratch("no-odom");
+    let (input, output, summary) = (dir.join("in.mcap"), dir.join("out.mcap"), dir.join("s.json"));
+    synth::write_log(&input, 4);
+    // an explicit odometry topic that carries nothing we can use
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--odom-topic", "/nope"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/nope"), "{}", stderr(&o));
+    // joint names that are not in the messages: every joint state is a bad record, every scan skipped
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--left-joint", "l", "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let j = summary_json(&summary);
+    assert_eq!(j["skipped"]["bad_odometry"], 4, "{j}");
+    assert_eq!(j["scans_corrected"], 0);
+    assert!(output.exists(), "the copy is still written");
+}
