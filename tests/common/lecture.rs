@@ -96,7 +96,10 @@ pub enum Mode {
 // ---------------------------------------------------------------- file reading
 
 pub fn lego_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("shared").join("lego");
+    let d = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("shared")
+        .join("lego");
     if d.is_dir() {
         Some(d)
     } else {
@@ -105,8 +108,8 @@ pub fn lego_dir() -> Option<PathBuf> {
 }
 
 fn read_lines(path: &Path) -> Vec<Vec<String>> {
-    let text = fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let text =
+        fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     text.lines()
         .map(|l| l.split_whitespace().map(str::to_owned).collect::<Vec<_>>())
         .filter(|f| !f.is_empty())
@@ -117,7 +120,8 @@ fn num<T: std::str::FromStr>(s: &str, what: &str) -> T
 where
     T::Err: std::fmt::Debug,
 {
-    s.parse::<T>().unwrap_or_else(|e| panic!("bad {what} field {s:?}: {e:?}"))
+    s.parse::<T>()
+        .unwrap_or_else(|e| panic!("bad {what} field {s:?}: {e:?}"))
 }
 
 pub fn load(dir: &Path) -> LegoLog {
@@ -195,6 +199,15 @@ pub fn beam_angle(i: f64) -> f64 {
     (i - CENTER_BEAM) * ANGLE_PER_BEAM + MOUNTING_ANGLE
 }
 
+/// The bearing of (mean) beam index `i` from a LaserScan's `angle_min + i * angle_increment`
+/// with both stored as f32, as `posefix import lego` writes them (sensor_msgs/msg/LaserScan
+/// has f32 angles).
+pub fn beam_angle_f32(i: f64) -> f64 {
+    let angle_min = (-CENTER_BEAM * ANGLE_PER_BEAM + MOUNTING_ANGLE) as f32;
+    let increment = ANGLE_PER_BEAM as f32;
+    f64::from(angle_min) + i * f64::from(increment)
+}
+
 pub fn derivative(d: &[i32]) -> Vec<f64> {
     let n = d.len();
     let mut der = vec![0.0; n];
@@ -206,27 +219,62 @@ pub fn derivative(d: &[i32]) -> Vec<f64> {
     der
 }
 
+/// Edge marks of a scan: -1 where a cylinder starts (derivative below -100 mm), +1 where it
+/// ends (above +100 mm), 0 elsewhere.
+pub type EdgeFn = fn(&[i32]) -> Vec<i8>;
+
+/// The lecture's edges: strict comparisons of the integer-mm derivative with ±100.
+pub fn lecture_edges(d: &[i32]) -> Vec<i8> {
+    derivative(d)
+        .into_iter()
+        .map(|x| {
+            if x < -DEPTH_JUMP {
+                -1
+            } else if x > DEPTH_JUMP {
+                1
+            } else {
+                0
+            }
+        })
+        .collect()
+}
+
 /// The lecture's `find_cylinders`: (mean beam index, mean depth) per cylinder, depth without
 /// the cylinder offset.
 pub fn find_cylinders(d: &[i32]) -> Vec<(f64, f64)> {
-    let der = derivative(d);
+    find_cylinders_with(d, lecture_edges)
+}
+
+/// A reading as the lecture uses it: integer mm as f64.
+pub fn lecture_depth(d: i32) -> f64 {
+    d as f64
+}
+
+/// [`find_cylinders`] with another edge classification.
+pub fn find_cylinders_with(d: &[i32], edges: EdgeFn) -> Vec<(f64, f64)> {
+    find_cylinders_depth(d, edges, lecture_depth)
+}
+
+/// [`find_cylinders_with`] with another value (mm) of each reading in the mean depth.
+pub fn find_cylinders_depth(d: &[i32], edges: EdgeFn, depth: fn(i32) -> f64) -> Vec<(f64, f64)> {
+    let edge = edges(d);
     let mut out = Vec::new();
     let mut on = false;
     let (mut sum_i, mut sum_depth, mut rays) = (0.0f64, 0.0f64, 0usize);
     for i in 0..d.len() {
-        if der[i] < -DEPTH_JUMP {
+        if edge[i] < 0 {
             on = true;
             sum_i = 0.0;
             sum_depth = 0.0;
             rays = 0;
-        } else if der[i] > DEPTH_JUMP {
+        } else if edge[i] > 0 {
             if on && rays > 0 {
                 out.push((sum_i / rays as f64, sum_depth / rays as f64));
             }
             on = false;
         } else if d[i] > MIN_VALID_DISTANCE {
             sum_i += i as f64;
-            sum_depth += d[i] as f64;
+            sum_depth += depth(d[i]);
             rays += 1;
         }
     }
@@ -235,7 +283,40 @@ pub fn find_cylinders(d: &[i32]) -> Vec<(f64, f64)> {
 
 /// Cylinders in scanner coordinates (mm): bearing of the mean index, mean depth + 90 mm.
 pub fn cylinders_mm(ranges: &[i32]) -> Vec<(f64, f64)> {
-    find_cylinders(ranges)
+    cylinders_mm_with(ranges, beam_angle)
+}
+
+/// [`cylinders_mm`] with another beam-angle function (e.g. the angles as a LaserScan stores
+/// them, in f32).
+pub fn cylinders_mm_with(ranges: &[i32], beam_angle: fn(f64) -> f64) -> Vec<(f64, f64)> {
+    cylinders_mm_variant(
+        ranges,
+        Variant {
+            beam_angle,
+            edges: lecture_edges,
+            depth: lecture_depth,
+        },
+    )
+}
+
+/// A variant of the lecture's arithmetic (bearings, edge decisions), for comparisons with an
+/// implementation that works on other number representations.
+#[derive(Debug, Clone, Copy)]
+pub struct Variant {
+    pub beam_angle: fn(f64) -> f64,
+    pub edges: EdgeFn,
+    pub depth: fn(i32) -> f64,
+}
+
+pub const LECTURE: Variant = Variant {
+    beam_angle,
+    edges: lecture_edges,
+    depth: lecture_depth,
+};
+
+pub fn cylinders_mm_variant(ranges: &[i32], v: Variant) -> Vec<(f64, f64)> {
+    let beam_angle = v.beam_angle;
+    find_cylinders_depth(ranges, v.edges, v.depth)
         .into_iter()
         .map(|(i, depth)| {
             let b = beam_angle(i);
@@ -252,7 +333,27 @@ pub fn scanner_to_world(pose: Pose, p: (f64, f64)) -> (f64, f64) {
 
 /// Cylinders of a scan in world coordinates at `pose`.
 pub fn world_cylinders_mm(pose: Pose, ranges: &[i32]) -> Vec<(f64, f64)> {
-    cylinders_mm(ranges)
+    world_cylinders_mm_with(pose, ranges, beam_angle)
+}
+
+pub fn world_cylinders_mm_with(
+    pose: Pose,
+    ranges: &[i32],
+    beam_angle: fn(f64) -> f64,
+) -> Vec<(f64, f64)> {
+    world_cylinders_mm_variant(
+        pose,
+        ranges,
+        Variant {
+            beam_angle,
+            edges: lecture_edges,
+            depth: lecture_depth,
+        },
+    )
+}
+
+pub fn world_cylinders_mm_variant(pose: Pose, ranges: &[i32], v: Variant) -> Vec<(f64, f64)> {
+    cylinders_mm_variant(ranges, v)
         .into_iter()
         .map(|p| scanner_to_world(pose, p))
         .collect()
@@ -336,7 +437,12 @@ pub fn correct_pose(pose: Pose, t: Trafo) -> Pose {
 // ---------------------------------------------------------------- the two scripts
 
 /// (cylinders as index/depth, world cylinders, pair indices, transform).
-type Observation = (Vec<(f64, f64)>, Vec<(f64, f64)>, Vec<(usize, usize)>, Option<Trafo>);
+type Observation = (
+    Vec<(f64, f64)>,
+    Vec<(f64, f64)>,
+    Vec<(usize, usize)>,
+    Option<Trafo>,
+);
 
 /// Detection, pairing and estimation of one scan at `pose`.
 fn observe(
@@ -344,9 +450,10 @@ fn observe(
     ranges: &[i32],
     landmarks: &[(f64, f64)],
     fix_scale: bool,
+    v: Variant,
 ) -> Observation {
-    let cyl = find_cylinders(ranges);
-    let world = world_cylinders_mm(pose, ranges);
+    let cyl = find_cylinders_depth(ranges, v.edges, v.depth);
+    let world = world_cylinders_mm_variant(pose, ranges, v);
     let pairs = find_pairs(&world, landmarks);
     let left: Vec<_> = pairs.iter().map(|&(i, _)| world[i]).collect();
     let right: Vec<_> = pairs.iter().map(|&(_, j)| landmarks[j]).collect();
@@ -355,9 +462,37 @@ fn observe(
 }
 
 pub fn run_log(log: &LegoLog, mode: Mode, fix_scale: bool) -> Vec<LectureScan> {
+    run_log_with(log, mode, fix_scale, beam_angle)
+}
+
+/// [`run_log`] with another beam-angle function (mean beam index -> bearing, rad).
+pub fn run_log_with(
+    log: &LegoLog,
+    mode: Mode,
+    fix_scale: bool,
+    beam_angle: fn(f64) -> f64,
+) -> Vec<LectureScan> {
+    run_log_variant(
+        log,
+        mode,
+        fix_scale,
+        Variant {
+            beam_angle,
+            edges: lecture_edges,
+            depth: lecture_depth,
+        },
+    )
+}
+
+/// [`run_log`] with a [`Variant`] of the arithmetic.
+pub fn run_log_variant(log: &LegoLog, mode: Mode, fix_scale: bool, v: Variant) -> Vec<LectureScan> {
     let n = log.motors.len();
     assert_eq!(log.scans.len(), n, "scan and motor record counts differ");
-    assert_eq!(log.reference.len(), n, "reference and motor record counts differ");
+    assert_eq!(
+        log.reference.len(),
+        n,
+        "reference and motor record counts differ"
+    );
     let ticks = log.ticks();
     let mut odo = START_POSE;
     let mut pose = START_POSE;
@@ -369,7 +504,8 @@ pub fn run_log(log: &LegoLog, mode: Mode, fix_scale: bool) -> Vec<LectureScan> {
             Mode::Track => filter_step(pose, ticks[i]),
             Mode::Estimate => odo,
         };
-        let (cyl, world, pairs, trafo) = observe(predicted, &log.scans[i].1, &log.landmarks, fix_scale);
+        let (cyl, world, pairs, trafo) =
+            observe(predicted, &log.scans[i].1, &log.landmarks, fix_scale, v);
         let corrected = match trafo {
             Some(t) => correct_pose(predicted, t),
             None => predicted,
@@ -422,12 +558,20 @@ pub fn position_errors(scans: &[LectureScan]) -> (f64, f64) {
 
 /// (mean, max) Euclidean distance in mm of `odometry_pose` against the reference, by index.
 pub fn odometry_errors(scans: &[LectureScan]) -> (f64, f64) {
-    errors(scans.iter().map(|s| ((s.odometry_pose.0, s.odometry_pose.1), s.reference_mm)))
+    errors(
+        scans
+            .iter()
+            .map(|s| ((s.odometry_pose.0, s.odometry_pose.1), s.reference_mm)),
+    )
 }
 
 /// (mean, max) Euclidean distance in mm of `predicted_pose` against the reference, by index.
 pub fn predicted_errors(scans: &[LectureScan]) -> (f64, f64) {
-    errors(scans.iter().map(|s| ((s.predicted_pose.0, s.predicted_pose.1), s.reference_mm)))
+    errors(
+        scans
+            .iter()
+            .map(|s| ((s.predicted_pose.0, s.predicted_pose.1), s.reference_mm)),
+    )
 }
 
 /// Histogram of pair counts: `hist[k]` = number of scans with k pairs.

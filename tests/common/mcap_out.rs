@@ -54,7 +54,10 @@ pub fn messages(bytes: &[u8]) -> Vec<Msg> {
 
 /// Messages of one topic, in file order.
 pub fn topic_messages(bytes: &[u8], topic: &str) -> Vec<Msg> {
-    messages(bytes).into_iter().filter(|m| m.topic == topic).collect()
+    messages(bytes)
+        .into_iter()
+        .filter(|m| m.topic == topic)
+        .collect()
 }
 
 /// Decoded messages of one topic, with their log times, in file order.
@@ -62,8 +65,9 @@ pub fn decode_topic<T: Message>(bytes: &[u8], topic: &str) -> Vec<(u64, T)> {
     topic_messages(bytes, topic)
         .into_iter()
         .map(|m| {
-            let v = T::decode(&m.data)
-                .unwrap_or_else(|e| panic!("{topic}: message at {} does not decode: {e:?}", m.log_time));
+            let v = T::decode(&m.data).unwrap_or_else(|e| {
+                panic!("{topic}: message at {} does not decode: {e:?}", m.log_time)
+            });
             (m.log_time, v)
         })
         .collect()
@@ -73,7 +77,9 @@ pub fn decode_topic<T: Message>(bytes: &[u8], topic: &str) -> Vec<(u64, T)> {
 pub fn attachments(bytes: &[u8]) -> Vec<Att> {
     let mut out = Vec::new();
     for rec in mcap::read::LinearReader::new(bytes).expect("MCAP opens") {
-        if let mcap::records::Record::Attachment { header, data, .. } = rec.expect("MCAP record reads") {
+        if let mcap::records::Record::Attachment { header, data, .. } =
+            rec.expect("MCAP record reads")
+        {
             out.push(Att {
                 log_time: header.log_time,
                 create_time: header.create_time,
@@ -118,7 +124,10 @@ pub fn posefix<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Outcome {
 }
 
 /// Runs the binary and asserts the exit code is one of `ok_codes`.
-pub fn posefix_ok<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S], ok_codes: &[i32]) -> Outcome {
+pub fn posefix_ok<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(
+    args: &[S],
+    ok_codes: &[i32],
+) -> Outcome {
     let o = posefix(args);
     assert!(
         ok_codes.contains(&o.code),
@@ -147,7 +156,8 @@ impl TempDir {
             "posefix-test-{label}-{}-{nanos}-{n}",
             std::process::id()
         ));
-        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
+        std::fs::create_dir_all(&dir)
+            .unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
         Self(dir)
     }
 
