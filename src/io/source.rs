@@ -30,7 +30,7 @@ impl Source {
     /// Opens a file, or stdin for `-`. Checks the magic, so a file that is not MCAP is named
     /// as such with its first bytes.
     pub fn open(path: &Path) -> Result<Source> {
-        let (name, mut reader, len): (String, Box<dyn Read + Send>, Option<u64>) =
+        let (name, reader, len): (String, Box<dyn Read + Send>, Option<u64>) =
             if path == Path::new("-") {
                 ("<stdin>".into(), Box::new(io::stdin()), None)
             } else {
@@ -43,6 +43,15 @@ impl Source {
                     len,
                 )
             };
+        Source::from_reader(name, reader, len)
+    }
+
+    /// An input from any byte stream (a pipe, a buffer in a test or fuzz target).
+    pub fn from_reader(
+        name: String,
+        mut reader: Box<dyn Read + Send>,
+        len: Option<u64>,
+    ) -> Result<Source> {
         let mut head = Vec::with_capacity(8);
         (&mut reader)
             .take(8)
