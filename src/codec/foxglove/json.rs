@@ -1,0 +1,1032 @@
+//! Foxglove JSON: messages of MCAP `message_encoding` `json`, schemas `jsonschema`.
+//!
+//! The JSON Schemas are `schemas/foxglove/<name>.json`, embedded at build time ([`schema`]).
+//! Timestamps are `{"sec": u32, "nsec": u32}`; field names snake_case as Foxglove writes them
+//! (the lowerCamelCase spelling of the protobuf JSON mapping, `frameId`, is accepted too).
+//!
+//! Decoding accepts what Foxglove's own writers and common hand-rolled ones produce:
+//! - missing fields and `null` take the proto3 defaults (0, "", [], identity pose);
+//! - unknown fields are ignored (newer schemas add `message_id`, `lineage`, ...);
+//! - doubles may be the strings `"NaN"`, `"Infinity"`, `"-Infinity"` or a number in a string
+//!   (protobuf's JSON mapping), and the bare tokens `NaN`, `Infinity`, `-Infinity` that Python's
+//!   `json.dumps` writes; a `null` inside a number list (serde_json's spelling of a non-finite
+//!   value) is NaN;
+//! - integers may be integral floats (`3.0`) or decimal strings (`"3"`).
+//!
+//! Anything else of the wrong type is an error naming the field's path.
+//!
+//! Encoding writes every field, in schema order, compactly. Non-finite doubles are written as
+//! the strings `"NaN"`, `"Infinity"`, `"-Infinity"` (JSON has no such numbers; this decodes
+//! back exactly, but does not validate against a `"type": "number"` schema: write finite values
+//! where the output must validate).
+
+use super::*;
+use serde_json::{Map, Value};
+
+const LASER_SCAN_SCHEMA: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/schemas/foxglove/foxglove.LaserScan.json"
+));
+const POSE_IN_FRAME_SCHEMA: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/schemas/foxglove/foxglove.PoseInFrame.json"
+));
+const POSES_IN_FRAME_SCHEMA: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/schemas/foxglove/foxglove.PosesInFrame.json"
+));
+const FRAME_TRANSFORM_SCHEMA: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/schemas/foxglove/foxglove.FrameTransform.json"
+));
+const FRAME_TRANSFORMS_SCHEMA: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/schemas/foxglove/foxglove.FrameTransforms.json"
+));
+const ALIGNMENT_SCHEMA: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/schemas/foxglove/posefix.Alignment.json"
+));
+
+/// The JSON Schema text of a schema name (for an MCAP Schema record of encoding `jsonschema`),
+/// `None` for a name this codec does not write.
+pub fn schema(name: &str) -> Option<&'static str> {
+    Some(match name {
+        LASER_SCAN => LASER_SCAN_SCHEMA,
+        POSE_IN_FRAME => POSE_IN_FRAME_SCHEMA,
+        POSES_IN_FRAME => POSES_IN_FRAME_SCHEMA,
+        FRAME_TRANSFORM => FRAME_TRANSFORM_SCHEMA,
+        FRAME_TRANSFORMS => FRAME_TRANSFORMS_SCHEMA,
+        ALIGNMENT => ALIGNMENT_SCHEMA,
+        _ => return None,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Decoding
+// ---------------------------------------------------------------------------------------------
+
+/// Decodes a message of any of [`SCHEMA_NAMES`] by its schema name.
+pub fn decode(schema_name: &str, bytes: &[u8]) -> Result<Message, DecodeError> {
+    Ok(match schema_name {
+        LASER_SCAN => Message::LaserScan(decode_laser_scan(bytes)?),
+        POSE_IN_FRAME => Message::PoseInFrame(decode_pose_in_frame(bytes)?),
+        POSES_IN_FRAME => Message::PosesInFrame(decode_poses_in_frame(bytes)?),
+        FRAME_TRANSFORM => Message::FrameTransform(decode_frame_transform(bytes)?),
+        FRAME_TRANSFORMS => Message::FrameTransforms(decode_frame_transforms(bytes)?),
+        ALIGNMENT => Message::Alignment(decode_alignment(bytes)?),
+        other => {
+            return Err(DecodeError::new(DecodeErrorKind::UnknownSchema {
+                name: other.to_owned(),
+            }))
+        }
+    })
+}
+
+pub fn decode_laser_scan(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
+    top(LASER_SCAN, bytes, |o| {
+        Ok(LaserScan {
+            timestamp: o.timestamp("timestamp")?,
+            frame_id: o.string("frame_id")?,
+            pose: o.pose("pose")?,
+            start_angle: o.f64("start_angle")?,
+            end_angle: o.f64("end_angle")?,
+            ranges: o.f64_list("ranges")?,
+            intensities: o.f64_list("intensities")?,
+        })
+    })
+}
+
+pub fn decode_pose_in_frame(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
+    top(POSE_IN_FRAME, bytes, |o| {
+        Ok(PoseInFrame {
+            timestamp: o.timestamp("timestamp")?,
+            frame_id: o.string("frame_id")?,
+            pose: o.pose("pose")?,
+        })
+    })
+}
+
+pub fn decode_poses_in_frame(bytes: &[u8]) -> Result<PosesInFrame, DecodeError> {
+    top(POSES_IN_FRAME, bytes, |o| {
+        Ok(PosesInFrame {
+            timestamp: o.timestamp("timestamp")?,
+            frame_id: o.string("frame_id")?,
+            poses: o.object_list("poses", |p| p.pose_fields())?,
+        })
+    })
+}
+
+pub fn decode_frame_transform(bytes: &[u8]) -> Result<FrameTransform, DecodeError> {
+    top(FRAME_TRANSFORM, bytes, |o| o.frame_transform_fields())
+}
+
+pub fn decode_frame_transforms(bytes: &[u8]) -> Result<FrameTransforms, DecodeError> {
+    top(FRAME_TRANSFORMS, bytes, |o| {
+        Ok(FrameTransforms {
+            transforms: o.object_list("transforms", |t| t.frame_transform_fields())?,
+        })
+    })
+}
+
+pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
+    top(ALIGNMENT, bytes, |o| {
+        let status = o.u32("status")?;
+        let status = u8::try_from(status).map_err(|_| {
+            DecodeError::mismatch("an integer in 0..=255", format!("number {status}")).at("status")
+        })?;
+        Ok(Alignment {
+            timestamp: o.timestamp("timestamp")?,
+            frame_id: o.string("frame_id")?,
+            status,
+            detections: o.u32("detections")?,
+            pairs: o.u32("pairs")?,
+            has_transform: o.bool("has_transform")?,
+            scale: o.f64("scale")?,
+            cos: o.f64("cos")?,
+            sin: o.f64("sin")?,
+            tx: o.f64("tx")?,
+            ty: o.f64("ty")?,
+            residual_rms: o.f64("residual_rms")?,
+        })
+    })
+}
+
+/// Parses `bytes` as a JSON object and hands it to `f`; every error is prefixed with `name`.
+fn top<T>(
+    name: &str,
+    bytes: &[u8],
+    f: impl FnOnce(&Obj<'_>) -> Result<T, DecodeError>,
+) -> Result<T, DecodeError> {
+    let value = parse(bytes).map_err(|e| e.at(name))?;
+    match &value {
+        Value::Object(map) => f(&Obj(map)).map_err(|e| e.at(name)),
+        other => Err(DecodeError::mismatch("a JSON object", describe(other)).at(name)),
+    }
+}
+
+fn parse(bytes: &[u8]) -> Result<Value, DecodeError> {
+    match serde_json::from_slice(bytes) {
+        Ok(v) => Ok(v),
+        Err(first) => {
+            // Python's json.dumps writes NaN / Infinity / -Infinity bare; quote them and retry.
+            if let Some(fixed) = quote_nonfinite_tokens(bytes) {
+                if let Ok(v) = serde_json::from_slice(&fixed) {
+                    return Ok(v);
+                }
+            }
+            Err(DecodeError::new(DecodeErrorKind::Json {
+                line: first.line(),
+                column: first.column(),
+                message: first.to_string(),
+            }))
+        }
+    }
+}
+
+/// Rewrites the bare tokens `NaN`, `Infinity`, `-Infinity` outside strings to the quoted
+/// strings; `None` when there were none. Everything else is copied, so invalid JSON stays
+/// invalid.
+fn quote_nonfinite_tokens(bytes: &[u8]) -> Option<Vec<u8>> {
+    const TOKENS: [&[u8]; 3] = [b"-Infinity", b"Infinity", b"NaN"];
+    let mut out = Vec::with_capacity(bytes.len() + 16);
+    let (mut in_string, mut escaped, mut changed) = (false, false, false);
+    let mut i = 0;
+    'scan: while i < bytes.len() {
+        let b = bytes[i];
+        if in_string {
+            if escaped {
+                escaped = false;
+            } else if b == b'\\' {
+                escaped = true;
+            } else if b == b'"' {
+                in_string = false;
+            }
+        } else if b == b'"' {
+            in_string = true;
+        } else {
+            for token in TOKENS {
+                if bytes[i..].starts_with(token) {
+                    out.push(b'"');
+                    out.extend_from_slice(token);
+                    out.push(b'"');
+                    i += token.len();
+                    changed = true;
+                    continue 'scan;
+                }
+            }
+        }
+        out.push(b);
+        i += 1;
+    }
+    changed.then_some(out)
+}
+
+/// Short description of a JSON value for error messages.
+fn describe(v: &Value) -> String {
+    match v {
+        Value::Null => "null".into(),
+        Value::Bool(b) => format!("boolean {b}"),
+        Value::Number(n) => format!("number {n}"),
+        Value::String(s) => {
+            let mut short: String = s.chars().take(40).collect();
+            if short.len() < s.len() {
+                short.push('…');
+            }
+            format!("string {short:?}")
+        }
+        Value::Array(a) => format!("an array of {} elements", a.len()),
+        Value::Object(_) => "an object".into(),
+    }
+}
+
+/// A double from a JSON value (`null` is left to the caller).
+fn number(v: &Value) -> Result<f64, DecodeError> {
+    match v {
+        Value::Number(n) => n
+            .as_f64()
+            .ok_or_else(|| DecodeError::mismatch("a number", describe(v))),
+        Value::String(s) => match s.as_str() {
+            "NaN" => Ok(f64::NAN),
+            "Infinity" => Ok(f64::INFINITY),
+            "-Infinity" => Ok(f64::NEG_INFINITY),
+            _ => serde_json::from_str::<f64>(s)
+                .map_err(|_| DecodeError::mismatch("a number", describe(v))),
+        },
+        other => Err(DecodeError::mismatch("a number", describe(other))),
+    }
+}
+
+/// A JSON object being decoded; field accessors name the field in their errors.
+struct Obj<'a>(&'a Map<String, Value>);
+
+impl<'a> Obj<'a> {
+    /// The field's value by its snake_case name, or its lowerCamelCase one; `None` when it is
+    /// missing or `null`.
+    fn get(&self, name: &str) -> Option<&'a Value> {
+        let v = match self.0.get(name) {
+            Some(v) => Some(v),
+            None if name.contains('_') => self.0.get(&camel_case(name)),
+            None => None,
+        };
+        v.filter(|v| !v.is_null())
+    }
+
+    fn f64(&self, name: &str) -> Result<f64, DecodeError> {
+        match self.get(name) {
+            None => Ok(0.0),
+            Some(v) => number(v).map_err(|e| e.at(name)),
+        }
+    }
+
+    fn u32(&self, name: &str) -> Result<u32, DecodeError> {
+        const EXPECTED: &str = "an integer in 0..=4294967295";
+        let Some(v) = self.get(name) else {
+            return Ok(0);
+        };
+        let found = || DecodeError::mismatch(EXPECTED, describe(v)).at(name);
+        match v {
+            Value::Number(n) => {
+                if let Some(u) = n.as_u64() {
+                    u32::try_from(u).map_err(|_| found())
+                } else {
+                    match n.as_f64() {
+                        Some(f) if f.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&f) => {
+                            Ok(f as u32)
+                        }
+                        _ => Err(found()),
+                    }
+                }
+            }
+            Value::String(s) => s.parse::<u32>().map_err(|_| found()),
+            _ => Err(found()),
+        }
+    }
+
+    fn bool(&self, name: &str) -> Result<bool, DecodeError> {
+        match self.get(name) {
+            None => Ok(false),
+            Some(Value::Bool(b)) => Ok(*b),
+            Some(other) => Err(DecodeError::mismatch("a boolean", describe(other)).at(name)),
+        }
+    }
+
+    fn string(&self, name: &str) -> Result<String, DecodeError> {
+        match self.get(name) {
+            None => Ok(String::new()),
+            Some(Value::String(s)) => Ok(s.clone()),
+            Some(other) => Err(DecodeError::mismatch("a string", describe(other)).at(name)),
+        }
+    }
+
+    fn object(&self, name: &str) -> Result<Option<Obj<'a>>, DecodeError> {
+        match self.get(name) {
+            None => Ok(None),
+            Some(Value::Object(map)) => Ok(Some(Obj(map))),
+            Some(other) => Err(DecodeError::mismatch("an object", describe(other)).at(name)),
+        }
+    }
+
+    fn list(&self, name: &str) -> Result<&'a [Value], DecodeError> {
+        match self.get(name) {
+            None => Ok(&[]),
+            Some(Value::Array(items)) => Ok(items),
+            Some(other) => Err(DecodeError::mismatch("an array", describe(other)).at(name)),
+        }
+    }
+
+    fn f64_list(&self, name: &str) -> Result<Vec<f64>, DecodeError> {
+        self.list(name)?
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v {
+                Value::Null => Ok(f64::NAN),
+                v => number(v).map_err(|e| e.at_index(i).at(name)),
+            })
+            .collect()
+    }
+
+    fn object_list<T>(
+        &self,
+        name: &str,
+        f: impl Fn(&Obj<'a>) -> Result<T, DecodeError>,
+    ) -> Result<Vec<T>, DecodeError> {
+        self.list(name)?
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                match v {
+                    Value::Object(map) => f(&Obj(map)),
+                    other => Err(DecodeError::mismatch("an object", describe(other))),
+                }
+                .map_err(|e| e.at_index(i).at(name))
+            })
+            .collect()
+    }
+
+    fn timestamp(&self, name: &str) -> Result<Timestamp, DecodeError> {
+        let Some(t) = self.object(name)? else {
+            return Ok(Timestamp::default());
+        };
+        Ok(Timestamp {
+            sec: t.u32("sec").map_err(|e| e.at(name))?,
+            nsec: t.u32("nsec").map_err(|e| e.at(name))?,
+        })
+    }
+
+    fn vector3(&self, name: &str) -> Result<Vector3, DecodeError> {
+        let Some(v) = self.object(name)? else {
+            return Ok(Vector3::default());
+        };
+        v.vector3_fields().map_err(|e| e.at(name))
+    }
+
+    fn vector3_fields(&self) -> Result<Vector3, DecodeError> {
+        Ok(Vector3 {
+            x: self.f64("x")?,
+            y: self.f64("y")?,
+            z: self.f64("z")?,
+        })
+    }
+
+    fn quaternion(&self, name: &str) -> Result<Quaternion, DecodeError> {
+        let Some(q) = self.object(name)? else {
+            return Ok(Quaternion::IDENTITY);
+        };
+        (|| {
+            Ok(Quaternion {
+                x: q.f64("x")?,
+                y: q.f64("y")?,
+                z: q.f64("z")?,
+                w: q.f64("w")?,
+            })
+        })()
+        .map_err(|e: DecodeError| e.at(name))
+    }
+
+    fn pose(&self, name: &str) -> Result<Pose, DecodeError> {
+        let Some(p) = self.object(name)? else {
+            return Ok(Pose::default());
+        };
+        p.pose_fields().map_err(|e| e.at(name))
+    }
+
+    fn pose_fields(&self) -> Result<Pose, DecodeError> {
+        Ok(Pose {
+            position: self.vector3("position")?,
+            orientation: self.quaternion("orientation")?,
+        })
+    }
+
+    fn frame_transform_fields(&self) -> Result<FrameTransform, DecodeError> {
+        Ok(FrameTransform {
+            timestamp: self.timestamp("timestamp")?,
+            parent_frame_id: self.string("parent_frame_id")?,
+            child_frame_id: self.string("child_frame_id")?,
+            translation: self.vector3("translation")?,
+            rotation: self.quaternion("rotation")?,
+        })
+    }
+}
+
+/// `frame_id` → `frameId` (the protobuf JSON mapping's field names).
+fn camel_case(name: &str) -> String {
+    let mut out = String::with_capacity(name.len());
+    let mut upper = false;
+    for c in name.chars() {
+        if c == '_' {
+            upper = true;
+        } else if upper {
+            out.extend(c.to_uppercase());
+            upper = false;
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+// ---------------------------------------------------------------------------------------------
+// Encoding
+// ---------------------------------------------------------------------------------------------
+
+/// Encodes a [`Message`] of any schema.
+pub fn encode(message: &Message) -> Vec<u8> {
+    match message {
+        Message::LaserScan(m) => encode_laser_scan(m),
+        Message::PoseInFrame(m) => encode_pose_in_frame(m),
+        Message::PosesInFrame(m) => encode_poses_in_frame(m),
+        Message::FrameTransform(m) => encode_frame_transform(m),
+        Message::FrameTransforms(m) => encode_frame_transforms(m),
+        Message::Alignment(m) => encode_alignment(m),
+    }
+}
+
+pub fn encode_laser_scan(m: &LaserScan) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.object(|w| {
+        w.key("timestamp").timestamp(m.timestamp);
+        w.key("frame_id").string(&m.frame_id);
+        w.key("pose").pose(&m.pose);
+        w.key("start_angle").number(m.start_angle);
+        w.key("end_angle").number(m.end_angle);
+        w.key("ranges").numbers(&m.ranges);
+        w.key("intensities").numbers(&m.intensities);
+    });
+    w.0
+}
+
+pub fn encode_pose_in_frame(m: &PoseInFrame) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.object(|w| {
+        w.key("timestamp").timestamp(m.timestamp);
+        w.key("frame_id").string(&m.frame_id);
+        w.key("pose").pose(&m.pose);
+    });
+    w.0
+}
+
+pub fn encode_poses_in_frame(m: &PosesInFrame) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.object(|w| {
+        w.key("timestamp").timestamp(m.timestamp);
+        w.key("frame_id").string(&m.frame_id);
+        w.key("poses").list(&m.poses, |w, p| {
+            w.pose(p);
+        });
+    });
+    w.0
+}
+
+pub fn encode_frame_transform(m: &FrameTransform) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.frame_transform(m);
+    w.0
+}
+
+pub fn encode_frame_transforms(m: &FrameTransforms) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.object(|w| {
+        w.key("transforms").list(&m.transforms, |w, t| {
+            w.frame_transform(t);
+        });
+    });
+    w.0
+}
+
+pub fn encode_alignment(m: &Alignment) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.object(|w| {
+        w.key("timestamp").timestamp(m.timestamp);
+        w.key("frame_id").string(&m.frame_id);
+        w.key("status").integer(u64::from(m.status));
+        w.key("detections").integer(u64::from(m.detections));
+        w.key("pairs").integer(u64::from(m.pairs));
+        w.key("has_transform")
+            .raw(if m.has_transform { "true" } else { "false" });
+        w.key("scale").number(m.scale);
+        w.key("cos").number(m.cos);
+        w.key("sin").number(m.sin);
+        w.key("tx").number(m.tx);
+        w.key("ty").number(m.ty);
+        w.key("residual_rms").number(m.residual_rms);
+    });
+    w.0
+}
+
+/// A compact JSON writer: commas between members and elements are placed by `key` / `list`.
+#[derive(Default)]
+struct Writer(Vec<u8>);
+
+impl Writer {
+    fn raw(&mut self, s: &str) -> &mut Self {
+        self.0.extend_from_slice(s.as_bytes());
+        self
+    }
+
+    fn object(&mut self, f: impl FnOnce(&mut Writer)) -> &mut Self {
+        self.0.push(b'{');
+        f(self);
+        self.0.push(b'}');
+        self
+    }
+
+    /// Starts a member: a comma unless it is the object's first, then `"name":`.
+    fn key(&mut self, name: &str) -> &mut Self {
+        if self.0.last() != Some(&b'{') {
+            self.0.push(b',');
+        }
+        self.string(name);
+        self.0.push(b':');
+        self
+    }
+
+    fn list<T>(&mut self, items: &[T], f: impl Fn(&mut Writer, &T)) -> &mut Self {
+        self.0.push(b'[');
+        for (i, item) in items.iter().enumerate() {
+            if i > 0 {
+                self.0.push(b',');
+            }
+            f(self, item);
+        }
+        self.0.push(b']');
+        self
+    }
+
+    fn string(&mut self, s: &str) -> &mut Self {
+        self.0.push(b'"');
+        for c in s.chars() {
+            match c {
+                '"' => self.raw("\\\""),
+                '\\' => self.raw("\\\\"),
+                '\n' => self.raw("\\n"),
+                '\r' => self.raw("\\r"),
+                '\t' => self.raw("\\t"),
+                c if (c as u32) < 0x20 => self.raw(&format!("\\u{:04x}", c as u32)),
+                c => {
+                    let mut buf = [0u8; 4];
+                    self.raw(c.encode_utf8(&mut buf))
+                }
+            };
+        }
+        self.0.push(b'"');
+        self
+    }
+
+    /// A double: the shortest text that reads back to the same value; non-finite values as the
+    /// strings `"NaN"`, `"Infinity"`, `"-Infinity"`.
+    fn number(&mut self, x: f64) -> &mut Self {
+        match serde_json::Number::from_f64(x) {
+            Some(n) => self.raw(&n.to_string()),
+            None if x.is_nan() => self.raw("\"NaN\""),
+            None if x > 0.0 => self.raw("\"Infinity\""),
+            None => self.raw("\"-Infinity\""),
+        }
+    }
+
+    fn numbers(&mut self, xs: &[f64]) -> &mut Self {
+        self.list(xs, |w, &x| {
+            w.number(x);
+        })
+    }
+
+    fn integer(&mut self, n: u64) -> &mut Self {
+        self.raw(&n.to_string())
+    }
+
+    fn timestamp(&mut self, t: Timestamp) -> &mut Self {
+        self.object(|w| {
+            w.key("sec").integer(u64::from(t.sec));
+            w.key("nsec").integer(u64::from(t.nsec));
+        })
+    }
+
+    fn vector3(&mut self, v: &Vector3) -> &mut Self {
+        self.object(|w| {
+            w.key("x").number(v.x);
+            w.key("y").number(v.y);
+            w.key("z").number(v.z);
+        })
+    }
+
+    fn quaternion(&mut self, q: &Quaternion) -> &mut Self {
+        self.object(|w| {
+            w.key("x").number(q.x);
+            w.key("y").number(q.y);
+            w.key("z").number(q.z);
+            w.key("w").number(q.w);
+        })
+    }
+
+    fn pose(&mut self, p: &Pose) -> &mut Self {
+        self.object(|w| {
+            w.key("position").vector3(&p.position);
+            w.key("orientation").quaternion(&p.orientation);
+        })
+    }
+
+    fn frame_transform(&mut self, t: &FrameTransform) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(t.timestamp);
+            w.key("parent_frame_id").string(&t.parent_frame_id);
+            w.key("child_frame_id").string(&t.child_frame_id);
+            w.key("translation").vector3(&t.translation);
+            w.key("rotation").quaternion(&t.rotation);
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::samples;
+    use super::*;
+
+    fn bits(xs: &[f64]) -> Vec<u64> {
+        xs.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn round_trips_every_type() {
+        let m = samples::laser_scan();
+        assert_eq!(decode_laser_scan(&encode_laser_scan(&m)).unwrap(), m);
+        let m = samples::pose_in_frame();
+        assert_eq!(decode_pose_in_frame(&encode_pose_in_frame(&m)).unwrap(), m);
+        let m = samples::poses_in_frame();
+        assert_eq!(
+            decode_poses_in_frame(&encode_poses_in_frame(&m)).unwrap(),
+            m
+        );
+        let m = samples::frame_transform();
+        assert_eq!(
+            decode_frame_transform(&encode_frame_transform(&m)).unwrap(),
+            m
+        );
+        let m = samples::frame_transforms();
+        assert_eq!(
+            decode_frame_transforms(&encode_frame_transforms(&m)).unwrap(),
+            m
+        );
+        let m = samples::alignment();
+        assert_eq!(decode_alignment(&encode_alignment(&m)).unwrap(), m);
+        // and the defaults
+        assert_eq!(
+            decode_laser_scan(&encode_laser_scan(&LaserScan::default())).unwrap(),
+            LaserScan::default()
+        );
+        assert_eq!(
+            decode_alignment(&encode_alignment(&Alignment::default())).unwrap(),
+            Alignment::default()
+        );
+    }
+
+    #[test]
+    fn generic_decode_and_encode() {
+        let m = Message::FrameTransforms(samples::frame_transforms());
+        let bytes = encode(&m);
+        assert_eq!(decode(m.schema_name(), &bytes).unwrap(), m);
+        let e = decode("foxglove.Nope", &bytes).unwrap_err();
+        assert!(
+            matches!(e.kind, DecodeErrorKind::UnknownSchema { .. }),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn output_is_compact_json_in_schema_order() {
+        let m = PoseInFrame {
+            timestamp: Timestamp { sec: 5, nsec: 7 },
+            frame_id: "map".into(),
+            pose: Pose::default(),
+        };
+        assert_eq!(
+            String::from_utf8(encode_pose_in_frame(&m)).unwrap(),
+            r#"{"timestamp":{"sec":5,"nsec":7},"frame_id":"map","pose":{"position":{"x":0.0,"y":0.0,"z":0.0},"orientation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0}}}"#
+        );
+        // every encoding parses as standard JSON
+        for bytes in [
+            encode_laser_scan(&samples::laser_scan()),
+            encode_frame_transforms(&samples::frame_transforms()),
+            encode_alignment(&samples::alignment()),
+        ] {
+            serde_json::from_slice::<Value>(&bytes).unwrap();
+        }
+    }
+
+    #[test]
+    fn non_finite_values_round_trip() {
+        let mut m = samples::laser_scan();
+        m.ranges = vec![f64::INFINITY, f64::NAN, f64::NEG_INFINITY, -0.0, 5e-324];
+        m.start_angle = f64::NAN;
+        let bytes = encode_laser_scan(&m);
+        let back = decode_laser_scan(&bytes).unwrap();
+        assert_eq!(
+            bits(&back.ranges),
+            bits(&[f64::INFINITY, f64::NAN, f64::NEG_INFINITY, -0.0, 5e-324])
+        );
+        assert!(back.start_angle.is_nan());
+    }
+
+    #[test]
+    fn decodes_foxglove_style_json() {
+        // As the Foxglove SDKs and hand-rolled Python writers produce it: pretty-printed,
+        // integers for doubles, extra fields of newer schema versions.
+        let text = r#"{
+          "timestamp": {"sec": 1690000000, "nsec": 250000000},
+          "frame_id": "/laser",
+          "pose": {"position": {"x": 0.1, "y": 0, "z": 0},
+                   "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+          "start_angle": -2.5,
+          "end_angle": 2.5,
+          "ranges": [1, 2.5, 3],
+          "intensities": [],
+          "message_id": "0190a4c2",
+          "lineage": {"inputs": [], "processing_node": "x"}
+        }"#;
+        let m = decode_laser_scan(text.as_bytes()).unwrap();
+        assert_eq!(m.timestamp.to_nanos(), 1_690_000_000_250_000_000);
+        assert_eq!(m.frame_id, "/laser");
+        assert_eq!(m.pose.position.x, 0.1);
+        assert_eq!(m.pose.orientation, Quaternion::IDENTITY);
+        assert_eq!(m.start_angle, -2.5);
+        assert_eq!(m.ranges, vec![1.0, 2.5, 3.0]);
+        assert!(m.intensities.is_empty());
+
+        let text = r#"{"transforms": [
+            {"timestamp": {"sec": 3, "nsec": 0}, "parent_frame_id": "odom",
+             "child_frame_id": "base_link", "translation": {"x": 1, "y": 2, "z": 0},
+             "rotation": {"x": 0, "y": 0, "z": 0.6, "w": 0.8}}]}"#;
+        let m = decode_frame_transforms(text.as_bytes()).unwrap();
+        assert_eq!(m.transforms.len(), 1);
+        assert_eq!(m.transforms[0].child_frame_id, "base_link");
+        assert_eq!(m.transforms[0].translation.y, 2.0);
+        assert_eq!(m.transforms[0].rotation.z, 0.6);
+
+        let text = r#"{"timestamp":{"sec":1,"nsec":2},"frame_id":"odom","poses":[
+            {"position":{"x":1,"y":0,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}},
+            {"position":{"x":2,"y":0,"z":0},"orientation":{"x":0,"y":0,"z":1,"w":0}}]}"#;
+        let m = decode_poses_in_frame(text.as_bytes()).unwrap();
+        assert_eq!(m.poses.len(), 2);
+        assert_eq!(m.poses[1].orientation.z, 1.0);
+        assert_eq!(m.poses[1].orientation.w, 0.0);
+    }
+
+    #[test]
+    fn missing_fields_take_proto3_defaults() {
+        let m = decode_laser_scan(b"{}").unwrap();
+        assert_eq!(m, LaserScan::default());
+        assert_eq!(m.pose.orientation, Quaternion::IDENTITY);
+        let m =
+            decode_pose_in_frame(br#"{"pose": {"position": {"x": 2}}, "frame_id": null}"#).unwrap();
+        assert_eq!(
+            m.pose.position,
+            Vector3 {
+                x: 2.0,
+                y: 0.0,
+                z: 0.0
+            }
+        );
+        assert_eq!(m.pose.orientation, Quaternion::IDENTITY);
+        // a present quaternion keeps proto3 defaults for what it leaves out
+        let m = decode_frame_transform(br#"{"rotation": {"z": 1}}"#).unwrap();
+        assert_eq!(
+            m.rotation,
+            Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 1.0,
+                w: 0.0
+            }
+        );
+        assert_eq!(m.translation, Vector3::default());
+        assert_eq!(m.timestamp, Timestamp::default());
+        assert_eq!(
+            decode_frame_transforms(b"{}").unwrap(),
+            FrameTransforms::default()
+        );
+        assert_eq!(decode_alignment(b"{}").unwrap(), Alignment::default());
+    }
+
+    #[test]
+    fn accepts_protobuf_json_mapping_spellings() {
+        let text = br#"{"timestamp": {"sec": "12", "nsec": 3.0}, "frameId": "laser",
+            "startAngle": "-1.5", "endAngle": "Infinity", "ranges": ["NaN", "-Infinity", "2"]}"#;
+        let m = decode_laser_scan(text).unwrap();
+        assert_eq!(m.timestamp, Timestamp { sec: 12, nsec: 3 });
+        assert_eq!(m.frame_id, "laser");
+        assert_eq!(m.start_angle, -1.5);
+        assert_eq!(m.end_angle, f64::INFINITY);
+        assert!(m.ranges[0].is_nan());
+        assert_eq!(&m.ranges[1..], &[f64::NEG_INFINITY, 2.0]);
+    }
+
+    #[test]
+    fn accepts_python_bare_nonfinite_tokens_and_null_elements() {
+        // json.dumps({"ranges": [float("inf"), float("nan"), -float("inf")], ...})
+        let text = br#"{"frame_id": "a NaN \"Infinity\" name", "ranges": [Infinity, NaN, -Infinity, null, 1.0], "end_angle": NaN}"#;
+        let m = decode_laser_scan(text).unwrap();
+        assert_eq!(m.frame_id, "a NaN \"Infinity\" name");
+        assert_eq!(m.ranges[0], f64::INFINITY);
+        assert!(m.ranges[1].is_nan());
+        assert_eq!(m.ranges[2], f64::NEG_INFINITY);
+        assert!(m.ranges[3].is_nan());
+        assert_eq!(m.ranges[4], 1.0);
+        assert!(m.end_angle.is_nan());
+        assert_eq!(quote_nonfinite_tokens(br#"{"a": "NaN"}"#), None);
+    }
+
+    #[test]
+    fn wrong_types_name_the_field() {
+        let cases: [(&[u8], &str, &str); 9] = [
+            (
+                br#"{"ranges": [1, "x", 3]}"#,
+                "foxglove.LaserScan.ranges[1]",
+                "string \"x\"",
+            ),
+            (br#"{"ranges": 5}"#, "foxglove.LaserScan.ranges", "number 5"),
+            (
+                br#"{"frame_id": 5}"#,
+                "foxglove.LaserScan.frame_id",
+                "number 5",
+            ),
+            (
+                br#"{"pose": {"orientation": {"w": true}}}"#,
+                "foxglove.LaserScan.pose.orientation.w",
+                "boolean true",
+            ),
+            (
+                br#"{"pose": []}"#,
+                "foxglove.LaserScan.pose",
+                "an array of 0 elements",
+            ),
+            (
+                br#"{"timestamp": {"sec": -1}}"#,
+                "foxglove.LaserScan.timestamp.sec",
+                "number -1",
+            ),
+            (
+                br#"{"timestamp": {"nsec": 1.5}}"#,
+                "foxglove.LaserScan.timestamp.nsec",
+                "number 1.5",
+            ),
+            (
+                br#"{"timestamp": {"sec": 4294967296}}"#,
+                "foxglove.LaserScan.timestamp.sec",
+                "number 4294967296",
+            ),
+            (br#"[1, 2]"#, "foxglove.LaserScan", "an array of 2 elements"),
+        ];
+        for (text, path, found) in cases {
+            let e = decode_laser_scan(text).unwrap_err();
+            assert_eq!(e.path, path, "{e}");
+            match &e.kind {
+                DecodeErrorKind::Mismatch { found: f, .. } => assert_eq!(f, found, "{e}"),
+                other => panic!("{other:?}"),
+            }
+        }
+        let e = decode_frame_transforms(br#"{"transforms": [{}, {"rotation": {"x": "a"}}]}"#)
+            .unwrap_err();
+        assert_eq!(e.path, "foxglove.FrameTransforms.transforms[1].rotation.x");
+        assert_eq!(
+            e.to_string(),
+            "foxglove.FrameTransforms.transforms[1].rotation.x: expected a number, found string \"a\""
+        );
+        let e = decode_poses_in_frame(br#"{"poses": [1]}"#).unwrap_err();
+        assert_eq!(e.path, "foxglove.PosesInFrame.poses[0]");
+        let e = decode_alignment(br#"{"status": 256}"#).unwrap_err();
+        assert_eq!(e.path, "posefix.Alignment.status");
+        let e = decode_alignment(br#"{"has_transform": 1}"#).unwrap_err();
+        assert_eq!(e.path, "posefix.Alignment.has_transform");
+    }
+
+    #[test]
+    fn garbage_and_truncated_input_error_without_panic() {
+        let full = encode_laser_scan(&samples::laser_scan());
+        for n in 0..full.len() {
+            let e = decode_laser_scan(&full[..n]).unwrap_err();
+            assert_eq!(e.path, "foxglove.LaserScan");
+            assert!(matches!(e.kind, DecodeErrorKind::Json { .. }), "{e}");
+        }
+        for garbage in [
+            &b"\xff\xfe\x00"[..],
+            b"{\"frame_id\": \"\xff\"}",
+            b"NaN",
+            b"{\"a\": Infinit}",
+            b"{\"ranges\": [1e999]}",
+            &[b'['; 10_000],
+        ] {
+            let e = decode_laser_scan(garbage).unwrap_err();
+            assert!(!e.to_string().is_empty());
+        }
+        let e = decode_laser_scan(b"{\n  \"ranges\": [1,,2]}").unwrap_err();
+        match e.kind {
+            DecodeErrorKind::Json { line, .. } => assert_eq!(line, 2),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn schemas_are_embedded_and_name_themselves() {
+        for name in SCHEMA_NAMES {
+            let text = schema(name).unwrap_or_else(|| panic!("no schema for {name}"));
+            let v: Value = serde_json::from_str(text).unwrap();
+            assert_eq!(v["title"], name);
+            assert_eq!(v["type"], "object");
+        }
+        assert_eq!(schema("foxglove.Pose"), None);
+        let scan: Value = serde_json::from_str(schema(LASER_SCAN).unwrap()).unwrap();
+        let props = scan["properties"].as_object().unwrap();
+        let keys: Vec<&str> = props.keys().map(String::as_str).collect();
+        for k in [
+            "timestamp",
+            "frame_id",
+            "pose",
+            "start_angle",
+            "end_angle",
+            "ranges",
+            "intensities",
+        ] {
+            assert!(keys.contains(&k), "{k}");
+        }
+        assert_eq!(
+            props["timestamp"]["properties"]["nsec"]["maximum"],
+            999_999_999
+        );
+    }
+
+    /// Every field of every encoded sample is a property of its schema with the JSON type the
+    /// schema says (a small structural validator: type, properties, items, required).
+    #[test]
+    fn encodings_match_their_schemas() {
+        fn check(schema: &Value, value: &Value, path: &str) {
+            let ty = schema["type"]
+                .as_str()
+                .unwrap_or_else(|| panic!("{path}: no type"));
+            let ok = match ty {
+                "object" => value.is_object(),
+                "array" => value.is_array(),
+                "number" => value.is_number(),
+                "integer" => value.is_u64() || value.is_i64(),
+                "string" => value.is_string(),
+                "boolean" => value.is_boolean(),
+                other => panic!("{path}: type {other}"),
+            };
+            assert!(ok, "{path}: {value} is not {ty}");
+            if let Some(min) = schema["minimum"].as_f64() {
+                assert!(value.as_f64().unwrap() >= min, "{path}");
+            }
+            if let Some(max) = schema["maximum"].as_f64() {
+                assert!(value.as_f64().unwrap() <= max, "{path}");
+            }
+            if let (Some(props), Some(obj)) = (schema["properties"].as_object(), value.as_object())
+            {
+                for (k, v) in obj {
+                    let sub = props
+                        .get(k)
+                        .unwrap_or_else(|| panic!("{path}.{k} not in schema"));
+                    check(sub, v, &format!("{path}.{k}"));
+                }
+                for r in schema["required"].as_array().into_iter().flatten() {
+                    assert!(obj.contains_key(r.as_str().unwrap()), "{path}: missing {r}");
+                }
+            }
+            if let (Some(items), Some(arr)) = (schema.get("items"), value.as_array()) {
+                for (i, v) in arr.iter().enumerate() {
+                    check(items, v, &format!("{path}[{i}]"));
+                }
+            }
+        }
+        for m in [
+            Message::LaserScan(samples::laser_scan()),
+            Message::PoseInFrame(samples::pose_in_frame()),
+            Message::PosesInFrame(samples::poses_in_frame()),
+            Message::FrameTransform(samples::frame_transform()),
+            Message::FrameTransforms(samples::frame_transforms()),
+            Message::Alignment(samples::alignment()),
+        ] {
+            let name = m.schema_name();
+            let schema: Value = serde_json::from_str(schema(name).unwrap()).unwrap();
+            let value: Value = serde_json::from_slice(&encode(&m)).unwrap();
+            check(&schema, &value, name);
+        }
+    }
+}
