@@ -24,6 +24,12 @@ pub enum Command {
         #[command(subcommand)]
         format: ImportFormat,
     },
+    /// Evaluate a posefix output against its ground truth, as evo does: absolute and relative
+    /// pose error of the corrected poses and of the odometry alone.
+    Eval(EvalArgs),
+    /// Draw a posefix output as SVG or PNG: the map, the odometry, corrected and true paths, and
+    /// the error and pairs per scan over time.
+    Plot(PlotArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -71,6 +77,10 @@ pub struct RunArgs {
     /// Print nothing on stderr but errors.
     #[arg(short, long)]
     pub quiet: bool,
+    /// A chunk that does not decompress or fails its CRC is an error (default: skipped,
+    /// reported, exit code 3).
+    #[arg(long)]
+    pub strict: bool,
 
     /// track: corrections feed the next scan (default); estimate: every scan on its own.
     #[arg(long, value_enum)]
@@ -131,6 +141,48 @@ pub struct RunArgs {
     /// Frame of the odometry [odom].
     #[arg(long)]
     pub odom_frame: Option<String>,
+}
+
+/// Flags of `posefix eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A posefix output (MCAP).
+    pub input: PathBuf,
+    /// Topic of the ground truth: PointStamped, PoseStamped, PoseWithCovarianceStamped or
+    /// Odometry (the heading errors need one with a heading).
+    #[arg(long, default_value = "/ground_truth")]
+    pub truth: String,
+    /// Topic of the poses to evaluate: PoseWithCovarianceStamped, PoseStamped or Odometry.
+    #[arg(long, default_value = "/posefix/pose")]
+    pub pose: String,
+    /// Match a pose with the truth sample of the nearest stamp only within this, seconds.
+    #[arg(long, default_value_t = 0.01)]
+    pub max_dt: f64,
+    /// Travelled truth distance of the relative pose error, metres.
+    #[arg(long, default_value_t = 1.0)]
+    pub delta: f64,
+    /// Print the evaluation as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Flags of `posefix plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A posefix output (MCAP).
+    pub input: PathBuf,
+    /// Picture to write: SVG, or PNG when the name ends in `.png`.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Topic of the ground truth (as for eval).
+    #[arg(long, default_value = "/ground_truth")]
+    pub truth: String,
+    /// Topic of the corrected poses (as for eval).
+    #[arg(long, default_value = "/posefix/pose")]
+    pub pose: String,
+    /// Match a pose with the truth sample of the nearest stamp only within this, seconds.
+    #[arg(long, default_value_t = 0.01)]
+    pub max_dt: f64,
 }
 
 fn parse_pose(s: &str) -> Result<[f64; 3], String> {

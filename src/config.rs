@@ -70,6 +70,8 @@ pub struct RunConfig {
     pub map_frame: String,
     /// Frame of the odometry.
     pub odom_frame: String,
+    /// Treat a damaged chunk as an error instead of skipping it.
+    pub strict: bool,
 }
 
 impl Default for RunConfig {
@@ -98,6 +100,7 @@ impl Default for RunConfig {
             max_odom_gap: 0.5,
             map_frame: "map".into(),
             odom_frame: "odom".into(),
+            strict: false,
         }
     }
 }

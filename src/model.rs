@@ -52,7 +52,7 @@ pub enum ScanOutcome {
         odometry: Pose2,
     },
     /// No odometry around the scan's stamp: skipped, nothing written.
-    NoOdometry,
+    NoOdometry(crate::odometry::OdomMiss),
 }
 
 /// One scan's result, in the order the output is written.

@@ -1,31 +1,48 @@
-//! The run: one pass over the input that copies every record to the output and gathers the
-//! scans (reduced in parallel to their cylinders), the odometry, the initial pose and the ground
-//! truth; then the correction (a sequential fold in track mode, parallel in estimate mode); then
-//! the new channels. The only place with threads: workers fill private results, and the order
-//! of the output is decided here, so the bytes do not depend on the thread count.
+//! The run: one streaming pass over the input. The only place with threads.
+//!
+//! ```text
+//! reader ──chunk──▶ workers (rayon): decompress, parse, decode scans, detect cylinders
+//!    │                                   │ results, in file order
+//!    └──loose records──────────────────▶ main: copy the chunk through as it is, gather
+//!                                         odometry, line scans up with it (stream), align
+//!                                         (fold in track mode, parallel in estimate mode),
+//!                                         write the new channels in chunks of their own
+//! ```
+//!
+//! Workers fill private results; the main thread consumes them in file order, so the output
+//! bytes do not depend on the thread count. At most a few chunks are in flight, so memory does
+//! not grow with the log.
 
 use crate::config::{Mode, RunConfig};
-use crate::correct::{correct_scan, ScanInput, Tracker};
-use crate::detect::detect;
+use crate::correct::{correct_scan, Corrected, ScanInput, Tracker};
+use crate::detect::{detect, Cylinder, DetectParams};
 use crate::family::ros2 as fam;
 use crate::family::MessageKind;
 use crate::geometry::{Point, Pose2};
+use crate::io::chunk;
+use crate::io::mcap_writer::{ChunkMessageIndex, SchemaRecord};
 use crate::io::sink::Sink;
-use crate::io::source::Source;
+use crate::io::source::{Source, SummaryPeek};
 use crate::landmarks::LandmarkMap;
-use crate::model::{Observation, ScanOutcome, ScanResult, StampedPose, TruthSample};
-use crate::odometry::{integrate_wheels, OdomMiss, OdomSample, OdomTrack, WheelSample};
-use crate::summary::{Counter, Summary};
+use crate::model::{Observation, ScanOutcome, ScanResult};
+use crate::odometry::OdomMiss;
+use crate::stream::{Ready, Stream, StreamParams};
+use crate::summary::{seconds, Counter, Summary, TrackedPosition};
 use anyhow::{bail, Context, Result};
-use mcap::records::{MessageHeader, Record};
+use mcap::records::{op, Channel, ChunkHeader, MessageHeader, Record};
 use rayon::prelude::*;
-use std::collections::{HashMap, HashSet};
+use std::collections::{HashMap, HashSet, VecDeque};
 use std::path::Path;
+use std::sync::mpsc::{sync_channel, Receiver};
+use std::sync::Arc;
 
-/// Scans decoded and detected per parallel batch.
-const BATCH: usize = 256;
 /// Name of the attachment that carries the landmark map.
 pub const LANDMARKS_ATTACHMENT: &str = "landmarks.json";
+/// Out-of-order window: a message may arrive up to this long (in log time) after messages with
+/// later stamps, as in multi-writer logs.
+pub const REORDER_WINDOW_NS: u64 = 1_000_000_000;
+/// Scans aligned per parallel batch in estimate mode.
+const ESTIMATE_BATCH: usize = 256;
 
 /// The role a channel plays in the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,475 +54,630 @@ enum Role {
     Truth(MessageKind),
 }
 
-/// A scan message waiting for the parallel stage.
-struct PendingScan {
-    ordinal: usize,
-    header: MessageHeader,
-    data: Vec<u8>,
+/// What workers know of the channels: their message kind, when posefix reads it and its
+/// definition is the standard one. Shared read-only; replaced when a channel is added.
+#[derive(Debug, Default, Clone)]
+struct Catalog {
+    schemas: HashMap<u16, Option<MessageKind>>,
+    channels: HashMap<u16, Option<MessageKind>>,
 }
 
-/// What the pass over the input gathers.
-#[derive(Default)]
-struct Gathered {
-    observations: Vec<Observation>,
-    odometry: Vec<OdomSample>,
-    wheels: Vec<WheelSample>,
-    initial_pose: Option<StampedPose>,
-    truth: Vec<TruthSample>,
-    landmarks_attachment: Option<(String, Vec<u8>)>,
-    profile: String,
-    had_header: bool,
-    /// Existing `/tf` channel to append map→odom to.
-    tf_channel: Option<u16>,
+impl Catalog {
+    fn schema_kind(schema: &SchemaRecord) -> Option<MessageKind> {
+        let kind = fam::kind_of(&schema.name, &schema.encoding, crate::codec::ros2::MESSAGE_ENCODING)?;
+        fam::check_definition(kind, &schema.data).ok().map(|_| kind)
+    }
+
+    fn channel_kind(&self, local: &HashMap<u16, Option<MessageKind>>, c: &Channel) -> Option<MessageKind> {
+        if c.message_encoding != crate::codec::ros2::MESSAGE_ENCODING {
+            return None;
+        }
+        local.get(&c.schema_id).or_else(|| self.schemas.get(&c.schema_id)).copied().flatten()
+    }
+}
+
+/// A scan reduced to what the rest of the run needs.
+struct Detected {
+    stamp: u64,
+    frame_id: String,
+    cylinders: Vec<Cylinder>,
+}
+
+fn detect_scan(data: &[u8], params: &DetectParams) -> Result<Detected, String> {
+    let scan = fam::decode_scan(data)?;
+    let cylinders = detect(&scan.ranges, &scan.beams, params);
+    Ok(Detected { stamp: scan.stamp, frame_id: scan.frame_id, cylinders })
+}
+
+/// One record of a chunk, as the main thread needs it.
+enum Item {
+    Schema(SchemaRecord),
+    Channel(Channel),
+    /// A message on a LaserScan channel, already decoded and detected.
+    Scan(MessageHeader, Result<Detected, String>),
+    /// A message the main thread decodes: other kinds posefix reads, or a channel the worker
+    /// did not know yet.
+    Raw(MessageHeader, Vec<u8>),
+}
+
+/// A chunk as a worker returns it.
+struct ChunkDone {
+    /// The chunk record, to be copied through as it is.
+    body: Vec<u8>,
+    offset: u64,
+    result: Result<(ChunkHeader, ChunkMessageIndex, Vec<Item>)>,
+}
+
+/// Worker: decompress, parse, decode and detect.
+fn process_chunk(body: &[u8], catalog: &Catalog, params: &DetectParams) -> Result<(ChunkHeader, ChunkMessageIndex, Vec<Item>)> {
+    let Record::Chunk { header, data } = mcap::parse_record(op::CHUNK, body)? else {
+        unreachable!("a chunk opcode parses as a chunk");
+    };
+    let content = chunk::decompress(&header, &data)?;
+    let parsed = chunk::parse(&content)?;
+    let mut local_schemas = HashMap::new();
+    let mut local_channels = HashMap::new();
+    let mut items = Vec::new();
+    for record in parsed.records {
+        match record {
+            Record::Schema { header, data } => {
+                let s = SchemaRecord { id: header.id, name: header.name, encoding: header.encoding, data: data.into_owned() };
+                local_schemas.insert(s.id, Catalog::schema_kind(&s));
+                items.push(Item::Schema(s));
+            }
+            Record::Channel(c) => {
+                local_channels.insert(c.id, catalog.channel_kind(&local_schemas, &c));
+                items.push(Item::Channel(c));
+            }
+            Record::Message { header: h, data } => {
+                match local_channels.get(&h.channel_id).or_else(|| catalog.channels.get(&h.channel_id)) {
+                    Some(Some(MessageKind::LaserScan)) => items.push(Item::Scan(h, detect_scan(&data, params))),
+                    Some(Some(_)) | None => items.push(Item::Raw(h, data.into_owned())),
+                    Some(None) => {}
+                }
+            }
+            _ => {}
+        }
+    }
+    let header = ChunkHeader { compressed_size: header.compressed_size, ..header };
+    Ok((header, parsed.index, items))
+}
+
+/// A record in the order the main thread handles them.
+enum Pending {
+    Loose { opcode: u8, body: Vec<u8>, offset: u64 },
+    Chunk(Receiver<ChunkDone>),
+}
+
+/// The main thread's state.
+struct Run<'a> {
+    config: &'a RunConfig,
+    pool: &'a rayon::ThreadPool,
+    output: &'a Path,
+    peek: Option<SummaryPeek>,
+    sink: Option<Sink>,
+    summary: Summary,
+    catalog: Arc<Catalog>,
+    schemas: HashMap<u16, SchemaRecord>,
+    seen_channels: HashSet<u16>,
+    roles: HashMap<u16, Role>,
     scan_topic: Option<String>,
     odom_topic: Option<String>,
     wheel_topic: Option<String>,
+    tf_channel: Option<u16>,
+    landmarks: Option<Vec<Point>>,
+    stream: Stream,
+    tracker: Option<Tracker>,
+    initial_map_from_odom: Pose2,
+    outputs: Option<OutputChannels>,
+    positions: Vec<TrackedPosition>,
+    profile: String,
+}
+
+/// Ids of the channels posefix writes, created with the first result.
+struct OutputChannels {
+    pose: u16,
+    tf: u16,
+    alignment: u16,
+    sequence: u32,
 }
 
 /// Runs posefix on one log: reads `source`, writes `output`, returns the summary.
-pub fn run(
+pub fn run(config: &RunConfig, landmarks: Option<LandmarkMap>, source: &mut Source, output: &Path) -> Result<Summary> {
+    run_with(config, landmarks, None, source, output)
+}
+
+/// [`run`], with what the input's summary says up front (ids in use, the landmark attachment).
+pub fn run_with(
     config: &RunConfig,
     landmarks: Option<LandmarkMap>,
+    peek: Option<SummaryPeek>,
     source: &mut Source,
     output: &Path,
 ) -> Result<Summary> {
     let started = std::time::Instant::now();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(config.threads)
-        .build()
-        .context("cannot start worker threads")?;
-    let mut summary = Summary::new(source.name(), &output.display().to_string());
-
-    let mut sink: Option<Sink> = None;
-    let mut g = Gathered::default();
-    let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
-    let mut roles: HashMap<u16, Role> = HashMap::new();
-    let mut seen_channels: HashSet<u16> = HashSet::new();
-    let mut pending: Vec<PendingScan> = Vec::new();
-    let mut scan_count = 0usize;
-    let detect_params = config.detect_params();
-
-    let flush = |pending: &mut Vec<PendingScan>, g: &mut Gathered, summary: &mut Summary| {
-        let decoded: Vec<Result<Observation, String>> = pool.install(|| {
-            pending
-                .par_iter()
-                .map(|p| {
-                    let scan = fam::decode_scan(&p.data).map_err(|e| e.to_string())?;
-                    let cylinders = detect(&scan.ranges, &scan.beams, &detect_params);
-                    Ok(Observation {
-                        ordinal: p.ordinal,
-                        log_time: p.header.log_time,
-                        publish_time: p.header.publish_time,
-                        stamp: scan.stamp,
-                        frame_id: scan.frame_id,
-                        cylinders,
-                    })
-                })
-                .collect()
-        });
-        for (p, d) in pending.iter().zip(decoded) {
-            match d {
-                Ok(o) => g.observations.push(o),
-                Err(e) => summary.skip_record(
-                    Counter::BadScan,
-                    format!(
-                        "scan {} at log time {}: {e}",
-                        p.ordinal,
-                        crate::summary::seconds(p.header.log_time)
-                    ),
-                ),
-            }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(config.threads).build().context("cannot start worker threads")?;
+    let max_in_flight = 2 * pool.current_num_threads() + 2;
+    let mut run = Run::new(config, &pool, output, peek, source.name());
+    run.landmarks = landmarks.map(|l| points_of(&l));
+    if run.landmarks.is_none() {
+        if let Some(bytes) = run.peek.as_mut().and_then(|p| p.attachment.take()) {
+            run.landmarks = Some(points_of(&parse_landmarks_attachment(&bytes)?));
         }
-        pending.clear();
-    };
-
-    source.for_each_record(|record| {
-        match &record {
-            Record::Header(h) => {
-                g.profile = h.profile.clone();
-                g.had_header = true;
-                sink = Some(Sink::create(output, &h.profile)?);
-                return Ok(());
-            }
-            Record::Schema { header, data } => {
-                schemas.insert(
-                    header.id,
-                    (header.name.clone(), header.encoding.clone(), data.to_vec()),
-                );
-            }
-            // a channel may be repeated in the summary section: decide once
-            Record::Channel(c) if seen_channels.insert(c.id) => {
-                if let Some(role) = choose_role(config, &mut g, c, &schemas, &mut summary) {
-                    roles.insert(c.id, role);
-                }
-            }
-            Record::Message { header, data } => {
-                if let Some(&role) = roles.get(&header.channel_id) {
-                    if role == Role::Scan {
-                        pending.push(PendingScan {
-                            ordinal: scan_count,
-                            header: *header,
-                            data: data.to_vec(),
-                        });
-                        scan_count += 1;
-                        if pending.len() == BATCH {
-                            flush(&mut pending, &mut g, &mut summary);
-                        }
-                    } else {
-                        gather(config, role, header, data, &mut g, &mut summary);
-                    }
-                }
-            }
-            Record::Attachment { header, data, .. } if header.name == LANDMARKS_ATTACHMENT => {
-                g.landmarks_attachment = Some((header.name.clone(), data.to_vec()));
-            }
-            _ => {}
-        }
-        let sink = sink
-            .as_mut()
-            .context("the input has no MCAP header record")?;
-        sink.copy(&record)
-    })?;
-    flush(&mut pending, &mut g, &mut summary);
-    let mut sink = sink.context("the input has no MCAP header record")?;
-
-    let results = correct_all(config, landmarks, &pool, &mut g, &mut summary)?;
-    if let Some(results) = &results {
-        write_outputs(config, &mut sink, g.tf_channel, results)?;
-        summary.add_results(results, &g.truth, config.max_odom_gap_ns());
     }
-    let written = sink.finish()?;
-    summary.messages_written = written.messages;
-    summary.written = Some(written);
-    summary.profile = g.profile;
-    summary.scans = scan_count;
-    summary.scan_topic = g.scan_topic;
-    summary.odometry_topic = g.odom_topic.or(g.wheel_topic);
+
+    let detect_params = config.detect_params();
+    let mut queue: VecDeque<Pending> = VecDeque::new();
+    let stopped = source.for_each_raw(|opcode, body, offset| {
+        match opcode {
+            op::CHUNK => {
+                let (tx, rx) = sync_channel(1);
+                let body = body.to_vec();
+                let catalog = Arc::clone(&run.catalog);
+                pool.spawn(move || {
+                    let result = process_chunk(&body, &catalog, &detect_params);
+                    let _ = tx.send(ChunkDone { body, offset, result });
+                });
+                queue.push_back(Pending::Chunk(rx));
+            }
+            // indexes, statistics and framing are rebuilt for the new file
+            op::MESSAGE_INDEX
+            | op::CHUNK_INDEX
+            | op::ATTACHMENT_INDEX
+            | op::METADATA_INDEX
+            | op::STATISTICS
+            | op::SUMMARY_OFFSET
+            | op::DATA_END
+            | op::FOOTER => {}
+            _ => queue.push_back(Pending::Loose { opcode, body: body.to_vec(), offset }),
+        }
+        while queue.len() > max_in_flight {
+            let next = queue.pop_front().expect("a queued record");
+            run.handle(next)?;
+        }
+        Ok(())
+    })?;
+    while let Some(next) = queue.pop_front() {
+        run.handle(next)?;
+    }
+    if let Some(why) = stopped {
+        if run.sink.is_none() {
+            bail!("{why}");
+        }
+        run.summary.warn(format!("{why}; the output holds everything before it"));
+    }
+    let mut summary = run.finish()?;
     summary.elapsed_s = started.elapsed().as_secs_f64();
     Ok(summary)
 }
 
-/// Decides what a channel is used for, by its schema and topic and the config.
-fn choose_role(
-    config: &RunConfig,
-    g: &mut Gathered,
-    c: &mcap::records::Channel,
-    schemas: &HashMap<u16, (String, String, Vec<u8>)>,
-    summary: &mut Summary,
-) -> Option<Role> {
-    let (name, encoding, data) = schemas.get(&c.schema_id)?;
-    let kind = fam::kind_of(name, encoding, &c.message_encoding)?;
-    let topic = c.topic.as_str();
-    let wanted = |explicit: &Option<String>, taken: bool| match explicit {
-        Some(t) => t == topic,
-        None => !taken,
-    };
-    let role = match kind {
-        MessageKind::LaserScan if wanted(&config.scan_topic, g.scan_topic.is_some()) => Role::Scan,
-        MessageKind::LaserScan => {
-            if config.scan_topic.is_none() {
-                summary.warn(format!("LaserScan channel {topic} not used (scans come from {}); choose with --scan-topic", g.scan_topic.as_deref().unwrap_or("?")));
-            }
-            return None;
-        }
-        MessageKind::Odometry if wanted(&config.odom_topic, g.odom_topic.is_some()) => {
-            Role::Odometry
-        }
-        MessageKind::JointState if wanted(&config.odom_topic, g.wheel_topic.is_some()) => {
-            Role::Wheels
-        }
-        MessageKind::PoseWithCovarianceStamped if topic == "/initialpose" => Role::InitialPose,
-        MessageKind::PointStamped | MessageKind::PoseStamped
-            if config.truth_topic.as_deref().unwrap_or("/ground_truth") == topic =>
-        {
-            Role::Truth(kind)
-        }
-        MessageKind::TfMessage if topic == fam::TF_CHANNEL.topic => {
-            g.tf_channel.get_or_insert(c.id);
-            return None;
-        }
-        _ => return None,
-    };
-    if let Err(e) = fam::check_definition(kind, data) {
-        summary.warn(format!("channel {topic}: {e}; its messages are not used"));
-        return None;
-    }
-    match role {
-        Role::Scan => g.scan_topic = Some(topic.into()),
-        Role::Odometry => g.odom_topic = Some(topic.into()),
-        Role::Wheels => g.wheel_topic = Some(topic.into()),
-        _ => {}
-    }
-    Some(role)
+fn points_of(map: &LandmarkMap) -> Vec<Point> {
+    map.landmarks.iter().map(|l| Point::new(l.x, l.y)).collect()
 }
 
-/// Decodes one non-scan message of interest into the gathered inputs.
-fn gather(
-    config: &RunConfig,
-    role: Role,
-    header: &MessageHeader,
-    data: &[u8],
-    g: &mut Gathered,
-    summary: &mut Summary,
-) {
-    let at = crate::summary::seconds(header.log_time);
-    match role {
-        Role::Odometry => match fam::decode_odometry(data) {
-            Ok(o) => g.odometry.push(o),
-            Err(e) => summary.skip_record(
-                Counter::BadOdometry,
-                format!("odometry at log time {at}: {e}"),
-            ),
-        },
-        Role::Wheels => match fam::decode_wheels(data, &config.left_joint, &config.right_joint) {
-            Ok(w) => g.wheels.push(w),
-            Err(e) => summary.skip_record(
-                Counter::BadOdometry,
-                format!("joint state at log time {at}: {e}"),
-            ),
-        },
-        Role::InitialPose if g.initial_pose.is_none() => {
-            match fam::decode_pose_with_covariance(data) {
-                Ok(p) => g.initial_pose = Some(p),
-                Err(e) => summary.skip_record(
-                    Counter::BadOther,
-                    format!("initial pose at log time {at}: {e}"),
-                ),
-            }
-        }
-        Role::Truth(kind) => match fam::decode_truth(kind, data) {
-            Ok(t) => g.truth.push(t),
-            Err(e) => summary.skip_record(
-                Counter::BadOther,
-                format!("ground truth at log time {at}: {e}"),
-            ),
-        },
-        Role::InitialPose | Role::Scan => {}
-    }
+fn parse_landmarks_attachment(data: &[u8]) -> Result<LandmarkMap> {
+    let source = format!("<attachment {LANDMARKS_ATTACHMENT}>");
+    let text = std::str::from_utf8(data).with_context(|| format!("{source} is not UTF-8 text"))?;
+    Ok(crate::landmarks::parse_json(text, &source)?)
 }
 
-/// The odometry track and the initial map→odom, then the correction of every scan.
-fn correct_all(
-    config: &RunConfig,
-    landmarks: Option<LandmarkMap>,
-    pool: &rayon::ThreadPool,
-    g: &mut Gathered,
-    summary: &mut Summary,
-) -> Result<Option<Vec<ScanResult>>> {
-    for (flag, explicit, found) in [
-        ("--scan-topic", &config.scan_topic, &g.scan_topic),
-        (
-            "--odom-topic",
-            &config.odom_topic,
-            &g.odom_topic.clone().or(g.wheel_topic.clone()),
-        ),
-    ] {
-        if let (Some(t), None) = (explicit, found) {
-            bail!("{flag} {t}: the input has no channel of that topic with a type posefix reads");
+impl<'a> Run<'a> {
+    fn new(config: &'a RunConfig, pool: &'a rayon::ThreadPool, output: &'a Path, peek: Option<SummaryPeek>, input: &str) -> Self {
+        let stream = Stream::new(StreamParams {
+            window: REORDER_WINDOW_NS,
+            max_gap: config.max_odom_gap_ns(),
+            robot: config.robot(),
+        });
+        Run {
+            config,
+            pool,
+            output,
+            peek,
+            sink: None,
+            summary: Summary::new(input, &output.display().to_string()),
+            catalog: Arc::new(Catalog::default()),
+            schemas: HashMap::new(),
+            seen_channels: HashSet::new(),
+            roles: HashMap::new(),
+            scan_topic: None,
+            odom_topic: None,
+            wheel_topic: None,
+            tf_channel: None,
+            landmarks: None,
+            stream,
+            tracker: None,
+            initial_map_from_odom: Pose2::identity(),
+            outputs: None,
+            positions: Vec::new(),
+            profile: String::new(),
         }
     }
-    if g.observations.is_empty() {
-        summary.warn(format!(
-            "no scans in the input (no {} channel{}): copied through unchanged",
-            crate::codec::ros2::LASER_SCAN,
-            config
-                .scan_topic
-                .as_ref()
-                .map(|t| format!(" on {t}"))
-                .unwrap_or_default()
-        ));
-        return Ok(None);
+
+    fn sink(&mut self) -> Result<&mut Sink> {
+        self.sink.as_mut().context("the input has no MCAP header record before its other records")
     }
-    let landmarks = match landmarks {
-        Some(l) => l,
-        None => match &g.landmarks_attachment {
-            Some((name, data)) => {
-                let text = std::str::from_utf8(data).with_context(|| format!("attachment {name} is not UTF-8 text"))?;
-                crate::landmarks::parse_json(text, &format!("<attachment {name}>"))?
+
+    fn handle(&mut self, pending: Pending) -> Result<()> {
+        match pending {
+            Pending::Loose { opcode, body, offset } => self.handle_loose(opcode, &body, offset)?,
+            Pending::Chunk(rx) => {
+                let done = rx.recv().context("a worker thread died")?;
+                self.handle_chunk(done)?;
             }
-            None => bail!(
+        }
+        self.pump(false)
+    }
+
+    fn handle_loose(&mut self, opcode: u8, body: &[u8], offset: u64) -> Result<()> {
+        let record = match mcap::parse_record(opcode, body) {
+            Ok(r) => r,
+            Err(e) => {
+                self.summary.skip_record(Counter::BadOther, format!("record with opcode 0x{opcode:02x} before byte {offset}: {e}; skipped"));
+                return Ok(());
+            }
+        };
+        match &record {
+            Record::Header(h) => {
+                self.profile = h.profile.clone();
+                let mut sink = Sink::create(self.output, &h.profile)?;
+                if let Some(p) = &self.peek {
+                    sink.reserve_ids(p.max_schema_id, p.max_channel_id);
+                }
+                self.sink = Some(sink);
+                return Ok(());
+            }
+            Record::Schema { header, data } => {
+                self.add_schema(SchemaRecord { id: header.id, name: header.name.clone(), encoding: header.encoding.clone(), data: data.to_vec() });
+            }
+            Record::Channel(c) => self.add_channel(c),
+            Record::Message { header, data } => {
+                self.sink()?.copy_record(opcode, body, &record)?;
+                self.handle_message(header, data);
+                return Ok(());
+            }
+            Record::Attachment { header, data, .. } if header.name == LANDMARKS_ATTACHMENT && self.landmarks.is_none() => {
+                self.landmarks = Some(points_of(&parse_landmarks_attachment(data)?));
+            }
+            _ => {}
+        }
+        self.sink()?.copy_record(opcode, body, &record)
+    }
+
+    fn handle_chunk(&mut self, done: ChunkDone) -> Result<()> {
+        let (header, index, items) = match done.result {
+            Ok(r) => r,
+            Err(e) => {
+                let why = format!("chunk at byte {}: {e:#}; skipped", done.offset);
+                if self.config.strict {
+                    bail!("{why}");
+                }
+                self.summary.skip_record(Counter::BadChunk, why);
+                return Ok(());
+            }
+        };
+        for item in items {
+            match item {
+                Item::Schema(s) => {
+                    self.sink()?.note_schema(s.clone())?;
+                    self.add_schema(s);
+                }
+                Item::Channel(c) => {
+                    self.sink()?.note_channel(c.clone())?;
+                    self.add_channel(&c);
+                }
+                Item::Scan(h, detected) => {
+                    if self.roles.get(&h.channel_id) == Some(&Role::Scan) {
+                        self.push_scan(&h, detected);
+                    }
+                }
+                Item::Raw(h, data) => self.handle_message(&h, &data),
+            }
+        }
+        self.stream.advance(header.message_end_time);
+        self.sink()?.copy_chunk(&header, &done.body, &index)
+    }
+
+    fn add_schema(&mut self, s: SchemaRecord) {
+        if !self.catalog.schemas.contains_key(&s.id) {
+            let kind = Catalog::schema_kind(&s);
+            Arc::make_mut(&mut self.catalog).schemas.insert(s.id, kind);
+        }
+        self.schemas.entry(s.id).or_insert(s);
+    }
+
+    /// Decides what a channel is used for (once per id: channels are repeated in summaries).
+    fn add_channel(&mut self, c: &Channel) {
+        if !self.seen_channels.insert(c.id) {
+            return;
+        }
+        let kind = self.catalog.channel_kind(&HashMap::new(), c);
+        Arc::make_mut(&mut self.catalog).channels.insert(c.id, kind);
+        if let Some(role) = self.choose_role(c) {
+            self.roles.insert(c.id, role);
+        }
+    }
+
+    fn choose_role(&mut self, c: &Channel) -> Option<Role> {
+        let schema = self.schemas.get(&c.schema_id)?;
+        let kind = fam::kind_of(&schema.name, &schema.encoding, &c.message_encoding)?;
+        let topic = c.topic.as_str();
+        let config = self.config;
+        let wanted = |explicit: &Option<String>, taken: bool| match explicit {
+            Some(t) => t == topic,
+            None => !taken,
+        };
+        let role = match kind {
+            MessageKind::LaserScan if wanted(&config.scan_topic, self.scan_topic.is_some()) => Role::Scan,
+            MessageKind::LaserScan => {
+                if config.scan_topic.is_none() {
+                    let used = self.scan_topic.as_deref().unwrap_or("?");
+                    self.summary.warn(format!("LaserScan channel {topic} not used (scans come from {used}); choose with --scan-topic"));
+                }
+                return None;
+            }
+            MessageKind::Odometry if wanted(&config.odom_topic, self.odom_topic.is_some()) => Role::Odometry,
+            MessageKind::JointState if wanted(&config.odom_topic, self.wheel_topic.is_some()) => Role::Wheels,
+            MessageKind::PoseWithCovarianceStamped if topic == "/initialpose" => Role::InitialPose,
+            MessageKind::PointStamped | MessageKind::PoseStamped
+                if config.truth_topic.as_deref().unwrap_or("/ground_truth") == topic =>
+            {
+                Role::Truth(kind)
+            }
+            MessageKind::TfMessage if topic == fam::TF_CHANNEL.topic => {
+                if fam::check_definition(kind, &schema.data).is_ok() {
+                    self.tf_channel.get_or_insert(c.id);
+                }
+                return None;
+            }
+            _ => return None,
+        };
+        if let Err(e) = fam::check_definition(kind, &schema.data) {
+            self.summary.warn(format!("channel {topic}: {e}; its messages are not used"));
+            return None;
+        }
+        match role {
+            Role::Scan => self.scan_topic = Some(topic.into()),
+            Role::Odometry => self.odom_topic = Some(topic.into()),
+            Role::Wheels => self.wheel_topic = Some(topic.into()),
+            _ => {}
+        }
+        Some(role)
+    }
+
+    fn push_scan(&mut self, h: &MessageHeader, detected: Result<Detected, String>) {
+        let ordinal = self.summary.scans;
+        self.summary.scans += 1;
+        match detected {
+            Ok(d) => self.stream.push_scan(Observation {
+                ordinal,
+                log_time: h.log_time,
+                publish_time: h.publish_time,
+                stamp: d.stamp,
+                frame_id: d.frame_id,
+                cylinders: d.cylinders,
+            }),
+            Err(e) => self.summary.skip_record(Counter::BadScan, format!("scan {ordinal} at log time {}: {e}", seconds(h.log_time))),
+        }
+    }
+
+    /// Decodes one message of a channel posefix reads.
+    fn handle_message(&mut self, h: &MessageHeader, data: &[u8]) {
+        self.stream.advance(h.log_time);
+        let Some(&role) = self.roles.get(&h.channel_id) else { return };
+        let at = seconds(h.log_time);
+        let config = self.config;
+        match role {
+            Role::Scan => {
+                let detected = detect_scan(data, &config.detect_params());
+                self.push_scan(h, detected);
+            }
+            Role::Odometry => match fam::decode_odometry(data) {
+                Ok(o) => self.stream.push_odometry(o),
+                Err(e) => self.summary.skip_record(Counter::BadOdometry, format!("odometry at log time {at}: {e}")),
+            },
+            Role::Wheels => match fam::decode_wheels(data, &config.left_joint, &config.right_joint) {
+                Ok(w) => self.stream.push_wheels(w),
+                Err(e) => self.summary.skip_record(Counter::BadOdometry, format!("joint state at log time {at}: {e}")),
+            },
+            Role::InitialPose => match fam::decode_pose_with_covariance(data) {
+                Ok(p) => {
+                    if self.tracker.is_some() && self.stream.initial_pose().is_none() {
+                        self.summary.warn(format!("initial pose at log time {at} came after the first scans were aligned: not used"));
+                    }
+                    self.stream.push_initial_pose(p);
+                }
+                Err(e) => self.summary.skip_record(Counter::BadOther, format!("initial pose at log time {at}: {e}")),
+            },
+            Role::Truth(kind) => match fam::decode_truth(kind, data) {
+                Ok(t) => self.stream.push_truth(t),
+                Err(e) => self.summary.skip_record(Counter::BadOther, format!("ground truth at log time {at}: {e}")),
+            },
+        }
+    }
+
+    /// map→odom at the start: the given initial pose of the odometry's child frame, placed at
+    /// the odometry pose of its stamp (the first odometry pose for `--initial-pose`).
+    fn start_tracker(&mut self) {
+        let initial = self.stream.initial_pose();
+        let (map_from_child, odom_from_child) = match (self.config.initial_pose, initial) {
+            (Some([x, y, yaw]), _) => (crate::geometry::pose(x, y, yaw), self.stream.first_odom()),
+            (None, Some(p)) => (p.pose, self.stream.odom_at_initial_pose()),
+            (None, None) => (Pose2::identity(), None),
+        };
+        let map_from_odom = match (self.config.initial_pose.is_some() || initial.is_some(), odom_from_child) {
+            (false, _) => Pose2::identity(),
+            (true, o) => map_from_child * o.unwrap_or_else(Pose2::identity).inverse(),
+        };
+        self.initial_map_from_odom = map_from_odom;
+        self.tracker = Some(Tracker { map_from_odom });
+    }
+
+    /// Aligns the scans the stream releases and writes their results.
+    fn pump(&mut self, end: bool) -> Result<()> {
+        if self.landmarks.is_none() && !end {
+            return Ok(()); // the map may still come as an attachment
+        }
+        let ready = self.stream.release(end);
+        if ready.is_empty() {
+            return Ok(());
+        }
+        let Some(landmarks) = self.landmarks.take() else {
+            bail!(
                 "no landmark map: give one with --landmarks FILE (JSON, CSV or the lecture's text), or attach it to the log as {LANDMARKS_ATTACHMENT}"
-            ),
-        },
-    };
-    let landmarks_map: Vec<Point> = landmarks
-        .landmarks
-        .iter()
-        .map(|l| Point::new(l.x, l.y))
-        .collect();
-
-    let track = if !g.odometry.is_empty() {
-        OdomTrack::new(std::mem::take(&mut g.odometry))
-    } else {
-        let mut wheels = std::mem::take(&mut g.wheels);
-        wheels.sort_by_key(|w| w.stamp);
-        OdomTrack::new(integrate_wheels(&wheels, &config.robot()))
-    };
-    if track.is_empty() {
-        summary.warn("no odometry in the input (nav_msgs/msg/Odometry or sensor_msgs/msg/JointState): every scan is skipped".into());
-    }
-    let map_from_odom = initial_map_from_odom(config, g.initial_pose, &track);
-
-    g.observations.sort_by_key(|o| o.stamp);
-    let gap = config.max_odom_gap_ns();
-    let align = config.align_params();
-    let odom: Vec<Result<Pose2, OdomMiss>> = g
-        .observations
-        .iter()
-        .map(|o| track.at(o.stamp, gap))
-        .collect();
-    let cylinders: Vec<Vec<Point>> = g
-        .observations
-        .iter()
-        .map(|o| o.cylinders.iter().map(|c| c.cyl_laser).collect())
-        .collect();
-    let input = |i: usize, odom_from_child: Pose2| ScanInput {
-        odom_from_child,
-        child_from_laser: Pose2::identity(),
-        cyl_laser: &cylinders[i],
-    };
-    let outcome = |corrected, odom_from_child: Pose2| ScanOutcome::Aligned {
-        corrected,
-        odometry: map_from_odom * odom_from_child,
-    };
-    let outcomes: Vec<ScanOutcome> = match config.mode {
-        Mode::Track => {
-            let mut tracker = Tracker { map_from_odom };
-            odom.iter()
-                .enumerate()
-                .map(|(i, o)| match o {
-                    Ok(p) => outcome(tracker.step(&input(i, *p), &landmarks_map, &align), *p),
-                    Err(_) => ScanOutcome::NoOdometry,
-                })
-                .collect()
-        }
-        Mode::Estimate => pool.install(|| {
-            odom.par_iter()
-                .enumerate()
-                .map(|(i, o)| match o {
-                    Ok(p) => outcome(
-                        correct_scan(&map_from_odom, &input(i, *p), &landmarks_map, &align),
-                        *p,
-                    ),
-                    Err(_) => ScanOutcome::NoOdometry,
-                })
-                .collect()
-        }),
-    };
-    let observations = std::mem::take(&mut g.observations);
-    for (o, miss) in observations.iter().zip(&odom) {
-        if let Err(miss) = miss {
-            let (counter, why) = match miss {
-                OdomMiss::OutOfRange => (
-                    Counter::NoOdometryAround,
-                    "before the first or after the last odometry message",
-                ),
-                OdomMiss::Gap => (
-                    Counter::OdometryGap,
-                    "inside a gap of the odometry longer than max_odom_gap",
-                ),
-            };
-            summary.skip_record(
-                counter,
-                format!(
-                    "scan {} at stamp {}: skipped, {why}",
-                    o.ordinal,
-                    crate::summary::seconds(o.stamp)
-                ),
             );
+        };
+        if self.tracker.is_none() {
+            self.start_tracker();
         }
+        let results = self.align(ready, &landmarks);
+        self.landmarks = Some(landmarks);
+        for r in results {
+            self.write_result(&r)?;
+        }
+        Ok(())
     }
-    Ok(Some(
-        observations
+
+    fn align(&mut self, ready: Vec<Ready>, landmarks: &[Point]) -> Vec<ScanResult> {
+        let align = self.config.align_params();
+        let start = self.initial_map_from_odom;
+        let cylinders = |r: &Ready| -> Vec<Point> { r.observation.cylinders.iter().map(|c| c.cyl_laser).collect() };
+        let one = |map_from_odom: &Pose2, r: &Ready| -> Option<(Corrected, Pose2)> {
+            let odom_from_child = r.odom_from_child.ok()?;
+            let cyl = cylinders(r);
+            let input = ScanInput { odom_from_child, child_from_laser: Pose2::identity(), cyl_laser: &cyl };
+            Some((correct_scan(map_from_odom, &input, landmarks, &align), start * odom_from_child))
+        };
+        let outcomes: Vec<Option<(Corrected, Pose2)>> = match self.config.mode {
+            Mode::Track => {
+                let tracker = self.tracker.as_mut().expect("started");
+                ready
+                    .iter()
+                    .map(|r| {
+                        let out = one(&tracker.map_from_odom, r);
+                        if let Some((c, _)) = &out {
+                            tracker.map_from_odom = c.map_from_odom;
+                        }
+                        out
+                    })
+                    .collect()
+            }
+            Mode::Estimate => self.pool.install(|| {
+                ready.par_iter().with_min_len(ESTIMATE_BATCH / 8).map(|r| one(&start, r)).collect()
+            }),
+        };
+        ready
             .into_iter()
             .zip(outcomes)
-            .map(|(observation, outcome)| ScanResult {
-                observation,
-                outcome,
+            .map(|(r, out)| {
+                let outcome = match (out, r.odom_from_child) {
+                    (Some((corrected, odometry)), _) => ScanOutcome::Aligned { corrected, odometry },
+                    (None, Err(miss)) => ScanOutcome::NoOdometry(miss),
+                    (None, Ok(_)) => unreachable!("aligned whenever there is odometry"),
+                };
+                ScanResult { observation: r.observation, outcome }
             })
-            .collect(),
-    ))
-}
+            .collect()
+    }
 
-/// map→odom at the start: the given initial pose of the odometry's child frame, placed at the
-/// odometry pose of its stamp (the first odometry pose for `--initial-pose`).
-fn initial_map_from_odom(
-    config: &RunConfig,
-    initial: Option<StampedPose>,
-    track: &OdomTrack,
-) -> Pose2 {
-    let (map_from_child, stamp) = match (config.initial_pose, initial) {
-        (Some([x, y, yaw]), _) => (crate::geometry::pose(x, y, yaw), None),
-        (None, Some(p)) => (p.pose, Some(p.stamp)),
-        (None, None) => return Pose2::identity(),
-    };
-    let odom_from_child = match stamp {
-        Some(s) => track.at_clamped(s),
-        None => track.first().map(|f| f.odom_from_child),
-    };
-    map_from_child * odom_from_child.unwrap_or_else(Pose2::identity).inverse()
-}
-
-/// Writes the new channels: pose, map→odom and diagnostics for every aligned scan.
-fn write_outputs(
-    config: &RunConfig,
-    sink: &mut Sink,
-    tf_channel: Option<u16>,
-    results: &[ScanResult],
-) -> Result<()> {
-    let metadata = crate::codec::ros2::ros2_channel_metadata();
-    let channel = |sink: &mut Sink, c: &fam::OutputChannel| -> Result<u16> {
-        let definition = crate::codec::ros2::definition(c.schema_name)
-            .expect("posefix's own schemas are embedded");
-        let schema = sink.add_schema(
-            c.schema_name,
-            crate::codec::ros2::SCHEMA_ENCODING,
-            definition.as_bytes(),
-        )?;
-        sink.add_channel(
-            schema,
-            c.topic,
-            crate::codec::ros2::MESSAGE_ENCODING,
-            &metadata,
-        )
-    };
-    let pose_id = channel(sink, &fam::POSE_CHANNEL)?;
-    let tf_id = match tf_channel {
-        Some(id) => id,
-        None => channel(sink, &fam::TF_CHANNEL)?,
-    };
-    let alignment_id = channel(sink, &fam::ALIGNMENT_CHANNEL)?;
-    let frames = fam::Frames {
-        map: &config.map_frame,
-        odom: &config.odom_frame,
-    };
-    let mut sequence = 0u32;
-    for r in results {
-        let ScanOutcome::Aligned { corrected, .. } = &r.outcome else {
-            continue;
-        };
-        sequence += 1;
+    fn write_result(&mut self, r: &ScanResult) -> Result<()> {
         let o = &r.observation;
+        let corrected = match &r.outcome {
+            ScanOutcome::Aligned { corrected, odometry } => {
+                self.summary.tally(corrected);
+                self.positions.push(TrackedPosition {
+                    stamp: o.stamp,
+                    corrected: Point::from(corrected.map_from_child.translation.vector),
+                    odometry: Point::from(odometry.translation.vector),
+                });
+                corrected
+            }
+            ScanOutcome::NoOdometry(miss) => {
+                let (counter, why) = match miss {
+                    OdomMiss::OutOfRange => (Counter::NoOdometryAround, "before the first or after the last odometry message"),
+                    OdomMiss::Gap => (Counter::OdometryGap, "inside a gap of the odometry longer than max_odom_gap"),
+                };
+                self.summary.skip_record(counter, format!("scan {} at stamp {}: skipped, {why}", o.ordinal, seconds(o.stamp)));
+                return Ok(());
+            }
+        };
+        let config = self.config;
+        if self.outputs.is_none() {
+            let tf = self.tf_channel;
+            let sink = self.sink()?;
+            self.outputs = Some(create_output_channels(sink, tf)?);
+        }
+        let frames = fam::Frames { map: &config.map_frame, odom: &config.odom_frame };
         let messages = [
-            (
-                pose_id,
-                fam::encode_pose(o.stamp, corrected, config.similarity, &frames),
-            ),
-            (tf_id, fam::encode_tf(o.stamp, corrected, &frames)),
-            (
-                alignment_id,
-                fam::encode_alignment(o.stamp, frames.map, corrected),
-            ),
+            fam::encode_pose(o.stamp, corrected, config.similarity, &frames),
+            fam::encode_tf(o.stamp, corrected, &frames),
+            fam::encode_alignment(o.stamp, frames.map, corrected),
         ];
-        for (channel_id, data) in messages {
-            let header = MessageHeader {
-                channel_id,
-                sequence,
-                log_time: o.log_time,
-                publish_time: o.log_time,
-            };
+        let out = self.outputs.as_mut().expect("created");
+        out.sequence += 1;
+        let (ids, sequence) = ([out.pose, out.tf, out.alignment], out.sequence);
+        let sink = self.sink.as_mut().expect("a sink before any message");
+        for (channel_id, data) in ids.into_iter().zip(messages) {
+            let header = MessageHeader { channel_id, sequence, log_time: o.log_time, publish_time: o.log_time };
             sink.write(&header, &data)?;
         }
+        Ok(())
     }
-    Ok(())
+
+    fn finish(mut self) -> Result<Summary> {
+        self.pump(true)?;
+        let mut summary = std::mem::take(&mut self.summary);
+        for (flag, explicit, found) in [
+            ("--scan-topic", &self.config.scan_topic, &self.scan_topic),
+            ("--odom-topic", &self.config.odom_topic, &self.odom_topic.clone().or(self.wheel_topic.clone())),
+        ] {
+            if let (Some(t), None) = (explicit, found) {
+                bail!("{flag} {t}: the input has no channel of that topic with a type posefix reads");
+            }
+        }
+        if summary.scans == 0 {
+            summary.warn(format!(
+                "no scans in the input (no {} channel{}): copied through unchanged",
+                crate::codec::ros2::LASER_SCAN,
+                self.config.scan_topic.as_ref().map(|t| format!(" on {t}")).unwrap_or_default()
+            ));
+        } else if self.odom_topic.is_none() && self.wheel_topic.is_none() {
+            summary.warn("no odometry in the input (nav_msgs/msg/Odometry or sensor_msgs/msg/JointState): every scan is skipped".into());
+        }
+        if self.stream.late_samples > 0 {
+            let n = self.stream.late_samples;
+            let why = format!(
+                "{n} odometry or truth samples arrived more than {} s after later ones: not used",
+                REORDER_WINDOW_NS / 1_000_000_000
+            );
+            summary.skip_many(Counter::LateSample, n, why);
+        }
+        summary.add_truth_errors(&self.positions, self.stream.truth(), self.config.max_odom_gap_ns());
+        let sink = self.sink.take().context("the input has no MCAP header record")?;
+        let written = sink.finish()?;
+        summary.messages_written = written.messages;
+        summary.written = Some(written);
+        summary.profile = self.profile;
+        summary.scan_topic = self.scan_topic;
+        summary.odometry_topic = self.odom_topic.or(self.wheel_topic);
+        summary.truth_topic = self.config.truth_topic.clone();
+        Ok(summary)
+    }
+}
+
+/// Adds posefix's channels: pose, map→odom (on the input's `/tf` when it has one) and
+/// diagnostics.
+fn create_output_channels(sink: &mut Sink, tf_channel: Option<u16>) -> Result<OutputChannels> {
+    let metadata = crate::codec::ros2::ros2_channel_metadata();
+    let mut channel = |c: &fam::OutputChannel| -> Result<u16> {
+        let definition = crate::codec::ros2::definition(c.schema_name).expect("posefix's own schemas are embedded");
+        let schema = sink.add_schema(c.schema_name, crate::codec::ros2::SCHEMA_ENCODING, definition.as_bytes())?;
+        sink.add_channel(schema, c.topic, crate::codec::ros2::MESSAGE_ENCODING, &metadata)
+    };
+    let pose = channel(&fam::POSE_CHANNEL)?;
+    let tf = match tf_channel {
+        Some(id) => id,
+        None => channel(&fam::TF_CHANNEL)?,
+    };
+    let alignment = channel(&fam::ALIGNMENT_CHANNEL)?;
+    Ok(OutputChannels { pose, tf, alignment, sequence: 0 })
 }

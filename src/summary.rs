@@ -3,8 +3,9 @@
 //! end, and written as JSON with `--summary`.
 
 use crate::correct::Corrected;
+use crate::geometry::Point;
 use crate::io::sink::Written;
-use crate::model::{ScanOutcome, ScanResult, TruthSample};
+use crate::model::TruthSample;
 use crate::odometry::{OdomSample, OdomTrack};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -24,6 +25,10 @@ pub enum Counter {
     NoOdometryAround,
     /// A scan inside a gap of the odometry longer than `max_odom_gap`.
     OdometryGap,
+    /// A chunk that does not decompress or whose CRC fails.
+    BadChunk,
+    /// An odometry or ground-truth sample that arrived later than the out-of-order window.
+    LateSample,
 }
 
 impl Counter {
@@ -34,8 +39,18 @@ impl Counter {
             Counter::BadOther => "bad_other",
             Counter::NoOdometryAround => "no_odometry_around",
             Counter::OdometryGap => "odometry_gap",
+            Counter::BadChunk => "bad_chunk",
+            Counter::LateSample => "late_sample",
         }
     }
+}
+
+/// The map position of one scan's pose, corrected and from the odometry alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackedPosition {
+    pub stamp: u64,
+    pub corrected: Point,
+    pub odometry: Point,
 }
 
 /// Position error statistics against the ground truth, metres.
@@ -120,6 +135,12 @@ impl Summary {
         }
     }
 
+    /// Counts `n` skipped records of one kind with one message.
+    pub fn skip_many(&mut self, counter: Counter, n: u64, message: String) {
+        *self.skipped.entry(counter.name()).or_insert(0) += n;
+        self.warnings.push(message);
+    }
+
     pub fn warn(&mut self, message: String) {
         self.warnings.push(message);
     }
@@ -129,49 +150,39 @@ impl Summary {
         !self.warnings.is_empty() || self.skipped.values().any(|&n| n > 0)
     }
 
-    /// Tallies the per-scan results and the error against the truth.
-    pub fn add_results(&mut self, results: &[ScanResult], truth: &[TruthSample], max_gap_ns: u64) {
+    /// Tallies one aligned scan.
+    pub fn tally(&mut self, corrected: &Corrected) {
+        let a = &corrected.alignment;
+        if a.transform.is_ok() {
+            self.scans_corrected += 1;
+            // running mean
+            self.mean_residual += (a.residual_rms - self.mean_residual) / self.scans_corrected as f64;
+        } else {
+            self.scans_uncorrected += 1;
+        }
+        if self.pairs_histogram.len() <= a.pairs {
+            self.pairs_histogram.resize(a.pairs + 1, 0);
+        }
+        self.pairs_histogram[a.pairs] += 1;
+    }
+
+    /// The error of the corrected and the odometry-only positions against the ground truth,
+    /// matched by stamp: exact when a truth sample has the stamp, else interpolated between the
+    /// two around it when they are at most `max_gap_ns` apart.
+    pub fn add_truth_errors(&mut self, positions: &[TrackedPosition], truth: &[TruthSample], max_gap_ns: u64) {
         let truth_track = OdomTrack::new(
             truth
                 .iter()
-                .map(|t| OdomSample {
-                    stamp: t.stamp,
-                    odom_from_child: crate::geometry::pose(t.position.x, t.position.y, 0.0),
-                })
+                .map(|t| OdomSample { stamp: t.stamp, odom_from_child: crate::geometry::pose(t.position.x, t.position.y, 0.0) })
                 .collect(),
         );
         let (mut err_corr, mut err_odom) = (Vec::new(), Vec::new());
-        let mut residual_sum = 0.0;
-        for r in results {
-            let ScanOutcome::Aligned {
-                corrected,
-                odometry,
-            } = &r.outcome
-            else {
-                continue;
-            };
-            let Corrected {
-                alignment,
-                map_from_child,
-                ..
-            } = corrected;
-            if alignment.transform.is_ok() {
-                self.scans_corrected += 1;
-                residual_sum += alignment.residual_rms;
-            } else {
-                self.scans_uncorrected += 1;
+        for p in positions {
+            if let Ok(t) = truth_track.at(p.stamp, max_gap_ns) {
+                let t = Point::from(t.translation.vector);
+                err_corr.push((p.corrected - t).norm());
+                err_odom.push((p.odometry - t).norm());
             }
-            if self.pairs_histogram.len() <= alignment.pairs {
-                self.pairs_histogram.resize(alignment.pairs + 1, 0);
-            }
-            self.pairs_histogram[alignment.pairs] += 1;
-            if let Ok(t) = truth_track.at(r.observation.stamp, max_gap_ns) {
-                err_corr.push((map_from_child.translation.vector - t.translation.vector).norm());
-                err_odom.push((odometry.translation.vector - t.translation.vector).norm());
-            }
-        }
-        if self.scans_corrected > 0 {
-            self.mean_residual = residual_sum / self.scans_corrected as f64;
         }
         self.error_corrected = ErrorStats::of(&err_corr);
         self.error_odometry = ErrorStats::of(&err_odom);
@@ -199,8 +210,10 @@ impl Summary {
             .enumerate()
             .map(|(k, n)| format!("{k}:{n}"))
             .collect();
-        let _ = writeln!(s, "  pairs per scan: {}", hist.join(" "));
-        let _ = writeln!(s, "  mean residual: {:.1} mm", self.mean_residual * 1e3);
+        if !hist.is_empty() {
+            let _ = writeln!(s, "  pairs per scan: {}", hist.join(" "));
+            let _ = writeln!(s, "  mean residual: {:.1} mm", self.mean_residual * 1e3);
+        }
         for (label, stats) in [
             ("corrected", &self.error_corrected),
             ("odometry alone", &self.error_odometry),

@@ -1,7 +1,9 @@
 //! One file per subcommand, each a thin adapter from [`crate::cli`] to the engine; [`dispatch`]
 //! is the one `match`.
 
+mod eval;
 mod import;
+mod plot;
 mod run;
 
 use crate::cli::{Command, ImportFormat};
@@ -21,5 +23,7 @@ pub fn dispatch(command: Command) -> anyhow::Result<Outcome> {
         Command::Import {
             format: ImportFormat::Lego(args),
         } => import::lego(args),
+        Command::Eval(args) => eval::eval(args),
+        Command::Plot(args) => plot::plot(args),
     }
 }

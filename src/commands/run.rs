@@ -3,7 +3,7 @@
 use super::Outcome;
 use crate::cli::RunArgs;
 use crate::config::RunConfig;
-use crate::io::source::Source;
+use crate::io::source::{peek_summary, Source};
 use anyhow::{bail, Context, Result};
 use std::path::Path;
 
@@ -39,6 +39,9 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
     if args.similarity {
         c.similarity = true;
     }
+    if args.strict {
+        c.strict = true;
+    }
     let origin = args
         .config
         .as_ref()
@@ -57,7 +60,12 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
     };
     refuse_overwriting_input(&args.input, &args.output)?;
     let mut source = Source::open(&args.input)?;
-    let summary = crate::pipeline::run(&config, landmarks, &mut source, &args.output)?;
+    let peek = if args.input == Path::new("-") {
+        None
+    } else {
+        peek_summary(&args.input, crate::pipeline::LANDMARKS_ATTACHMENT)
+    };
+    let summary = crate::pipeline::run_with(&config, landmarks, peek, &mut source, &args.output)?;
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)? + "\n";
         std::fs::write(path, json)

@@ -1,124 +1,120 @@
-//! Writing the output MCAP: every input record copied through with its ids and times, plus the
-//! channels posefix adds. Chunked, indexed, zstd, with statistics. The file is written under a
-//! temporary name in the output's folder and renamed into place only when complete.
+//! The output log: a file written under a temporary name in its folder and renamed into place
+//! only when complete, or stdout (`-`, never a terminal). Input chunks are copied through as
+//! they are; posefix's own messages go into chunks of their own (see [`super::mcap_writer`]).
 
-use anyhow::{Context, Result};
-use mcap::records::{MessageHeader, Metadata, Record};
-use mcap::write::PrivateRecordOptions;
-use mcap::{Attachment, WriteOptions, Writer};
+use super::mcap_writer::{ChunkMessageIndex, McapWriter, SchemaRecord};
+use anyhow::{bail, Context, Result};
+use mcap::records::{Channel, ChunkHeader, MessageHeader, Record};
+use mcap::Attachment;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 /// Counts of what went into the output.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
 pub struct Written {
     pub messages: u64,
-    pub attachments: u64,
-    pub metadata: u64,
+    pub chunks: u32,
+    pub attachments: u32,
+    pub metadata: u32,
+}
+
+/// Where the bytes go.
+enum Target {
+    File { tmp: PathBuf, dest: PathBuf },
+    Stdout,
 }
 
 /// The output log.
 pub struct Sink {
-    writer: Option<Writer<BufWriter<File>>>,
-    tmp: PathBuf,
-    dest: PathBuf,
-    max_schema_id: u16,
-    max_channel_id: u16,
-    pub written: Written,
+    writer: Option<McapWriter<Box<dyn Write + Send>>>,
+    target: Target,
+    /// Ids posefix's own schemas and channels start after (the input's largest, when known
+    /// before any of ours is added).
+    reserved_schema_id: u16,
+    reserved_channel_id: u16,
 }
 
 impl Sink {
-    /// Starts an output at `dest` with the given MCAP profile (`ros2` for rosbag2 logs).
+    /// Starts an output at `dest` (`-` for stdout) with the given MCAP profile.
     pub fn create(dest: &Path, profile: &str) -> Result<Sink> {
-        let dir = match dest.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
+        let (out, target): (Box<dyn Write + Send>, Target) = if dest == Path::new("-") {
+            if std::io::stdout().is_terminal() {
+                bail!("refusing to write binary MCAP to a terminal: redirect stdout or give -o FILE");
+            }
+            (Box::new(BufWriter::with_capacity(1 << 20, std::io::stdout())), Target::Stdout)
+        } else {
+            let dir = match dest.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            let name = dest.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+            let tmp = dir.join(format!(".{name}.posefix-{}.tmp", std::process::id()));
+            let file = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+            (Box::new(BufWriter::with_capacity(1 << 20, file)), Target::File { tmp, dest: dest.to_path_buf() })
         };
-        let file_name = dest
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
-        let tmp = dir.join(format!(".{file_name}.posefix-{}.tmp", std::process::id()));
-        let file =
-            File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-        let options = WriteOptions::new()
-            .profile(profile)
-            .library(concat!("posefix ", env!("CARGO_PKG_VERSION")))
-            .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(4 << 20));
-        let writer = options
-            .create(BufWriter::with_capacity(1 << 20, file))
-            .context("cannot start the output MCAP")?;
-        Ok(Sink {
-            writer: Some(writer),
-            tmp,
-            dest: dest.to_path_buf(),
-            max_schema_id: 0,
-            max_channel_id: 0,
-            written: Written::default(),
-        })
+        let library = concat!("posefix ", env!("CARGO_PKG_VERSION"));
+        // from here on, dropping the sink removes the temporary file
+        let mut sink = Sink { writer: None, target, reserved_schema_id: 0, reserved_channel_id: 0 };
+        sink.writer = Some(McapWriter::new(out, profile, library)?);
+        Ok(sink)
     }
 
-    fn w(&mut self) -> &mut Writer<BufWriter<File>> {
+    fn w(&mut self) -> &mut McapWriter<Box<dyn Write + Send>> {
         self.writer.as_mut().expect("sink used after finish")
     }
 
-    /// Copies one input record. Index, summary and framing records are not copied: the writer
-    /// rebuilds them for the new file.
-    pub fn copy(&mut self, record: &Record<'_>) -> Result<()> {
-        match record {
-            Record::Schema { header, data } => {
-                self.max_schema_id = self.max_schema_id.max(header.id);
-                self.w()
-                    .add_schema_with_id(header.id, &header.name, &header.encoding, data)?;
-            }
-            Record::Channel(c) => {
-                self.max_channel_id = self.max_channel_id.max(c.id);
-                self.w().add_channel_with_id(
-                    c.id,
-                    c.schema_id,
-                    &c.topic,
-                    &c.message_encoding,
-                    &c.metadata,
-                )?;
-            }
-            Record::Message { header, data } => self.write(header, data)?,
-            Record::Attachment { header, data, .. } => {
-                self.w().attach(&Attachment {
-                    log_time: header.log_time,
-                    create_time: header.create_time,
-                    name: header.name.clone(),
-                    media_type: header.media_type.clone(),
-                    data: std::borrow::Cow::Borrowed(data),
-                })?;
-                self.written.attachments += 1;
-            }
-            Record::Metadata(m) => {
-                self.w().write_metadata(m)?;
-                self.written.metadata += 1;
-            }
-            Record::Unknown { opcode, data } if *opcode >= 0x80 => {
-                self.w().write_private_record(
-                    *opcode,
-                    data,
-                    PrivateRecordOptions::IncludeInChunks.into(),
-                )?;
-            }
-            _ => {}
+    /// Makes posefix's own ids start after these (the input's largest schema and channel ids,
+    /// when the input's summary gives them up front).
+    pub fn reserve_ids(&mut self, schema_id: u16, channel_id: u16) {
+        self.reserved_schema_id = self.reserved_schema_id.max(schema_id);
+        self.reserved_channel_id = self.reserved_channel_id.max(channel_id);
+    }
+
+    /// Registers a schema of a copied chunk for the summary.
+    pub fn note_schema(&mut self, schema: SchemaRecord) -> Result<()> {
+        let id = schema.id;
+        if !self.w().note_schema(schema) {
+            bail!("schema id {id} is defined twice with different content");
         }
         Ok(())
     }
 
+    /// Registers a channel of a copied chunk for the summary.
+    pub fn note_channel(&mut self, channel: Channel) -> Result<()> {
+        let id = channel.id;
+        if !self.w().note_channel(channel) {
+            bail!("channel id {id} is defined twice with different content");
+        }
+        Ok(())
+    }
+
+    /// Copies an input chunk record as it is, with a message index.
+    pub fn copy_chunk(&mut self, header: &ChunkHeader, body: &[u8], index: &ChunkMessageIndex) -> Result<()> {
+        self.w().copy_chunk(header, body, index)
+    }
+
+    /// Copies a record found outside chunks (schemas, channels, loose messages, attachments,
+    /// metadata, private records). Summary, index and framing records are rebuilt, not copied.
+    pub fn copy_record(&mut self, opcode: u8, body: &[u8], record: &Record<'_>) -> Result<()> {
+        match record {
+            Record::Schema { .. }
+            | Record::Channel(_)
+            | Record::Message { .. }
+            | Record::Attachment { .. }
+            | Record::Metadata(_) => self.w().copy_record(opcode, body, record),
+            Record::Unknown { opcode, .. } if *opcode >= 0x80 => self.w().copy_record(*opcode, body, record),
+            _ => Ok(()),
+        }
+    }
+
     /// Adds a schema of posefix's own, with an id after every input schema.
     pub fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16> {
-        let id = self
-            .max_schema_id
-            .checked_add(1)
-            .context("the input uses every schema id")?;
-        self.max_schema_id = id;
-        Ok(self.w().add_schema_with_id(id, name, encoding, data)?)
+        let base = self.reserved_schema_id.max(self.w().max_schema_id());
+        let id = base.checked_add(1).context("the input uses every schema id")?;
+        self.w().schema(SchemaRecord { id, name: name.into(), encoding: encoding.into(), data: data.to_vec() })?;
+        Ok(id)
     }
 
     /// Adds a channel of posefix's own, with an id after every input channel.
@@ -129,53 +125,47 @@ impl Sink {
         encoding: &str,
         metadata: &BTreeMap<String, String>,
     ) -> Result<u16> {
-        let id = self
-            .max_channel_id
-            .checked_add(1)
-            .context("the input uses every channel id")?;
-        self.max_channel_id = id;
-        Ok(self
-            .w()
-            .add_channel_with_id(id, schema_id, topic, encoding, metadata)?)
+        let base = self.reserved_channel_id.max(self.w().max_channel_id());
+        let id = base.checked_add(1).context("the input uses every channel id")?;
+        self.w().channel(Channel {
+            id,
+            schema_id,
+            topic: topic.into(),
+            message_encoding: encoding.into(),
+            metadata: metadata.clone(),
+        })?;
+        Ok(id)
     }
 
+    /// Whether an input channel id is already taken (by the input or by posefix).
+    pub fn has_channel(&self, id: u16) -> bool {
+        self.writer.as_ref().is_some_and(|w| w.has_channel(id))
+    }
+
+    /// Writes a message of posefix's own (into its own chunks).
     pub fn write(&mut self, header: &MessageHeader, data: &[u8]) -> Result<()> {
-        self.w().write_to_known_channel(header, data)?;
-        self.written.messages += 1;
-        Ok(())
+        self.w().message(header, data)
     }
 
-    pub fn attach(&mut self, attachment: &Attachment<'_>) -> Result<()> {
-        self.w().attach(attachment)?;
-        self.written.attachments += 1;
-        Ok(())
-    }
-
-    pub fn write_metadata(&mut self, metadata: &Metadata) -> Result<()> {
-        self.w().write_metadata(metadata)?;
-        self.written.metadata += 1;
-        Ok(())
+    pub fn attach(&mut self, a: &Attachment<'_>) -> Result<()> {
+        self.w().attach(a.log_time, a.create_time, &a.name, &a.media_type, &a.data)
     }
 
     /// Writes the summary and footer, then renames the file into place.
     pub fn finish(mut self) -> Result<Written> {
-        let mut writer = self.writer.take().expect("finish called twice");
-        writer.finish().context("cannot finish the output MCAP")?;
-        let file = writer
-            .into_inner()
-            .into_inner()
-            .map_err(|e| e.into_error())
-            .context("cannot flush the output")?;
-        file.sync_all().ok();
-        drop(file);
-        std::fs::rename(&self.tmp, &self.dest).with_context(|| {
-            format!(
-                "cannot move {} to {}",
-                self.tmp.display(),
-                self.dest.display()
-            )
-        })?;
-        Ok(self.written.clone())
+        let writer = self.writer.take().expect("finish called twice");
+        let (mut out, stats) = writer.finish().context("cannot finish the output MCAP")?;
+        out.flush().context("cannot flush the output")?;
+        drop(out);
+        if let Target::File { tmp, dest } = &self.target {
+            std::fs::rename(tmp, dest).with_context(|| format!("cannot move {} to {}", tmp.display(), dest.display()))?;
+        }
+        Ok(Written {
+            messages: stats.message_count,
+            chunks: stats.chunk_count,
+            attachments: stats.attachment_count,
+            metadata: stats.metadata_count,
+        })
     }
 }
 
@@ -183,7 +173,9 @@ impl Drop for Sink {
     /// An unfinished output leaves nothing behind.
     fn drop(&mut self) {
         if self.writer.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
+            if let Target::File { tmp, .. } = &self.target {
+                let _ = std::fs::remove_file(tmp);
+            }
         }
     }
 }

@@ -80,15 +80,45 @@ impl Source {
 
     /// Calls `f` with every record in file order (chunk contents in place of their chunk).
     pub fn for_each_record(&mut self, mut f: impl FnMut(Record<'_>) -> Result<()>) -> Result<()> {
+        let name = self.name.clone();
+        let stopped = self.read_loop(false, |opcode, data, consumed| {
+            let record = mcap::parse_record(opcode, data).with_context(|| {
+                format!("{name}: record with opcode 0x{opcode:02x} before byte {consumed} does not parse")
+            })?;
+            f(record)
+        })?;
+        match stopped {
+            Some(why) => Err(anyhow::anyhow!(why)),
+            None => Ok(()),
+        }
+    }
+
+    /// Calls `f(opcode, body, offset after the record)` with every top-level record in file
+    /// order, chunks undecompressed. Returns `Some(message)` when the input ended early or
+    /// stopped being readable (truncated, corrupt framing): what came before was delivered.
+    pub fn for_each_raw(&mut self, f: impl FnMut(u8, &[u8], u64) -> Result<()>) -> Result<Option<String>> {
+        self.read_loop(true, f)
+    }
+
+    fn read_loop(
+        &mut self,
+        emit_chunks: bool,
+        mut f: impl FnMut(u8, &[u8], u64) -> Result<()>,
+    ) -> Result<Option<String>> {
         let options = LinearReaderOptions::default()
-            .with_validate_chunk_crcs(true)
+            .with_emit_chunks(emit_chunks)
+            .with_validate_chunk_crcs(!emit_chunks)
             .with_record_length_limit(RECORD_LENGTH_LIMIT);
         let mut reader = LinearReader::new_with_options(options);
         let mut head = std::mem::take(&mut self.head);
         while let Some(event) = reader.next_event() {
-            match event.with_context(|| {
-                format!("{}: reading stopped at byte {}", self.name, self.consumed)
-            })? {
+            let event = match event {
+                Ok(e) => e,
+                Err(e) => {
+                    return Ok(Some(format!("{}: reading stopped at byte {}: {e}", self.name, self.consumed)));
+                }
+            };
+            match event {
                 LinearReadEvent::ReadRequest(need) => {
                     let buf = reader.insert(need);
                     let n = if !head.is_empty() {
@@ -97,25 +127,93 @@ impl Source {
                         head.drain(..n);
                         n
                     } else {
-                        read_some(&mut self.reader, buf)
-                            .with_context(|| format!("cannot read {}", self.name))?
+                        read_some(&mut self.reader, buf).with_context(|| format!("cannot read {}", self.name))?
                     };
                     self.consumed += n as u64;
                     reader.notify_read(n);
                 }
-                LinearReadEvent::Record { opcode, data } => {
-                    let record = mcap::parse_record(opcode, data).with_context(|| {
-                        format!(
-                            "{}: record with opcode 0x{opcode:02x} before byte {} does not parse",
-                            self.name, self.consumed
-                        )
-                    })?;
-                    f(record)?;
+                LinearReadEvent::Record { opcode, data } => f(opcode, data, self.consumed)?,
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// What the summary section of a file says up front, read by seeking to its end.
+#[derive(Debug, Default)]
+pub struct SummaryPeek {
+    pub max_schema_id: u16,
+    pub max_channel_id: u16,
+    /// The bytes of the attachment of this name, if the summary indexes one.
+    pub attachment: Option<Vec<u8>>,
+}
+
+/// Reads the footer and summary of an MCAP file, if it has them (`None` otherwise: a pipe, a
+/// summary-less or truncated file). `attachment` names an attachment to fetch.
+pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
+    use std::io::{Seek, SeekFrom};
+    const FOOTER: u64 = 1 + 8 + 20;
+    let mut file = File::open(path).ok()?;
+    let len = file.metadata().ok()?.len();
+    if len < 8 + FOOTER + 8 {
+        return None;
+    }
+    let mut tail = [0u8; (FOOTER + 8) as usize];
+    file.seek(SeekFrom::Start(len - FOOTER - 8)).ok()?;
+    file.read_exact(&mut tail).ok()?;
+    if &tail[FOOTER as usize..] != MAGIC || tail[0] != mcap::records::op::FOOTER {
+        return None;
+    }
+    let summary_start = u64::from_le_bytes(tail[9..17].try_into().ok()?);
+    let footer_start = len - FOOTER - 8;
+    if summary_start == 0 || summary_start >= footer_start || footer_start - summary_start > 256 << 20 {
+        return None;
+    }
+    let mut summary = vec![0u8; (footer_start - summary_start) as usize];
+    file.seek(SeekFrom::Start(summary_start)).ok()?;
+    file.read_exact(&mut summary).ok()?;
+    let mut peek = SummaryPeek::default();
+    let mut wanted = None;
+    for (opcode, body) in records_in(&summary) {
+        match mcap::parse_record(opcode, body) {
+            Ok(Record::Schema { header, .. }) => peek.max_schema_id = peek.max_schema_id.max(header.id),
+            Ok(Record::Channel(c)) => peek.max_channel_id = peek.max_channel_id.max(c.id),
+            Ok(Record::AttachmentIndex(a)) if a.name == attachment && wanted.is_none() => wanted = Some(a),
+            _ => {}
+        }
+    }
+    if let Some(a) = wanted {
+        if a.length < 1 << 28 && a.offset + a.length <= footer_start {
+            let mut record = vec![0u8; a.length as usize];
+            if file.seek(SeekFrom::Start(a.offset)).is_ok() && file.read_exact(&mut record).is_ok() {
+                if let Some((opcode, body)) = records_in(&record).next() {
+                    if let Ok(Record::Attachment { data, .. }) = mcap::parse_record(opcode, body) {
+                        peek.attachment = Some(data.into_owned());
+                    }
                 }
             }
         }
-        Ok(())
     }
+    Some(peek)
+}
+
+/// Splits a buffer of whole records into `(opcode, body)`, stopping at the first that does not
+/// fit.
+fn records_in(buf: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
+    let mut pos = 0usize;
+    std::iter::from_fn(move || {
+        if buf.len().saturating_sub(pos) < 9 {
+            return None;
+        }
+        let opcode = buf[pos];
+        let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().ok()?);
+        let start = pos + 9;
+        if len > (buf.len() - start) as u64 {
+            return None;
+        }
+        pos = start + len as usize;
+        Some((opcode, &buf[start..pos]))
+    })
 }
 
 fn read_some(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {

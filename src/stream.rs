@@ -1,0 +1,324 @@
+//! Lining scans up with odometry while the log streams by: a pure state machine fed in file
+//! order, releasing each scan, in stamp order, with its odometry pose, as soon as nothing that
+//! is still to come can change it.
+//!
+//! Messages may arrive out of order within a bounded window: a sample is final once the log
+//! time read so far is more than `window` past its stamp. A scan is released when the final
+//! odometry reaches past its stamp, or when the log has moved more than `window + max_gap`
+//! past it (then nothing can close the gap: it is skipped), or at the end of the input.
+
+use crate::geometry::Pose2;
+use crate::model::{Observation, StampedPose, TruthSample};
+use crate::odometry::{DiffDrive, OdomMiss, OdomSample, OdomTrack, WheelSample};
+use std::collections::{BTreeMap, VecDeque};
+
+/// Samples waiting for the window to pass, then final, in stamp order.
+#[derive(Debug)]
+struct Finalizer<T> {
+    waiting: BTreeMap<(u64, u64), T>,
+    seq: u64,
+    /// Stamp of the newest final sample: anything older that arrives now is too late.
+    final_until: Option<u64>,
+    late: u64,
+}
+
+impl<T> Default for Finalizer<T> {
+    fn default() -> Self {
+        Finalizer { waiting: BTreeMap::new(), seq: 0, final_until: None, late: 0 }
+    }
+}
+
+impl<T> Finalizer<T> {
+    fn push(&mut self, stamp: u64, value: T) {
+        if self.final_until.is_some_and(|f| stamp < f) {
+            self.late += 1;
+            return;
+        }
+        self.seq += 1;
+        self.waiting.insert((stamp, self.seq), value);
+    }
+
+    /// Moves out the samples with stamp <= `horizon`, in stamp order.
+    fn finalize(&mut self, horizon: u64) -> Vec<(u64, T)> {
+        let rest = self.waiting.split_off(&(horizon.saturating_add(1), 0));
+        let done = std::mem::replace(&mut self.waiting, rest);
+        let out: Vec<(u64, T)> = done.into_iter().map(|((stamp, _), v)| (stamp, v)).collect();
+        if let Some((s, _)) = out.last() {
+            self.final_until = Some(*s);
+        }
+        out
+    }
+
+    fn is_empty(&self) -> bool {
+        self.waiting.is_empty() && self.final_until.is_none()
+    }
+}
+
+/// Where the odometry comes from, decided at the first release.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OdomSource {
+    Odometry,
+    Wheels,
+}
+
+/// Parameters of the lining up.
+#[derive(Debug, Clone, Copy)]
+pub struct StreamParams {
+    /// Out-of-order window, nanoseconds.
+    pub window: u64,
+    /// Longest odometry gap a scan may fall into, nanoseconds.
+    pub max_gap: u64,
+    pub robot: DiffDrive,
+}
+
+/// A scan ready for alignment.
+#[derive(Debug, Clone)]
+pub struct Ready {
+    pub observation: Observation,
+    /// Odom-frame pose of the odometry's child frame at the scan's stamp, or why there is none.
+    pub odom_from_child: Result<Pose2, OdomMiss>,
+}
+
+/// The state machine.
+#[derive(Debug)]
+pub struct Stream {
+    params: StreamParams,
+    scans: BTreeMap<(u64, usize), Observation>,
+    odometry: Finalizer<Pose2>,
+    wheels: Finalizer<(f64, f64)>,
+    truth: Finalizer<TruthSample>,
+    source: Option<OdomSource>,
+    /// Final odometry samples still needed (from the one at or before the last released scan).
+    track: VecDeque<OdomSample>,
+    last_wheel: Option<(u64, f64, f64)>,
+    odom_from_wheels: Pose2,
+    /// Every final odometry sample's stamp is <= this.
+    track_until: Option<u64>,
+    initial: Option<StampedPose>,
+    /// Fixed at the first release, before any sample is dropped: the first final odometry
+    /// pose, and the odometry pose at the initial pose's stamp (clamped to the samples).
+    anchors: Option<(Option<Pose2>, Option<Pose2>)>,
+    /// Log time read so far.
+    horizon_log_time: u64,
+    /// Truth samples made final, for the error figures.
+    truth_track: Vec<TruthSample>,
+    pub late_samples: u64,
+}
+
+impl Stream {
+    pub fn new(params: StreamParams) -> Stream {
+        Stream {
+            params,
+            scans: BTreeMap::new(),
+            odometry: Finalizer::default(),
+            wheels: Finalizer::default(),
+            truth: Finalizer::default(),
+            source: None,
+            track: VecDeque::new(),
+            last_wheel: None,
+            odom_from_wheels: Pose2::identity(),
+            track_until: None,
+            initial: None,
+            anchors: None,
+            horizon_log_time: 0,
+            truth_track: Vec::new(),
+            late_samples: 0,
+        }
+    }
+
+    /// Notes how far the log has been read (its log time), which makes samples final.
+    pub fn advance(&mut self, log_time: u64) {
+        self.horizon_log_time = self.horizon_log_time.max(log_time);
+    }
+
+    pub fn push_scan(&mut self, o: Observation) {
+        self.scans.insert((o.stamp, o.ordinal), o);
+    }
+
+    pub fn push_odometry(&mut self, s: OdomSample) {
+        self.odometry.push(s.stamp, s.odom_from_child);
+    }
+
+    pub fn push_wheels(&mut self, w: WheelSample) {
+        self.wheels.push(w.stamp, (w.left, w.right));
+    }
+
+    pub fn push_truth(&mut self, t: TruthSample) {
+        self.truth.push(t.stamp, t);
+    }
+
+    /// The first initial pose counts; later ones are ignored.
+    pub fn push_initial_pose(&mut self, p: StampedPose) {
+        self.initial.get_or_insert(p);
+    }
+
+    pub fn initial_pose(&self) -> Option<StampedPose> {
+        self.initial
+    }
+
+    /// Scans waiting for odometry.
+    pub fn pending(&self) -> usize {
+        self.scans.len()
+    }
+
+    /// Moves final samples into the track.
+    fn finalize(&mut self, horizon: u64) {
+        if self.source.is_none() {
+            if !self.odometry.is_empty() {
+                self.source = Some(OdomSource::Odometry);
+            } else if !self.wheels.is_empty() {
+                self.source = Some(OdomSource::Wheels);
+            }
+        }
+        match self.source {
+            Some(OdomSource::Odometry) => {
+                for (stamp, odom_from_child) in self.odometry.finalize(horizon) {
+                    self.track.push_back(OdomSample { stamp, odom_from_child });
+                    self.track_until = Some(stamp);
+                }
+                self.wheels = Finalizer::default();
+            }
+            Some(OdomSource::Wheels) => {
+                for (stamp, (l, r)) in self.wheels.finalize(horizon) {
+                    if let Some((_, pl, pr)) = self.last_wheel {
+                        self.odom_from_wheels *= self.params.robot.increment(l - pl, r - pr);
+                    }
+                    self.last_wheel = Some((stamp, l, r));
+                    self.track.push_back(OdomSample { stamp, odom_from_child: self.odom_from_wheels });
+                    self.track_until = Some(stamp);
+                }
+            }
+            None => {}
+        }
+        self.truth_track.extend(self.truth.finalize(horizon).into_iter().map(|(_, t)| t));
+        self.late_samples = self.odometry.late + self.wheels.late + self.truth.late;
+    }
+
+    /// Releases, in stamp order, every scan nothing still to come can change; with `end`, all.
+    pub fn release(&mut self, end: bool) -> Vec<Ready> {
+        let horizon = if end { u64::MAX } else { self.horizon_log_time.saturating_sub(self.params.window) };
+        self.finalize(horizon);
+        if self.anchors.is_none() && !self.scans.is_empty() {
+            let track = OdomTrack::new(self.track.iter().copied().collect());
+            let at_initial = self.initial.and_then(|p| track.at_clamped(p.stamp));
+            self.anchors = Some((track.first().map(|s| s.odom_from_child), at_initial));
+        }
+        let mut out = Vec::new();
+        while let Some((&(stamp, _), _)) = self.scans.first_key_value() {
+            let covered = self.track_until.is_some_and(|t| t >= stamp);
+            let hopeless = horizon >= stamp.saturating_add(self.params.max_gap);
+            if !(end || (stamp <= horizon && (covered || hopeless))) {
+                break;
+            }
+            let (_, observation) = self.scans.pop_first().expect("a first scan");
+            let odom_from_child = self.lookup(stamp);
+            out.push(Ready { observation, odom_from_child });
+        }
+        out
+    }
+
+    /// The odometry pose at a stamp from the final track, then drops samples no later scan
+    /// needs (scans are released in stamp order).
+    fn lookup(&mut self, stamp: u64) -> Result<Pose2, OdomMiss> {
+        // keep the last sample at or before the stamp and everything after it
+        while self.track.len() >= 2 && self.track[1].stamp <= stamp {
+            self.track.pop_front();
+        }
+        let around: Vec<OdomSample> = self.track.iter().take(2).copied().collect();
+        OdomTrack::new(around).at(stamp, self.params.max_gap)
+    }
+
+    /// The first odometry pose, as it was at the first release.
+    pub fn first_odom(&self) -> Option<Pose2> {
+        self.anchors.and_then(|(first, _)| first)
+    }
+
+    /// The odometry pose at the initial pose's stamp (clamped to the odometry), as it was at
+    /// the first release.
+    pub fn odom_at_initial_pose(&self) -> Option<Pose2> {
+        self.anchors.and_then(|(_, at)| at)
+    }
+
+    /// The final ground-truth samples (all of them after `release(true)`).
+    pub fn truth(&self) -> &[TruthSample] {
+        &self.truth_track
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::pose;
+
+    const MS: u64 = 1_000_000;
+
+    fn stream() -> Stream {
+        Stream::new(StreamParams { window: 100 * MS, max_gap: 500 * MS, robot: DiffDrive::LECTURE })
+    }
+
+    fn obs(ordinal: usize, stamp: u64) -> Observation {
+        Observation { ordinal, log_time: stamp, publish_time: stamp, stamp, frame_id: "laser".into(), cylinders: vec![] }
+    }
+
+    fn odom(stamp: u64, x: f64) -> OdomSample {
+        OdomSample { stamp, odom_from_child: pose(x, 0.0, 0.0) }
+    }
+
+    #[test]
+    fn a_scan_waits_for_the_odometry_after_it() {
+        let mut s = stream();
+        s.push_odometry(odom(0, 0.0));
+        s.push_scan(obs(0, 50 * MS));
+        s.advance(200 * MS);
+        assert!(s.release(false).is_empty(), "no odometry after the scan yet");
+        s.push_odometry(odom(100 * MS, 1.0));
+        s.advance(210 * MS);
+        let r = s.release(false);
+        assert_eq!(r.len(), 1);
+        assert!((r[0].odom_from_child.unwrap().translation.x - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn out_of_order_within_the_window_is_sorted() {
+        let mut s = stream();
+        s.push_odometry(odom(100 * MS, 1.0));
+        s.push_odometry(odom(0, 0.0)); // arrives late, but within the window
+        s.push_scan(obs(1, 80 * MS));
+        s.push_scan(obs(0, 20 * MS));
+        s.advance(300 * MS);
+        let r = s.release(false);
+        assert_eq!(r.iter().map(|r| r.observation.ordinal).collect::<Vec<_>>(), vec![0, 1]);
+        assert!((r[0].odom_from_child.unwrap().translation.x - 0.2).abs() < 1e-12);
+        // a sample older than what is final is too late
+        s.push_odometry(odom(10 * MS, 9.0));
+        s.release(false);
+        assert_eq!(s.late_samples, 1);
+    }
+
+    #[test]
+    fn gaps_and_ends_are_decided() {
+        let mut s = stream();
+        s.push_odometry(odom(0, 0.0));
+        s.push_scan(obs(0, 100 * MS));
+        s.advance(2000 * MS);
+        // nothing after the scan within max_gap + window: released as a miss
+        let r = s.release(false);
+        assert_eq!(r[0].odom_from_child, Err(OdomMiss::OutOfRange));
+        s.push_odometry(odom(3000 * MS, 1.0));
+        s.push_scan(obs(1, 2500 * MS));
+        let r = s.release(true);
+        assert_eq!(r[0].odom_from_child, Err(OdomMiss::Gap));
+    }
+
+    #[test]
+    fn wheels_are_integrated_in_stamp_order() {
+        let mut s = stream();
+        let w = |stamp, a| WheelSample { stamp, left: a, right: a };
+        s.push_wheels(w(0, 0.0));
+        s.push_wheels(w(100 * MS, 10.0));
+        s.push_scan(obs(0, 100 * MS));
+        let r = s.release(true);
+        let x = r[0].odom_from_child.unwrap().translation.x;
+        assert!((x - 10.0 * DiffDrive::LECTURE.wheel_radius).abs() < 1e-12);
+    }
+}
