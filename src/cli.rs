@@ -81,6 +81,9 @@ pub struct RunArgs {
     /// reported, exit code 3).
     #[arg(long)]
     pub strict: bool,
+    /// Write only the new channels: a side file that Foxglove opens next to the input.
+    #[arg(long)]
+    pub only_new: bool,
 
     /// track: corrections feed the next scan (default); estimate: every scan on its own.
     #[arg(long, value_enum)]

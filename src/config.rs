@@ -72,6 +72,8 @@ pub struct RunConfig {
     pub odom_frame: String,
     /// Treat a damaged chunk as an error instead of skipping it.
     pub strict: bool,
+    /// Write only posefix's own channels (a side file to open next to the input).
+    pub only_new: bool,
 }
 
 impl Default for RunConfig {
@@ -101,6 +103,7 @@ impl Default for RunConfig {
             map_frame: "map".into(),
             odom_frame: "odom".into(),
             strict: false,
+            only_new: false,
         }
     }
 }

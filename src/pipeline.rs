@@ -331,7 +331,9 @@ impl<'a> Run<'a> {
             }
             Record::Channel(c) => self.add_channel(c),
             Record::Message { header, data } => {
-                self.sink()?.copy_record(opcode, body, &record)?;
+                if !self.config.only_new {
+                    self.sink()?.copy_record(opcode, body, &record)?;
+                }
                 self.handle_message(header, data);
                 return Ok(());
             }
@@ -339,6 +341,9 @@ impl<'a> Run<'a> {
                 self.landmarks = Some(points_of(&parse_landmarks_attachment(data)?));
             }
             _ => {}
+        }
+        if self.config.only_new {
+            return Ok(());
         }
         self.sink()?.copy_record(opcode, body, &record)
     }
@@ -358,11 +363,15 @@ impl<'a> Run<'a> {
         for item in items {
             match item {
                 Item::Schema(s) => {
-                    self.sink()?.note_schema(s.clone())?;
+                    if !self.config.only_new {
+                        self.sink()?.note_schema(s.clone())?;
+                    }
                     self.add_schema(s);
                 }
                 Item::Channel(c) => {
-                    self.sink()?.note_channel(c.clone())?;
+                    if !self.config.only_new {
+                        self.sink()?.note_channel(c.clone())?;
+                    }
                     self.add_channel(&c);
                 }
                 Item::Scan(h, detected) => {
@@ -374,6 +383,9 @@ impl<'a> Run<'a> {
             }
         }
         self.stream.advance(header.message_end_time);
+        if self.config.only_new {
+            return Ok(());
+        }
         self.sink()?.copy_chunk(&header, &done.body, &index)
     }
 

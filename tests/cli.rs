@@ -183,3 +183,36 @@ fn scans_without_odometry_are_skipped_and_counted() {
     assert_eq!(j["scans_corrected"], 0);
     assert!(output.exists(), "the copy is still written");
 }
+
+#[test]
+fn pipes_in_and_out_give_the_same_bytes_as_files() {
+    let dir = scratch("pipe");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 8);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let piped = Command::new(env!("CARGO_BIN_EXE_posefix"))
+        .args(["run", "-", "-o", "-", "-q"])
+        .stdin(std::fs::File::open(&input).unwrap())
+        .output()
+        .unwrap();
+    assert_eq!(piped.status.code(), Some(0), "{}", stderr(&piped));
+    assert_eq!(piped.stdout, std::fs::read(&output).unwrap());
+}
+
+#[test]
+fn only_new_writes_a_side_file_with_just_the_new_channels() {
+    let dir = scratch("side");
+    let (input, output) = (dir.join("in.mcap"), dir.join("side.mcap"));
+    synth::write_log(&input, 6);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--only-new", "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let bytes = std::fs::read(&output).unwrap();
+    let mut topics: Vec<String> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap().channel.topic.clone()).collect();
+    topics.dedup();
+    topics.sort();
+    topics.dedup();
+    assert_eq!(topics, ["/posefix/alignment", "/posefix/pose", "/tf"]);
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert_eq!(summary.stats.unwrap().message_count, 18);
+}

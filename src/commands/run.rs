@@ -42,6 +42,9 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
     if args.strict {
         c.strict = true;
     }
+    if args.only_new {
+        c.only_new = true;
+    }
     let origin = args
         .config
         .as_ref()
