@@ -19,6 +19,9 @@ pub enum Command {
     /// Correct the poses of a log: detect landmarks in every scan, align them with the map, and
     /// write the input with the corrected poses as new channels.
     Run(RunArgs),
+    /// Generate a realistic ROS 2 log: an arena with cylinder landmarks, a robot driving a
+    /// smooth path, ray-cast scans, drifting odometry at a higher rate, ground truth.
+    Simulate(SimulateArgs),
     /// Convert a log from another format into a ROS 2 MCAP.
     Import {
         #[command(subcommand)]
@@ -30,6 +33,38 @@ pub enum Command {
     /// Draw a posefix output as SVG or PNG: the map, the odometry, corrected and true paths, and
     /// the error and pairs per scan over time.
     Plot(PlotArgs),
+}
+
+/// Flags of `posefix simulate`; defaults in brackets.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Output MCAP file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Number of scans, at 10 Hz [600].
+    #[arg(long, default_value_t = 600)]
+    pub scans: usize,
+    /// Seed of every random choice: the same seed gives the same bytes [1].
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Laser beams per scan [360].
+    #[arg(long)]
+    pub beams: Option<usize>,
+    /// Field of view, degrees [360].
+    #[arg(long)]
+    pub fov_deg: Option<f64>,
+    /// Standard deviation of the range noise, metres [0.01].
+    #[arg(long)]
+    pub range_noise: Option<f64>,
+    /// Probability that a reading is dropped (written as +inf, no return) [0.01].
+    #[arg(long)]
+    pub dropout: Option<f64>,
+    /// Number of cylinder landmarks [8].
+    #[arg(long)]
+    pub landmarks: Option<usize>,
+    /// Also write the landmark map as JSON to this file.
+    #[arg(long)]
+    pub landmarks_out: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -59,11 +94,21 @@ pub struct ImportLegoArgs {
 /// (with `_` for `-`); see README.md for every key, default and unit.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Input MCAP file.
-    pub input: PathBuf,
-    /// Output MCAP file (written under a temporary name, renamed when complete).
+    /// Input MCAP file; or several inputs, folders (every *.mcap inside, recursively) and glob
+    /// patterns (`logs/*.mcap`, `logs/**/*.mcap`) for a batch into the folder OUTPUT.
+    #[arg(required = true, num_args = 1..)]
+    pub inputs: Vec<PathBuf>,
+    /// Output MCAP file (written under a temporary name, renamed when complete); for a batch,
+    /// the output folder: DIR/<input file name>, DIR/<stem>.summary.json, DIR/posefix-batch.json.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Batch: redo every log, also those whose output and summary are already complete.
+    #[arg(long)]
+    pub force: bool,
+    /// Batch: logs corrected at the same time (default: min(cores, logs)); the threads are
+    /// shared out, each log getting max(1, threads / jobs).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub jobs: Option<u32>,
     /// Landmark map: JSON, CSV (header x,y[,id][,diameter]) in metres, or the lecture's
     /// `L C x y d` text in mm. Default: the input's landmarks.json attachment.
     #[arg(long)]
@@ -144,6 +189,12 @@ pub struct RunArgs {
     /// Frame of the odometry [odom].
     #[arg(long)]
     pub odom_frame: Option<String>,
+    /// Frame of the robot: child of odom in /tf odometry, parent of the laser mount [base_link].
+    #[arg(long)]
+    pub base_frame: Option<String>,
+    /// Family of the output channels (default: the family of the scans).
+    #[arg(long, value_enum)]
+    pub output_family: Option<crate::family::Family>,
 }
 
 /// Flags of `posefix eval`.

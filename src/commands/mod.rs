@@ -5,6 +5,7 @@ mod eval;
 mod import;
 mod plot;
 mod run;
+mod simulate;
 
 use crate::cli::{Command, ImportFormat};
 
@@ -23,6 +24,7 @@ pub fn dispatch(command: Command) -> anyhow::Result<Outcome> {
         Command::Import {
             format: ImportFormat::Lego(args),
         } => import::lego(args),
+        Command::Simulate(args) => simulate::simulate(args),
         Command::Eval(args) => eval::eval(args),
         Command::Plot(args) => plot::plot(args),
     }
