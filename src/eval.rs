@@ -175,7 +175,7 @@ pub fn associate(estimate: &[u64], truth: &[u64], max_dt: u64) -> Vec<(usize, us
 /// without all pairs): consecutive segments whose path length just reaches `delta`.
 pub fn rpe_pairs(positions: &[Point], delta: f64) -> Vec<(usize, usize)> {
     let mut ids = Vec::new();
-    if positions.is_empty() || !(delta > 0.0) {
+    if positions.is_empty() || delta.is_nan() || delta <= 0.0 {
         return Vec::new();
     }
     ids.push(0);
@@ -385,12 +385,16 @@ pub fn odometry_of(log: &RunLog) -> Option<Vec<TimedPose>> {
         .collect();
     let first = log.poses.first()?;
     let alignment = log.alignments.iter().find(|a| a.stamp == first.stamp)?;
-    let map_from_odom: Vec<Option<Pose2>> =
-        log.poses.iter().map(|p| tf.get(&p.stamp).copied()).collect();
+    let map_from_odom: Vec<Option<Pose2>> = log
+        .poses
+        .iter()
+        .map(|p| tf.get(&p.stamp).copied())
+        .collect();
     odometry_from_outputs(&log.poses, &map_from_odom, alignment.transform.as_ref())
 }
 
-/// Ratios odometry / corrected: how many times smaller the corrected errors are.
+/// Ratios odometry / corrected: how many times smaller the corrected errors are (`None` in
+/// [`Evaluation::gain`] when a corrected error is 0).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Gain {
     pub ape_rmse: f64,
@@ -432,13 +436,14 @@ pub fn evaluate(log: &RunLog, params: &EvalParams) -> Evaluation {
     truth.sort_by_key(|t| t.stamp);
     let corrected = evaluate_trajectory(&log.poses, &truth, params);
     let odometry = odometry_of(log).map(|o| evaluate_trajectory(&o, &truth, params));
+    let ratio = |o: f64, c: f64| (c > 0.0 && o.is_finite()).then(|| o / c);
     let gain = odometry.as_ref().and_then(|o| {
         let (c, o2) = (corrected.ape?, o.ape?);
         Some(Gain {
-            ape_rmse: o2.translation_m.rmse / c.translation_m.rmse,
-            ape_mean: o2.translation_m.mean / c.translation_m.mean,
+            ape_rmse: ratio(o2.translation_m.rmse, c.translation_m.rmse)?,
+            ape_mean: ratio(o2.translation_m.mean, c.translation_m.mean)?,
             rpe_rmse: match (&corrected.rpe, &o.rpe) {
-                (Some(c), Some(o)) => Some(o.translation_m.rmse / c.translation_m.rmse),
+                (Some(c), Some(o)) => ratio(o.translation_m.rmse, c.translation_m.rmse),
                 _ => None,
             },
         })
@@ -519,7 +524,10 @@ impl Evaluation {
         );
         let rows = self.rows();
         if rows.iter().any(|(_, r)| r.ape.is_some()) {
-            let _ = writeln!(s, "  APE translation, m (no alignment: both in the map frame)");
+            let _ = writeln!(
+                s,
+                "  APE translation, m (no alignment: both in the map frame)"
+            );
             let _ = writeln!(s, "{HEADER_ROW}");
             for (label, r) in &rows {
                 if let Some(a) = &r.ape {
@@ -574,16 +582,21 @@ impl Evaluation {
                 trim_float(self.delta_m)
             );
         }
-        if let (Some(g), Some(c), Some(o)) = (
-            &self.gain,
+        if let (Some(c), Some(o)) = (
             self.corrected.ape,
             self.odometry.as_ref().and_then(|o| o.ape),
         ) {
-            let _ = writeln!(
+            let _ = write!(
                 s,
-                "  APE RMSE {:.3} m corrected vs {:.3} m odometry: {:.1}x",
-                c.translation_m.rmse, o.translation_m.rmse, g.ape_rmse
+                "  APE RMSE {:.3} m corrected vs {:.3} m odometry",
+                c.translation_m.rmse, o.translation_m.rmse
             );
+            match &self.gain {
+                Some(g) => {
+                    let _ = writeln!(s, ": {:.1}x", g.ape_rmse);
+                }
+                None => s.push('\n'),
+            }
         }
         if self.odometry.is_none() {
             let _ = writeln!(
@@ -646,10 +659,17 @@ mod tests {
         assert_eq!(rpe_pairs(&pts, 0.6), vec![(0, 3), (3, 6)]);
         // exactly delta closes a pair
         assert_eq!(rpe_pairs(&pts, 0.5), vec![(0, 2), (2, 4), (4, 6)]);
-        assert_eq!(rpe_pairs(&pts, 0.25), (0..6).map(|i| (i, i + 1)).collect::<Vec<_>>());
+        assert_eq!(
+            rpe_pairs(&pts, 0.25),
+            (0..6).map(|i| (i, i + 1)).collect::<Vec<_>>()
+        );
         assert_eq!(rpe_pairs(&pts, 10.0), vec![]);
         // back and forth counts as path
-        let zig = [Point::new(0.0, 0.0), Point::new(0.6, 0.0), Point::new(0.0, 0.0)];
+        let zig = [
+            Point::new(0.0, 0.0),
+            Point::new(0.6, 0.0),
+            Point::new(0.0, 0.0),
+        ];
         assert_eq!(rpe_pairs(&zig, 1.0), vec![(0, 2)]);
     }
 
@@ -696,7 +716,11 @@ mod tests {
         let (_, r, _) = rpe_errors(&est, &truth, &[(0, 2)]);
         close(r[0], 0.2);
         // headings across ±π: the error is the short way round
-        let t = [TruthPose { stamp: 0, position: Point::origin(), yaw: Some(3.1) }];
+        let t = [TruthPose {
+            stamp: 0,
+            position: Point::origin(),
+            yaw: Some(3.1),
+        }];
         let (_, h) = ape_errors(&[pose(0.0, 0.0, -3.1)], &t);
         close(h.unwrap()[0], 2.0 * std::f64::consts::PI - 6.2);
     }
@@ -718,7 +742,14 @@ mod tests {
                 pose: pose(s as f64 * 0.005, 0.1, 0.0),
             })
             .collect();
-        let e = evaluate_trajectory(&est, &truth, &EvalParams { max_dt_ns: 10, delta: 1.0 });
+        let e = evaluate_trajectory(
+            &est,
+            &truth,
+            &EvalParams {
+                max_dt_ns: 10,
+                delta: 1.0,
+            },
+        );
         assert_eq!(e.poses, 5);
         assert_eq!(e.matched, 4);
         let ape = e.ape.unwrap();
@@ -753,9 +784,25 @@ mod tests {
     fn odometry_is_recovered_from_the_outputs() {
         // a run: initial map→odom, odometry poses, a correction at scan 0 and at scan 2
         let initial = pose(1.0, 2.0, 0.5);
-        let odom = [pose(0.0, 0.0, 0.0), pose(0.3, 0.0, 0.1), pose(0.6, 0.1, 0.2)];
-        let t0 = Similarity { scale: 1.0, cos: 0.1f64.cos(), sin: 0.1f64.sin(), tx: 0.05, ty: -0.02 };
-        let t2 = Similarity { scale: 1.0, cos: 1.0, sin: 0.0, tx: 0.1, ty: 0.0 };
+        let odom = [
+            pose(0.0, 0.0, 0.0),
+            pose(0.3, 0.0, 0.1),
+            pose(0.6, 0.1, 0.2),
+        ];
+        let t0 = Similarity {
+            scale: 1.0,
+            cos: 0.1f64.cos(),
+            sin: 0.1f64.sin(),
+            tx: 0.05,
+            ty: -0.02,
+        };
+        let t2 = Similarity {
+            scale: 1.0,
+            cos: 1.0,
+            sin: 0.0,
+            tx: 0.1,
+            ty: 0.0,
+        };
         let mut map_from_odom = initial;
         let mut poses = Vec::new();
         let mut tfs = Vec::new();
@@ -767,7 +814,10 @@ mod tests {
                 _ => predicted,
             };
             map_from_odom = corrected * o.inverse();
-            poses.push(TimedPose { stamp: i as u64, pose: corrected });
+            poses.push(TimedPose {
+                stamp: i as u64,
+                pose: corrected,
+            });
             tfs.push(Some(map_from_odom));
         }
         let got = odometry_from_outputs(&poses, &tfs, Some(&t0)).unwrap();
@@ -784,7 +834,10 @@ mod tests {
     #[test]
     fn evaluation_reports_the_gain() {
         let truth = truth_line(false);
-        let pose_at = |i: u64, x: f64| TimedPose { stamp: i, pose: pose(x, 0.0, 0.0) };
+        let pose_at = |i: u64, x: f64| TimedPose {
+            stamp: i,
+            pose: pose(x, 0.0, 0.0),
+        };
         let log = RunLog {
             name: "x.mcap".into(),
             pose_topic: "/posefix/pose".into(),
@@ -794,7 +847,13 @@ mod tests {
             // corrected 0.1 off, no corrections recorded: the odometry is the poses
             poses: (0..3).map(|i| pose_at(i, i as f64 + 0.1)).collect(),
             alignments: (0..3)
-                .map(|i| AlignmentRecord { stamp: i, detections: 0, pairs: 0, transform: None, residual_rms: 0.0 })
+                .map(|i| AlignmentRecord {
+                    stamp: i,
+                    detections: 0,
+                    pairs: 0,
+                    transform: None,
+                    residual_rms: 0.0,
+                })
                 .collect(),
             map_from_odom: (0..3).map(|i| pose_at(i, 0.0)).collect(),
             landmarks: None,
@@ -802,9 +861,18 @@ mod tests {
         let e = evaluate(&log, &EvalParams::default());
         assert_eq!(e.corrected.matched, 3);
         close(e.gain.unwrap().ape_rmse, 1.0);
-        assert_eq!(e.scans, ScanCounts { aligned: 3, corrected: 0 });
+        assert_eq!(
+            e.scans,
+            ScanCounts {
+                aligned: 3,
+                corrected: 0
+            }
+        );
         let text = e.render();
-        assert!(text.contains("APE RMSE 0.100 m corrected vs 0.100 m odometry: 1.0x"), "{text}");
+        assert!(
+            text.contains("APE RMSE 0.100 m corrected vs 0.100 m odometry: 1.0x"),
+            "{text}"
+        );
         assert!(text.contains("position only"));
         assert_eq!(trim_float(0.01), "0.01");
         assert_eq!(trim_float(1.0), "1");

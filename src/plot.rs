@@ -155,11 +155,21 @@ impl Panel {
         let _ = writeln!(s, "<g class=\"grid\" stroke=\"{GRID}\" stroke-width=\"1\">");
         for v in ticks(self.x.lo, self.x.hi, xstep) {
             let x = px(self.x.at(v));
-            let _ = writeln!(s, "<line x1=\"{x}\" y1=\"{}\" x2=\"{x}\" y2=\"{}\"/>", px(t), px(b));
+            let _ = writeln!(
+                s,
+                "<line x1=\"{x}\" y1=\"{}\" x2=\"{x}\" y2=\"{}\"/>",
+                px(t),
+                px(b)
+            );
         }
         for v in ticks(self.y.lo, self.y.hi, ystep) {
             let y = px(self.y.at(v));
-            let _ = writeln!(s, "<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\"/>", px(l), px(r));
+            let _ = writeln!(
+                s,
+                "<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\"/>",
+                px(l),
+                px(r)
+            );
         }
         let _ = writeln!(s, "</g>");
         let _ = writeln!(
@@ -215,7 +225,15 @@ impl Panel {
     }
 
     /// A polyline as one path, leaving out points closer than half a pixel to the last one.
-    fn path(&self, s: &mut String, points: &[(f64, f64)], class: &str, stroke: &str, width: f64, extra: &str) {
+    fn path(
+        &self,
+        s: &mut String,
+        points: &[(f64, f64)],
+        class: &str,
+        stroke: &str,
+        width: f64,
+        extra: &str,
+    ) {
         if points.is_empty() {
             return;
         }
@@ -225,9 +243,7 @@ impl Panel {
             let (px_x, px_y) = self.point(x, y);
             let keep = match last {
                 None => true,
-                Some((lx, ly)) => {
-                    k + 1 == points.len() || (px_x - lx).hypot(px_y - ly) >= 0.5
-                }
+                Some((lx, ly)) => k + 1 == points.len() || (px_x - lx).hypot(px_y - ly) >= 0.5,
             };
             if keep {
                 let _ = write!(
@@ -280,7 +296,13 @@ fn legend(s: &mut String, x: f64, y: f64, items: &[(&str, &str, &str)]) {
                 );
             }
         }
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\">{}</text>", px(cx + 28.0), px(y + 4.0), escape(label));
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{}\">{}</text>",
+            px(cx + 28.0),
+            px(y + 4.0),
+            escape(label)
+        );
         cx += 40.0 + 7.0 * label.chars().count() as f64;
     }
     let _ = writeln!(s, "</g>");
@@ -360,12 +382,22 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     let (hw, hh) = (PANEL_W / scale / 2.0, map_h / scale / 2.0);
     let map = Panel {
-        x: Axis { lo: cx - hw, hi: cx + hw, px_lo: LEFT, px_hi: LEFT + PANEL_W },
-        y: Axis { lo: cy - hh, hi: cy + hh, px_lo: y + map_h, px_hi: y },
+        x: Axis {
+            lo: cx - hw,
+            hi: cx + hw,
+            px_lo: LEFT,
+            px_hi: LEFT + PANEL_W,
+        },
+        y: Axis {
+            lo: cy - hh,
+            hi: cy + hh,
+            px_lo: y + map_h,
+            px_hi: y,
+        },
         top: y,
         height: map_h,
     };
-    let step = nice_step(2.0 * hw.max(hh), 10.0);
+    let step = nice_step(2.0 * hw.max(hh), 14.0);
     map.axes(&mut body, step, step, "x [m]", "y [m]");
     let _ = writeln!(
         body,
@@ -377,7 +409,10 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
     );
     let _ = writeln!(body, "<g clip-path=\"url(#map-clip)\">");
     if let Some(l) = d.landmarks {
-        let _ = writeln!(body, "<g class=\"landmarks\" font-size=\"10\" fill=\"#555\">");
+        let _ = writeln!(
+            body,
+            "<g class=\"landmarks\" font-size=\"10\" fill=\"#555\">"
+        );
         for m in &l.landmarks {
             let (lx, ly) = map.point(m.x, m.y);
             let r = (m.diameter / 2.0 * scale).max(4.0);
@@ -394,14 +429,41 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
         }
         let _ = writeln!(body, "</g>");
     }
-    let truth: Vec<(f64, f64)> = d.truth.iter().map(|t| (t.position.x, t.position.y)).collect();
+    let truth: Vec<(f64, f64)> = d
+        .truth
+        .iter()
+        .map(|t| (t.position.x, t.position.y))
+        .collect();
     map.path(&mut body, &truth, "truth", TRUTH, 2.5, "");
     if let Some(o) = d.odometry {
         let pts: Vec<(f64, f64)> = o.iter().map(xy).collect();
-        map.path(&mut body, &pts, "odometry", ODOMETRY, 1.6, " stroke-dasharray=\"6 3\"");
+        map.path(
+            &mut body,
+            &pts,
+            "odometry",
+            ODOMETRY,
+            1.6,
+            " stroke-dasharray=\"6 3\"",
+        );
     }
     let pts: Vec<(f64, f64)> = d.corrected.iter().map(xy).collect();
     map.path(&mut body, &pts, "corrected", CORRECTED, 1.6, "");
+    // the end of each path, where the drift shows most
+    for (points, colour) in [
+        (d.truth.last().map(|t| (t.position.x, t.position.y)), TRUTH),
+        (d.odometry.and_then(|o| o.last()).map(xy), ODOMETRY),
+        (d.corrected.last().map(xy), CORRECTED),
+    ] {
+        if let Some((ex, ey)) = points {
+            let (ex, ey) = map.point(ex, ey);
+            let _ = writeln!(
+                body,
+                "<circle class=\"end\" cx=\"{}\" cy=\"{}\" r=\"3.5\" fill=\"{colour}\"/>",
+                px(ex),
+                px(ey)
+            );
+        }
+    }
     if let Some(first) = d.corrected.first() {
         let (sx, sy) = map.point(first.pose.translation.x, first.pose.translation.y);
         let _ = writeln!(
@@ -433,7 +495,14 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
     let secs = |s: u64| (s as f64 - t0 as f64) * 1e-9;
     let t_hi = secs(last).max(1e-3);
     let t_step = nice_step(t_hi, 12.0);
-    let time_axis = Axis { lo: 0.0, hi: t_hi, px_lo: LEFT, px_hi: LEFT + PANEL_W };
+    // a little room so that the first and last bars are not cut by the frame
+    let pad = t_hi * 0.01;
+    let time_axis = Axis {
+        lo: -pad,
+        hi: t_hi + pad,
+        px_lo: LEFT,
+        px_hi: LEFT + PANEL_W,
+    };
 
     // position error over time
     if !d.error_corrected.is_empty() || !d.error_odometry.is_empty() {
@@ -460,14 +529,33 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
         let e_hi = (e_max / e_step).ceil() * e_step;
         let panel = Panel {
             x: time_axis,
-            y: Axis { lo: 0.0, hi: e_hi, px_lo: y + ERROR_H, px_hi: y },
+            y: Axis {
+                lo: 0.0,
+                hi: e_hi,
+                px_lo: y + ERROR_H,
+                px_hi: y,
+            },
             top: y,
             height: ERROR_H,
         };
         panel.axes(&mut body, t_step, e_step, "time [s]", "error [m]");
         let series = |e: &[(u64, f64)]| e.iter().map(|&(s, v)| (secs(s), v)).collect::<Vec<_>>();
-        panel.path(&mut body, &series(d.error_odometry), "error-odometry", ODOMETRY, 1.4, " stroke-dasharray=\"6 3\"");
-        panel.path(&mut body, &series(d.error_corrected), "error-corrected", CORRECTED, 1.4, "");
+        panel.path(
+            &mut body,
+            &series(d.error_odometry),
+            "error-odometry",
+            ODOMETRY,
+            1.4,
+            " stroke-dasharray=\"6 3\"",
+        );
+        panel.path(
+            &mut body,
+            &series(d.error_corrected),
+            "error-corrected",
+            CORRECTED,
+            1.4,
+            "",
+        );
         y += ERROR_H + 52.0;
     }
 
@@ -483,23 +571,44 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
             &mut body,
             LEFT + 260.0,
             y - 4.0,
-            &[("corrected", CORRECTED, "bar"), ("no transform", ODOMETRY, "bar")],
+            &[
+                ("corrected", CORRECTED, "bar"),
+                ("no transform", ODOMETRY, "bar"),
+            ],
         );
         y += 10.0;
-        let p_max = d.alignments.iter().map(|a| a.pairs).max().unwrap_or(0).max(1) as f64;
+        let p_max = d
+            .alignments
+            .iter()
+            .map(|a| a.pairs)
+            .max()
+            .unwrap_or(0)
+            .max(1) as f64;
         let p_step = nice_step(p_max, 5.0).max(1.0);
         let p_hi = (p_max / p_step).ceil() * p_step;
         let panel = Panel {
             x: time_axis,
-            y: Axis { lo: 0.0, hi: p_hi, px_lo: y + PAIRS_H, px_hi: y },
+            y: Axis {
+                lo: 0.0,
+                hi: p_hi,
+                px_lo: y + PAIRS_H,
+                px_hi: y,
+            },
             top: y,
             height: PAIRS_H,
         };
         panel.axes(&mut body, t_step, p_step, "time [s]", "pairs");
         let bar_w = (PANEL_W / d.alignments.len() as f64 * 0.7).clamp(0.6, 4.0);
-        for (class, colour, corrected) in [("pairs-corrected", CORRECTED, true), ("pairs-uncorrected", ODOMETRY, false)] {
+        for (class, colour, corrected) in [
+            ("pairs-corrected", CORRECTED, true),
+            ("pairs-uncorrected", ODOMETRY, false),
+        ] {
             let mut path = String::new();
-            for a in d.alignments.iter().filter(|a| a.transform.is_some() == corrected) {
+            for a in d
+                .alignments
+                .iter()
+                .filter(|a| a.transform.is_some() == corrected)
+            {
                 let x = panel.x.at(secs(a.stamp));
                 let (top, bottom) = (panel.y.at(a.pairs as f64), panel.y.at(0.0));
                 // a scan without a transform also gets a tick under the axis, seen at 0 pairs
@@ -535,12 +644,15 @@ pub fn png_from_svg(svg: &str) -> Result<Vec<u8>, String> {
     use resvg::{tiny_skia, usvg};
     let mut options = usvg::Options::default();
     options.fontdb_mut().load_system_fonts();
-    let tree = usvg::Tree::from_str(svg, &options).map_err(|e| format!("SVG does not parse: {e}"))?;
+    let tree =
+        usvg::Tree::from_str(svg, &options).map_err(|e| format!("SVG does not parse: {e}"))?;
     let size = tree.size().to_int_size();
     let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
         .ok_or_else(|| format!("cannot make a {}x{} picture", size.width(), size.height()))?;
     resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
-    pixmap.encode_png().map_err(|e| format!("cannot encode PNG: {e}"))
+    pixmap
+        .encode_png()
+        .map_err(|e| format!("cannot encode PNG: {e}"))
 }
 
 #[cfg(test)]
@@ -561,7 +673,12 @@ mod tests {
         assert_eq!(px(-0.01), "0.0");
     }
 
-    fn data<'a>(poses: &'a [TimedPose], truth: &'a [TruthPose], errs: &'a [(u64, f64)], al: &'a [AlignmentRecord]) -> PlotData<'a> {
+    fn data<'a>(
+        poses: &'a [TimedPose],
+        truth: &'a [TruthPose],
+        errs: &'a [(u64, f64)],
+        al: &'a [AlignmentRecord],
+    ) -> PlotData<'a> {
         PlotData {
             title: "posefix: a <b> & c",
             subtitle: "mean error 1 mm corrected",
@@ -578,22 +695,47 @@ mod tests {
     #[test]
     fn svg_has_the_parts_and_is_deterministic() {
         let poses: Vec<TimedPose> = (0..20)
-            .map(|i| TimedPose { stamp: i * 100_000_000, pose: pose(0.1 * i as f64, 0.05 * i as f64, 0.0) })
+            .map(|i| TimedPose {
+                stamp: i * 100_000_000,
+                pose: pose(0.1 * i as f64, 0.05 * i as f64, 0.0),
+            })
             .collect();
         let truth: Vec<TruthPose> = poses
             .iter()
-            .map(|p| TruthPose { stamp: p.stamp, position: Point::new(p.pose.translation.x, 0.0), yaw: None })
+            .map(|p| TruthPose {
+                stamp: p.stamp,
+                position: Point::new(p.pose.translation.x, 0.0),
+                yaw: None,
+            })
             .collect();
-        let errs: Vec<(u64, f64)> = poses.iter().map(|p| (p.stamp, p.pose.translation.y)).collect();
+        let errs: Vec<(u64, f64)> = poses
+            .iter()
+            .map(|p| (p.stamp, p.pose.translation.y))
+            .collect();
         let al: Vec<AlignmentRecord> = poses
             .iter()
             .enumerate()
-            .map(|(i, p)| AlignmentRecord { stamp: p.stamp, detections: 3, pairs: (i % 4) as u32, transform: None, residual_rms: 0.0 })
+            .map(|(i, p)| AlignmentRecord {
+                stamp: p.stamp,
+                detections: 3,
+                pairs: (i % 4) as u32,
+                transform: None,
+                residual_rms: 0.0,
+            })
             .collect();
         let svg = render_svg(&data(&poses, &truth, &errs, &al));
         assert!(svg.starts_with("<svg "));
         assert!(svg.ends_with("</svg>\n"));
-        for part in ["class=\"truth\"", "class=\"odometry\"", "class=\"corrected\"", "class=\"error-corrected\"", "class=\"pairs-uncorrected\"", "ground truth", "x [m]", "a &lt;b&gt; &amp; c"] {
+        for part in [
+            "class=\"truth\"",
+            "class=\"odometry\"",
+            "class=\"corrected\"",
+            "class=\"error-corrected\"",
+            "class=\"pairs-uncorrected\"",
+            "ground truth",
+            "x [m]",
+            "a &lt;b&gt; &amp; c",
+        ] {
             assert!(svg.contains(part), "no {part}");
         }
         assert_eq!(svg, render_svg(&data(&poses, &truth, &errs, &al)));

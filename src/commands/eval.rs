@@ -90,14 +90,21 @@ fn kind_of(schema_name: &str) -> Option<Kind> {
 }
 
 fn stamp(h: &Header) -> Result<u64> {
-    h.stamp
-        .to_nanos()
-        .with_context(|| format!("header stamp {}.{:09} s is before the epoch", h.stamp.sec, h.stamp.nanosec))
+    h.stamp.to_nanos().with_context(|| {
+        format!(
+            "header stamp {}.{:09} s is before the epoch",
+            h.stamp.sec, h.stamp.nanosec
+        )
+    })
 }
 
 fn pose2(p: &Pose) -> Pose2 {
     let q = &p.orientation;
-    pose(p.position.x, p.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+    pose(
+        p.position.x,
+        p.position.y,
+        yaw_from_quaternion(q.x, q.y, q.z, q.w),
+    )
 }
 
 /// A stamped pose of any of the kinds; `None` heading for a point.
@@ -133,156 +140,189 @@ fn decode_pose(kind: Kind, data: &[u8]) -> Result<(u64, String, Point, Option<f6
     ))
 }
 
+/// What the pass over the file keeps besides the [`RunLog`].
+struct Reader<'a> {
+    pose_topic: &'a str,
+    truth_topic: &'a str,
+    log: RunLog,
+    schemas: HashMap<u16, (String, String)>,
+    roles: HashMap<u16, Vec<Role>>,
+    pose_channel: bool,
+    pose_frame: Option<String>,
+    transforms: Vec<(u64, String, Pose2)>,
+}
+
+impl Reader<'_> {
+    /// Decides once per channel id what its messages are used for.
+    fn channel(&mut self, c: &mcap::records::Channel) -> Result<()> {
+        let name = &self.log.name;
+        let Some((schema, encoding)) = self.schemas.get(&c.schema_id) else {
+            return Ok(());
+        };
+        if encoding != msg::SCHEMA_ENCODING || c.message_encoding != msg::MESSAGE_ENCODING {
+            return Ok(());
+        }
+        let kind = kind_of(schema);
+        let ty = msg::normalize_type_name(schema);
+        let mut roles = Vec::new();
+        if c.topic == self.pose_topic {
+            match kind {
+                Some(k) if k != Kind::Point => roles.push(Role::Pose(k)),
+                _ => bail!(
+                    "{name}: channel {} is {schema}, not a pose (PoseWithCovarianceStamped, PoseStamped or Odometry)",
+                    self.pose_topic
+                ),
+            }
+            self.pose_channel = true;
+        }
+        if c.topic == self.truth_topic {
+            match kind {
+                Some(k) => roles.push(Role::Truth(k)),
+                None => bail!(
+                    "{name}: channel {} is {schema}, not a ground truth (PointStamped, PoseStamped, PoseWithCovarianceStamped or Odometry)",
+                    self.truth_topic
+                ),
+            }
+            self.log.truth_type = Some(ty.clone());
+        }
+        if c.topic == ALIGNMENT_TOPIC && ty == msg::ALIGNMENT {
+            roles.push(Role::Alignment);
+        }
+        if c.topic == "/tf" && ty == msg::TF_MESSAGE {
+            roles.push(Role::Tf);
+        }
+        self.roles.insert(c.id, roles);
+        Ok(())
+    }
+
+    /// Decodes one message of a channel of interest.
+    fn message(&mut self, role: Role, data: &[u8]) -> Result<()> {
+        match role {
+            Role::Pose(kind) => {
+                let (s, frame, p, h) = decode_pose(kind, data)?;
+                self.pose_frame.get_or_insert(frame);
+                self.log.poses.push(TimedPose {
+                    stamp: s,
+                    pose: pose(p.x, p.y, h.unwrap_or(0.0)),
+                });
+            }
+            Role::Truth(kind) => {
+                let (s, _, position, heading) = decode_pose(kind, data)?;
+                self.log.truth.push(TruthPose {
+                    stamp: s,
+                    position,
+                    yaw: heading,
+                });
+            }
+            Role::Alignment => {
+                let a = Alignment::decode(data)?;
+                self.log.alignments.push(AlignmentRecord {
+                    stamp: stamp(&a.header)?,
+                    detections: a.detections,
+                    pairs: a.pairs,
+                    transform: a.has_transform.then_some(Similarity {
+                        scale: a.scale,
+                        cos: a.cos,
+                        sin: a.sin,
+                        tx: a.tx,
+                        ty: a.ty,
+                    }),
+                    residual_rms: a.residual_rms,
+                });
+            }
+            Role::Tf => {
+                for t in TfMessage::decode(data)?.transforms {
+                    let r = &t.transform.rotation;
+                    let p = pose(
+                        t.transform.translation.x,
+                        t.transform.translation.y,
+                        yaw_from_quaternion(r.x, r.y, r.z, r.w),
+                    );
+                    self.transforms
+                        .push((stamp(&t.header)?, t.header.frame_id, p));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn topic(&self, role: Role) -> &str {
+        match role {
+            Role::Pose(_) => self.pose_topic,
+            Role::Truth(_) => self.truth_topic,
+            Role::Alignment => ALIGNMENT_TOPIC,
+            Role::Tf => "/tf",
+        }
+    }
+}
+
 /// Reads what eval and plot need from a posefix output, in one pass: the poses of
 /// `pose_topic`, the truth of `truth_topic`, `/posefix/alignment`, the map→odom transforms of
-/// `/tf` and the `landmarks.json` attachment. Fails when the log has no pose channel.
+/// `/tf` (those whose parent is the poses' frame) and the `landmarks.json` attachment. Fails
+/// when the log has no pose channel or no poses.
 pub(super) fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunLog> {
     let mut source = Source::open(path)?;
-    let mut log = RunLog {
-        name: source.name().to_string(),
-        pose_topic: pose_topic.into(),
-        truth_topic: truth_topic.into(),
-        ..RunLog::default()
+    let mut r = Reader {
+        pose_topic,
+        truth_topic,
+        log: RunLog {
+            name: source.name().to_string(),
+            pose_topic: pose_topic.into(),
+            truth_topic: truth_topic.into(),
+            ..RunLog::default()
+        },
+        schemas: HashMap::new(),
+        roles: HashMap::new(),
+        pose_channel: false,
+        pose_frame: None,
+        transforms: Vec::new(),
     };
-    let mut schemas: HashMap<u16, (String, String)> = HashMap::new();
-    let mut roles: HashMap<u16, Role> = HashMap::new();
-    let mut pose_channel = false;
-    let mut pose_frame: Option<String> = None;
-    let mut transforms: Vec<(u64, String, Pose2)> = Vec::new();
-    let name = log.name.clone();
     source.for_each_record(|record| {
         match record {
             Record::Schema { header, .. } => {
-                schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
+                r.schemas
+                    .insert(header.id, (header.name.clone(), header.encoding.clone()));
             }
-            Record::Channel(c) if !roles.contains_key(&c.id) => {
-                let Some((schema, encoding)) = schemas.get(&c.schema_id) else {
-                    return Ok(());
-                };
-                if encoding != msg::SCHEMA_ENCODING || c.message_encoding != msg::MESSAGE_ENCODING
-                {
-                    return Ok(());
-                }
-                let kind = kind_of(schema);
-                let ty = msg::normalize_type_name(schema);
-                let role = if c.topic == pose_topic {
-                    match kind {
-                        Some(k) if k != Kind::Point => Some(Role::Pose(k)),
-                        _ => bail!(
-                            "{name}: channel {pose_topic} is {schema}, not a pose (PoseWithCovarianceStamped, PoseStamped or Odometry)"
-                        ),
-                    }
-                } else if c.topic == truth_topic {
-                    match kind {
-                        Some(k) => Some(Role::Truth(k)),
-                        None => bail!(
-                            "{name}: channel {truth_topic} is {schema}, not a ground truth (PointStamped, PoseStamped, PoseWithCovarianceStamped or Odometry)"
-                        ),
-                    }
-                } else if c.topic == ALIGNMENT_TOPIC && ty == msg::ALIGNMENT {
-                    Some(Role::Alignment)
-                } else if c.topic == "/tf" && ty == msg::TF_MESSAGE {
-                    Some(Role::Tf)
-                } else {
-                    None
-                };
-                if let Some(role) = role {
-                    if matches!(role, Role::Pose(_)) {
-                        pose_channel = true;
-                    }
-                    if let Role::Truth(_) = role {
-                        log.truth_type = Some(ty);
-                    }
-                    roles.insert(c.id, role);
-                }
-            }
+            // a channel may be repeated in the summary section: decide once
+            Record::Channel(c) if !r.roles.contains_key(&c.id) => r.channel(&c)?,
             Record::Message { header, data } => {
-                let Some(&role) = roles.get(&header.channel_id) else {
-                    return Ok(());
-                };
-                let at = || {
-                    format!(
-                        "{name}: message on {} at log time {}",
-                        match role {
-                            Role::Pose(_) => pose_topic,
-                            Role::Truth(_) => truth_topic,
-                            Role::Alignment => ALIGNMENT_TOPIC,
-                            Role::Tf => "/tf",
-                        },
-                        crate::summary::seconds(header.log_time)
-                    )
-                };
-                match role {
-                    Role::Pose(kind) => {
-                        let (s, frame, p, h) = decode_pose(kind, &data).with_context(at)?;
-                        pose_frame.get_or_insert(frame);
-                        log.poses.push(TimedPose {
-                            stamp: s,
-                            pose: pose(p.x, p.y, h.unwrap_or(0.0)),
-                        });
-                    }
-                    Role::Truth(kind) => {
-                        let (s, _, position, heading) = decode_pose(kind, &data).with_context(at)?;
-                        log.truth.push(TruthPose {
-                            stamp: s,
-                            position,
-                            yaw: heading,
-                        });
-                    }
-                    Role::Alignment => {
-                        let a = Alignment::decode(&data).with_context(at)?;
-                        log.alignments.push(AlignmentRecord {
-                            stamp: stamp(&a.header).with_context(at)?,
-                            detections: a.detections,
-                            pairs: a.pairs,
-                            transform: a.has_transform.then_some(Similarity {
-                                scale: a.scale,
-                                cos: a.cos,
-                                sin: a.sin,
-                                tx: a.tx,
-                                ty: a.ty,
-                            }),
-                            residual_rms: a.residual_rms,
-                        });
-                    }
-                    Role::Tf => {
-                        let tf = TfMessage::decode(&data).with_context(at)?;
-                        for t in tf.transforms {
-                            let r = &t.transform.rotation;
-                            let p = pose(
-                                t.transform.translation.x,
-                                t.transform.translation.y,
-                                yaw_from_quaternion(r.x, r.y, r.z, r.w),
-                            );
-                            transforms.push((stamp(&t.header).with_context(at)?, t.header.frame_id, p));
-                        }
-                    }
+                let roles = r.roles.get(&header.channel_id).cloned().unwrap_or_default();
+                for role in roles {
+                    r.message(role, &data).with_context(|| {
+                        format!(
+                            "{}: message on {} at log time {}",
+                            r.log.name,
+                            r.topic(role),
+                            crate::summary::seconds(header.log_time)
+                        )
+                    })?;
                 }
             }
             Record::Attachment { header, data, .. }
                 if header.name == crate::pipeline::LANDMARKS_ATTACHMENT =>
             {
+                let source = format!("<attachment {}>", header.name);
                 let text = std::str::from_utf8(&data)
-                    .with_context(|| format!("{name}: attachment {} is not UTF-8", header.name))?;
-                log.landmarks = Some(crate::landmarks::parse_json(
-                    text,
-                    &format!("<attachment {}>", header.name),
-                )?);
+                    .with_context(|| format!("{}: {source} is not UTF-8", r.log.name))?;
+                r.log.landmarks = Some(crate::landmarks::parse_json(text, &source)?);
             }
             _ => {}
         }
         Ok(())
     })?;
-    if !pose_channel {
+    let mut log = r.log;
+    if !r.pose_channel {
         bail!(
-            "{name} has no {pose_topic} channel (geometry_msgs/msg/PoseWithCovarianceStamped, as `posefix run` writes); is it an output of posefix run? Choose another topic with --pose TOPIC"
+            "{} has no {pose_topic} channel (geometry_msgs/msg/PoseWithCovarianceStamped, as `posefix run` writes): is it an output of posefix run? Name another pose topic with --pose TOPIC",
+            log.name
         );
     }
     if log.poses.is_empty() {
-        bail!("{name}: no messages on {pose_topic}");
+        bail!("{}: no messages on {pose_topic}", log.name);
     }
-    let map = pose_frame.unwrap_or_else(|| "map".into());
-    log.map_from_odom = transforms
+    let map = r.pose_frame.unwrap_or_else(|| "map".into());
+    log.map_from_odom = r
+        .transforms
         .into_iter()
         .filter(|(_, parent, _)| *parent == map)
         .map(|(stamp, _, pose)| TimedPose { stamp, pose })

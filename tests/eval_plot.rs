@@ -1,0 +1,303 @@
+//! Process-boundary tests of `posefix eval` and `posefix plot`: on a synthetic run (and on the
+//! LEGO log when ../shared/lego is there) the evaluation agrees with the run's own summary, the
+//! JSON parses, the odometry is worse than the correction, the plot is a well-formed SVG or PNG
+//! and the same input gives the same bytes; a file that is not a posefix output is an error.
+
+#[path = "support/synth.rs"]
+mod synth;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn posefix(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_posefix"))
+        .args(args)
+        .output()
+        .expect("run posefix")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("eval-plot-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn json(text: &str) -> serde_json::Value {
+    serde_json::from_str(text).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// A synthetic log corrected by `posefix run`: (input, output, summary JSON).
+fn synthetic_run(dir: &Path, scans: usize) -> (PathBuf, PathBuf, serde_json::Value) {
+    let (input, output, summary) = (
+        dir.join("in.mcap"),
+        dir.join("out.mcap"),
+        dir.join("s.json"),
+    );
+    synth::write_log(&input, scans);
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--summary",
+        s(&summary),
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let summary = json(&std::fs::read_to_string(&summary).unwrap());
+    (input, output, summary)
+}
+
+fn eval_json(args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["eval"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    let o = posefix(&all);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    json(&stdout(&o))
+}
+
+#[test]
+fn eval_agrees_with_the_run_summary() {
+    let dir = scratch("summary");
+    let (_, output, summary) = synthetic_run(&dir, 30);
+    let e = eval_json(&[s(&output)]);
+    assert_eq!(e["pose_topic"], "/posefix/pose");
+    assert_eq!(e["truth_type"], "geometry_msgs/msg/PointStamped");
+    assert_eq!(e["truth_has_heading"], false);
+    assert_eq!(e["scans"]["aligned"], 30);
+    assert_eq!(e["scans"]["corrected"], summary["scans_corrected"]);
+    for (which, key) in [
+        ("corrected", "error_corrected"),
+        ("odometry", "error_odometry"),
+    ] {
+        let ape = &e[which]["ape"]["translation_m"];
+        let sum = &summary[key];
+        assert_eq!(e[which]["matched"], sum["matched"], "{which}");
+        // the stamps coincide: nearest-stamp matching and the run's interpolation agree
+        for (a, b) in [("mean", "mean"), ("rmse", "rms"), ("max", "max")] {
+            assert!(
+                (f(&ape[a]) - f(&sum[b])).abs() < 1e-9,
+                "{which} {a}: eval {} summary {}",
+                ape[a],
+                sum[b]
+            );
+        }
+        let rpe = &e[which]["rpe"];
+        assert_eq!(rpe["frame"], "map");
+        assert_eq!(f(&rpe["delta_m"]), 1.0);
+        assert!(rpe["translation_m"]["n"].as_u64().unwrap() >= 2, "{rpe}");
+    }
+    let (c, o) = (&e["corrected"], &e["odometry"]);
+    assert!(f(&o["ape"]["translation_m"]["rmse"]) > f(&c["ape"]["translation_m"]["rmse"]));
+    assert!(f(&o["ape"]["translation_m"]["mean"]) > f(&c["ape"]["translation_m"]["mean"]));
+    assert!(f(&o["rpe"]["translation_m"]["rmse"]) > f(&c["rpe"]["translation_m"]["rmse"]));
+    // the odometry is 5 % short: over 1 m of path it is about 5 cm behind
+    let rpe_odom = f(&o["rpe"]["translation_m"]["mean"]);
+    assert!((rpe_odom - 0.05).abs() < 0.01, "odometry RPE {rpe_odom}");
+    assert!(f(&e["gain"]["ape_rmse"]) > 1.0);
+
+    // the text report says the same in one line
+    let o = posefix(&["eval", s(&output)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    let gain = format!("{:.1}x", f(&e["gain"]["ape_rmse"]));
+    assert!(text.contains("APE RMSE") && text.contains(&gain), "{text}");
+    assert!(text.contains("RPE translation"), "{text}");
+}
+
+#[test]
+fn a_truth_with_heading_gives_heading_errors() {
+    let dir = scratch("heading");
+    let (_, output, _) = synthetic_run(&dir, 20);
+    // the corrected poses against themselves: a PoseWithCovarianceStamped truth, no error
+    let e = eval_json(&[s(&output), "--truth", "/posefix/pose", "--delta", "0.5"]);
+    assert_eq!(e["truth_has_heading"], true);
+    let c = &e["corrected"];
+    assert_eq!(c["matched"], 20);
+    assert!(f(&c["ape"]["translation_m"]["max"]) < 1e-12);
+    assert!(f(&c["ape"]["heading_deg"]["max"]) < 1e-9);
+    assert_eq!(c["rpe"]["frame"], "local");
+    assert!(f(&c["rpe"]["rotation_deg"]["max"]) < 1e-9);
+    // the odometry, wrong in length only on a straight drive, differs from the corrected
+    // headings only by the fits' noise
+    assert!(f(&e["odometry"]["ape"]["heading_deg"]["max"]) < 1.0);
+    assert!(f(&e["odometry"]["ape"]["translation_m"]["max"]) > 0.05);
+    // a corrected error of 0: no gain ratio
+    assert!(e["gain"].is_null(), "{}", e["gain"]);
+}
+
+#[test]
+fn max_dt_decides_the_matches() {
+    let dir = scratch("max-dt");
+    let (_, output, _) = synthetic_run(&dir, 10);
+    let e = eval_json(&[s(&output), "--max-dt", "0"]);
+    assert_eq!(e["corrected"]["matched"], 10);
+    assert_eq!(f(&e["max_dt_s"]), 0.0);
+}
+
+fn png_size(png: &[u8]) -> (u32, u32) {
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    assert_eq!(&png[12..16], b"IHDR");
+    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    (be(&png[16..20]), be(&png[20..24]))
+}
+
+#[test]
+fn plot_writes_svg_and_png() {
+    let dir = scratch("plot");
+    let (_, output, _) = synthetic_run(&dir, 30);
+    let svg_path = dir.join("run.svg");
+    let o = posefix(&["plot", s(&output), "-o", s(&svg_path)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    assert!(svg.starts_with("<svg "), "{}", &svg[..80.min(svg.len())]);
+    assert!(svg.trim_end().ends_with("</svg>"));
+    for label in [
+        "ground truth",
+        "odometry alone",
+        "corrected",
+        "landmarks",
+        "x [m]",
+        "y [m]",
+        "time [s]",
+        "pairs",
+    ] {
+        assert!(svg.contains(label), "no legend or axis label {label}");
+    }
+    for class in [
+        "truth",
+        "odometry",
+        "corrected",
+        "error-corrected",
+        "error-odometry",
+        "pairs-corrected",
+    ] {
+        assert!(
+            svg.contains(&format!("<path class=\"{class}\" d=\"M")),
+            "no path {class}"
+        );
+    }
+    assert!(svg.contains("scans corrected"), "no summary in the title");
+    // as many opening as closing groups, and every tag closed
+    assert_eq!(svg.matches("<g").count(), svg.matches("</g>").count());
+    assert_eq!(svg.matches('<').count(), svg.matches('>').count());
+    // the same input gives the same bytes
+    let again = dir.join("again.svg");
+    let o = posefix(&["plot", s(&output), "-o", s(&again)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&again).unwrap(), svg.as_bytes());
+
+    let png_path = dir.join("run.png");
+    let o = posefix(&["plot", s(&output), "-o", s(&png_path)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let png = std::fs::read(&png_path).unwrap();
+    let (w, h) = png_size(&png);
+    assert_eq!(w, 1000);
+    assert!((600..3000).contains(&h), "height {h}");
+    let png2 = dir.join("run2.png");
+    assert_eq!(
+        posefix(&["plot", s(&output), "-o", s(&png2)]).status.code(),
+        Some(0)
+    );
+    assert_eq!(std::fs::read(&png2).unwrap(), png);
+}
+
+#[test]
+fn a_file_without_posefix_poses_is_an_error() {
+    let dir = scratch("errors");
+    let (input, output, _) = synthetic_run(&dir, 5);
+    for cmd in [
+        vec!["eval", s(&input)],
+        vec!["plot", s(&input), "-o", "never.svg"],
+    ] {
+        let o = posefix(&cmd);
+        assert_eq!(o.status.code(), Some(1), "{cmd:?}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            err.contains("/posefix/pose") && err.contains("posefix run"),
+            "{err}"
+        );
+    }
+    assert!(!Path::new("never.svg").exists());
+    // no truth on the topic named
+    let o = posefix(&["eval", s(&output), "--truth", "/nothing"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("no ground truth on /nothing"),
+        "{}",
+        stderr(&o)
+    );
+    // a topic of the wrong type
+    let o = posefix(&["eval", s(&output), "--truth", "/scan"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("LaserScan"), "{}", stderr(&o));
+    // not MCAP
+    let text = dir.join("x.txt");
+    std::fs::write(&text, "hello").unwrap();
+    let o = posefix(&["eval", s(&text)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("not an MCAP file"), "{}", stderr(&o));
+    // bad parameters
+    let o = posefix(&["eval", s(&output), "--delta", "0"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--delta"), "{}", stderr(&o));
+    // usage
+    assert_eq!(posefix(&["plot", s(&output)]).status.code(), Some(2));
+}
+
+#[test]
+fn lego_log_figures() {
+    let lego = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/lego");
+    if !lego.join("robot4_motors.txt").exists() {
+        eprintln!("skipping lego_log_figures: ../shared/lego not found");
+        return;
+    }
+    let dir = scratch("lego");
+    let (input, output) = (dir.join("lego.mcap"), dir.join("out.mcap"));
+    let o = posefix(&["import", "lego", s(&lego), "-o", s(&input)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = posefix(&["run", s(&input), "-o", s(&output), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let e = eval_json(&[s(&output)]);
+    let mm = |v: &serde_json::Value| f(v) * 1e3;
+    // the README's figures: mean 81.7 / rms 91.3 / max 235.0 mm corrected, 542.7 / 731.5 mm
+    // odometry alone, 268 of 278 scans corrected
+    let c = &e["corrected"]["ape"]["translation_m"];
+    let o = &e["odometry"]["ape"]["translation_m"];
+    assert_eq!(c["n"], 278);
+    for (got, want) in [
+        (mm(&c["mean"]), 81.7),
+        (mm(&c["rmse"]), 91.3),
+        (mm(&c["max"]), 235.0),
+        (mm(&o["mean"]), 542.7),
+        (mm(&o["rmse"]), 731.5),
+    ] {
+        assert!((got - want).abs() < 0.1, "{got} mm, expected {want} mm");
+    }
+    assert_eq!(e["scans"]["corrected"], 268);
+    assert_eq!(e["scans"]["aligned"], 278);
+    assert!(f(&e["gain"]["ape_rmse"]) > 7.5);
+    let png = dir.join("lego.png");
+    let o = posefix(&["plot", s(&output), "-o", s(&png)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (w, _) = png_size(&std::fs::read(&png).unwrap());
+    assert_eq!(w, 1000);
+}
