@@ -70,6 +70,10 @@ pub struct RunConfig {
     pub map_frame: String,
     /// Frame of the odometry.
     pub odom_frame: String,
+    /// Frame of the robot: the child of odom in `/tf` odometry, the parent of the laser mount.
+    pub base_frame: String,
+    /// Family of posefix's output channels; by default the family of the scans.
+    pub output_family: Option<crate::family::Family>,
     /// Treat a damaged chunk as an error instead of skipping it.
     pub strict: bool,
     /// Write only posefix's own channels (a side file to open next to the input).
@@ -102,6 +106,8 @@ impl Default for RunConfig {
             max_odom_gap: 0.5,
             map_frame: "map".into(),
             odom_frame: "odom".into(),
+            base_frame: "base_link".into(),
+            output_family: None,
             strict: false,
             only_new: false,
         }
@@ -158,6 +164,15 @@ impl RunConfig {
                 self.min_range
             ));
         }
+        for (key, frame) in [("map_frame", &self.map_frame), ("odom_frame", &self.odom_frame), ("base_frame", &self.base_frame)] {
+            if crate::tf::normalize_frame(frame).is_empty() {
+                return Err(format!("{key} must name a frame, found {frame:?}"));
+            }
+        }
+        let (map, odom, base) = (self.map_frame(), self.odom_frame(), self.base_frame());
+        if map == odom || odom == base || map == base {
+            return Err(format!("map_frame, odom_frame and base_frame must differ, found {map:?}, {odom:?}, {base:?}"));
+        }
         if let Some(p) = self.initial_pose {
             if p.iter().any(|v| !v.is_finite()) {
                 return Err(format!(
@@ -189,6 +204,21 @@ impl RunConfig {
             wheel_base: self.wheel_base,
             scanner_offset: self.scanner_offset,
         }
+    }
+
+    /// `map_frame` without a leading `/`.
+    pub fn map_frame(&self) -> &str {
+        crate::tf::normalize_frame(&self.map_frame)
+    }
+
+    /// `odom_frame` without a leading `/`.
+    pub fn odom_frame(&self) -> &str {
+        crate::tf::normalize_frame(&self.odom_frame)
+    }
+
+    /// `base_frame` without a leading `/`.
+    pub fn base_frame(&self) -> &str {
+        crate::tf::normalize_frame(&self.base_frame)
     }
 
     /// `max_odom_gap` in nanoseconds.
@@ -236,6 +266,16 @@ mod tests {
         let e = RunConfig::from_toml("depth_jump = \"far\"\n", "c.toml").unwrap_err();
         assert_eq!(e.line, 1);
         assert!(e.to_string().starts_with("c.toml:1:"), "{e}");
+    }
+
+    #[test]
+    fn frames_and_output_family() {
+        let c = RunConfig::from_toml("base_frame = \"/base_footprint\"\noutput_family = \"foxglove-protobuf\"\n", "c.toml").unwrap();
+        assert_eq!(c.base_frame(), "base_footprint");
+        assert_eq!(c.output_family, Some(crate::family::Family::FoxgloveProtobuf));
+        assert!(RunConfig::from_toml("output_family = \"flatbuffer\"\n", "c.toml").is_err());
+        let same = RunConfig { odom_frame: "/map".into(), ..RunConfig::default() };
+        assert!(same.validate().unwrap_err().contains("must differ"));
     }
 
     #[test]

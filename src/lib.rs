@@ -9,6 +9,7 @@
 //! The stages in the middle are pure: they take values and return values. Only [`io`] touches
 //! bytes and files, and only [`pipeline`] uses threads.
 
+pub mod batch;
 pub mod cli;
 pub mod codec;
 pub mod commands;
@@ -32,3 +33,4 @@ pub mod plot;
 pub mod summary;
 pub mod simulate;
 pub mod stream;
+pub mod tf;

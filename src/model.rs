@@ -11,6 +11,9 @@ use crate::geometry::{Point, Pose2};
 pub struct Scan {
     pub stamp: u64,
     pub frame_id: String,
+    /// Pose of the scan's origin (where the beams start, angle 0 along its x axis) in
+    /// `frame_id`: identity for sensor_msgs/LaserScan, the `pose` of a foxglove.LaserScan.
+    pub frame_from_laser: Pose2,
     pub beams: BeamGeometry,
     pub ranges: Vec<f32>,
 }
@@ -24,6 +27,9 @@ pub struct Observation {
     pub publish_time: u64,
     pub stamp: u64,
     pub frame_id: String,
+    /// Pose of the scan's origin in `frame_id` (see [`Scan::frame_from_laser`]).
+    pub frame_from_laser: Pose2,
+    /// Cylinders in the scan's origin frame.
     pub cylinders: Vec<Cylinder>,
 }
 
@@ -38,6 +44,25 @@ pub struct TruthSample {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StampedPose {
     pub stamp: u64,
+    pub pose: Pose2,
+}
+
+/// A stamped transform of a frame tree (tf2_msgs/TFMessage, foxglove.FrameTransform): the pose
+/// of `child` in `parent`. Frame ids without a leading `/`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StampedTransform {
+    pub stamp: u64,
+    pub parent: String,
+    pub child: String,
+    pub parent_from_child: Pose2,
+}
+
+/// A stamped pose in a named frame (foxglove.PoseInFrame, the last pose of a PosesInFrame).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseInFrame {
+    pub stamp: u64,
+    /// Without a leading `/`.
+    pub frame_id: String,
     pub pose: Pose2,
 }
 

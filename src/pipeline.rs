@@ -16,8 +16,9 @@
 use crate::config::{Mode, RunConfig};
 use crate::correct::{correct_scan, Corrected, ScanInput, Tracker};
 use crate::detect::{detect, Cylinder, DetectParams};
+use crate::family::foxglove as fox;
 use crate::family::ros2 as fam;
-use crate::family::MessageKind;
+use crate::family::{Codec, Decoded, Family, MessageKind, Rejected};
 use crate::geometry::{Point, Pose2};
 use crate::io::chunk;
 use crate::io::mcap_writer::{ChunkMessageIndex, SchemaRecord};
@@ -26,7 +27,8 @@ use crate::io::source::{Source, SummaryPeek};
 use crate::landmarks::LandmarkMap;
 use crate::model::{Observation, ScanOutcome, ScanResult};
 use crate::odometry::OdomMiss;
-use crate::stream::{Ready, Stream, StreamParams};
+use crate::stream::{OdomSource, Ready, Stream, StreamParams};
+use crate::tf::{normalize_frame, TfTree};
 use crate::summary::{seconds, Counter, Summary, TrackedPosition};
 use anyhow::{bail, Context, Result};
 use mcap::records::{op, Channel, ChunkHeader, MessageHeader, Record};
@@ -48,31 +50,37 @@ const ESTIMATE_BATCH: usize = 256;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Role {
     Scan,
+    /// nav_msgs/Odometry.
     Odometry,
+    /// foxglove.PoseInFrame / PosesInFrame: odometry when in the odom frame.
+    PoseOdometry,
+    /// tf2_msgs/TFMessage, foxglove.FrameTransform(s): the laser mount (static edges) and, when
+    /// `odometry`, the odom→base odometry.
+    Transforms { static_topic: bool, odometry: bool },
     Wheels,
     InitialPose,
-    Truth(MessageKind),
+    Truth,
 }
 
-/// What workers know of the channels: their message kind, when posefix reads it and its
-/// definition is the standard one. Shared read-only; replaced when a channel is added.
+/// What a schema record means to posefix: `None` a type it does not read.
+type SchemaCodec = Option<Result<Codec, Rejected>>;
+
+/// What workers know of the channels: how to decode each one posefix reads (protobuf decoders
+/// built once per schema). Shared read-only; replaced when a channel is added.
 #[derive(Debug, Default, Clone)]
 struct Catalog {
-    schemas: HashMap<u16, Option<MessageKind>>,
-    channels: HashMap<u16, Option<MessageKind>>,
+    schemas: HashMap<u16, SchemaCodec>,
+    channels: HashMap<u16, Option<Codec>>,
 }
 
 impl Catalog {
-    fn schema_kind(schema: &SchemaRecord) -> Option<MessageKind> {
-        let kind = fam::kind_of(&schema.name, &schema.encoding, crate::codec::ros2::MESSAGE_ENCODING)?;
-        fam::check_definition(kind, &schema.data).ok().map(|_| kind)
+    fn schema_codec(schema: &SchemaRecord) -> SchemaCodec {
+        Codec::of_schema(&schema.name, &schema.encoding, &schema.data)
     }
 
-    fn channel_kind(&self, local: &HashMap<u16, Option<MessageKind>>, c: &Channel) -> Option<MessageKind> {
-        if c.message_encoding != crate::codec::ros2::MESSAGE_ENCODING {
-            return None;
-        }
-        local.get(&c.schema_id).or_else(|| self.schemas.get(&c.schema_id)).copied().flatten()
+    fn channel_codec(&self, local: &HashMap<u16, SchemaCodec>, c: &Channel) -> Option<Codec> {
+        let codec = local.get(&c.schema_id).or_else(|| self.schemas.get(&c.schema_id))?.as_ref()?.as_ref().ok()?;
+        codec.accepts(&c.message_encoding).then(|| codec.clone())
     }
 }
 
@@ -80,13 +88,14 @@ impl Catalog {
 struct Detected {
     stamp: u64,
     frame_id: String,
+    frame_from_laser: Pose2,
     cylinders: Vec<Cylinder>,
 }
 
-fn detect_scan(data: &[u8], params: &DetectParams) -> Result<Detected, String> {
-    let scan = fam::decode_scan(data)?;
+fn detect_scan(codec: &Codec, data: &[u8], params: &DetectParams) -> Result<Detected, String> {
+    let scan = codec.decode_scan(data)?;
     let cylinders = detect(&scan.ranges, &scan.beams, params);
-    Ok(Detected { stamp: scan.stamp, frame_id: scan.frame_id, cylinders })
+    Ok(Detected { stamp: scan.stamp, frame_id: scan.frame_id, frame_from_laser: scan.frame_from_laser, cylinders })
 }
 
 /// One record of a chunk, as the main thread needs it.
@@ -110,7 +119,7 @@ struct ChunkDone {
 
 /// Worker: decompress, parse, decode and detect.
 fn process_chunk(body: &[u8], catalog: &Catalog, params: &DetectParams) -> Result<(ChunkHeader, ChunkMessageIndex, Vec<Item>)> {
-    let Record::Chunk { header, data } = mcap::parse_record(op::CHUNK, body)? else {
+    let Record::Chunk { header, data } = crate::io::source::parse_record(op::CHUNK, body)? else {
         unreachable!("a chunk opcode parses as a chunk");
     };
     let content = chunk::decompress(&header, &data)?;
@@ -122,16 +131,18 @@ fn process_chunk(body: &[u8], catalog: &Catalog, params: &DetectParams) -> Resul
         match record {
             Record::Schema { header, data } => {
                 let s = SchemaRecord { id: header.id, name: header.name, encoding: header.encoding, data: data.into_owned() };
-                local_schemas.insert(s.id, Catalog::schema_kind(&s));
+                local_schemas.insert(s.id, Catalog::schema_codec(&s));
                 items.push(Item::Schema(s));
             }
             Record::Channel(c) => {
-                local_channels.insert(c.id, catalog.channel_kind(&local_schemas, &c));
+                local_channels.insert(c.id, catalog.channel_codec(&local_schemas, &c));
                 items.push(Item::Channel(c));
             }
             Record::Message { header: h, data } => {
                 match local_channels.get(&h.channel_id).or_else(|| catalog.channels.get(&h.channel_id)) {
-                    Some(Some(MessageKind::LaserScan)) => items.push(Item::Scan(h, detect_scan(&data, params))),
+                    Some(Some(codec)) if codec.kind == MessageKind::LaserScan => {
+                        items.push(Item::Scan(h, detect_scan(codec, &data, params)))
+                    }
                     Some(Some(_)) | None => items.push(Item::Raw(h, data.into_owned())),
                     Some(None) => {}
                 }
@@ -164,7 +175,21 @@ struct Run<'a> {
     scan_topic: Option<String>,
     odom_topic: Option<String>,
     wheel_topic: Option<String>,
-    tf_channel: Option<u16>,
+    /// The Foxglove pose channel used as odometry (the first with a pose in the odom frame).
+    pose_channel: Option<(u16, String)>,
+    /// The first topic with an odom→base transform.
+    tf_odom_topic: Option<String>,
+    /// Whether `--odom-topic` named a channel posefix reads.
+    explicit_odom_found: bool,
+    /// Family of the scans' channel.
+    scan_family: Option<Family>,
+    /// Topics of the channels, by id.
+    topics: HashMap<u16, String>,
+    /// The input's `/tf` channel per family, to append map→odom to.
+    tf_channels: HashMap<Family, u16>,
+    /// The static frame tree (laser mount).
+    tree: TfTree,
+    mount_warned: bool,
     landmarks: Option<Vec<Point>>,
     stream: Stream,
     tracker: Option<Tracker>,
@@ -176,6 +201,7 @@ struct Run<'a> {
 
 /// Ids of the channels posefix writes, created with the first result.
 struct OutputChannels {
+    family: Family,
     pose: u16,
     tf: u16,
     alignment: u16,
@@ -282,7 +308,14 @@ impl<'a> Run<'a> {
             scan_topic: None,
             odom_topic: None,
             wheel_topic: None,
-            tf_channel: None,
+            pose_channel: None,
+            tf_odom_topic: None,
+            explicit_odom_found: false,
+            scan_family: None,
+            topics: HashMap::new(),
+            tf_channels: HashMap::new(),
+            tree: TfTree::new(),
+            mount_warned: false,
             landmarks: None,
             stream,
             tracker: None,
@@ -309,7 +342,7 @@ impl<'a> Run<'a> {
     }
 
     fn handle_loose(&mut self, opcode: u8, body: &[u8], offset: u64) -> Result<()> {
-        let record = match mcap::parse_record(opcode, body) {
+        let record = match crate::io::source::parse_record(opcode, body) {
             Ok(r) => r,
             Err(e) => {
                 self.summary.skip_record(Counter::BadOther, format!("record with opcode 0x{opcode:02x} before byte {offset}: {e}; skipped"));
@@ -391,8 +424,8 @@ impl<'a> Run<'a> {
 
     fn add_schema(&mut self, s: SchemaRecord) {
         if !self.catalog.schemas.contains_key(&s.id) {
-            let kind = Catalog::schema_kind(&s);
-            Arc::make_mut(&mut self.catalog).schemas.insert(s.id, kind);
+            let codec = Catalog::schema_codec(&s);
+            Arc::make_mut(&mut self.catalog).schemas.insert(s.id, codec);
         }
         self.schemas.entry(s.id).or_insert(s);
     }
@@ -402,22 +435,30 @@ impl<'a> Run<'a> {
         if !self.seen_channels.insert(c.id) {
             return;
         }
-        let kind = self.catalog.channel_kind(&HashMap::new(), c);
-        Arc::make_mut(&mut self.catalog).channels.insert(c.id, kind);
+        let codec = self.catalog.channel_codec(&HashMap::new(), c);
+        Arc::make_mut(&mut self.catalog).channels.insert(c.id, codec);
+        self.topics.insert(c.id, c.topic.clone());
         if let Some(role) = self.choose_role(c) {
             self.roles.insert(c.id, role);
         }
     }
 
     fn choose_role(&mut self, c: &Channel) -> Option<Role> {
-        let schema = self.schemas.get(&c.schema_id)?;
-        let kind = fam::kind_of(&schema.name, &schema.encoding, &c.message_encoding)?;
+        let (family, kind, rejected) = match self.catalog.schemas.get(&c.schema_id)? {
+            None => return None,
+            Some(Ok(codec)) => (codec.family, codec.kind, None),
+            Some(Err(r)) => (r.family, r.kind, Some(r.reason.clone())),
+        };
+        if c.message_encoding != family.message_encoding() {
+            return None;
+        }
         let topic = c.topic.as_str();
         let config = self.config;
         let wanted = |explicit: &Option<String>, taken: bool| match explicit {
             Some(t) => t == topic,
             None => !taken,
         };
+        let odom_explicit = config.odom_topic.as_deref();
         let role = match kind {
             MessageKind::LaserScan if wanted(&config.scan_topic, self.scan_topic.is_some()) => Role::Scan,
             MessageKind::LaserScan => {
@@ -428,27 +469,37 @@ impl<'a> Run<'a> {
                 return None;
             }
             MessageKind::Odometry if wanted(&config.odom_topic, self.odom_topic.is_some()) => Role::Odometry,
+            MessageKind::PoseInFrame | MessageKind::PosesInFrame if odom_explicit.map_or(true, |t| t == topic) => {
+                Role::PoseOdometry
+            }
             MessageKind::JointState if wanted(&config.odom_topic, self.wheel_topic.is_some()) => Role::Wheels,
             MessageKind::PoseWithCovarianceStamped if topic == "/initialpose" => Role::InitialPose,
             MessageKind::PointStamped | MessageKind::PoseStamped
                 if config.truth_topic.as_deref().unwrap_or("/ground_truth") == topic =>
             {
-                Role::Truth(kind)
+                Role::Truth
             }
-            MessageKind::TfMessage if topic == fam::TF_CHANNEL.topic => {
-                if fam::check_definition(kind, &schema.data).is_ok() {
-                    self.tf_channel.get_or_insert(c.id);
+            k if k.is_transforms() => {
+                let static_topic = normalize_frame(topic) == "tf_static";
+                if rejected.is_none() && topic == fam::TF_CHANNEL.topic && matches!(k, MessageKind::TfMessage | MessageKind::FrameTransform) {
+                    self.tf_channels.entry(family).or_insert(c.id);
                 }
-                return None;
+                Role::Transforms { static_topic, odometry: !static_topic && odom_explicit.map_or(true, |t| t == topic) }
             }
             _ => return None,
         };
-        if let Err(e) = fam::check_definition(kind, &schema.data) {
-            self.summary.warn(format!("channel {topic}: {e}; its messages are not used"));
+        if let Some(reason) = rejected {
+            self.summary.warn(format!("channel {topic}: {reason}; its messages are not used"));
             return None;
         }
+        if odom_explicit == Some(topic) && matches!(role, Role::Odometry | Role::PoseOdometry | Role::Wheels | Role::Transforms { .. }) {
+            self.explicit_odom_found = true;
+        }
         match role {
-            Role::Scan => self.scan_topic = Some(topic.into()),
+            Role::Scan => {
+                self.scan_topic = Some(topic.into());
+                self.scan_family = Some(family);
+            }
             Role::Odometry => self.odom_topic = Some(topic.into()),
             Role::Wheels => self.wheel_topic = Some(topic.into()),
             _ => {}
@@ -466,6 +517,7 @@ impl<'a> Run<'a> {
                 publish_time: h.publish_time,
                 stamp: d.stamp,
                 frame_id: d.frame_id,
+                frame_from_laser: d.frame_from_laser,
                 cylinders: d.cylinders,
             }),
             Err(e) => self.summary.skip_record(Counter::BadScan, format!("scan {ordinal} at log time {}: {e}", seconds(h.log_time))),
@@ -476,34 +528,87 @@ impl<'a> Run<'a> {
     fn handle_message(&mut self, h: &MessageHeader, data: &[u8]) {
         self.stream.advance(h.log_time);
         let Some(&role) = self.roles.get(&h.channel_id) else { return };
+        let Some(Some(codec)) = self.catalog.channels.get(&h.channel_id).cloned() else { return };
         let at = seconds(h.log_time);
         let config = self.config;
-        match role {
-            Role::Scan => {
-                let detected = detect_scan(data, &config.detect_params());
-                self.push_scan(h, detected);
+        if role == Role::Scan {
+            let detected = detect_scan(&codec, data, &config.detect_params());
+            self.push_scan(h, detected);
+            return;
+        }
+        let decoded = match codec.decode(data, (&config.left_joint, &config.right_joint)) {
+            Ok(d) => d,
+            Err(e) => {
+                let (counter, what) = match role {
+                    Role::Odometry | Role::PoseOdometry => (Counter::BadOdometry, "odometry"),
+                    Role::Wheels => (Counter::BadOdometry, "joint state"),
+                    Role::Transforms { .. } => (Counter::BadOther, "transforms"),
+                    Role::InitialPose => (Counter::BadOther, "initial pose"),
+                    _ => (Counter::BadOther, "ground truth"),
+                };
+                self.summary.skip_record(counter, format!("{what} at log time {at}: {e}"));
+                return;
             }
-            Role::Odometry => match fam::decode_odometry(data) {
-                Ok(o) => self.stream.push_odometry(o),
-                Err(e) => self.summary.skip_record(Counter::BadOdometry, format!("odometry at log time {at}: {e}")),
-            },
-            Role::Wheels => match fam::decode_wheels(data, &config.left_joint, &config.right_joint) {
-                Ok(w) => self.stream.push_wheels(w),
-                Err(e) => self.summary.skip_record(Counter::BadOdometry, format!("joint state at log time {at}: {e}")),
-            },
-            Role::InitialPose => match fam::decode_pose_with_covariance(data) {
-                Ok(p) => {
-                    if self.tracker.is_some() && self.stream.initial_pose().is_none() {
-                        self.summary.warn(format!("initial pose at log time {at} came after the first scans were aligned: not used"));
-                    }
-                    self.stream.push_initial_pose(p);
+        };
+        match (role, decoded) {
+            (Role::Odometry, Decoded::Odometry(o)) => self.stream.push_odometry(o),
+            (Role::PoseOdometry, Decoded::Pose(p)) => {
+                if p.frame_id != config.odom_frame() {
+                    return; // a pose in another frame is not odometry
                 }
-                Err(e) => self.summary.skip_record(Counter::BadOther, format!("initial pose at log time {at}: {e}")),
-            },
-            Role::Truth(kind) => match fam::decode_truth(kind, data) {
-                Ok(t) => self.stream.push_truth(t),
-                Err(e) => self.summary.skip_record(Counter::BadOther, format!("ground truth at log time {at}: {e}")),
-            },
+                let id = h.channel_id;
+                let (used, _) = self.pose_channel.get_or_insert_with(|| (id, self.topics.get(&id).cloned().unwrap_or_default()));
+                if *used == id {
+                    self.stream.push_odometry(crate::odometry::OdomSample { stamp: p.stamp, odom_from_child: p.pose });
+                }
+            }
+            (Role::Wheels, Decoded::Wheels(w)) => self.stream.push_wheels(w),
+            (Role::Transforms { static_topic, odometry }, Decoded::Transforms(ts)) => {
+                let (map, odom, base) = (config.map_frame(), config.odom_frame(), config.base_frame());
+                for t in ts {
+                    if !static_topic && t.parent == odom && t.child == base {
+                        if odometry {
+                            if self.tf_odom_topic.is_none() {
+                                self.tf_odom_topic = self.topics.get(&h.channel_id).cloned();
+                            }
+                            self.stream.push_tf_odometry(crate::odometry::OdomSample { stamp: t.stamp, odom_from_child: t.parent_from_child });
+                        }
+                    } else if static_topic || ![map, odom].iter().any(|f| *f == t.parent || *f == t.child) {
+                        self.tree.insert(&t.parent, &t.child, t.parent_from_child);
+                    }
+                }
+            }
+            (Role::InitialPose, Decoded::InitialPose(p)) => {
+                if self.tracker.is_some() && self.stream.initial_pose().is_none() {
+                    self.summary.warn(format!("initial pose at log time {at} came after the first scans were aligned: not used"));
+                }
+                self.stream.push_initial_pose(p);
+            }
+            (Role::Truth, Decoded::Truth(t)) => self.stream.push_truth(t),
+            _ => {}
+        }
+    }
+
+    /// Pose of the scan's origin in the odometry's child frame: the static mount from the frame
+    /// tree (base frame → the scan's frame), then the scan's own origin in its frame. With wheel
+    /// odometry the tracked frame is the scanner itself, as in the lecture.
+    fn mount(&mut self, o: &Observation) -> Pose2 {
+        if matches!(self.stream.odom_source(), Some(OdomSource::Wheels) | None) || o.frame_id.is_empty() {
+            return o.frame_from_laser;
+        }
+        match self.tree.lookup(self.config.base_frame(), &o.frame_id) {
+            Ok(base_from_frame) => base_from_frame * o.frame_from_laser,
+            Err(e) => {
+                if !self.tree.is_empty() && !self.mount_warned {
+                    self.mount_warned = true;
+                    self.summary.warn(format!(
+                        "laser frame `{}`: {e} (base frame `{}`); the laser is taken to sit at the base frame",
+                        o.frame_id,
+                        self.config.base_frame()
+                    ));
+                }
+                o.frame_from_laser
+            }
         }
     }
 
@@ -552,11 +657,13 @@ impl<'a> Run<'a> {
     fn align(&mut self, ready: Vec<Ready>, landmarks: &[Point]) -> Vec<ScanResult> {
         let align = self.config.align_params();
         let start = self.initial_map_from_odom;
+        let mounts: Vec<Pose2> = ready.iter().map(|r| self.mount(&r.observation)).collect();
+        let ready: Vec<(Ready, Pose2)> = ready.into_iter().zip(mounts).collect();
         let cylinders = |r: &Ready| -> Vec<Point> { r.observation.cylinders.iter().map(|c| c.cyl_laser).collect() };
-        let one = |map_from_odom: &Pose2, r: &Ready| -> Option<(Corrected, Pose2)> {
+        let one = |map_from_odom: &Pose2, (r, child_from_laser): &(Ready, Pose2)| -> Option<(Corrected, Pose2)> {
             let odom_from_child = r.odom_from_child.ok()?;
             let cyl = cylinders(r);
-            let input = ScanInput { odom_from_child, child_from_laser: Pose2::identity(), cyl_laser: &cyl };
+            let input = ScanInput { odom_from_child, child_from_laser: *child_from_laser, cyl_laser: &cyl };
             Some((correct_scan(map_from_odom, &input, landmarks, &align), start * odom_from_child))
         };
         let outcomes: Vec<Option<(Corrected, Pose2)>> = match self.config.mode {
@@ -580,7 +687,7 @@ impl<'a> Run<'a> {
         ready
             .into_iter()
             .zip(outcomes)
-            .map(|(r, out)| {
+            .map(|((r, _), out)| {
                 let outcome = match (out, r.odom_from_child) {
                     (Some((corrected, odometry)), _) => ScanOutcome::Aligned { corrected, odometry },
                     (None, Err(miss)) => ScanOutcome::NoOdometry(miss),
@@ -614,16 +721,25 @@ impl<'a> Run<'a> {
         };
         let config = self.config;
         if self.outputs.is_none() {
-            let tf = self.tf_channel;
+            let family = config.output_family.or(self.scan_family).unwrap_or(Family::Ros2);
+            let tf = self.tf_channels.get(&family).copied();
             let sink = self.sink()?;
-            self.outputs = Some(create_output_channels(sink, tf)?);
+            self.outputs = Some(create_output_channels(sink, family, tf)?);
         }
-        let frames = fam::Frames { map: &config.map_frame, odom: &config.odom_frame };
-        let messages = [
-            fam::encode_pose(o.stamp, corrected, config.similarity, &frames),
-            fam::encode_tf(o.stamp, corrected, &frames),
-            fam::encode_alignment(o.stamp, frames.map, corrected),
-        ];
+        let family = self.outputs.as_ref().expect("created").family;
+        let frames = fam::Frames { map: config.map_frame(), odom: config.odom_frame() };
+        let messages = match family {
+            Family::Ros2 => [
+                fam::encode_pose(o.stamp, corrected, config.similarity, &frames),
+                fam::encode_tf(o.stamp, corrected, &frames),
+                fam::encode_alignment(o.stamp, frames.map, corrected),
+            ],
+            _ => [
+                fox::encode_pose(family, o.stamp, corrected, frames.map),
+                fox::encode_tf(family, o.stamp, corrected, frames.map, frames.odom),
+                fox::encode_alignment(family, o.stamp, frames.map, corrected),
+            ],
+        };
         let out = self.outputs.as_mut().expect("created");
         out.sequence += 1;
         let (ids, sequence) = ([out.pose, out.tf, out.alignment], out.sequence);
@@ -640,7 +756,7 @@ impl<'a> Run<'a> {
         let mut summary = std::mem::take(&mut self.summary);
         for (flag, explicit, found) in [
             ("--scan-topic", &self.config.scan_topic, &self.scan_topic),
-            ("--odom-topic", &self.config.odom_topic, &self.odom_topic.clone().or(self.wheel_topic.clone())),
+            ("--odom-topic", &self.config.odom_topic, &self.explicit_odom_found.then(String::new)),
         ] {
             if let (Some(t), None) = (explicit, found) {
                 bail!("{flag} {t}: the input has no channel of that topic with a type posefix reads");
@@ -648,12 +764,17 @@ impl<'a> Run<'a> {
         }
         if summary.scans == 0 {
             summary.warn(format!(
-                "no scans in the input (no {} channel{}): copied through unchanged",
+                "no scans in the input (no {} or {} channel{}): copied through unchanged",
                 crate::codec::ros2::LASER_SCAN,
+                crate::codec::foxglove::LASER_SCAN,
                 self.config.scan_topic.as_ref().map(|t| format!(" on {t}")).unwrap_or_default()
             ));
-        } else if self.odom_topic.is_none() && self.wheel_topic.is_none() {
-            summary.warn("no odometry in the input (nav_msgs/msg/Odometry or sensor_msgs/msg/JointState): every scan is skipped".into());
+        } else if self.stream.odom_source().is_none() {
+            summary.warn(format!(
+                "no odometry in the input (nav_msgs/msg/Odometry, foxglove.PoseInFrame(s) in frame `{odom}`, a {odom}→{base} transform, or sensor_msgs/msg/JointState): every scan is skipped",
+                odom = self.config.odom_frame(),
+                base = self.config.base_frame()
+            ));
         }
         if self.stream.late_samples > 0 {
             let n = self.stream.late_samples;
@@ -670,26 +791,46 @@ impl<'a> Run<'a> {
         summary.written = Some(written);
         summary.profile = self.profile;
         summary.scan_topic = self.scan_topic;
-        summary.odometry_topic = self.odom_topic.or(self.wheel_topic);
+        summary.odometry_topic = match self.stream.odom_source() {
+            Some(OdomSource::Poses) => self.odom_topic.or(self.pose_channel.map(|(_, t)| t)),
+            Some(OdomSource::Tf) => self.tf_odom_topic,
+            Some(OdomSource::Wheels) => self.wheel_topic,
+            None => None,
+        };
         summary.truth_topic = self.config.truth_topic.clone();
         Ok(summary)
     }
 }
 
-/// Adds posefix's channels: pose, map→odom (on the input's `/tf` when it has one) and
-/// diagnostics.
-fn create_output_channels(sink: &mut Sink, tf_channel: Option<u16>) -> Result<OutputChannels> {
-    let metadata = crate::codec::ros2::ros2_channel_metadata();
-    let mut channel = |c: &fam::OutputChannel| -> Result<u16> {
-        let definition = crate::codec::ros2::definition(c.schema_name).expect("posefix's own schemas are embedded");
-        let schema = sink.add_schema(c.schema_name, crate::codec::ros2::SCHEMA_ENCODING, definition.as_bytes())?;
-        sink.add_channel(schema, c.topic, crate::codec::ros2::MESSAGE_ENCODING, &metadata)
+/// Adds posefix's channels in `family`: pose, map→odom (on the input's `/tf` of that family
+/// when it has one) and diagnostics.
+fn create_output_channels(sink: &mut Sink, family: Family, tf_channel: Option<u16>) -> Result<OutputChannels> {
+    let (pose, tf, alignment) = if family == Family::Ros2 {
+        let metadata = crate::codec::ros2::ros2_channel_metadata();
+        let mut channel = |c: &fam::OutputChannel| -> Result<u16> {
+            let definition = crate::codec::ros2::definition(c.schema_name).expect("posefix's own schemas are embedded");
+            let schema = sink.add_schema(c.schema_name, crate::codec::ros2::SCHEMA_ENCODING, definition.as_bytes())?;
+            sink.add_channel(schema, c.topic, crate::codec::ros2::MESSAGE_ENCODING, &metadata)
+        };
+        let pose = channel(&fam::POSE_CHANNEL)?;
+        let tf = match tf_channel {
+            Some(id) => id,
+            None => channel(&fam::TF_CHANNEL)?,
+        };
+        (pose, tf, channel(&fam::ALIGNMENT_CHANNEL)?)
+    } else {
+        let metadata = std::collections::BTreeMap::new();
+        let mut channel = |c: &fox::OutputChannel| -> Result<u16> {
+            let (encoding, data) = fox::schema(family, c.schema_name);
+            let schema = sink.add_schema(c.schema_name, encoding, data)?;
+            sink.add_channel(schema, c.topic, family.message_encoding(), &metadata)
+        };
+        let pose = channel(&fox::POSE_CHANNEL)?;
+        let tf = match tf_channel {
+            Some(id) => id,
+            None => channel(&fox::TF_CHANNEL)?,
+        };
+        (pose, tf, channel(&fox::ALIGNMENT_CHANNEL)?)
     };
-    let pose = channel(&fam::POSE_CHANNEL)?;
-    let tf = match tf_channel {
-        Some(id) => id,
-        None => channel(&fam::TF_CHANNEL)?,
-    };
-    let alignment = channel(&fam::ALIGNMENT_CHANNEL)?;
-    Ok(OutputChannels { pose, tf, alignment, sequence: 0 })
+    Ok(OutputChannels { family, pose, tf, alignment, sequence: 0 })
 }

@@ -794,7 +794,7 @@ impl Driver {
         for k in 0..400 {
             let i = (self.index + n - 20 + k) % n;
             let q = self.route.at(i);
-            let d = (q[0] - s.x).hypot(q[1] - s.y);
+            let d = (q[0] - s.x).powi(2) + (q[1] - s.y).powi(2);
             if d < best.1 {
                 best = (i, d);
             }
@@ -806,7 +806,7 @@ impl Driver {
         for _ in 0..n {
             i = (i + 1) % n;
             target = self.route.at(i);
-            if (target[0] - s.x).hypot(target[1] - s.y) >= LOOKAHEAD {
+            if (target[0] - s.x).powi(2) + (target[1] - s.y).powi(2) >= LOOKAHEAD * LOOKAHEAD {
                 break;
             }
         }

@@ -54,10 +54,16 @@ impl<T> Finalizer<T> {
     }
 }
 
-/// Where the odometry comes from, decided at the first release.
+/// Where the odometry comes from, in order of precedence. Decided once, when the first sample
+/// of any source becomes final (the log has then moved a whole window past it, so every source
+/// that starts with the log has shown up): the first of these that has samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum OdomSource {
-    Odometry,
+pub enum OdomSource {
+    /// Poses of the robot in the odom frame: nav_msgs/Odometry, foxglove.PoseInFrame(s).
+    Poses,
+    /// The odom→base transform of `/tf` (tf2_msgs/TFMessage, foxglove.FrameTransform(s)).
+    Tf,
+    /// Wheel encoders through the differential-drive model (tracks the scanner).
     Wheels,
 }
 
@@ -85,6 +91,7 @@ pub struct Stream {
     params: StreamParams,
     scans: BTreeMap<(u64, usize), Observation>,
     odometry: Finalizer<Pose2>,
+    tf_odometry: Finalizer<Pose2>,
     wheels: Finalizer<(f64, f64)>,
     truth: Finalizer<TruthSample>,
     source: Option<OdomSource>,
@@ -111,6 +118,7 @@ impl Stream {
             params,
             scans: BTreeMap::new(),
             odometry: Finalizer::default(),
+            tf_odometry: Finalizer::default(),
             wheels: Finalizer::default(),
             truth: Finalizer::default(),
             source: None,
@@ -139,6 +147,11 @@ impl Stream {
         self.odometry.push(s.stamp, s.odom_from_child);
     }
 
+    /// An odom→base transform from `/tf`: used when there are no odometry poses.
+    pub fn push_tf_odometry(&mut self, s: OdomSample) {
+        self.tf_odometry.push(s.stamp, s.odom_from_child);
+    }
+
     pub fn push_wheels(&mut self, w: WheelSample) {
         self.wheels.push(w.stamp, (w.left, w.right));
     }
@@ -161,20 +174,49 @@ impl Stream {
         self.scans.len()
     }
 
+    /// Where the odometry comes from, once decided.
+    pub fn odom_source(&self) -> Option<OdomSource> {
+        self.source
+    }
+
+    /// The earliest stamp waiting in any odometry source.
+    fn first_waiting(&self) -> Option<u64> {
+        fn first<T>(f: &Finalizer<T>) -> Option<u64> {
+            f.waiting.keys().next().map(|k| k.0)
+        }
+        [first(&self.odometry), first(&self.tf_odometry), first(&self.wheels)]
+            .into_iter()
+            .flatten()
+            .min()
+    }
+
     /// Moves final samples into the track.
     fn finalize(&mut self, horizon: u64) {
-        if self.source.is_none() {
-            if !self.odometry.is_empty() {
-                self.source = Some(OdomSource::Odometry);
-            } else if !self.wheels.is_empty() {
-                self.source = Some(OdomSource::Wheels);
-            }
+        let ripe = |stamp: u64| horizon == u64::MAX || self.horizon_log_time >= stamp.saturating_add(self.params.window);
+        if self.source.is_none() && self.first_waiting().is_some_and(ripe) {
+            self.source = if !self.odometry.is_empty() {
+                Some(OdomSource::Poses)
+            } else if !self.tf_odometry.is_empty() {
+                Some(OdomSource::Tf)
+            } else {
+                Some(OdomSource::Wheels)
+            };
         }
         match self.source {
-            Some(OdomSource::Odometry) => {
-                for (stamp, odom_from_child) in self.odometry.finalize(horizon) {
+            Some(source @ (OdomSource::Poses | OdomSource::Tf)) => {
+                let samples = match source {
+                    OdomSource::Poses => &mut self.odometry,
+                    _ => &mut self.tf_odometry,
+                };
+                for (stamp, odom_from_child) in samples.finalize(horizon) {
                     self.track.push_back(OdomSample { stamp, odom_from_child });
                     self.track_until = Some(stamp);
+                }
+                // the other sources are not used: do not keep their samples
+                if source == OdomSource::Poses {
+                    self.tf_odometry = Finalizer::default();
+                } else {
+                    self.odometry = Finalizer::default();
                 }
                 self.wheels = Finalizer::default();
             }
@@ -187,11 +229,13 @@ impl Stream {
                     self.track.push_back(OdomSample { stamp, odom_from_child: self.odom_from_wheels });
                     self.track_until = Some(stamp);
                 }
+                self.odometry = Finalizer::default();
+                self.tf_odometry = Finalizer::default();
             }
             None => {}
         }
         self.truth_track.extend(self.truth.finalize(horizon).into_iter().map(|(_, t)| t));
-        self.late_samples = self.odometry.late + self.wheels.late + self.truth.late;
+        self.late_samples = self.odometry.late + self.tf_odometry.late + self.wheels.late + self.truth.late;
     }
 
     /// Releases, in stamp order, every scan nothing still to come can change; with `end`, all.
@@ -257,7 +301,7 @@ mod tests {
     }
 
     fn obs(ordinal: usize, stamp: u64) -> Observation {
-        Observation { ordinal, log_time: stamp, publish_time: stamp, stamp, frame_id: "laser".into(), cylinders: vec![] }
+        Observation { ordinal, log_time: stamp, publish_time: stamp, stamp, frame_id: "laser".into(), frame_from_laser: Pose2::identity(), cylinders: vec![] }
     }
 
     fn odom(stamp: u64, x: f64) -> OdomSample {
@@ -308,6 +352,36 @@ mod tests {
         s.push_scan(obs(1, 2500 * MS));
         let r = s.release(true);
         assert_eq!(r[0].odom_from_child, Err(OdomMiss::Gap));
+    }
+
+    #[test]
+    fn odometry_poses_beat_tf_and_wheels_even_when_they_come_later() {
+        let mut s = stream();
+        s.push_wheels(WheelSample { stamp: 0, left: 0.0, right: 0.0 });
+        s.push_tf_odometry(odom(0, 5.0));
+        s.advance(50 * MS);
+        assert!(s.release(false).is_empty());
+        assert_eq!(s.odom_source(), None, "not decided before a sample is final");
+        s.push_odometry(odom(10 * MS, 1.0));
+        s.push_odometry(odom(200 * MS, 1.0));
+        s.push_tf_odometry(odom(200 * MS, 5.0));
+        s.push_scan(obs(0, 100 * MS));
+        s.advance(400 * MS);
+        let r = s.release(false);
+        assert_eq!(s.odom_source(), Some(OdomSource::Poses));
+        assert!((r[0].odom_from_child.unwrap().translation.x - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tf_odometry_beats_wheels() {
+        let mut s = stream();
+        s.push_wheels(WheelSample { stamp: 0, left: 0.0, right: 0.0 });
+        s.push_tf_odometry(odom(0, 2.0));
+        s.push_tf_odometry(odom(100 * MS, 4.0));
+        s.push_scan(obs(0, 50 * MS));
+        let r = s.release(true);
+        assert_eq!(s.odom_source(), Some(OdomSource::Tf));
+        assert!((r[0].odom_from_child.unwrap().translation.x - 3.0).abs() < 1e-12);
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use super::Outcome;
 use crate::cli::RunArgs;
 use crate::config::RunConfig;
-use crate::io::source::{peek_summary, Source};
+use crate::batch;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
 
@@ -30,12 +30,13 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
         right_joint,
         max_odom_gap,
         map_frame,
-        odom_frame
+        odom_frame,
+        base_frame
     );
     macro_rules! set_opt {
         ($($field:ident),*) => {$( if args.$field.is_some() { c.$field = args.$field.clone(); } )*};
     }
-    set_opt!(scan_topic, odom_topic, truth_topic, initial_pose, landmarks);
+    set_opt!(scan_topic, odom_topic, truth_topic, initial_pose, landmarks, output_family);
     if args.similarity {
         c.similarity = true;
     }
@@ -56,19 +57,16 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
 }
 
 pub fn run(args: RunArgs) -> Result<Outcome> {
+    if batch::is_batch(&args.inputs, &args.output) {
+        return run_many(args);
+    }
+    let input = &args.inputs[0];
     let config = config_from_args(&args)?;
     let landmarks = match &config.landmarks {
         Some(path) => Some(crate::landmarks::from_path(path)?),
         None => None,
     };
-    refuse_overwriting_input(&args.input, &args.output)?;
-    let mut source = Source::open(&args.input)?;
-    let peek = if args.input == Path::new("-") {
-        None
-    } else {
-        peek_summary(&args.input, crate::pipeline::LANDMARKS_ATTACHMENT)
-    };
-    let summary = crate::pipeline::run_with(&config, landmarks, peek, &mut source, &args.output)?;
+    let summary = batch::correct_log(&config, landmarks, input, &args.output)?;
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)? + "\n";
         std::fs::write(path, json)
@@ -84,35 +82,49 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
     })
 }
 
-/// The output must not be the input: not the same path, nor a link to the same file.
-fn refuse_overwriting_input(input: &Path, output: &Path) -> Result<()> {
-    if input == Path::new("-") || !output.exists() {
-        return Ok(());
-    }
-    let same = match (std::fs::canonicalize(input), std::fs::canonicalize(output)) {
-        (Ok(a), Ok(b)) => a == b || same_file(&a, &b),
-        _ => false,
-    };
-    if same {
-        bail!(
-            "refusing to write the output over the input {} (same file as {})",
-            input.display(),
-            output.display()
+/// `posefix run IN... -o DIR`: the plan first (its problems are usage errors, exit code 2,
+/// before anything runs), then every log; the exit code is the worst of the logs'.
+fn run_many(args: RunArgs) -> Result<Outcome> {
+    if args.summary.is_some() {
+        usage_error(
+            "--summary is for one log; a batch writes DIR/<name>.summary.json per log and the total DIR/posefix-batch.json",
         );
     }
-    Ok(())
-}
-
-#[cfg(unix)]
-fn same_file(a: &Path, b: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    match (std::fs::metadata(a), std::fs::metadata(b)) {
-        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
-        _ => false,
+    if args.output == Path::new("-") {
+        usage_error("a batch writes into a folder: give -o DIR, not -o -");
+    }
+    let jobs = batch::plan(&args.inputs, &args.output).unwrap_or_else(|e| usage_error(&e.0));
+    let config = config_from_args(&args)?;
+    let landmarks = match &config.landmarks {
+        Some(path) => Some(crate::landmarks::from_path(path)?),
+        None => None,
+    };
+    let options = batch::BatchOptions::new(
+        jobs.len(),
+        args.jobs.map(|n| n as usize),
+        config.threads,
+        args.force,
+        args.quiet,
+    );
+    let dir = std::path::absolute(&args.output)
+        .with_context(|| format!("cannot resolve {}", args.output.display()))?;
+    let report = batch::run_batch(&config, landmarks.as_ref(), &dir, &jobs, options)?;
+    if !args.quiet {
+        eprint!("{}", report.render());
+    }
+    match report.exit_code {
+        0 => Ok(Outcome::Ok),
+        3 => Ok(Outcome::Warnings),
+        _ => bail!(
+            "{} of {} logs failed (see {})",
+            report.failed,
+            report.logs,
+            dir.join(batch::BATCH_SUMMARY).display()
+        ),
     }
 }
 
-#[cfg(not(unix))]
-fn same_file(_: &Path, _: &Path) -> bool {
-    false
+/// Prints a usage error the way clap does and exits with code 2.
+fn usage_error(message: &str) -> ! {
+    clap::Error::raw(clap::error::ErrorKind::ArgumentConflict, format!("{message}\n")).exit()
 }

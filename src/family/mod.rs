@@ -1,9 +1,58 @@
 //! Message families: how the values of [`crate::model`] are found in, decoded from and encoded
-//! into the channels of one family of robot logs. ROS 2 (`cdr` + `ros2msg`) is the first.
+//! into the channels of one family of robot logs.
+//!
+//! ```text
+//! ros2      `cdr` messages, `ros2msg` schemas (sensor_msgs, nav_msgs, tf2_msgs, geometry_msgs)
+//! foxglove  `json` + `jsonschema` and `protobuf` + `protobuf` (foxglove.LaserScan, PoseInFrame,
+//!           PosesInFrame, FrameTransform(s)); posefix.Alignment for the diagnostics
+//! ```
+//!
+//! A channel's meaning is decided by its schema encoding and exact schema name ([`Codec`]); a
+//! log may mix families (scans in one, odometry in another).
 
+pub mod foxglove;
 pub mod ros2;
 
-/// The message types posefix reads or writes, by meaning.
+use crate::codec::foxglove as fx;
+use crate::codec::foxglove::proto::ProtoDecoder;
+use crate::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
+use crate::odometry::{OdomSample, WheelSample};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// A family of message encodings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Family {
+    /// ROS 2: `cdr` messages with `ros2msg` schemas.
+    Ros2,
+    /// Foxglove schemas, `json` messages with `jsonschema` schemas.
+    FoxgloveJson,
+    /// Foxglove schemas, `protobuf` messages with FileDescriptorSet schemas.
+    FoxgloveProtobuf,
+}
+
+impl Family {
+    /// The channel `message_encoding` of the family.
+    pub fn message_encoding(self) -> &'static str {
+        match self {
+            Family::Ros2 => crate::codec::ros2::MESSAGE_ENCODING,
+            Family::FoxgloveJson => fx::JSON_MESSAGE_ENCODING,
+            Family::FoxgloveProtobuf => fx::PROTO_MESSAGE_ENCODING,
+        }
+    }
+
+    /// The name used on the command line and in the config file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Ros2 => "ros2",
+            Family::FoxgloveJson => "foxglove-json",
+            Family::FoxgloveProtobuf => "foxglove-protobuf",
+        }
+    }
+}
+
+/// The message types posefix reads or writes, by meaning. `LaserScan` is either family's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum MessageKind {
     LaserScan,
@@ -13,4 +62,179 @@ pub enum MessageKind {
     PointStamped,
     PoseStamped,
     TfMessage,
+    PoseInFrame,
+    PosesInFrame,
+    FrameTransform,
+    FrameTransforms,
+}
+
+impl MessageKind {
+    /// A frame-tree type: tf2_msgs/TFMessage or foxglove.FrameTransform(s).
+    pub fn is_transforms(self) -> bool {
+        matches!(
+            self,
+            MessageKind::TfMessage | MessageKind::FrameTransform | MessageKind::FrameTransforms
+        )
+    }
+}
+
+/// How to decode the messages of one schema: its family, meaning and (protobuf) the decoder
+/// built once from the schema's FileDescriptorSet. Cheap to clone, shared with the workers.
+#[derive(Debug, Clone)]
+pub struct Codec {
+    pub family: Family,
+    pub kind: MessageKind,
+    proto: Option<Arc<ProtoDecoder>>,
+}
+
+/// A decoded message of a type posefix reads, family-independent.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Decoded {
+    /// nav_msgs/Odometry: the odom pose of its child frame.
+    Odometry(OdomSample),
+    Wheels(WheelSample),
+    /// foxglove.PoseInFrame (or the last pose of a PosesInFrame).
+    Pose(PoseInFrame),
+    Transforms(Vec<StampedTransform>),
+    InitialPose(StampedPose),
+    Truth(TruthSample),
+}
+
+/// A schema of a type posefix reads whose definition it cannot decode.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rejected {
+    pub family: Family,
+    pub kind: MessageKind,
+    pub reason: String,
+}
+
+impl Codec {
+    /// The codec of a Schema record: `None` when posefix does not read the type, [`Rejected`]
+    /// (to be reported) when it does but the definition is not one posefix can decode.
+    pub fn of_schema(name: &str, encoding: &str, data: &[u8]) -> Option<Result<Codec, Rejected>> {
+        if encoding == crate::codec::ros2::SCHEMA_ENCODING {
+            let kind = ros2::kind_of(name, encoding, crate::codec::ros2::MESSAGE_ENCODING)?;
+            let family = Family::Ros2;
+            return Some(match ros2::check_definition(kind, data) {
+                Ok(()) => Ok(Codec {
+                    family,
+                    kind,
+                    proto: None,
+                }),
+                Err(reason) => Err(Rejected {
+                    family,
+                    kind,
+                    reason,
+                }),
+            });
+        }
+        let family = match encoding {
+            fx::JSON_SCHEMA_ENCODING => Family::FoxgloveJson,
+            fx::PROTO_SCHEMA_ENCODING => Family::FoxgloveProtobuf,
+            _ => return None,
+        };
+        let bare = if family == Family::FoxgloveProtobuf {
+            name.strip_prefix('.').unwrap_or(name)
+        } else {
+            name
+        };
+        let kind = foxglove::kind_of(bare)?;
+        if family == Family::FoxgloveJson {
+            return Some(Ok(Codec {
+                family,
+                kind,
+                proto: None,
+            }));
+        }
+        Some(match ProtoDecoder::new(bare, data) {
+            Ok(d) => Ok(Codec {
+                family,
+                kind,
+                proto: Some(Arc::new(d)),
+            }),
+            Err(e) => Err(Rejected {
+                family,
+                kind,
+                reason: e.to_string(),
+            }),
+        })
+    }
+
+    /// Whether a channel of this schema with `message_encoding` is readable.
+    pub fn accepts(&self, message_encoding: &str) -> bool {
+        message_encoding == self.family.message_encoding()
+    }
+
+    fn fox(&self) -> foxglove::Decoder<'_> {
+        match &self.proto {
+            Some(p) => foxglove::Decoder::Protobuf(p),
+            None => foxglove::Decoder::Json,
+        }
+    }
+
+    /// Decodes a laser scan of either family.
+    pub fn decode_scan(&self, data: &[u8]) -> Result<Scan, String> {
+        match self.family {
+            Family::Ros2 => ros2::decode_scan(data),
+            _ => foxglove::decode_scan(self.fox(), data),
+        }
+    }
+
+    /// Decodes any other message posefix reads; `wheels` names the JointState joints.
+    pub fn decode(&self, data: &[u8], wheels: (&str, &str)) -> Result<Decoded, String> {
+        use MessageKind as K;
+        if self.family != Family::Ros2 {
+            return foxglove::decode(self.fox(), self.kind, data);
+        }
+        Ok(match self.kind {
+            K::Odometry => Decoded::Odometry(ros2::decode_odometry(data)?),
+            K::JointState => Decoded::Wheels(ros2::decode_wheels(data, wheels.0, wheels.1)?),
+            K::PoseWithCovarianceStamped => {
+                Decoded::InitialPose(ros2::decode_pose_with_covariance(data)?)
+            }
+            K::PointStamped | K::PoseStamped => {
+                Decoded::Truth(ros2::decode_truth(self.kind, data)?)
+            }
+            K::TfMessage => Decoded::Transforms(ros2::decode_tf(data)?),
+            other => return Err(format!("{other:?} is not decoded here")),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schemas_are_recognised_by_encoding_and_exact_name() {
+        let ros = crate::codec::ros2::definition(crate::codec::ros2::LASER_SCAN).unwrap();
+        let c = Codec::of_schema("sensor_msgs/LaserScan", "ros2msg", ros.as_bytes())
+            .unwrap()
+            .unwrap();
+        assert_eq!((c.family, c.kind), (Family::Ros2, MessageKind::LaserScan));
+        assert!(c.accepts("cdr") && !c.accepts("json"));
+        let j = Codec::of_schema("foxglove.LaserScan", "jsonschema", b"{}")
+            .unwrap()
+            .unwrap();
+        assert_eq!(
+            (j.family, j.kind),
+            (Family::FoxgloveJson, MessageKind::LaserScan)
+        );
+        assert!(Codec::of_schema("foxglove.laserscan", "jsonschema", b"{}").is_none());
+        assert!(Codec::of_schema("foxglove.LaserScan", "flatbuffer", b"").is_none());
+        let fds = fx::proto::schema_data(fx::FRAME_TRANSFORM).unwrap();
+        let p = Codec::of_schema("foxglove.FrameTransform", "protobuf", fds)
+            .unwrap()
+            .unwrap();
+        assert_eq!(
+            (p.family, p.kind),
+            (Family::FoxgloveProtobuf, MessageKind::FrameTransform)
+        );
+        // a FileDescriptorSet without the message is rejected with the decoder's reason
+        let e = Codec::of_schema("foxglove.LaserScan", "protobuf", fds)
+            .unwrap()
+            .unwrap_err();
+        assert!(e.reason.contains("foxglove.LaserScan"), "{e:?}");
+        assert_eq!(e.kind, MessageKind::LaserScan);
+    }
 }

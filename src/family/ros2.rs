@@ -11,8 +11,9 @@ use crate::correct::Corrected;
 use crate::detect::BeamGeometry;
 use crate::estimate::NoTransform;
 use crate::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
-use crate::model::{Scan, StampedPose, TruthSample};
+use crate::model::{Scan, StampedPose, StampedTransform, TruthSample};
 use crate::odometry::{OdomSample, WheelSample};
+use crate::tf::normalize_frame;
 
 /// The kind of a channel, by its schema name (`pkg/msg/Type` or `pkg/Type`) and encodings.
 pub fn kind_of(
@@ -47,6 +48,7 @@ pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), Str
         MessageKind::PointStamped => msg::POINT_STAMPED,
         MessageKind::PoseStamped => msg::POSE_STAMPED,
         MessageKind::TfMessage => msg::TF_MESSAGE,
+        other => return Err(format!("{other:?} is not a ROS 2 type")),
     };
     let text = std::str::from_utf8(schema_data)
         .map_err(|e| format!("{name}: schema text is not UTF-8: {e}"))?;
@@ -102,7 +104,8 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
     };
     Ok(Scan {
         stamp,
-        frame_id: s.header.frame_id,
+        frame_id: normalize_frame(&s.header.frame_id).to_owned(),
+        frame_from_laser: Pose2::identity(),
         beams,
         ranges: s.ranges,
     })
@@ -115,6 +118,27 @@ pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
         stamp: stamp_of(&o.header, "Odometry")?,
         odom_from_child: pose_of(&o.pose.pose),
     })
+}
+
+/// Decodes a TFMessage into its transforms (frame ids without a leading `/`).
+pub fn decode_tf(data: &[u8]) -> Result<Vec<StampedTransform>, String> {
+    let m = TfMessage::decode(data).map_err(|e| e.to_string())?;
+    m.transforms
+        .iter()
+        .map(|t| {
+            let q = &t.transform.rotation;
+            Ok(StampedTransform {
+                stamp: stamp_of(&t.header, "TFMessage")?,
+                parent: normalize_frame(&t.header.frame_id).to_owned(),
+                child: normalize_frame(&t.child_frame_id).to_owned(),
+                parent_from_child: pose(
+                    t.transform.translation.x,
+                    t.transform.translation.y,
+                    yaw_from_quaternion(q.x, q.y, q.z, q.w),
+                ),
+            })
+        })
+        .collect()
 }
 
 /// Decodes a JointState into the two wheel angles, found by joint name (or, without names, as

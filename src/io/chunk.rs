@@ -18,20 +18,27 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
         bail!("chunk claims {} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}", header.uncompressed_size);
     }
     let size = header.uncompressed_size as usize;
-    let out = match header.compression.as_str() {
-        "" => data.to_vec(),
-        "zstd" => zstd::bulk::decompress(data, size).context("zstd chunk does not decompress")?,
+    let mut out = Vec::new();
+    // streaming decoders: the buffer grows with what actually decompresses, never to a size a
+    // corrupt header merely claims
+    match header.compression.as_str() {
+        "" => out.extend_from_slice(data),
+        "zstd" => {
+            zstd::stream::read::Decoder::with_buffer(data)
+                .context("zstd chunk does not decompress")?
+                .take(size as u64 + 1)
+                .read_to_end(&mut out)
+                .context("zstd chunk does not decompress")?;
+        }
         "lz4" => {
-            let mut out = Vec::with_capacity(size);
             lz4::Decoder::new(data)
                 .context("lz4 chunk does not decompress")?
                 .take(size as u64 + 1)
                 .read_to_end(&mut out)
                 .context("lz4 chunk does not decompress")?;
-            out
         }
         other => bail!("chunk compression `{other}` is not supported (zstd, lz4 or none)"),
-    };
+    }
     if out.len() != size {
         bail!("chunk decompresses to {} bytes, its header says {size}", out.len());
     }
@@ -42,6 +49,66 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
         }
     }
     Ok(out)
+}
+
+/// The complete records at the start of a chunk record cut short (`body` is what there is of
+/// it): as much as decompresses, split into whole records. Schema, channel and message records
+/// only: they are what a reader needs.
+pub fn salvage(body: &[u8]) -> Vec<(u8, Vec<u8>)> {
+    // the chunk header: start, end, uncompressed size, crc, compression, records length
+    let fixed = 8 + 8 + 8 + 4;
+    if body.len() < fixed + 4 {
+        return Vec::new();
+    }
+    let name_len = u32::from_le_bytes(body[fixed..fixed + 4].try_into().expect("4 bytes")) as usize;
+    let data_start = fixed + 4 + name_len + 8;
+    if body.len() < data_start {
+        return Vec::new();
+    }
+    let compression = String::from_utf8_lossy(&body[fixed + 4..fixed + 4 + name_len]).into_owned();
+    let data = &body[data_start..];
+    let mut content = Vec::new();
+    let limit = MAX_UNCOMPRESSED;
+    match compression.as_str() {
+        "" => content.extend_from_slice(data),
+        "zstd" => {
+            if let Ok(d) = zstd::stream::read::Decoder::with_buffer(data) {
+                read_prefix(d.take(limit), &mut content);
+            }
+        }
+        "lz4" => {
+            if let Ok(d) = lz4::Decoder::new(data) {
+                read_prefix(d.take(limit), &mut content);
+            }
+        }
+        _ => {}
+    }
+    let mut out = Vec::new();
+    let mut pos = 0usize;
+    while content.len() - pos >= 9 {
+        let opcode = content[pos];
+        let len = u64::from_le_bytes(content[pos + 1..pos + 9].try_into().expect("8 bytes"));
+        if len > (content.len() - pos - 9) as u64 {
+            break;
+        }
+        let body = &content[pos + 9..pos + 9 + len as usize];
+        if matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) && super::source::parse_record(opcode, body).is_ok() {
+            out.push((opcode, body.to_vec()));
+        }
+        pos += 9 + len as usize;
+    }
+    out
+}
+
+/// Reads what a decoder gives until it fails or ends.
+fn read_prefix(mut r: impl Read, out: &mut Vec<u8>) {
+    let mut buf = [0u8; 64 * 1024];
+    loop {
+        match r.read(&mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+        }
+    }
 }
 
 /// The records of a decompressed chunk, in order, with their message index.
@@ -66,7 +133,7 @@ pub fn parse(content: &[u8]) -> Result<ChunkContent<'_>> {
             bail!("record at chunk byte {pos} claims {len} bytes, only {} left", content.len() - body_start);
         }
         let body = &content[body_start..body_start + len as usize];
-        let record = mcap::parse_record(opcode, body)
+        let record = super::source::parse_record(opcode, body)
             .with_context(|| format!("record with opcode 0x{opcode:02x} at chunk byte {pos} does not parse"))?;
         if let Record::Message { header, .. } = &record {
             index.entry(header.channel_id).or_default().push(MessageIndexEntry { log_time: header.log_time, offset: pos as u64 });

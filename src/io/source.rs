@@ -1,6 +1,9 @@
-//! Reading an MCAP log record by record, incrementally, from a file or a pipe: the mcap crate's
-//! sans-I/O linear reader fed from any `Read`. Chunks are decompressed and their records yielded
-//! in file order.
+//! Reading an MCAP log record by record, incrementally, from a file or a pipe.
+//!
+//! [`Source::for_each_raw`] frames the top-level records itself (opcode, length, body), so that
+//! where a file is cut or damaged it knows exactly what came before: a chunk cut short gives up
+//! the complete records at its start. [`Source::for_each_record`] is the mcap crate's sans-I/O
+//! linear reader, chunks decompressed, for the tools that only read.
 
 use anyhow::{bail, Context, Result};
 use mcap::records::Record;
@@ -82,7 +85,7 @@ impl Source {
     pub fn for_each_record(&mut self, mut f: impl FnMut(Record<'_>) -> Result<()>) -> Result<()> {
         let name = self.name.clone();
         let stopped = self.read_loop(false, |opcode, data, consumed| {
-            let record = mcap::parse_record(opcode, data).with_context(|| {
+            let record = parse_record(opcode, data).with_context(|| {
                 format!("{name}: record with opcode 0x{opcode:02x} before byte {consumed} does not parse")
             })?;
             f(record)
@@ -93,11 +96,60 @@ impl Source {
         }
     }
 
-    /// Calls `f(opcode, body, offset after the record)` with every top-level record in file
+    /// Calls `f(opcode, body, offset of the record)` with every top-level record in file
     /// order, chunks undecompressed. Returns `Some(message)` when the input ended early or
-    /// stopped being readable (truncated, corrupt framing): what came before was delivered.
-    pub fn for_each_raw(&mut self, f: impl FnMut(u8, &[u8], u64) -> Result<()>) -> Result<Option<String>> {
-        self.read_loop(true, f)
+    /// stopped being readable (truncated, corrupt framing): what came before was delivered,
+    /// including the complete records at the start of a chunk cut short (as loose records).
+    pub fn for_each_raw(&mut self, mut f: impl FnMut(u8, &[u8], u64) -> Result<()>) -> Result<Option<String>> {
+        let mut pos = MAGIC.len() as u64;
+        let mut body = Vec::new();
+        loop {
+            let mut head = [0u8; 9];
+            let got = read_full(&mut self.reader, &mut head).with_context(|| format!("cannot read {}", self.name))?;
+            self.consumed = pos + got as u64;
+            if got == 0 {
+                return Ok(Some(format!("{}: the file ends at byte {pos} without a footer (truncated?)", self.name)));
+            }
+            if got < head.len() {
+                return Ok(Some(format!("{}: the file ends at byte {} inside a record header", self.name, pos + got as u64)));
+            }
+            let opcode = head[0];
+            let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
+            if len > RECORD_LENGTH_LIMIT as u64 {
+                return Ok(Some(format!(
+                    "{}: record at byte {pos} (opcode 0x{opcode:02x}) claims {len} bytes, more than the limit of {RECORD_LENGTH_LIMIT}: reading stopped",
+                    self.name
+                )));
+            }
+            body.clear();
+            let got = read_growing(&mut self.reader, &mut body, len as usize).with_context(|| format!("cannot read {}", self.name))?;
+            self.consumed = pos + 9 + got as u64;
+            if got < len as usize {
+                let mut why = format!(
+                    "{}: the file ends at byte {} inside a record of {len} bytes (opcode 0x{opcode:02x}) that starts at byte {pos}",
+                    self.name, self.consumed
+                );
+                if opcode == mcap::records::op::CHUNK {
+                    let salvaged = super::chunk::salvage(&body);
+                    why += &format!("; {} complete records salvaged from the chunk", salvaged.len());
+                    for (op, rec) in salvaged {
+                        f(op, &rec, pos)?;
+                    }
+                }
+                return Ok(Some(why));
+            }
+            f(opcode, &body, pos)?;
+            pos += 9 + len;
+            if opcode == mcap::records::op::FOOTER {
+                let mut magic = [0u8; 8];
+                let got = read_full(&mut self.reader, &mut magic).with_context(|| format!("cannot read {}", self.name))?;
+                self.consumed = pos + got as u64;
+                if &magic[..got] != MAGIC {
+                    return Ok(Some(format!("{}: no closing magic after the footer at byte {pos}", self.name)));
+                }
+                return Ok(None);
+            }
+        }
     }
 
     fn read_loop(
@@ -120,7 +172,9 @@ impl Source {
             };
             match event {
                 LinearReadEvent::ReadRequest(need) => {
-                    let buf = reader.insert(need);
+                    // at most 1 MiB at a time: the reader zero-fills what it is asked to insert,
+                    // so a record claiming 1 GiB in a 40-byte file would touch 1 GiB (fuzz/)
+                    let buf = reader.insert(need.min(1 << 20));
                     let n = if !head.is_empty() {
                         let n = head.len().min(buf.len());
                         buf[..n].copy_from_slice(&head[..n]);
@@ -175,7 +229,7 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
     let mut peek = SummaryPeek::default();
     let mut wanted = None;
     for (opcode, body) in records_in(&summary) {
-        match mcap::parse_record(opcode, body) {
+        match parse_record(opcode, body) {
             Ok(Record::Schema { header, .. }) => peek.max_schema_id = peek.max_schema_id.max(header.id),
             Ok(Record::Channel(c)) => peek.max_channel_id = peek.max_channel_id.max(c.id),
             Ok(Record::AttachmentIndex(a)) if a.name == attachment && wanted.is_none() => wanted = Some(a),
@@ -187,7 +241,7 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
             let mut record = vec![0u8; a.length as usize];
             if file.seek(SeekFrom::Start(a.offset)).is_ok() && file.read_exact(&mut record).is_ok() {
                 if let Some((opcode, body)) = records_in(&record).next() {
-                    if let Ok(Record::Attachment { data, .. }) = mcap::parse_record(opcode, body) {
+                    if let Ok(Record::Attachment { data, .. }) = parse_record(opcode, body) {
                         peek.attachment = Some(data.into_owned());
                     }
                 }
@@ -216,12 +270,160 @@ fn records_in(buf: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
     })
 }
 
+/// Reads until `buf` is full or the input ends; returns the bytes read.
+fn read_full(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match read_some(r, &mut buf[n..])? {
+            0 => break,
+            k => n += k,
+        }
+    }
+    Ok(n)
+}
+
+/// Reads up to `len` bytes into `out`, growing it as the bytes arrive (so a corrupt length
+/// cannot make us allocate what the input does not hold); returns the bytes read.
+fn read_growing(r: &mut dyn Read, out: &mut Vec<u8>, len: usize) -> io::Result<usize> {
+    const STEP: usize = 4 << 20;
+    while out.len() < len {
+        let start = out.len();
+        let want = (len - start).min(STEP.max(start));
+        out.resize(start + want, 0);
+        let got = read_full(r, &mut out[start..])?;
+        out.truncate(start + got);
+        if got < want {
+            break;
+        }
+    }
+    Ok(out.len())
+}
+
 fn read_some(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
     loop {
         match r.read(buf) {
             Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
             other => return other,
         }
+    }
+}
+
+/// [`mcap::parse_record`] with the lengths inside the record checked first. The mcap crate
+/// reserves a string's claimed length before reading it (a 40-byte Channel record claiming a
+/// 0x1fffffff-byte topic allocates that much), and slices an Attachment with fewer than 4 bytes
+/// after its data length with a panic. Such records fail here, with the error mcap gives for a
+/// string past the end, before anything is allocated. Found by `fuzz/` (`mcap_read`).
+pub fn parse_record(opcode: u8, body: &[u8]) -> mcap::McapResult<Record<'_>> {
+    if let Err(Stop::PastEnd(pos)) = check_lengths(opcode, body) {
+        return Err(mcap::McapError::Parse(binrw::Error::AssertFail {
+            pos,
+            message: format!("a length at record byte {pos} reaches past the record's {} bytes", body.len()),
+        }));
+    }
+    mcap::parse_record(opcode, body)
+}
+
+/// Why [`check_lengths`] stopped: the record ended (mcap reports that itself) or a length field
+/// claims more than is left.
+enum Stop {
+    End,
+    PastEnd(u64),
+}
+
+/// Walks the length-prefixed fields of the records that have them, the way mcap parses them.
+fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), Stop> {
+    use mcap::records::op;
+    let mut pos = 0usize;
+    let skip = |pos: &mut usize, n: usize| -> Result<(), Stop> {
+        if body.len() - *pos < n {
+            return Err(Stop::End);
+        }
+        *pos += n;
+        Ok(())
+    };
+    let uint = |pos: &mut usize, n: usize| -> Result<u64, Stop> {
+        let bytes = body.get(*pos..*pos + n).ok_or(Stop::End)?;
+        *pos += n;
+        Ok(bytes.iter().rev().fold(0u64, |v, &b| v << 8 | u64::from(b)))
+    };
+    let string = |pos: &mut usize| -> Result<(), Stop> {
+        let at = *pos as u64;
+        let len = uint(pos, 4)?;
+        if len > (body.len() - *pos) as u64 {
+            return Err(Stop::PastEnd(at));
+        }
+        *pos += len as usize;
+        Ok(())
+    };
+    let string_map = |pos: &mut usize| -> Result<(), Stop> {
+        let byte_len = uint(pos, 4)?;
+        let start = *pos;
+        while ((*pos - start) as u64) < byte_len {
+            string(pos)?;
+            string(pos)?;
+        }
+        Ok(())
+    };
+    let int_map = |pos: &mut usize| -> Result<(), Stop> {
+        let byte_len = uint(pos, 4)?;
+        let start = *pos;
+        while ((*pos - start) as u64) < byte_len {
+            skip(pos, 2 + 8)?;
+        }
+        Ok(())
+    };
+    match opcode {
+        op::HEADER => {
+            string(&mut pos)?;
+            string(&mut pos)
+        }
+        op::SCHEMA => {
+            skip(&mut pos, 2)?;
+            string(&mut pos)?;
+            string(&mut pos)
+        }
+        op::CHANNEL => {
+            skip(&mut pos, 4)?;
+            string(&mut pos)?;
+            string(&mut pos)?;
+            string_map(&mut pos)
+        }
+        op::CHUNK => {
+            skip(&mut pos, 8 + 8 + 8 + 4)?;
+            string(&mut pos)
+        }
+        op::CHUNK_INDEX => {
+            skip(&mut pos, 8 * 4)?;
+            int_map(&mut pos)?;
+            skip(&mut pos, 8)?;
+            string(&mut pos)
+        }
+        op::ATTACHMENT => {
+            skip(&mut pos, 8 + 8)?;
+            string(&mut pos)?;
+            string(&mut pos)?;
+            let at = pos as u64;
+            uint(&mut pos, 8)?;
+            // mcap slices the data up to 4 bytes before the end: the CRC must fit
+            if body.len() - pos < 4 {
+                return Err(Stop::PastEnd(at));
+            }
+            Ok(())
+        }
+        op::ATTACHMENT_INDEX => {
+            skip(&mut pos, 8 * 5)?;
+            string(&mut pos)?;
+            string(&mut pos)
+        }
+        op::METADATA => {
+            string(&mut pos)?;
+            string_map(&mut pos)
+        }
+        op::METADATA_INDEX => {
+            skip(&mut pos, 8 + 8)?;
+            string(&mut pos)
+        }
+        _ => Ok(()),
     }
 }
 

@@ -4,7 +4,9 @@
 
 #![allow(dead_code)]
 
-use posefix::codec::ros2::{self, Header, JointState, LaserScan, Message, Point, PointStamped, Time};
+use posefix::codec::ros2::{
+    self, Header, JointState, LaserScan, Message, Point, PointStamped, Time,
+};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -45,18 +47,31 @@ pub fn ray_cast(x: f64, y: f64, yaw: f64) -> Vec<f32> {
 }
 
 fn header(stamp: u64, frame: &str) -> Header {
-    Header { stamp: Time::from_nanos(stamp).unwrap(), frame_id: frame.into() }
+    Header {
+        stamp: Time::from_nanos(stamp).unwrap(),
+        frame_id: frame.into(),
+    }
 }
 
 /// Writes a log with `scans` scans 0.1 s apart: the robot drives straight along +x from
 /// (0, 0, 0) at 0.1 m per scan, its wheel odometry 5 % short.
 pub fn write_log(path: &Path, scans: usize) {
     let file = std::fs::File::create(path).unwrap();
-    let mut w = mcap::WriteOptions::new().profile("ros2").create(std::io::BufWriter::new(file)).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(std::io::BufWriter::new(file))
+        .unwrap();
     let meta: BTreeMap<String, String> = ros2::ros2_channel_metadata();
     let mut channel = |w: &mut mcap::Writer<_>, topic: &str, ty: &str| {
-        let s = w.add_schema(ty, ros2::SCHEMA_ENCODING, ros2::definition(ty).unwrap().as_bytes()).unwrap();
-        w.add_channel(s, topic, ros2::MESSAGE_ENCODING, &meta).unwrap()
+        let s = w
+            .add_schema(
+                ty,
+                ros2::SCHEMA_ENCODING,
+                ros2::definition(ty).unwrap().as_bytes(),
+            )
+            .unwrap();
+        w.add_channel(s, topic, ros2::MESSAGE_ENCODING, &meta)
+            .unwrap()
     };
     let scan_ch = channel(&mut w, "/scan", ros2::LASER_SCAN);
     let joint_ch = channel(&mut w, "/joint_states", ros2::JOINT_STATE);
@@ -92,9 +107,21 @@ pub fn write_log(path: &Path, scans: usize) {
             ranges: ray_cast(x, 0.0, 0.0),
             ..Default::default()
         };
-        let truth = PointStamped { header: header(stamp, "map"), point: Point { x, y: 0.0, z: 0.0 } };
-        for (ch, data) in [(joint_ch, joints.encode()), (scan_ch, scan.encode()), (truth_ch, truth.encode())] {
-            let h = mcap::records::MessageHeader { channel_id: ch, sequence: i as u32 + 1, log_time: stamp, publish_time: stamp };
+        let truth = PointStamped {
+            header: header(stamp, "map"),
+            point: Point { x, y: 0.0, z: 0.0 },
+        };
+        for (ch, data) in [
+            (joint_ch, joints.encode()),
+            (scan_ch, scan.encode()),
+            (truth_ch, truth.encode()),
+        ] {
+            let h = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: i as u32 + 1,
+                log_time: stamp,
+                publish_time: stamp,
+            };
             w.write_to_known_channel(&h, &data).unwrap();
         }
     }

@@ -362,13 +362,39 @@ impl<'a> CdrReader<'a> {
         Ok(count)
     }
 
+    /// `n` primitives of `N` bytes in one go: aligned once (elements stay aligned), bounds
+    /// checked once, then converted in bulk. The hot path of scan decoding.
+    fn prim_run<const N: usize, T>(
+        &mut self,
+        n: usize,
+        what: &str,
+        from: fn([u8; N]) -> T,
+    ) -> Result<Vec<T>, DecodeError> {
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        self.align(N, what)?;
+        let big_endian = self.big_endian;
+        let bytes = self.bytes(n * N, || format!("{n} {what} elements"))?;
+        Ok(bytes
+            .chunks_exact(N)
+            .map(|c| {
+                let mut b: [u8; N] = c.try_into().expect("chunks of N");
+                if big_endian {
+                    b.reverse();
+                }
+                from(b)
+            })
+            .collect())
+    }
+
     pub fn seq_f32(&mut self) -> Result<Vec<f32>, DecodeError> {
         let n = self.count("float32", 4, 4)?;
-        (0..n).map(|_| self.f32()).collect()
+        self.prim_run(n, "float32", f32::from_le_bytes)
     }
     pub fn seq_f64(&mut self) -> Result<Vec<f64>, DecodeError> {
         let n = self.count("float64", 8, 8)?;
-        (0..n).map(|_| self.f64()).collect()
+        self.prim_run(n, "float64", f64::from_le_bytes)
     }
     /// Each string takes at least 5 bytes (length and NUL).
     pub fn seq_string(&mut self) -> Result<Vec<String>, DecodeError> {
@@ -383,10 +409,9 @@ impl<'a> CdrReader<'a> {
     }
     /// Fixed-size array of `N` float64 (no count).
     pub fn array_f64<const N: usize>(&mut self) -> Result<[f64; N], DecodeError> {
+        let v = self.prim_run(N, "float64", f64::from_le_bytes)?;
         let mut out = [0.0; N];
-        for x in &mut out {
-            *x = self.f64()?;
-        }
+        out.copy_from_slice(&v);
         Ok(out)
     }
 }

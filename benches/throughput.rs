@@ -1,0 +1,241 @@
+//! Throughput benchmark of `posefix run` against real baselines, in one run on one machine.
+//!
+//! ```sh
+//! cargo bench --bench throughput                 # 20,000 and 200,000 scans
+//! cargo bench --bench throughput -- --scans 2000 # a quick look
+//! ```
+//!
+//! Makes the logs with `posefix simulate` (cached under `target/bench-logs/`), reads each once
+//! to put it in the page cache, then times, each as its own process (wall time, CPU time and
+//! peak RSS from `wait4`):
+//!
+//! * `file copy`: a plain copy of the file;
+//! * `mcap copy`: every record through the mcap crate's reader and `Writer` (re-chunked, zstd:
+//!   what `mcap filter` does);
+//! * `read+decode`: the mcap crate reads the log and every scan is decoded, one thread (the
+//!   limit of the job);
+//! * `posefix` with `--threads 1` and `--threads 2` (full output), and `--only-new` (a side file).
+//!
+//! and prints a table and the ratios issue 4 asks for.
+
+use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use posefix::codec::ros2::{LaserScan, Message};
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+fn posefix_bin() -> PathBuf {
+    // target/release/deps/throughput-xxxx → target/release/posefix
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let bin = dir.join("posefix");
+    assert!(bin.exists(), "build the binary first: cargo build --release ({} missing)", bin.display());
+    bin
+}
+
+/// Feeds a file through the mcap crate's sans-I/O reader, chunks decompressed.
+fn for_each_record(path: &Path, mut f: impl FnMut(Record<'_>)) {
+    let mut file = std::io::BufReader::with_capacity(1 << 20, std::fs::File::open(path).unwrap());
+    let mut reader = LinearReader::new_with_options(LinearReaderOptions::default());
+    while let Some(event) = reader.next_event() {
+        match event.unwrap() {
+            LinearReadEvent::ReadRequest(n) => {
+                let got = file.read(reader.insert(n)).unwrap();
+                reader.notify_read(got);
+            }
+            LinearReadEvent::Record { opcode, data } => f(mcap::parse_record(opcode, data).unwrap()),
+        }
+    }
+}
+
+/// Baseline: the mcap crate reads every record and decodes every scan, on one thread.
+fn read_decode(input: &Path) {
+    let mut scan_channels = std::collections::HashSet::new();
+    let mut scan_schemas = std::collections::HashSet::new();
+    let (mut scans, mut beams) = (0u64, 0u64);
+    for_each_record(input, |r| match r {
+        Record::Schema { header, .. } if header.name.ends_with("LaserScan") => {
+            scan_schemas.insert(header.id);
+        }
+        Record::Channel(c) if scan_schemas.contains(&c.schema_id) => {
+            scan_channels.insert(c.id);
+        }
+        Record::Message { header, data } if scan_channels.contains(&header.channel_id) => {
+            let s = LaserScan::decode(&data).unwrap();
+            scans += 1;
+            beams += s.ranges.len() as u64;
+        }
+        _ => {}
+    });
+    assert!(scans > 0 && beams > 0);
+}
+
+/// Baseline: every record through the mcap crate's `Writer`, re-chunked and zstd-compressed.
+fn mcap_copy(input: &Path, output: &Path) {
+    let out = std::io::BufWriter::new(std::fs::File::create(output).unwrap());
+    let mut w: Option<mcap::Writer<_>> = None;
+    let mut out = Some(out);
+    for_each_record(input, |r| {
+        if let Record::Header(h) = &r {
+            w = Some(mcap::WriteOptions::new().profile(&h.profile).create(out.take().unwrap()).unwrap());
+            return;
+        }
+        let w = w.as_mut().unwrap();
+        match r {
+            Record::Schema { header, data } => {
+                w.add_schema_with_id(header.id, &header.name, &header.encoding, &data).unwrap();
+            }
+            Record::Channel(c) => {
+                w.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata).unwrap();
+            }
+            Record::Message { header, data } => w.write_to_known_channel(&header, &data).unwrap(),
+            Record::Attachment { header, data, .. } => w
+                .attach(&mcap::Attachment {
+                    log_time: header.log_time,
+                    create_time: header.create_time,
+                    name: header.name,
+                    media_type: header.media_type,
+                    data,
+                })
+                .unwrap(),
+            Record::Metadata(m) => w.write_metadata(&m).unwrap(),
+            _ => {}
+        }
+    });
+    w.unwrap().finish().unwrap();
+}
+
+/// One measured process.
+#[derive(Clone, Copy)]
+struct Measured {
+    wall: f64,
+    cpu: f64,
+    max_rss_kib: i64,
+}
+
+fn measure(cmd: &mut Command) -> Measured {
+    let started = Instant::now();
+    let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let mut status = 0;
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: waiting for our own child with valid out-pointers
+    let pid = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
+    let wall = started.elapsed().as_secs_f64();
+    assert_eq!(pid, child.id() as i32);
+    let exited = libc::WIFEXITED(status) && matches!(libc::WEXITSTATUS(status), 0 | 3);
+    assert!(exited, "{cmd:?} failed with status {status}");
+    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+    Measured { wall, cpu: t(usage.ru_utime) + t(usage.ru_stime), max_rss_kib: usage.ru_maxrss }
+}
+
+/// The best of `runs` (least wall time), to keep noise out.
+fn best(runs: usize, mut f: impl FnMut() -> Measured) -> Measured {
+    (0..runs).map(|_| f()).min_by(|a, b| a.wall.total_cmp(&b.wall)).unwrap()
+}
+
+fn log_for(scans: usize) -> PathBuf {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-logs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("sim-{scans}.mcap"));
+    if !path.exists() {
+        eprintln!("making {} with posefix simulate ...", path.display());
+        let tmp = path.with_extension("tmp.mcap");
+        let s = scans.to_string();
+        measure(Command::new(posefix_bin()).args(["simulate", "-o", tmp.to_str().unwrap(), "--scans", &s, "--seed", "1"]));
+        std::fs::rename(&tmp, &path).unwrap();
+    }
+    // into the page cache
+    std::io::copy(&mut std::fs::File::open(&path).unwrap(), &mut std::io::sink()).unwrap();
+    path
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    // child modes: the baselines as processes of their own
+    if let Some(i) = args.iter().position(|a| a == "--baseline") {
+        let (name, input) = (&args[i + 1], Path::new(&args[i + 2]));
+        match name.as_str() {
+            "read-decode" => read_decode(input),
+            "mcap-copy" => mcap_copy(input, Path::new(&args[i + 3])),
+            "file-copy" => {
+                std::fs::copy(input, &args[i + 3]).unwrap();
+            }
+            other => panic!("unknown baseline {other}"),
+        }
+        return;
+    }
+    let sizes: Vec<usize> = match args.iter().position(|a| a == "--scans") {
+        Some(i) => args[i + 1].split(',').map(|s| s.parse().unwrap()).collect(),
+        None => vec![20_000, 200_000],
+    };
+    let runs: usize = args.iter().position(|a| a == "--runs").map_or(3, |i| args[i + 1].parse().unwrap());
+    let me = std::env::current_exe().unwrap();
+    let posefix = posefix_bin();
+    let out_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-out");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let out = out_dir.join("out.mcap");
+    let o = out.to_str().unwrap();
+
+    let mut table: BTreeMap<usize, Vec<(&str, Measured)>> = BTreeMap::new();
+    for &scans in &sizes {
+        let log = log_for(scans);
+        let l = log.to_str().unwrap();
+        let bytes = std::fs::metadata(&log).unwrap().len();
+        eprintln!("{scans} scans, {:.1} MB: measuring, best of {runs} ...", bytes as f64 / 1e6);
+        let base = |name: &str| {
+            let mut c = Command::new(&me);
+            c.args(["--baseline", name, l, o]);
+            c
+        };
+        let pf = |extra: &[&str]| {
+            let mut c = Command::new(&posefix);
+            c.args(["run", l, "-o", o, "-q"]).args(extra);
+            c
+        };
+        let rows = vec![
+            ("file copy", best(runs, || measure(&mut base("file-copy")))),
+            ("mcap copy", best(runs, || measure(&mut base("mcap-copy")))),
+            ("read+decode", best(runs, || measure(&mut base("read-decode")))),
+            ("posefix -j1", best(runs, || measure(&mut pf(&["--threads", "1"])))),
+            ("posefix -j2", best(runs, || measure(&mut pf(&["--threads", "2"])))),
+            ("posefix side", best(runs, || measure(&mut pf(&["--threads", "2", "--only-new"])))),
+        ];
+        println!("\n{scans} scans ({:.0} MB log)", bytes as f64 / 1e6);
+        println!("| run | wall s | CPU s | peak RSS MiB | scans/s |");
+        println!("|---|---:|---:|---:|---:|");
+        for (name, m) in &rows {
+            println!(
+                "| {name} | {:.3} | {:.3} | {:.1} | {:.0} |",
+                m.wall,
+                m.cpu,
+                m.max_rss_kib as f64 / 1024.0,
+                scans as f64 / m.wall
+            );
+        }
+        table.insert(scans, rows);
+    }
+    let get = |scans: usize, name: &str| table[&scans].iter().find(|(n, _)| *n == name).unwrap().1.wall;
+    let big = *sizes.iter().max().unwrap();
+    println!("\nratios ({big} scans; goals in brackets)");
+    let ratio = |label: &str, v: f64, goal: &str, ok: bool| {
+        println!("| {label} | {v:.2} | {goal} | {} |", if ok { "ok" } else { "MISSED" });
+    };
+    println!("| ratio | value | goal | |\n|---|---:|---|---|");
+    let r1 = get(big, "mcap copy") / get(big, "posefix -j2");
+    ratio("mcap copy / posefix", r1, ">= 4", r1 >= 4.0);
+    let r2 = get(big, "posefix -j2") / get(big, "read+decode");
+    ratio("posefix / read+decode", r2, "<= 2.5", r2 <= 2.5);
+    let r3 = get(big, "posefix -j1") / get(big, "posefix -j2");
+    ratio("threads 1 / threads 2", r3, ">= 1.7", r3 >= 1.7);
+    if sizes.len() >= 2 {
+        let small = *sizes.iter().min().unwrap();
+        let per = |s: usize| get(s, "posefix -j2") / s as f64;
+        let r4 = per(big) / per(small);
+        ratio(&format!("per-scan cost {big} / {small}"), r4, "within 0.9..1.1", (0.9..=1.1).contains(&r4));
+    }
+    let r5 = get(big, "posefix side") / get(big, "read+decode");
+    ratio("side file / read+decode", r5, "<= 0.8", r5 <= 0.8);
+}

@@ -1,0 +1,351 @@
+//! The Foxglove family: foxglove.LaserScan, PoseInFrame, PosesInFrame, FrameTransform(s) in
+//! JSON or protobuf, decoded into [`crate::model`] values, and posefix's results encoded as
+//! foxglove.PoseInFrame (`/posefix/pose`), foxglove.FrameTransform map→odom (`/tf`) and
+//! posefix.Alignment (`/posefix/alignment`), in the encoding of the input.
+//!
+//! Schema names are exact (`foxglove.LaserScan`). Only finite numbers are written, so that the
+//! JSON messages validate against their JSON Schemas (`schemas/foxglove/*.json`).
+
+use super::{Decoded, Family, MessageKind};
+use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
+use crate::correct::Corrected;
+use crate::detect::BeamGeometry;
+use crate::estimate::NoTransform;
+use crate::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
+use crate::model::{PoseInFrame, Scan, StampedTransform};
+use crate::tf::normalize_frame;
+
+/// The kind of a Foxglove schema name (exact spelling); `None` for others, posefix.Alignment
+/// included (posefix writes it, never reads it).
+pub fn kind_of(schema_name: &str) -> Option<MessageKind> {
+    Some(match schema_name {
+        fx::LASER_SCAN => MessageKind::LaserScan,
+        fx::POSE_IN_FRAME => MessageKind::PoseInFrame,
+        fx::POSES_IN_FRAME => MessageKind::PosesInFrame,
+        fx::FRAME_TRANSFORM => MessageKind::FrameTransform,
+        fx::FRAME_TRANSFORMS => MessageKind::FrameTransforms,
+        _ => return None,
+    })
+}
+
+/// How the messages of a channel are decoded.
+#[derive(Debug, Clone, Copy)]
+pub enum Decoder<'a> {
+    Json,
+    /// By the input's own FileDescriptorSet.
+    Protobuf(&'a ProtoDecoder),
+}
+
+impl Decoder<'_> {
+    fn decode(&self, kind: MessageKind, data: &[u8]) -> Result<fx::Message, String> {
+        let name = match kind {
+            MessageKind::LaserScan => fx::LASER_SCAN,
+            MessageKind::PoseInFrame => fx::POSE_IN_FRAME,
+            MessageKind::PosesInFrame => fx::POSES_IN_FRAME,
+            MessageKind::FrameTransform => fx::FRAME_TRANSFORM,
+            MessageKind::FrameTransforms => fx::FRAME_TRANSFORMS,
+            other => return Err(format!("{other:?} is not a Foxglove type")),
+        };
+        match self {
+            Decoder::Json => json::decode(name, data),
+            Decoder::Protobuf(d) => d.decode(data),
+        }
+        .map_err(|e| e.to_string())
+    }
+}
+
+fn pose2(p: &fx::Pose) -> Pose2 {
+    let q = &p.orientation;
+    pose(
+        p.position.x,
+        p.position.y,
+        yaw_from_quaternion(q.x, q.y, q.z, q.w),
+    )
+}
+
+/// Decodes a foxglove.LaserScan. The beams are `ranges.len()` equal steps from `start_angle` to
+/// `end_angle` (both included): angle_increment = (end − start) / (n − 1). Foxglove has no
+/// range limits: range_min 0, range_max +inf (use `--min-range` for a sensor's minimum).
+pub fn decode_scan(decoder: Decoder<'_>, data: &[u8]) -> Result<Scan, String> {
+    let fx::Message::LaserScan(s) = decoder.decode(MessageKind::LaserScan, data)? else {
+        return Err("not a foxglove.LaserScan".into());
+    };
+    let n = s.ranges.len();
+    let increment = if n >= 2 {
+        (s.end_angle - s.start_angle) / (n - 1) as f64
+    } else {
+        0.0
+    };
+    if !(s.start_angle.is_finite() && s.end_angle.is_finite()) || (n >= 2 && increment == 0.0) {
+        return Err(format!(
+            "foxglove.LaserScan: angles do not make a scan (start_angle {}, end_angle {}, {n} ranges)",
+            s.start_angle, s.end_angle
+        ));
+    }
+    let origin = pose2(&s.pose);
+    if !(origin.translation.vector.iter().all(|v| v.is_finite()) && yaw(&origin).is_finite()) {
+        return Err("foxglove.LaserScan: its pose is not finite".into());
+    }
+    Ok(Scan {
+        stamp: s.timestamp.to_nanos(),
+        frame_id: normalize_frame(&s.frame_id).to_owned(),
+        frame_from_laser: origin,
+        beams: BeamGeometry {
+            angle_min: s.start_angle,
+            angle_increment: increment,
+            range_min: 0.0,
+            range_max: f64::INFINITY,
+        },
+        ranges: s.ranges.iter().map(|&r| r as f32).collect(),
+    })
+}
+
+fn transform_of(t: &fx::FrameTransform) -> StampedTransform {
+    let q = &t.rotation;
+    StampedTransform {
+        stamp: t.timestamp.to_nanos(),
+        parent: normalize_frame(&t.parent_frame_id).to_owned(),
+        child: normalize_frame(&t.child_frame_id).to_owned(),
+        parent_from_child: pose(
+            t.translation.x,
+            t.translation.y,
+            yaw_from_quaternion(q.x, q.y, q.z, q.w),
+        ),
+    }
+}
+
+/// Decodes a PoseInFrame, PosesInFrame (its last pose) or FrameTransform(s).
+pub fn decode(decoder: Decoder<'_>, kind: MessageKind, data: &[u8]) -> Result<Decoded, String> {
+    Ok(match decoder.decode(kind, data)? {
+        fx::Message::PoseInFrame(p) => Decoded::Pose(PoseInFrame {
+            stamp: p.timestamp.to_nanos(),
+            frame_id: normalize_frame(&p.frame_id).to_owned(),
+            pose: pose2(&p.pose),
+        }),
+        fx::Message::PosesInFrame(p) => {
+            let last = p
+                .poses
+                .last()
+                .ok_or("foxglove.PosesInFrame without poses")?;
+            Decoded::Pose(PoseInFrame {
+                stamp: p.timestamp.to_nanos(),
+                frame_id: normalize_frame(&p.frame_id).to_owned(),
+                pose: pose2(last),
+            })
+        }
+        fx::Message::FrameTransform(t) => Decoded::Transforms(vec![transform_of(&t)]),
+        fx::Message::FrameTransforms(t) => {
+            Decoded::Transforms(t.transforms.iter().map(transform_of).collect())
+        }
+        other => return Err(format!("{} is not decoded here", other.schema_name())),
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Outputs
+// ---------------------------------------------------------------------------------------------
+
+/// One output channel of the Foxglove family.
+pub struct OutputChannel {
+    pub topic: &'static str,
+    pub schema_name: &'static str,
+}
+
+pub const POSE_CHANNEL: OutputChannel = OutputChannel {
+    topic: "/posefix/pose",
+    schema_name: fx::POSE_IN_FRAME,
+};
+pub const TF_CHANNEL: OutputChannel = OutputChannel {
+    topic: "/tf",
+    schema_name: fx::FRAME_TRANSFORM,
+};
+pub const ALIGNMENT_CHANNEL: OutputChannel = OutputChannel {
+    topic: "/posefix/alignment",
+    schema_name: fx::ALIGNMENT,
+};
+
+/// Schema encoding and data of a schema posefix writes in a Foxglove family: the JSON Schema
+/// from `schemas/foxglove/`, or the FileDescriptorSet compiled from its `.proto` files.
+pub fn schema(family: Family, name: &str) -> (&'static str, &'static [u8]) {
+    match family {
+        Family::FoxgloveProtobuf => (
+            fx::PROTO_SCHEMA_ENCODING,
+            fx::proto::schema_data(name).expect("posefix's own .proto files are embedded"),
+        ),
+        _ => (
+            fx::JSON_SCHEMA_ENCODING,
+            json::schema(name)
+                .expect("posefix's own JSON Schemas are embedded")
+                .as_bytes(),
+        ),
+    }
+}
+
+fn encode(family: Family, m: &fx::Message) -> Vec<u8> {
+    match family {
+        Family::FoxgloveProtobuf => fx::proto::encode(m),
+        _ => json::encode(m),
+    }
+}
+
+/// A finite number (0 for NaN or ±inf), so that JSON outputs validate.
+fn finite(x: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        0.0
+    }
+}
+
+fn fox_pose(p: &Pose2) -> fx::Pose {
+    fx::Pose {
+        position: fx::Vector3 {
+            x: finite(p.translation.x),
+            y: finite(p.translation.y),
+            z: 0.0,
+        },
+        orientation: fx::Quaternion::from_yaw(finite(yaw(p))),
+    }
+}
+
+/// `/posefix/pose`: the corrected map pose of the odometry's child frame.
+pub fn encode_pose(family: Family, stamp: u64, c: &Corrected, map_frame: &str) -> Vec<u8> {
+    let m = fx::PoseInFrame {
+        timestamp: fx::Timestamp::from_nanos(stamp),
+        frame_id: map_frame.into(),
+        pose: fox_pose(&c.map_from_child),
+    };
+    encode(family, &fx::Message::PoseInFrame(m))
+}
+
+/// `/tf`: map→odom after the scan.
+pub fn encode_tf(
+    family: Family,
+    stamp: u64,
+    c: &Corrected,
+    map_frame: &str,
+    odom_frame: &str,
+) -> Vec<u8> {
+    let p = fox_pose(&c.map_from_odom);
+    let m = fx::FrameTransform {
+        timestamp: fx::Timestamp::from_nanos(stamp),
+        parent_frame_id: map_frame.into(),
+        child_frame_id: odom_frame.into(),
+        translation: p.position,
+        rotation: p.orientation,
+    };
+    encode(family, &fx::Message::FrameTransform(m))
+}
+
+/// `/posefix/alignment`: the per-scan diagnostics.
+pub fn encode_alignment(family: Family, stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
+    let a = &c.alignment;
+    let (status, t) = match a.transform {
+        Ok(t) => (fx::Alignment::STATUS_CORRECTED, Some(t)),
+        Err(NoTransform::TooFewPairs) => (fx::Alignment::STATUS_TOO_FEW_PAIRS, None),
+        Err(NoTransform::Degenerate) => (fx::Alignment::STATUS_DEGENERATE, None),
+    };
+    let v = |f: fn(&crate::estimate::Similarity) -> f64| t.as_ref().map_or(0.0, |t| finite(f(t)));
+    let m = fx::Alignment {
+        timestamp: fx::Timestamp::from_nanos(stamp),
+        frame_id: frame_id.into(),
+        status,
+        detections: a.detections as u32,
+        pairs: a.pairs as u32,
+        has_transform: t.is_some(),
+        scale: v(|t| t.scale),
+        cos: v(|t| t.cos),
+        sin: v(|t| t.sin),
+        tx: v(|t| t.tx),
+        ty: v(|t| t.ty),
+        residual_rms: finite(a.residual_rms),
+    };
+    encode(family, &fx::Message::Alignment(m))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_foxglove_scan_maps_to_the_model() {
+        let s = fx::LaserScan {
+            timestamp: fx::Timestamp { sec: 3, nsec: 5 },
+            frame_id: "/base_link".into(),
+            pose: fx::Pose {
+                position: fx::Vector3 {
+                    x: 0.2,
+                    y: -0.1,
+                    z: 0.3,
+                },
+                orientation: fx::Quaternion::from_yaw(0.5),
+            },
+            start_angle: -1.0,
+            end_angle: 1.0,
+            ranges: vec![1.0, 2.0, f64::INFINITY, 4.0, 5.0],
+            intensities: vec![],
+        };
+        for (decoder, bytes) in [
+            (Decoder::Json, json::encode_laser_scan(&s)),
+            (
+                Decoder::Protobuf(&ProtoDecoder::builtin(fx::LASER_SCAN).unwrap()),
+                fx::proto::encode_laser_scan(&s),
+            ),
+        ] {
+            let scan = decode_scan(decoder, &bytes).unwrap();
+            assert_eq!(scan.stamp, 3_000_000_005);
+            assert_eq!(scan.frame_id, "base_link");
+            assert!((scan.beams.angle_increment - 0.5).abs() < 1e-15);
+            assert_eq!(scan.beams.range_max, f64::INFINITY);
+            assert_eq!(scan.ranges[2], f32::INFINITY);
+            assert!((yaw(&scan.frame_from_laser) - 0.5).abs() < 1e-12);
+            assert!((scan.frame_from_laser.translation.x - 0.2).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn poses_and_transforms_decode() {
+        let p = fx::PosesInFrame {
+            timestamp: fx::Timestamp { sec: 1, nsec: 0 },
+            frame_id: "/odom".into(),
+            poses: vec![fx::Pose::default(), fox_pose(&pose(1.0, 2.0, 0.25))],
+        };
+        let d = decode(
+            Decoder::Json,
+            MessageKind::PosesInFrame,
+            &json::encode_poses_in_frame(&p),
+        )
+        .unwrap();
+        let Decoded::Pose(p) = d else { panic!("{d:?}") };
+        assert_eq!(p.frame_id, "odom");
+        assert!((p.pose.translation.y - 2.0).abs() < 1e-12 && (yaw(&p.pose) - 0.25).abs() < 1e-12);
+        let empty = fx::PosesInFrame::default();
+        assert!(decode(
+            Decoder::Json,
+            MessageKind::PosesInFrame,
+            &json::encode_poses_in_frame(&empty)
+        )
+        .is_err());
+    }
+
+    #[test]
+    fn json_outputs_are_finite() {
+        let c = Corrected {
+            alignment: crate::correct::Alignment {
+                detections: 1,
+                pairs: 0,
+                transform: Err(NoTransform::TooFewPairs),
+                residual_rms: f64::NAN,
+                spread_sq: 0.0,
+                landmark_centroid: crate::geometry::Point::origin(),
+            },
+            predicted: Pose2::identity(),
+            map_from_child: Pose2::identity(),
+            map_from_odom: Pose2::identity(),
+        };
+        let text = String::from_utf8(encode_alignment(Family::FoxgloveJson, 0, "map", &c)).unwrap();
+        assert!(!text.contains("NaN"), "{text}");
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["residual_rms"], 0.0);
+    }
+}
