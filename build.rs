@@ -17,6 +17,7 @@ const MESSAGES: &[(&str, &str)] = &[
     ("foxglove.Vector3", "foxglove/Vector3.proto"),
     ("foxglove.Quaternion", "foxglove/Quaternion.proto"),
     ("posefix.Alignment", "posefix/Alignment.proto"),
+    ("foxglove.SceneUpdate", "foxglove/SceneUpdate.proto"),
 ];
 
 fn compile(include: &Path, files: &[&str]) -> Vec<u8> {

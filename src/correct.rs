@@ -39,6 +39,8 @@ pub struct Alignment {
     pub spread_sq: f64,
     /// Centroid of the paired landmarks, map frame (the origin when there are no pairs).
     pub landmark_centroid: Point,
+    /// Per detection, whether it was paired with a landmark.
+    pub paired: Vec<bool>,
 }
 
 /// Aligns one scan: `cyl_laser` are the detected cylinder centres in the laser frame,
@@ -51,6 +53,10 @@ pub fn align(
 ) -> Alignment {
     let cyl_map: Vec<Point> = cyl_laser.iter().map(|c| map_from_laser * c).collect();
     let pairs = pair(&cyl_map, landmarks_map, params.max_pair_distance);
+    let mut paired = vec![false; cyl_laser.len()];
+    for p in &pairs {
+        paired[p.detection] = true;
+    }
     let left: Vec<Point> = pairs.iter().map(|p| cyl_map[p.detection]).collect();
     let right: Vec<Point> = pairs.iter().map(|p| landmarks_map[p.landmark]).collect();
     let transform = estimate(&left, &right, !params.similarity);
@@ -73,6 +79,7 @@ pub fn align(
         residual_rms,
         spread_sq,
         landmark_centroid,
+        paired,
     }
 }
 
@@ -140,6 +147,8 @@ pub struct Corrected {
     pub map_from_child: Pose2,
     /// The map→odom correction after this scan.
     pub map_from_odom: Pose2,
+    /// The detected cylinder centres placed in the map by the corrected pose.
+    pub detections_map: Vec<Point>,
 }
 
 /// Aligns one scan from a given `map_from_odom` and returns the corrected poses.
@@ -162,11 +171,14 @@ pub fn correct_scan(
         }
         Err(_) => (predicted, *map_from_odom),
     };
+    let map_from_laser = map_from_child * scan.child_from_laser;
+    let detections_map = scan.cyl_laser.iter().map(|c| map_from_laser * c).collect();
     Corrected {
         alignment,
         predicted,
         map_from_child,
         map_from_odom,
+        detections_map,
     }
 }
 

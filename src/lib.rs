@@ -34,3 +34,4 @@ pub mod summary;
 pub mod simulate;
 pub mod stream;
 pub mod tf;
+pub mod viz;

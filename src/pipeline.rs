@@ -104,9 +104,17 @@ enum Item {
     Channel(Channel),
     /// A message on a LaserScan channel, already decoded and detected.
     Scan(MessageHeader, Result<Detected, String>),
-    /// A message the main thread decodes: other kinds posefix reads, or a channel the worker
-    /// did not know yet.
+    /// A message of another kind posefix reads, already decoded.
+    Decoded(MessageHeader, Result<Decoded, String>),
+    /// A message on a channel the worker did not know yet: the main thread decodes it.
     Raw(MessageHeader, Vec<u8>),
+}
+
+/// What workers need to decode: the detector's parameters and the wheel joint names.
+struct WorkerParams {
+    detect: DetectParams,
+    left_joint: String,
+    right_joint: String,
 }
 
 /// A chunk as a worker returns it.
@@ -118,7 +126,7 @@ struct ChunkDone {
 }
 
 /// Worker: decompress, parse, decode and detect.
-fn process_chunk(body: &[u8], catalog: &Catalog, params: &DetectParams) -> Result<(ChunkHeader, ChunkMessageIndex, Vec<Item>)> {
+fn process_chunk(body: &[u8], catalog: &Catalog, params: &WorkerParams) -> Result<(ChunkHeader, ChunkMessageIndex, Vec<Item>)> {
     let Record::Chunk { header, data } = crate::io::source::parse_record(op::CHUNK, body)? else {
         unreachable!("a chunk opcode parses as a chunk");
     };
@@ -141,9 +149,13 @@ fn process_chunk(body: &[u8], catalog: &Catalog, params: &DetectParams) -> Resul
             Record::Message { header: h, data } => {
                 match local_channels.get(&h.channel_id).or_else(|| catalog.channels.get(&h.channel_id)) {
                     Some(Some(codec)) if codec.kind == MessageKind::LaserScan => {
-                        items.push(Item::Scan(h, detect_scan(codec, &data, params)))
+                        items.push(Item::Scan(h, detect_scan(codec, &data, &params.detect)))
                     }
-                    Some(Some(_)) | None => items.push(Item::Raw(h, data.into_owned())),
+                    Some(Some(codec)) => {
+                        let decoded = codec.decode(&data, (&params.left_joint, &params.right_joint));
+                        items.push(Item::Decoded(h, decoded))
+                    }
+                    None => items.push(Item::Raw(h, data.into_owned())),
                     Some(None) => {}
                 }
             }
@@ -168,6 +180,8 @@ struct Run<'a> {
     peek: Option<SummaryPeek>,
     sink: Option<Sink>,
     summary: Summary,
+    /// The map as given (ids, diameters), for the landmark markers.
+    landmark_map: Option<LandmarkMap>,
     catalog: Arc<Catalog>,
     schemas: HashMap<u16, SchemaRecord>,
     seen_channels: HashSet<u16>,
@@ -205,6 +219,10 @@ struct OutputChannels {
     pose: u16,
     tf: u16,
     alignment: u16,
+    /// The landmark map (written once, with the first result).
+    landmarks: u16,
+    /// Each scan's detections after correction.
+    detections: u16,
     sequence: u32,
 }
 
@@ -225,14 +243,20 @@ pub fn run_with(
     let pool = rayon::ThreadPoolBuilder::new().num_threads(config.threads).build().context("cannot start worker threads")?;
     let max_in_flight = 2 * pool.current_num_threads() + 2;
     let mut run = Run::new(config, &pool, output, peek, source.name());
-    run.landmarks = landmarks.map(|l| points_of(&l));
+    if let Some(l) = landmarks {
+        run.set_landmarks(l);
+    }
     if run.landmarks.is_none() {
         if let Some(bytes) = run.peek.as_mut().and_then(|p| p.attachment.take()) {
-            run.landmarks = Some(points_of(&parse_landmarks_attachment(&bytes)?));
+            run.set_landmarks(parse_landmarks_attachment(&bytes)?);
         }
     }
 
-    let detect_params = config.detect_params();
+    let params = Arc::new(WorkerParams {
+        detect: config.detect_params(),
+        left_joint: config.left_joint.clone(),
+        right_joint: config.right_joint.clone(),
+    });
     let mut queue: VecDeque<Pending> = VecDeque::new();
     let stopped = source.for_each_raw(|opcode, body, offset| {
         match opcode {
@@ -240,8 +264,9 @@ pub fn run_with(
                 let (tx, rx) = sync_channel(1);
                 let body = body.to_vec();
                 let catalog = Arc::clone(&run.catalog);
+                let params = Arc::clone(&params);
                 pool.spawn(move || {
-                    let result = process_chunk(&body, &catalog, &detect_params);
+                    let result = process_chunk(&body, &catalog, &params);
                     let _ = tx.send(ChunkDone { body, offset, result });
                 });
                 queue.push_back(Pending::Chunk(rx));
@@ -300,6 +325,7 @@ impl<'a> Run<'a> {
             output,
             peek,
             sink: None,
+            landmark_map: None,
             summary: Summary::new(input, &output.display().to_string()),
             catalog: Arc::new(Catalog::default()),
             schemas: HashMap::new(),
@@ -324,6 +350,11 @@ impl<'a> Run<'a> {
             positions: Vec::new(),
             profile: String::new(),
         }
+    }
+
+    fn set_landmarks(&mut self, map: LandmarkMap) {
+        self.landmarks = Some(points_of(&map));
+        self.landmark_map = Some(map);
     }
 
     fn sink(&mut self) -> Result<&mut Sink> {
@@ -371,7 +402,7 @@ impl<'a> Run<'a> {
                 return Ok(());
             }
             Record::Attachment { header, data, .. } if header.name == LANDMARKS_ATTACHMENT && self.landmarks.is_none() => {
-                self.landmarks = Some(points_of(&parse_landmarks_attachment(data)?));
+                self.set_landmarks(parse_landmarks_attachment(data)?);
             }
             _ => {}
         }
@@ -412,6 +443,7 @@ impl<'a> Run<'a> {
                         self.push_scan(&h, detected);
                     }
                 }
+                Item::Decoded(h, decoded) => self.apply_decoded(&h, decoded),
                 Item::Raw(h, data) => self.handle_message(&h, &data),
             }
         }
@@ -529,14 +561,23 @@ impl<'a> Run<'a> {
         self.stream.advance(h.log_time);
         let Some(&role) = self.roles.get(&h.channel_id) else { return };
         let Some(Some(codec)) = self.catalog.channels.get(&h.channel_id).cloned() else { return };
-        let at = seconds(h.log_time);
         let config = self.config;
         if role == Role::Scan {
             let detected = detect_scan(&codec, data, &config.detect_params());
             self.push_scan(h, detected);
             return;
         }
-        let decoded = match codec.decode(data, (&config.left_joint, &config.right_joint)) {
+        let decoded = codec.decode(data, (&config.left_joint, &config.right_joint));
+        self.apply_decoded(h, decoded);
+    }
+
+    /// Feeds one decoded message of a channel posefix reads into the run, by the channel's role.
+    fn apply_decoded(&mut self, h: &MessageHeader, decoded: Result<Decoded, String>) {
+        self.stream.advance(h.log_time);
+        let Some(&role) = self.roles.get(&h.channel_id) else { return };
+        let at = seconds(h.log_time);
+        let config = self.config;
+        let decoded = match decoded {
             Ok(d) => d,
             Err(e) => {
                 let (counter, what) = match role {
@@ -740,10 +781,35 @@ impl<'a> Run<'a> {
                 fox::encode_alignment(family, o.stamp, frames.map, corrected),
             ],
         };
+        let detections: Vec<crate::viz::Detection> = corrected
+            .detections_map
+            .iter()
+            .zip(&corrected.alignment.paired)
+            .map(|(p, &paired)| crate::viz::Detection { x: p.x, y: p.y, paired, diameter: 0.0 })
+            .collect();
+        let detections = match family {
+            Family::Ros2 => crate::viz::detections_ros2(frames.map, o.stamp, &detections),
+            Family::FoxgloveJson => crate::viz::scene_json(&crate::viz::detections_scene(frames.map, o.stamp, &detections)),
+            Family::FoxgloveProtobuf => crate::viz::scene_proto(&crate::viz::detections_scene(frames.map, o.stamp, &detections)),
+        };
         let out = self.outputs.as_mut().expect("created");
         out.sequence += 1;
-        let (ids, sequence) = ([out.pose, out.tf, out.alignment], out.sequence);
+        let first = out.sequence == 1;
+        let (ids, sequence, landmarks_id) = ([out.pose, out.tf, out.alignment, out.detections], out.sequence, out.landmarks);
+        let landmarks = match (&self.landmark_map, first) {
+            (Some(map), true) => Some(match family {
+                Family::Ros2 => crate::viz::landmarks_ros2(map, frames.map, o.stamp),
+                Family::FoxgloveJson => crate::viz::scene_json(&crate::viz::landmarks_scene(map, frames.map, o.stamp)),
+                Family::FoxgloveProtobuf => crate::viz::scene_proto(&crate::viz::landmarks_scene(map, frames.map, o.stamp)),
+            }),
+            _ => None,
+        };
         let sink = self.sink.as_mut().expect("a sink before any message");
+        if let Some(data) = landmarks {
+            let header = MessageHeader { channel_id: landmarks_id, sequence: 1, log_time: o.log_time, publish_time: o.log_time };
+            sink.write(&header, &data)?;
+        }
+        let messages = messages.into_iter().chain(std::iter::once(detections));
         for (channel_id, data) in ids.into_iter().zip(messages) {
             let header = MessageHeader { channel_id, sequence, log_time: o.log_time, publish_time: o.log_time };
             sink.write(&header, &data)?;
@@ -805,32 +871,64 @@ impl<'a> Run<'a> {
 /// Adds posefix's channels in `family`: pose, map→odom (on the input's `/tf` of that family
 /// when it has one) and diagnostics.
 fn create_output_channels(sink: &mut Sink, family: Family, tf_channel: Option<u16>) -> Result<OutputChannels> {
-    let (pose, tf, alignment) = if family == Family::Ros2 {
-        let metadata = crate::codec::ros2::ros2_channel_metadata();
-        let mut channel = |c: &fam::OutputChannel| -> Result<u16> {
-            let definition = crate::codec::ros2::definition(c.schema_name).expect("posefix's own schemas are embedded");
-            let schema = sink.add_schema(c.schema_name, crate::codec::ros2::SCHEMA_ENCODING, definition.as_bytes())?;
-            sink.add_channel(schema, c.topic, crate::codec::ros2::MESSAGE_ENCODING, &metadata)
-        };
-        let pose = channel(&fam::POSE_CHANNEL)?;
-        let tf = match tf_channel {
-            Some(id) => id,
-            None => channel(&fam::TF_CHANNEL)?,
-        };
-        (pose, tf, channel(&fam::ALIGNMENT_CHANNEL)?)
-    } else {
-        let metadata = std::collections::BTreeMap::new();
-        let mut channel = |c: &fox::OutputChannel| -> Result<u16> {
-            let (encoding, data) = fox::schema(family, c.schema_name);
-            let schema = sink.add_schema(c.schema_name, encoding, data)?;
-            sink.add_channel(schema, c.topic, family.message_encoding(), &metadata)
-        };
-        let pose = channel(&fox::POSE_CHANNEL)?;
-        let tf = match tf_channel {
-            Some(id) => id,
-            None => channel(&fox::TF_CHANNEL)?,
-        };
-        (pose, tf, channel(&fox::ALIGNMENT_CHANNEL)?)
+    use crate::codec::ros2 as r;
+    // (topic, schema name, schema encoding, schema data, channel metadata)
+    let ros2 = |topic: &str, schema: &'static str, latched: bool| {
+        let data = r::definition(schema).expect("posefix's own schemas are embedded").into_bytes();
+        (topic.to_owned(), schema, r::SCHEMA_ENCODING, std::borrow::Cow::Owned(data), r::ros2_channel_metadata_with(latched))
     };
-    Ok(OutputChannels { family, pose, tf, alignment, sequence: 0 })
+    let fox = |topic: &str, schema: &'static str| {
+        let (encoding, data) = if schema == crate::codec::foxglove::scene::SCENE_UPDATE {
+            match family {
+                Family::FoxgloveProtobuf => (
+                    crate::codec::foxglove::PROTO_SCHEMA_ENCODING,
+                    crate::codec::foxglove::proto::schema_data(schema).expect("embedded"),
+                ),
+                _ => (crate::codec::foxglove::JSON_SCHEMA_ENCODING, crate::codec::foxglove::scene::json_schema().as_bytes()),
+            }
+        } else {
+            fox::schema(family, schema)
+        };
+        (topic.to_owned(), schema, encoding, std::borrow::Cow::Borrowed(data), std::collections::BTreeMap::new())
+    };
+    let scene = crate::codec::foxglove::scene::SCENE_UPDATE;
+    let specs = if family == Family::Ros2 {
+        [
+            ros2(fam::POSE_CHANNEL.topic, fam::POSE_CHANNEL.schema_name, false),
+            ros2(fam::TF_CHANNEL.topic, fam::TF_CHANNEL.schema_name, false),
+            ros2(fam::ALIGNMENT_CHANNEL.topic, fam::ALIGNMENT_CHANNEL.schema_name, false),
+            ros2(crate::viz::LANDMARKS_TOPIC, r::MARKER_ARRAY, true),
+            ros2(crate::viz::DETECTIONS_TOPIC, r::MARKER_ARRAY, false),
+        ]
+    } else {
+        [
+            fox(fox::POSE_CHANNEL.topic, fox::POSE_CHANNEL.schema_name),
+            fox(fox::TF_CHANNEL.topic, fox::TF_CHANNEL.schema_name),
+            fox(fox::ALIGNMENT_CHANNEL.topic, fox::ALIGNMENT_CHANNEL.schema_name),
+            fox(crate::viz::LANDMARKS_TOPIC, scene),
+            fox(crate::viz::DETECTIONS_TOPIC, scene),
+        ]
+    };
+    let message_encoding = if family == Family::Ros2 { r::MESSAGE_ENCODING } else { family.message_encoding() };
+    let mut schema_ids: HashMap<&str, u16> = HashMap::new();
+    let mut ids = [0u16; 5];
+    for (k, (topic, schema, encoding, data, metadata)) in specs.iter().enumerate() {
+        if k == 1 {
+            if let Some(id) = tf_channel {
+                ids[k] = id;
+                continue;
+            }
+        }
+        let schema_id = match schema_ids.get(schema) {
+            Some(&id) => id,
+            None => {
+                let id = sink.add_schema(schema, encoding, data)?;
+                schema_ids.insert(schema, id);
+                id
+            }
+        };
+        ids[k] = sink.add_channel(schema_id, topic, message_encoding, metadata)?;
+    }
+    let [pose, tf, alignment, landmarks, detections] = ids;
+    Ok(OutputChannels { family, pose, tf, alignment, landmarks, detections, sequence: 0 })
 }

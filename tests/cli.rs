@@ -212,7 +212,8 @@ fn only_new_writes_a_side_file_with_just_the_new_channels() {
     topics.dedup();
     topics.sort();
     topics.dedup();
-    assert_eq!(topics, ["/posefix/alignment", "/posefix/pose", "/tf"]);
+    assert_eq!(topics, ["/posefix/alignment", "/posefix/detections", "/posefix/landmarks", "/posefix/pose", "/tf"]);
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    assert_eq!(summary.stats.unwrap().message_count, 18);
+    // pose, tf, alignment and detections per scan, the landmark map once
+    assert_eq!(summary.stats.unwrap().message_count, 4 * 6 + 1);
 }

@@ -22,7 +22,10 @@ fn point(range: f64) -> impl Strategy<Value = Point> {
 /// Sum of squared distances from the centroid.
 fn spread_sq(points: &[Point]) -> f64 {
     let n = points.len() as f64;
-    let c = points.iter().fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords) / n;
+    let c = points
+        .iter()
+        .fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords)
+        / n;
     points.iter().map(|p| (p.coords - c).norm_squared()).sum()
 }
 
@@ -38,7 +41,11 @@ fn spread_points() -> impl Strategy<Value = Vec<Point>> {
 /// A random transform: any angle, translation within ±100 m, and the scale in [0.2, 5] for a
 /// similarity or 1 for a rigid motion.
 fn transform(rigid: bool) -> impl Strategy<Value = Similarity> {
-    let scale = if rigid { Just(1.0).boxed() } else { (0.2..5.0f64).boxed() };
+    let scale = if rigid {
+        Just(1.0).boxed()
+    } else {
+        (0.2..5.0f64).boxed()
+    };
     (scale, -PI..PI, -100.0..100.0f64, -100.0..100.0f64).prop_map(|(scale, angle, tx, ty)| {
         Similarity {
             scale,
@@ -51,9 +58,15 @@ fn transform(rigid: bool) -> impl Strategy<Value = Similarity> {
 }
 
 fn assert_recovered(est: &Similarity, truth: &Similarity, tol: f64) {
-    assert!((est.scale - truth.scale).abs() < tol, "scale: {est:?} vs {truth:?}");
+    assert!(
+        (est.scale - truth.scale).abs() < tol,
+        "scale: {est:?} vs {truth:?}"
+    );
     let dangle = wrap_angle(est.angle() - truth.angle());
-    assert!(dangle.abs() < tol, "angle off by {dangle}: {est:?} vs {truth:?}");
+    assert!(
+        dangle.abs() < tol,
+        "angle off by {dangle}: {est:?} vs {truth:?}"
+    );
     assert!((est.tx - truth.tx).abs() < tol, "tx: {est:?} vs {truth:?}");
     assert!((est.ty - truth.ty).abs() < tol, "ty: {est:?} vs {truth:?}");
 }
@@ -140,14 +153,18 @@ proptest! {
 /// Landmarks on a 3×3 grid of 2.5 m cells, each jittered by at most ±0.5 m, so any two are at
 /// least 1.5 m apart; `n` of the nine cells are used.
 fn landmark_map() -> impl Strategy<Value = Vec<Point>> {
-    (3..=9usize, prop::collection::vec((-0.5..0.5f64, -0.5..0.5f64), 9)).prop_map(|(n, jitter)| {
-        (0..n)
-            .map(|i| {
-                let (cx, cy) = ((i % 3) as f64 * 2.5, (i / 3) as f64 * 2.5);
-                Point::new(cx + jitter[i].0, cy + jitter[i].1)
-            })
-            .collect()
-    })
+    (
+        3..=9usize,
+        prop::collection::vec((-0.5..0.5f64, -0.5..0.5f64), 9),
+    )
+        .prop_map(|(n, jitter)| {
+            (0..n)
+                .map(|i| {
+                    let (cx, cy) = ((i % 3) as f64 * 2.5, (i / 3) as f64 * 2.5);
+                    Point::new(cx + jitter[i].0, cy + jitter[i].1)
+                })
+                .collect()
+        })
 }
 
 /// One step: forward travel, turn, the odometry's error (dx, dy, dyaw) and the visibility mask.

@@ -55,8 +55,9 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
     for (topic, has_qos) in s["qos"].as_object().unwrap() {
         assert_eq!(has_qos, true, "{topic} lacks offered_qos_profiles");
     }
-    // input: 12 scans, 12 joint states, 12 truth points; output adds 3 per scan
-    assert_eq!(s["message_count"], 36 + 36);
+    // input: 12 scans, 12 joint states, 12 truth points; output adds pose, tf, alignment and
+    // detections per scan, and the landmark map once
+    assert_eq!(s["message_count"], 36 + 4 * 12 + 1);
     for topic in ["/scan", "/joint_states", "/ground_truth", "/posefix/pose", "/tf", "/posefix/alignment"] {
         assert_eq!(j["topics"][topic], 12, "{topic}");
     }

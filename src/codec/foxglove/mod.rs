@@ -16,6 +16,7 @@
 
 pub mod json;
 pub mod proto;
+pub mod scene;
 
 use std::fmt;
 

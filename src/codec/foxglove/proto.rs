@@ -53,6 +53,7 @@ pub fn schema_data(name: &str) -> Option<&'static [u8]> {
         "foxglove.Pose" => fds!("foxglove.Pose"),
         "foxglove.Vector3" => fds!("foxglove.Vector3"),
         "foxglove.Quaternion" => fds!("foxglove.Quaternion"),
+        scene::SCENE_UPDATE => fds!("foxglove.SceneUpdate"),
         _ => return None,
     })
 }

@@ -13,6 +13,7 @@ mod cdr;
 mod msgs;
 mod qos;
 mod schema;
+mod viz;
 
 pub use cdr::{
     CdrReader, CdrWriter, Decode, DecodeError, DecodeErrorKind, Encode, CDR_BE_HEADER,
@@ -31,3 +32,5 @@ pub use schema::{
     SCHEMA_ENCODING, TF_MESSAGE, TIME, TRANSFORM, TRANSFORM_STAMPED, TWIST, TWIST_WITH_COVARIANCE,
     VECTOR3,
 };
+pub use schema::{COLOR_RGBA, DURATION, MARKER, MARKER_ARRAY};
+pub use viz::*;

@@ -42,6 +42,14 @@ pub const ODOMETRY: &str = "nav_msgs/msg/Odometry";
 pub const TF_MESSAGE: &str = "tf2_msgs/msg/TFMessage";
 /// `posefix_msgs/msg/Alignment`
 pub const ALIGNMENT: &str = "posefix_msgs/msg/Alignment";
+/// `builtin_interfaces/msg/Duration`
+pub const DURATION: &str = "builtin_interfaces/msg/Duration";
+/// `std_msgs/msg/ColorRGBA`
+pub const COLOR_RGBA: &str = "std_msgs/msg/ColorRGBA";
+/// `visualization_msgs/msg/Marker` (the Humble definition)
+pub const MARKER: &str = "visualization_msgs/msg/Marker";
+/// `visualization_msgs/msg/MarkerArray`
+pub const MARKER_ARRAY: &str = "visualization_msgs/msg/MarkerArray";
 
 /// Schema encoding of the text returned by [`definition`] (MCAP Schema record `encoding`).
 pub const SCHEMA_ENCODING: &str = "ros2msg";
@@ -85,6 +93,10 @@ const MSG_FILES: &[(&str, &str)] = &[
     msg_file!("nav_msgs", "Odometry"),
     msg_file!("tf2_msgs", "TFMessage"),
     msg_file!("posefix_msgs", "Alignment"),
+    msg_file!("builtin_interfaces", "Duration"),
+    msg_file!("std_msgs", "ColorRGBA"),
+    msg_file!("visualization_msgs", "Marker"),
+    msg_file!("visualization_msgs", "MarkerArray"),
 ];
 
 const PRIMITIVES: &[&str] = &[

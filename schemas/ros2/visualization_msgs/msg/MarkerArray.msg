@@ -1,0 +1,2 @@
+# Several markers published at once.
+Marker[] markers

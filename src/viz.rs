@@ -1,0 +1,466 @@
+//! Visualisation channels: the landmark map (`/posefix/landmarks`) and each scan's detected
+//! cylinders after correction (`/posefix/detections`), as Foxglove's 3D panel and RViz draw
+//! them. Pure: values in, messages (or their bytes) out.
+//!
+//! | family | type | landmarks | detections |
+//! |---|---|---|---|
+//! | ROS 2 | `visualization_msgs/msg/MarkerArray` | per landmark a grey CYLINDER and a TEXT_VIEW_FACING id, ns `landmarks`, lifetime 0 (forever), not frame-locked | a DELETEALL marker, then per detection a CYLINDER, green when paired and red when not, ns `detections`, ids 0, 1, ... |
+//! | Foxglove | `foxglove.SceneUpdate` | one entity `landmarks`: cylinders and texts, lifetime 0 | one entity `detections`, replaced by every message (same id) |
+//!
+//! Everything is drawn in the frame the caller names (the map frame, `map` by default), the
+//! cylinders standing on z = 0.
+
+use crate::codec::foxglove::scene::{
+    self, Color, CylinderPrimitive, Duration, KeyValuePair, SceneEntity, SceneUpdate, TextPrimitive,
+};
+use crate::codec::foxglove::{self as fox, Timestamp};
+use crate::codec::ros2::{
+    self, ColorRgba, Header, Marker, MarkerArray, Message as _, Point, Pose, Quaternion, Time,
+};
+use crate::landmarks::LandmarkMap;
+
+/// Topic of the landmark map.
+pub const LANDMARKS_TOPIC: &str = "/posefix/landmarks";
+/// Topic of the detections.
+pub const DETECTIONS_TOPIC: &str = "/posefix/detections";
+/// Marker namespace and SceneEntity id of the landmark map.
+pub const LANDMARKS_NS: &str = "landmarks";
+/// Marker namespace and SceneEntity id of the detections.
+pub const DETECTIONS_NS: &str = "detections";
+
+/// Height of a landmark cylinder (m).
+pub const LANDMARK_HEIGHT: f64 = 0.3;
+/// Height of a detection cylinder (m): taller than the landmarks, so both show.
+pub const DETECTION_HEIGHT: f64 = 0.45;
+/// Diameter drawn when a landmark's or detection's diameter is unknown (0) or not finite (m).
+pub const DEFAULT_DIAMETER: f64 = 0.1;
+/// Height of the id labels' text (m).
+pub const TEXT_SIZE: f64 = 0.15;
+
+/// Landmark colour (grey).
+pub const LANDMARK_COLOR: [f64; 4] = [0.6, 0.6, 0.6, 1.0];
+/// Label colour (white).
+pub const TEXT_COLOR: [f64; 4] = [1.0, 1.0, 1.0, 1.0];
+/// Colour of a detection paired with a landmark (green).
+pub const PAIRED_COLOR: [f64; 4] = [0.1, 0.85, 0.2, 0.75];
+/// Colour of a detection without a landmark (red).
+pub const UNPAIRED_COLOR: [f64; 4] = [0.95, 0.1, 0.1, 0.75];
+
+/// One detected cylinder of a scan, after the correction, in the map frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    pub x: f64,
+    pub y: f64,
+    /// Whether it was paired with a landmark.
+    pub paired: bool,
+    /// Estimated diameter (m); 0 when unknown.
+    pub diameter: f64,
+}
+
+fn diameter(d: f64) -> f64 {
+    if d.is_finite() && d > 0.0 {
+        d
+    } else {
+        DEFAULT_DIAMETER
+    }
+}
+
+fn finite(v: f64) -> f64 {
+    if v.is_finite() {
+        v
+    } else {
+        0.0
+    }
+}
+
+fn detection_color(d: &Detection) -> [f64; 4] {
+    if d.paired {
+        PAIRED_COLOR
+    } else {
+        UNPAIRED_COLOR
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// ROS 2
+// ---------------------------------------------------------------------------------------------
+
+fn ros_time(stamp_ns: u64) -> Time {
+    Time::from_nanos(stamp_ns).unwrap_or(Time {
+        sec: i32::MAX,
+        nanosec: 999_999_999,
+    })
+}
+
+fn rgba(c: [f64; 4]) -> ColorRgba {
+    ColorRgba {
+        r: c[0] as f32,
+        g: c[1] as f32,
+        b: c[2] as f32,
+        a: c[3] as f32,
+    }
+}
+
+fn ros_pose(x: f64, y: f64, z: f64) -> Pose {
+    Pose {
+        position: Point {
+            x: finite(x),
+            y: finite(y),
+            z,
+        },
+        orientation: Quaternion::default(),
+    }
+}
+
+fn marker(header: &Header, ns: &str, id: i32, r#type: i32) -> Marker {
+    Marker {
+        header: header.clone(),
+        ns: ns.to_owned(),
+        id,
+        r#type,
+        action: Marker::ADD,
+        ..Marker::default()
+    }
+}
+
+fn cylinder_marker(header: &Header, ns: &str, id: i32, x: f64, y: f64, d: f64, h: f64) -> Marker {
+    Marker {
+        pose: ros_pose(x, y, h / 2.0),
+        scale: ros2::Vector3 { x: d, y: d, z: h },
+        ..marker(header, ns, id, Marker::CYLINDER)
+    }
+}
+
+/// The landmark map as a MarkerArray: per landmark *i* (of *n*) a grey CYLINDER with id *i*
+/// and a TEXT_VIEW_FACING label (its landmark id) with id *n* + *i*, above it.
+pub fn landmarks_marker_array(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) -> MarkerArray {
+    let header = Header {
+        stamp: ros_time(stamp_ns),
+        frame_id: frame_id.to_owned(),
+    };
+    let n = map.landmarks.len();
+    let mut markers = Vec::with_capacity(2 * n);
+    for (i, l) in map.landmarks.iter().enumerate() {
+        let mut m = cylinder_marker(
+            &header,
+            LANDMARKS_NS,
+            i as i32,
+            l.x,
+            l.y,
+            diameter(l.diameter),
+            LANDMARK_HEIGHT,
+        );
+        m.color = rgba(LANDMARK_COLOR);
+        markers.push(m);
+    }
+    for (i, l) in map.landmarks.iter().enumerate() {
+        let mut m = marker(
+            &header,
+            LANDMARKS_NS,
+            (n + i) as i32,
+            Marker::TEXT_VIEW_FACING,
+        );
+        m.pose = ros_pose(l.x, l.y, LANDMARK_HEIGHT + TEXT_SIZE);
+        m.scale = ros2::Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: TEXT_SIZE,
+        };
+        m.color = rgba(TEXT_COLOR);
+        m.text = l.id.to_string();
+        markers.push(m);
+    }
+    MarkerArray { markers }
+}
+
+/// CDR payload of [`landmarks_marker_array`].
+pub fn landmarks_ros2(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) -> Vec<u8> {
+    landmarks_marker_array(map, frame_id, stamp_ns).encode()
+}
+
+/// One scan's detections as a MarkerArray: a DELETEALL marker (ns `detections`) that clears
+/// the previous scan's, then per detection a CYLINDER with id 0, 1, ..., green when paired,
+/// red when not.
+pub fn detections_marker_array(
+    frame_id: &str,
+    stamp_ns: u64,
+    detections: &[Detection],
+) -> MarkerArray {
+    let header = Header {
+        stamp: ros_time(stamp_ns),
+        frame_id: frame_id.to_owned(),
+    };
+    let mut markers = Vec::with_capacity(1 + detections.len());
+    let mut clear = marker(&header, DETECTIONS_NS, 0, Marker::CYLINDER);
+    clear.action = Marker::DELETEALL;
+    markers.push(clear);
+    for (i, d) in detections.iter().enumerate() {
+        let mut m = cylinder_marker(
+            &header,
+            DETECTIONS_NS,
+            i as i32,
+            d.x,
+            d.y,
+            diameter(d.diameter),
+            DETECTION_HEIGHT,
+        );
+        m.color = rgba(detection_color(d));
+        markers.push(m);
+    }
+    MarkerArray { markers }
+}
+
+/// CDR payload of [`detections_marker_array`].
+pub fn detections_ros2(frame_id: &str, stamp_ns: u64, detections: &[Detection]) -> Vec<u8> {
+    detections_marker_array(frame_id, stamp_ns, detections).encode()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Foxglove
+// ---------------------------------------------------------------------------------------------
+
+fn color(c: [f64; 4]) -> Color {
+    Color::rgba(c[0], c[1], c[2], c[3])
+}
+
+fn fox_pose(x: f64, y: f64, z: f64) -> fox::Pose {
+    fox::Pose {
+        position: fox::Vector3 {
+            x: finite(x),
+            y: finite(y),
+            z,
+        },
+        orientation: fox::Quaternion::IDENTITY,
+    }
+}
+
+fn cylinder(x: f64, y: f64, d: f64, h: f64, c: [f64; 4]) -> CylinderPrimitive {
+    CylinderPrimitive {
+        pose: fox_pose(x, y, h / 2.0),
+        size: fox::Vector3 { x: d, y: d, z: h },
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color: color(c),
+    }
+}
+
+fn entity(id: &str, frame_id: &str, stamp_ns: u64) -> SceneEntity {
+    SceneEntity {
+        timestamp: Timestamp::from_nanos(stamp_ns),
+        frame_id: frame_id.to_owned(),
+        id: id.to_owned(),
+        lifetime: Duration::default(),
+        frame_locked: false,
+        ..SceneEntity::default()
+    }
+}
+
+/// The landmark map as a SceneUpdate: one entity `landmarks` (lifetime 0) with a grey cylinder
+/// and a billboard text label per landmark.
+pub fn landmarks_scene(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) -> SceneUpdate {
+    let mut e = entity(LANDMARKS_NS, frame_id, stamp_ns);
+    e.metadata.push(KeyValuePair {
+        key: "landmarks".into(),
+        value: map.landmarks.len().to_string(),
+    });
+    for l in &map.landmarks {
+        e.cylinders.push(cylinder(
+            l.x,
+            l.y,
+            diameter(l.diameter),
+            LANDMARK_HEIGHT,
+            LANDMARK_COLOR,
+        ));
+        e.texts.push(TextPrimitive {
+            pose: fox_pose(l.x, l.y, LANDMARK_HEIGHT + TEXT_SIZE),
+            billboard: true,
+            font_size: TEXT_SIZE,
+            scale_invariant: false,
+            color: color(TEXT_COLOR),
+            text: l.id.to_string(),
+        });
+    }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![e],
+    }
+}
+
+/// One scan's detections as a SceneUpdate: one entity `detections` (lifetime 0, replaced by
+/// the next scan's, which has the same id), a cylinder per detection, green when paired, red
+/// when not. Metadata: the counts.
+pub fn detections_scene(frame_id: &str, stamp_ns: u64, detections: &[Detection]) -> SceneUpdate {
+    let mut e = entity(DETECTIONS_NS, frame_id, stamp_ns);
+    let paired = detections.iter().filter(|d| d.paired).count();
+    e.metadata.push(KeyValuePair {
+        key: "detections".into(),
+        value: detections.len().to_string(),
+    });
+    e.metadata.push(KeyValuePair {
+        key: "paired".into(),
+        value: paired.to_string(),
+    });
+    for d in detections {
+        e.cylinders.push(cylinder(
+            d.x,
+            d.y,
+            diameter(d.diameter),
+            DETECTION_HEIGHT,
+            detection_color(d),
+        ));
+    }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![e],
+    }
+}
+
+/// `json` message bytes of a SceneUpdate (schema: [`scene::json_schema`]).
+pub fn scene_json(update: &SceneUpdate) -> Vec<u8> {
+    scene::encode_json(update)
+}
+
+/// `protobuf` message bytes of a SceneUpdate (schema data:
+/// `codec::foxglove::proto::schema_data(scene::SCENE_UPDATE)`).
+pub fn scene_proto(update: &SceneUpdate) -> Vec<u8> {
+    scene::encode_proto(update)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::landmarks::Landmark;
+
+    fn map() -> LandmarkMap {
+        LandmarkMap {
+            frame_id: "map".into(),
+            landmarks: vec![
+                Landmark {
+                    id: 3,
+                    x: 1.0,
+                    y: 2.0,
+                    diameter: 0.09,
+                },
+                Landmark {
+                    id: 11,
+                    x: -0.5,
+                    y: 0.25,
+                    diameter: 0.0,
+                },
+            ],
+        }
+    }
+
+    fn detections() -> Vec<Detection> {
+        vec![
+            Detection {
+                x: 1.01,
+                y: 1.98,
+                paired: true,
+                diameter: 0.08,
+            },
+            Detection {
+                x: 4.0,
+                y: 4.0,
+                paired: false,
+                diameter: 0.0,
+            },
+            Detection {
+                x: -0.49,
+                y: 0.26,
+                paired: true,
+                diameter: f64::NAN,
+            },
+        ]
+    }
+
+    const STAMP: u64 = 1_700_000_000_250_000_000;
+
+    #[test]
+    fn landmarks_markers() {
+        let bytes = landmarks_ros2(&map(), "map", STAMP);
+        let a = MarkerArray::decode(&bytes).unwrap();
+        assert_eq!(a, landmarks_marker_array(&map(), "map", STAMP));
+        assert_eq!(a.markers.len(), 4);
+        let (cyl, txt) = a.markers.split_at(2);
+        for m in &a.markers {
+            assert_eq!(m.header.frame_id, "map");
+            assert_eq!(m.header.stamp.sec, 1_700_000_000);
+            assert_eq!(m.header.stamp.nanosec, 250_000_000);
+            assert_eq!(m.ns, "landmarks");
+            assert_eq!(m.action, Marker::ADD);
+            assert_eq!(m.lifetime, ros2::Duration::default());
+            assert!(!m.frame_locked);
+        }
+        assert!(cyl.iter().all(|m| m.r#type == Marker::CYLINDER));
+        assert!(txt.iter().all(|m| m.r#type == Marker::TEXT_VIEW_FACING));
+        assert_eq!(cyl[0].pose.position.x, 1.0);
+        assert_eq!(cyl[0].pose.position.z, LANDMARK_HEIGHT / 2.0);
+        assert_eq!(cyl[0].scale.x, 0.09);
+        assert_eq!(cyl[1].scale.x, DEFAULT_DIAMETER);
+        assert_eq!(cyl[0].color, rgba(LANDMARK_COLOR));
+        assert_eq!(txt[0].text, "3");
+        assert_eq!(txt[1].text, "11");
+        let ids: Vec<i32> = a.markers.iter().map(|m| m.id).collect();
+        assert_eq!(ids, [0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn detection_markers_clear_then_colour_by_pairing() {
+        let a = MarkerArray::decode(&detections_ros2("map", STAMP, &detections())).unwrap();
+        assert_eq!(a.markers.len(), 4);
+        assert_eq!(a.markers[0].action, Marker::DELETEALL);
+        assert_eq!(a.markers[0].ns, "detections");
+        let ds = &a.markers[1..];
+        assert!(ds
+            .iter()
+            .all(|m| m.r#type == Marker::CYLINDER && m.action == Marker::ADD));
+        assert_eq!(ds[0].color, rgba(PAIRED_COLOR));
+        assert_eq!(ds[1].color, rgba(UNPAIRED_COLOR));
+        assert_eq!(ds[2].color, rgba(PAIRED_COLOR));
+        assert_ne!(rgba(PAIRED_COLOR), rgba(UNPAIRED_COLOR));
+        assert_eq!(ds[1].scale.x, DEFAULT_DIAMETER);
+        assert_eq!(ds[2].scale.x, DEFAULT_DIAMETER);
+        assert_eq!(ds.iter().map(|m| m.id).collect::<Vec<_>>(), [0, 1, 2]);
+        // no detections: just the DELETEALL, so the previous scan's disappear
+        let empty = MarkerArray::decode(&detections_ros2("map", STAMP, &[])).unwrap();
+        assert_eq!(empty.markers.len(), 1);
+    }
+
+    #[test]
+    fn landmarks_scene_round_trips() {
+        let s = landmarks_scene(&map(), "map", STAMP);
+        assert_eq!(s.entities.len(), 1);
+        let e = &s.entities[0];
+        assert_eq!((e.id.as_str(), e.frame_id.as_str()), ("landmarks", "map"));
+        assert_eq!(e.lifetime, Duration::default());
+        assert_eq!(e.cylinders.len(), 2);
+        assert_eq!(e.texts.len(), 2);
+        assert_eq!(e.texts[1].text, "11");
+        assert_eq!(e.cylinders[0].color, color(LANDMARK_COLOR));
+        assert_eq!(e.timestamp, Timestamp::from_nanos(STAMP));
+        assert_eq!(scene::decode_json(&scene_json(&s)).unwrap(), s);
+        assert_eq!(scene::decode_proto(&scene_proto(&s)).unwrap(), s);
+    }
+
+    #[test]
+    fn detections_scene_round_trips_and_colours() {
+        let s = detections_scene("map", STAMP, &detections());
+        let e = &s.entities[0];
+        assert_eq!(e.id, "detections");
+        assert_eq!(e.cylinders.len(), 3);
+        let colours: Vec<Color> = e.cylinders.iter().map(|c| c.color).collect();
+        assert_eq!(
+            colours,
+            [
+                color(PAIRED_COLOR),
+                color(UNPAIRED_COLOR),
+                color(PAIRED_COLOR)
+            ]
+        );
+        assert!(e.cylinders.iter().all(|c| c.pose.position.x.is_finite()));
+        assert_eq!(e.metadata[1].value, "2");
+        assert_eq!(scene::decode_json(&scene_json(&s)).unwrap(), s);
+        assert_eq!(scene::decode_proto(&scene_proto(&s)).unwrap(), s);
+    }
+}
