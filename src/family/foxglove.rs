@@ -338,10 +338,12 @@ mod tests {
                 residual_rms: f64::NAN,
                 spread_sq: 0.0,
                 landmark_centroid: crate::geometry::Point::origin(),
+                paired: vec![false],
             },
             predicted: Pose2::identity(),
             map_from_child: Pose2::identity(),
             map_from_odom: Pose2::identity(),
+            detections_map: vec![crate::geometry::Point::origin()],
         };
         let text = String::from_utf8(encode_alignment(Family::FoxgloveJson, 0, "map", &c)).unwrap();
         assert!(!text.contains("NaN"), "{text}");

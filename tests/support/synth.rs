@@ -62,7 +62,7 @@ pub fn write_log(path: &Path, scans: usize) {
         .create(std::io::BufWriter::new(file))
         .unwrap();
     let meta: BTreeMap<String, String> = ros2::ros2_channel_metadata();
-    let mut channel = |w: &mut mcap::Writer<_>, topic: &str, ty: &str| {
+    let channel = |w: &mut mcap::Writer<_>, topic: &str, ty: &str| {
         let s = w
             .add_schema(
                 ty,
