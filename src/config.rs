@@ -78,6 +78,9 @@ pub struct RunConfig {
     pub strict: bool,
     /// Write only posefix's own channels (a side file to open next to the input).
     pub only_new: bool,
+    /// Show a progress bar on stderr (set by the command when stderr is a terminal).
+    #[serde(skip)]
+    pub progress: bool,
 }
 
 impl Default for RunConfig {
@@ -110,6 +113,7 @@ impl Default for RunConfig {
             output_family: None,
             strict: false,
             only_new: false,
+            progress: false,
         }
     }
 }

@@ -29,6 +29,7 @@ pub mod model;
 pub mod odometry;
 pub mod pair;
 pub mod pipeline;
+pub mod progress;
 pub mod plot;
 pub mod summary;
 pub mod simulate;

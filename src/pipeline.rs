@@ -258,7 +258,11 @@ pub fn run_with(
         right_joint: config.right_joint.clone(),
     });
     let mut queue: VecDeque<Pending> = VecDeque::new();
+    let mut progress = config.progress.then(|| crate::progress::Progress::new(source.len));
     let stopped = source.for_each_raw(|opcode, body, offset| {
+        if let Some(p) = progress.as_mut() {
+            p.update(offset, run.summary.scans);
+        }
         match opcode {
             op::CHUNK => {
                 let (tx, rx) = sync_channel(1);
@@ -290,6 +294,9 @@ pub fn run_with(
     })?;
     while let Some(next) = queue.pop_front() {
         run.handle(next)?;
+    }
+    if let Some(p) = &progress {
+        p.finish();
     }
     if let Some(why) = stopped {
         if run.sink.is_none() {

@@ -217,3 +217,25 @@ fn only_new_writes_a_side_file_with_just_the_new_channels() {
     // pose, tf, alignment and detections per scan, the landmark map once
     assert_eq!(summary.stats.unwrap().message_count, 4 * 6 + 1);
 }
+
+#[test]
+fn a_progress_bar_only_on_a_terminal() {
+    let dir = scratch("progress");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 30);
+    // stderr is a pipe here: no bar
+    let o = posefix(&["run", s(&input), "-o", s(&output)]);
+    assert!(!stderr(&o).contains("scans/s"), "{}", stderr(&o));
+    // under a pseudo-terminal (util-linux `script`), the bar is drawn; --quiet removes it
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("skipping the terminal half: `script` not found");
+        return;
+    }
+    let run = |extra: &str| {
+        let cmd = format!("{} run {} -o {} {extra}", env!("CARGO_BIN_EXE_posefix"), s(&input), s(&output));
+        let o = Command::new("script").args(["-qec", &cmd, "/dev/null"]).output().unwrap();
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    assert!(run("").contains("scans/s"));
+    assert!(!run("--quiet").contains("scans/s"));
+}

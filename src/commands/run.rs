@@ -4,6 +4,7 @@ use super::Outcome;
 use crate::cli::RunArgs;
 use crate::config::RunConfig;
 use crate::batch;
+use std::io::IsTerminal;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
 
@@ -61,7 +62,8 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
         return run_many(args);
     }
     let input = &args.inputs[0];
-    let config = config_from_args(&args)?;
+    let mut config = config_from_args(&args)?;
+    config.progress = !args.quiet && std::io::stderr().is_terminal();
     let landmarks = match &config.landmarks {
         Some(path) => Some(crate::landmarks::from_path(path)?),
         None => None,

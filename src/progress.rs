@@ -1,0 +1,48 @@
+//! The progress bar of long runs: bytes of input read of the total, scans per second, time
+//! left. Only on a terminal, never with `--quiet` (the command decides).
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::time::{Duration, Instant};
+
+/// Redraws at most this often.
+const TICK: Duration = Duration::from_millis(100);
+
+pub struct Progress {
+    bar: ProgressBar,
+    started: Instant,
+    last: Instant,
+}
+
+impl Progress {
+    /// `total`: the input's size when known (a file; not a pipe).
+    pub fn new(total: Option<u64>) -> Progress {
+        let bar = match total {
+            Some(n) => ProgressBar::with_draw_target(Some(n), ProgressDrawTarget::stderr()),
+            None => ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr()),
+        };
+        let template = if total.is_some() {
+            "{bar:30} {bytes}/{total_bytes} {msg} eta {eta}"
+        } else {
+            "{spinner} {bytes} {msg}"
+        };
+        bar.set_style(ProgressStyle::with_template(template).expect("a valid template"));
+        let now = Instant::now();
+        Progress { bar, started: now, last: now }
+    }
+
+    /// Notes that `bytes` of the input were read and `scans` scans seen.
+    pub fn update(&mut self, bytes: u64, scans: usize) {
+        let now = Instant::now();
+        if now.duration_since(self.last) < TICK {
+            return;
+        }
+        self.last = now;
+        let secs = now.duration_since(self.started).as_secs_f64().max(1e-3);
+        self.bar.set_position(bytes);
+        self.bar.set_message(format!("{scans} scans, {:.0} scans/s", scans as f64 / secs));
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
