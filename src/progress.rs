@@ -27,7 +27,8 @@ impl Progress {
         };
         bar.set_style(ProgressStyle::with_template(template).expect("a valid template"));
         let now = Instant::now();
-        Progress { bar, started: now, last: now }
+        // the first update draws at once
+        Progress { bar, started: now, last: now.checked_sub(TICK).unwrap_or(now) }
     }
 
     /// Notes that `bytes` of the input were read and `scans` scans seen.
