@@ -170,6 +170,8 @@ fn process_chunk(body: &[u8], catalog: &Catalog, params: &WorkerParams) -> Resul
 enum Pending {
     Loose { opcode: u8, body: Vec<u8>, offset: u64 },
     Chunk(Receiver<ChunkDone>),
+    /// A chunk processed on the main thread (`--threads 1`: no worker at all).
+    Done(ChunkDone),
 }
 
 /// The main thread's state.
@@ -242,6 +244,8 @@ pub fn run_with(
     let started = std::time::Instant::now();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(config.threads).build().context("cannot start worker threads")?;
     let max_in_flight = 2 * pool.current_num_threads() + 2;
+    // one thread: chunks are processed where they are read, in order
+    let inline = pool.current_num_threads() == 1;
     let mut run = Run::new(config, &pool, output, peek, source.name());
     if let Some(l) = landmarks {
         run.set_landmarks(l);
@@ -264,6 +268,10 @@ pub fn run_with(
             p.update(offset, run.summary.scans);
         }
         match opcode {
+            op::CHUNK if inline => {
+                let result = process_chunk(body, &run.catalog, &params);
+                queue.push_back(Pending::Done(ChunkDone { body: body.to_vec(), offset, result }));
+            }
             op::CHUNK => {
                 let (tx, rx) = sync_channel(1);
                 let body = body.to_vec();
@@ -375,6 +383,7 @@ impl<'a> Run<'a> {
                 let done = rx.recv().context("a worker thread died")?;
                 self.handle_chunk(done)?;
             }
+            Pending::Done(done) => self.handle_chunk(done)?,
         }
         self.pump(false)
     }

@@ -24,7 +24,7 @@ pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 /// Uncompressed size at which posefix's own chunks are closed.
 const OWN_CHUNK_SIZE: usize = 1 << 20;
 /// zstd level of posefix's own chunks.
-const ZSTD_LEVEL: i32 = 3;
+const ZSTD_LEVEL: i32 = 1;
 
 /// Per-channel message index of one chunk: `(log_time, offset in the uncompressed records)`.
 pub type ChunkMessageIndex = BTreeMap<u16, Vec<MessageIndexEntry>>;
