@@ -308,7 +308,8 @@ pub fn run_with(
     }
     if let Some(why) = stopped {
         if run.sink.is_none() {
-            bail!("{why}");
+            // cut before the header record was complete: an empty but valid output
+            run.sink = Some(Sink::create(output, "")?);
         }
         run.summary.warn(format!("{why}; the output holds everything before it"));
     }
@@ -498,6 +499,15 @@ impl<'a> Run<'a> {
             Some(Err(r)) => (r.family, r.kind, Some(r.reason.clone())),
         };
         if c.message_encoding != family.message_encoding() {
+            if kind == MessageKind::LaserScan {
+                self.summary.warn(format!(
+                    "channel {}: message encoding `{}` is not `{}` (the encoding of its {} schema); its scans are not used",
+                    c.topic,
+                    c.message_encoding,
+                    family.message_encoding(),
+                    self.schemas.get(&c.schema_id).map_or("", |s| s.encoding.as_str())
+                ));
+            }
             return None;
         }
         let topic = c.topic.as_str();

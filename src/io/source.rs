@@ -144,7 +144,13 @@ impl Source {
                 let mut magic = [0u8; 8];
                 let got = read_full(&mut self.reader, &mut magic).with_context(|| format!("cannot read {}", self.name))?;
                 self.consumed = pos + got as u64;
-                if &magic[..got] != MAGIC {
+                if got < MAGIC.len() {
+                    return Ok(Some(format!(
+                        "{}: the file ends at byte {} inside the closing magic after the footer at byte {pos}",
+                        self.name, self.consumed
+                    )));
+                }
+                if &magic[..] != MAGIC {
                     return Ok(Some(format!("{}: no closing magic after the footer at byte {pos}", self.name)));
                 }
                 return Ok(None);
