@@ -172,6 +172,8 @@ enum Pending {
     Chunk(Receiver<ChunkDone>),
     /// A chunk processed on the main thread (`--threads 1`: no worker at all).
     Done(ChunkDone),
+    /// The number of entries of a message index record (which follows its chunk).
+    Indexed(u64),
 }
 
 /// The main thread's state.
@@ -184,6 +186,8 @@ struct Run<'a> {
     summary: Summary,
     /// The map as given (ids, diameters), for the landmark markers.
     landmark_map: Option<LandmarkMap>,
+    /// The warning of the last damaged chunk and the messages its index counted so far.
+    bad_chunk: Option<(usize, u64)>,
     catalog: Arc<Catalog>,
     schemas: HashMap<u16, SchemaRecord>,
     seen_channels: HashSet<u16>,
@@ -284,8 +288,9 @@ pub fn run_with(
                 queue.push_back(Pending::Chunk(rx));
             }
             // indexes, statistics and framing are rebuilt for the new file
-            op::MESSAGE_INDEX
-            | op::CHUNK_INDEX
+            // its entries say how many messages a damaged chunk held
+            op::MESSAGE_INDEX => queue.push_back(Pending::Indexed(body.len().saturating_sub(6) as u64 / 16)),
+            op::CHUNK_INDEX
             | op::ATTACHMENT_INDEX
             | op::METADATA_INDEX
             | op::STATISTICS
@@ -342,6 +347,7 @@ impl<'a> Run<'a> {
             peek,
             sink: None,
             landmark_map: None,
+            bad_chunk: None,
             summary: Summary::new(input, &output.display().to_string()),
             catalog: Arc::new(Catalog::default()),
             schemas: HashMap::new(),
@@ -368,6 +374,15 @@ impl<'a> Run<'a> {
         }
     }
 
+    /// Completes the warning of a damaged chunk with the messages its index listed.
+    fn report_bad_chunk(&mut self) {
+        if let Some((warning, count)) = self.bad_chunk.take() {
+            if count > 0 {
+                self.summary.warnings[warning] += &format!(" ({count} messages lost, by its message index)");
+            }
+        }
+    }
+
     fn set_landmarks(&mut self, map: LandmarkMap) {
         self.landmarks = Some(points_of(&map));
         self.landmark_map = Some(map);
@@ -378,6 +393,13 @@ impl<'a> Run<'a> {
     }
 
     fn handle(&mut self, pending: Pending) -> Result<()> {
+        if let Pending::Indexed(n) = pending {
+            if let Some((_, count)) = self.bad_chunk.as_mut() {
+                *count += n;
+            }
+            return Ok(());
+        }
+        self.report_bad_chunk();
         match pending {
             Pending::Loose { opcode, body, offset } => self.handle_loose(opcode, &body, offset)?,
             Pending::Chunk(rx) => {
@@ -385,6 +407,7 @@ impl<'a> Run<'a> {
                 self.handle_chunk(done)?;
             }
             Pending::Done(done) => self.handle_chunk(done)?,
+            Pending::Indexed(_) => unreachable!("handled above"),
         }
         self.pump(false)
     }
@@ -437,7 +460,9 @@ impl<'a> Run<'a> {
                 if self.config.strict {
                     bail!("{why}");
                 }
+                let before = self.summary.warnings.len();
                 self.summary.skip_record(Counter::BadChunk, why);
+                self.bad_chunk = (self.summary.warnings.len() > before).then_some((before, 0));
                 return Ok(());
             }
         };
@@ -844,6 +869,7 @@ impl<'a> Run<'a> {
     }
 
     fn finish(mut self) -> Result<Summary> {
+        self.report_bad_chunk();
         self.pump(true)?;
         let mut summary = std::mem::take(&mut self.summary);
         for (flag, explicit, found) in [
