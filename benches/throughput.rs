@@ -32,7 +32,11 @@ fn posefix_bin() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let dir = exe.parent().unwrap().parent().unwrap();
     let bin = dir.join("posefix");
-    assert!(bin.exists(), "build the binary first: cargo build --release ({} missing)", bin.display());
+    assert!(
+        bin.exists(),
+        "build the binary first: cargo build --release ({} missing)",
+        bin.display()
+    );
     bin
 }
 
@@ -46,7 +50,9 @@ fn for_each_record(path: &Path, mut f: impl FnMut(Record<'_>)) {
                 let got = file.read(reader.insert(n)).unwrap();
                 reader.notify_read(got);
             }
-            LinearReadEvent::Record { opcode, data } => f(mcap::parse_record(opcode, data).unwrap()),
+            LinearReadEvent::Record { opcode, data } => {
+                f(mcap::parse_record(opcode, data).unwrap())
+            }
         }
     }
 }
@@ -80,16 +86,29 @@ fn mcap_copy(input: &Path, output: &Path) {
     let mut out = Some(out);
     for_each_record(input, |r| {
         if let Record::Header(h) = &r {
-            w = Some(mcap::WriteOptions::new().profile(&h.profile).create(out.take().unwrap()).unwrap());
+            w = Some(
+                mcap::WriteOptions::new()
+                    .profile(&h.profile)
+                    .create(out.take().unwrap())
+                    .unwrap(),
+            );
             return;
         }
         let w = w.as_mut().unwrap();
         match r {
             Record::Schema { header, data } => {
-                w.add_schema_with_id(header.id, &header.name, &header.encoding, &data).unwrap();
+                w.add_schema_with_id(header.id, &header.name, &header.encoding, &data)
+                    .unwrap();
             }
             Record::Channel(c) => {
-                w.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata).unwrap();
+                w.add_channel_with_id(
+                    c.id,
+                    c.schema_id,
+                    &c.topic,
+                    &c.message_encoding,
+                    &c.metadata,
+                )
+                .unwrap();
             }
             Record::Message { header, data } => w.write_to_known_channel(&header, &data).unwrap(),
             Record::Attachment { header, data, .. } => w
@@ -118,7 +137,11 @@ struct Measured {
 
 fn measure(cmd: &mut Command) -> Measured {
     let started = Instant::now();
-    let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let child = cmd
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
     let mut status = 0;
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
     // SAFETY: waiting for our own child with valid out-pointers
@@ -128,12 +151,19 @@ fn measure(cmd: &mut Command) -> Measured {
     let exited = libc::WIFEXITED(status) && matches!(libc::WEXITSTATUS(status), 0 | 3);
     assert!(exited, "{cmd:?} failed with status {status}");
     let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
-    Measured { wall, cpu: t(usage.ru_utime) + t(usage.ru_stime), max_rss_kib: usage.ru_maxrss }
+    Measured {
+        wall,
+        cpu: t(usage.ru_utime) + t(usage.ru_stime),
+        max_rss_kib: usage.ru_maxrss,
+    }
 }
 
 /// The best of `runs` (least wall time), to keep noise out.
 fn best(runs: usize, mut f: impl FnMut() -> Measured) -> Measured {
-    (0..runs).map(|_| f()).min_by(|a, b| a.wall.total_cmp(&b.wall)).unwrap()
+    (0..runs)
+        .map(|_| f())
+        .min_by(|a, b| a.wall.total_cmp(&b.wall))
+        .unwrap()
 }
 
 fn log_for(scans: usize) -> PathBuf {
@@ -144,11 +174,23 @@ fn log_for(scans: usize) -> PathBuf {
         eprintln!("making {} with posefix simulate ...", path.display());
         let tmp = path.with_extension("tmp.mcap");
         let s = scans.to_string();
-        measure(Command::new(posefix_bin()).args(["simulate", "-o", tmp.to_str().unwrap(), "--scans", &s, "--seed", "1"]));
+        measure(Command::new(posefix_bin()).args([
+            "simulate",
+            "-o",
+            tmp.to_str().unwrap(),
+            "--scans",
+            &s,
+            "--seed",
+            "1",
+        ]));
         std::fs::rename(&tmp, &path).unwrap();
     }
     // into the page cache
-    std::io::copy(&mut std::fs::File::open(&path).unwrap(), &mut std::io::sink()).unwrap();
+    std::io::copy(
+        &mut std::fs::File::open(&path).unwrap(),
+        &mut std::io::sink(),
+    )
+    .unwrap();
     path
 }
 
@@ -171,7 +213,10 @@ fn main() {
         Some(i) => args[i + 1].split(',').map(|s| s.parse().unwrap()).collect(),
         None => vec![20_000, 200_000],
     };
-    let runs: usize = args.iter().position(|a| a == "--runs").map_or(3, |i| args[i + 1].parse().unwrap());
+    let runs: usize = args
+        .iter()
+        .position(|a| a == "--runs")
+        .map_or(3, |i| args[i + 1].parse().unwrap());
     let me = std::env::current_exe().unwrap();
     let posefix = posefix_bin();
     let out_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-out");
@@ -184,7 +229,10 @@ fn main() {
         let log = log_for(scans);
         let l = log.to_str().unwrap();
         let bytes = std::fs::metadata(&log).unwrap().len();
-        eprintln!("{scans} scans, {:.1} MB: measuring, best of {runs} ...", bytes as f64 / 1e6);
+        eprintln!(
+            "{scans} scans, {:.1} MB: measuring, best of {runs} ...",
+            bytes as f64 / 1e6
+        );
         let base = |name: &str| {
             let mut c = Command::new(&me);
             c.args(["--baseline", name, l, o]);
@@ -198,10 +246,22 @@ fn main() {
         let rows = vec![
             ("file copy", best(runs, || measure(&mut base("file-copy")))),
             ("mcap copy", best(runs, || measure(&mut base("mcap-copy")))),
-            ("read+decode", best(runs, || measure(&mut base("read-decode")))),
-            ("posefix -j1", best(runs, || measure(&mut pf(&["--threads", "1"])))),
-            ("posefix -j2", best(runs, || measure(&mut pf(&["--threads", "2"])))),
-            ("posefix side", best(runs, || measure(&mut pf(&["--threads", "2", "--only-new"])))),
+            (
+                "read+decode",
+                best(runs, || measure(&mut base("read-decode"))),
+            ),
+            (
+                "posefix -j1",
+                best(runs, || measure(&mut pf(&["--threads", "1"]))),
+            ),
+            (
+                "posefix -j2",
+                best(runs, || measure(&mut pf(&["--threads", "2"]))),
+            ),
+            (
+                "posefix side",
+                best(runs, || measure(&mut pf(&["--threads", "2", "--only-new"]))),
+            ),
         ];
         println!("\n{scans} scans ({:.0} MB log)", bytes as f64 / 1e6);
         println!("| run | wall s | CPU s | peak RSS MiB | scans/s |");
@@ -217,11 +277,21 @@ fn main() {
         }
         table.insert(scans, rows);
     }
-    let get = |scans: usize, name: &str| table[&scans].iter().find(|(n, _)| *n == name).unwrap().1.wall;
+    let get = |scans: usize, name: &str| {
+        table[&scans]
+            .iter()
+            .find(|(n, _)| *n == name)
+            .unwrap()
+            .1
+            .wall
+    };
     let big = *sizes.iter().max().unwrap();
     println!("\nratios ({big} scans; goals in brackets)");
     let ratio = |label: &str, v: f64, goal: &str, ok: bool| {
-        println!("| {label} | {v:.2} | {goal} | {} |", if ok { "ok" } else { "MISSED" });
+        println!(
+            "| {label} | {v:.2} | {goal} | {} |",
+            if ok { "ok" } else { "MISSED" }
+        );
     };
     println!("| ratio | value | goal | |\n|---|---:|---|---|");
     let r1 = get(big, "mcap copy") / get(big, "posefix -j2");
@@ -234,7 +304,12 @@ fn main() {
         let small = *sizes.iter().min().unwrap();
         let per = |s: usize| get(s, "posefix -j2") / s as f64;
         let r4 = per(big) / per(small);
-        ratio(&format!("per-scan cost {big} / {small}"), r4, "within 0.9..1.1", (0.9..=1.1).contains(&r4));
+        ratio(
+            &format!("per-scan cost {big} / {small}"),
+            r4,
+            "within 0.9..1.1",
+            (0.9..=1.1).contains(&r4),
+        );
     }
     let r5 = get(big, "posefix side") / get(big, "read+decode");
     ratio("side file / read+decode", r5, "<= 0.8", r5 <= 0.8);

@@ -168,7 +168,11 @@ impl RunConfig {
                 self.min_range
             ));
         }
-        for (key, frame) in [("map_frame", &self.map_frame), ("odom_frame", &self.odom_frame), ("base_frame", &self.base_frame)] {
+        for (key, frame) in [
+            ("map_frame", &self.map_frame),
+            ("odom_frame", &self.odom_frame),
+            ("base_frame", &self.base_frame),
+        ] {
             if crate::tf::normalize_frame(frame).is_empty() {
                 return Err(format!("{key} must name a frame, found {frame:?}"));
             }
@@ -274,11 +278,21 @@ mod tests {
 
     #[test]
     fn frames_and_output_family() {
-        let c = RunConfig::from_toml("base_frame = \"/base_footprint\"\noutput_family = \"foxglove-protobuf\"\n", "c.toml").unwrap();
+        let c = RunConfig::from_toml(
+            "base_frame = \"/base_footprint\"\noutput_family = \"foxglove-protobuf\"\n",
+            "c.toml",
+        )
+        .unwrap();
         assert_eq!(c.base_frame(), "base_footprint");
-        assert_eq!(c.output_family, Some(crate::family::Family::FoxgloveProtobuf));
+        assert_eq!(
+            c.output_family,
+            Some(crate::family::Family::FoxgloveProtobuf)
+        );
         assert!(RunConfig::from_toml("output_family = \"flatbuffer\"\n", "c.toml").is_err());
-        let same = RunConfig { odom_frame: "/map".into(), ..RunConfig::default() };
+        let same = RunConfig {
+            odom_frame: "/map".into(),
+            ..RunConfig::default()
+        };
         assert!(same.validate().unwrap_err().contains("must differ"));
     }
 

@@ -28,8 +28,8 @@ use crate::landmarks::LandmarkMap;
 use crate::model::{Observation, ScanOutcome, ScanResult};
 use crate::odometry::OdomMiss;
 use crate::stream::{OdomSource, Ready, Stream, StreamParams};
-use crate::tf::{normalize_frame, TfTree};
 use crate::summary::{seconds, Counter, Summary, TrackedPosition};
+use crate::tf::{normalize_frame, TfTree};
 use anyhow::{bail, Context, Result};
 use mcap::records::{op, Channel, ChunkHeader, MessageHeader, Record};
 use rayon::prelude::*;
@@ -56,7 +56,10 @@ enum Role {
     PoseOdometry,
     /// tf2_msgs/TFMessage, foxglove.FrameTransform(s): the laser mount (static edges) and, when
     /// `odometry`, the odom→base odometry.
-    Transforms { static_topic: bool, odometry: bool },
+    Transforms {
+        static_topic: bool,
+        odometry: bool,
+    },
     Wheels,
     InitialPose,
     Truth,
@@ -79,7 +82,12 @@ impl Catalog {
     }
 
     fn channel_codec(&self, local: &HashMap<u16, SchemaCodec>, c: &Channel) -> Option<Codec> {
-        let codec = local.get(&c.schema_id).or_else(|| self.schemas.get(&c.schema_id))?.as_ref()?.as_ref().ok()?;
+        let codec = local
+            .get(&c.schema_id)
+            .or_else(|| self.schemas.get(&c.schema_id))?
+            .as_ref()?
+            .as_ref()
+            .ok()?;
         codec.accepts(&c.message_encoding).then(|| codec.clone())
     }
 }
@@ -95,7 +103,12 @@ struct Detected {
 fn detect_scan(codec: &Codec, data: &[u8], params: &DetectParams) -> Result<Detected, String> {
     let scan = codec.decode_scan(data)?;
     let cylinders = detect(&scan.ranges, &scan.beams, params);
-    Ok(Detected { stamp: scan.stamp, frame_id: scan.frame_id, frame_from_laser: scan.frame_from_laser, cylinders })
+    Ok(Detected {
+        stamp: scan.stamp,
+        frame_id: scan.frame_id,
+        frame_from_laser: scan.frame_from_laser,
+        cylinders,
+    })
 }
 
 /// One record of a chunk, as the main thread needs it.
@@ -126,7 +139,11 @@ struct ChunkDone {
 }
 
 /// Worker: decompress, parse, decode and detect.
-fn process_chunk(body: &[u8], catalog: &Catalog, params: &WorkerParams) -> Result<(ChunkHeader, ChunkMessageIndex, Vec<Item>)> {
+fn process_chunk(
+    body: &[u8],
+    catalog: &Catalog,
+    params: &WorkerParams,
+) -> Result<(ChunkHeader, ChunkMessageIndex, Vec<Item>)> {
     let Record::Chunk { header, data } = crate::io::source::parse_record(op::CHUNK, body)? else {
         unreachable!("a chunk opcode parses as a chunk");
     };
@@ -138,7 +155,12 @@ fn process_chunk(body: &[u8], catalog: &Catalog, params: &WorkerParams) -> Resul
     for record in parsed.records {
         match record {
             Record::Schema { header, data } => {
-                let s = SchemaRecord { id: header.id, name: header.name, encoding: header.encoding, data: data.into_owned() };
+                let s = SchemaRecord {
+                    id: header.id,
+                    name: header.name,
+                    encoding: header.encoding,
+                    data: data.into_owned(),
+                };
                 local_schemas.insert(s.id, Catalog::schema_codec(&s));
                 items.push(Item::Schema(s));
             }
@@ -147,12 +169,16 @@ fn process_chunk(body: &[u8], catalog: &Catalog, params: &WorkerParams) -> Resul
                 items.push(Item::Channel(c));
             }
             Record::Message { header: h, data } => {
-                match local_channels.get(&h.channel_id).or_else(|| catalog.channels.get(&h.channel_id)) {
+                match local_channels
+                    .get(&h.channel_id)
+                    .or_else(|| catalog.channels.get(&h.channel_id))
+                {
                     Some(Some(codec)) if codec.kind == MessageKind::LaserScan => {
                         items.push(Item::Scan(h, detect_scan(codec, &data, &params.detect)))
                     }
                     Some(Some(codec)) => {
-                        let decoded = codec.decode(&data, (&params.left_joint, &params.right_joint));
+                        let decoded =
+                            codec.decode(&data, (&params.left_joint, &params.right_joint));
                         items.push(Item::Decoded(h, decoded))
                     }
                     None => items.push(Item::Raw(h, data.into_owned())),
@@ -162,13 +188,20 @@ fn process_chunk(body: &[u8], catalog: &Catalog, params: &WorkerParams) -> Resul
             _ => {}
         }
     }
-    let header = ChunkHeader { compressed_size: header.compressed_size, ..header };
+    let header = ChunkHeader {
+        compressed_size: header.compressed_size,
+        ..header
+    };
     Ok((header, parsed.index, items))
 }
 
 /// A record in the order the main thread handles them.
 enum Pending {
-    Loose { opcode: u8, body: Vec<u8>, offset: u64 },
+    Loose {
+        opcode: u8,
+        body: Vec<u8>,
+        offset: u64,
+    },
     Chunk(Receiver<ChunkDone>),
     /// A chunk processed on the main thread (`--threads 1`: no worker at all).
     Done(ChunkDone),
@@ -233,7 +266,12 @@ struct OutputChannels {
 }
 
 /// Runs posefix on one log: reads `source`, writes `output`, returns the summary.
-pub fn run(config: &RunConfig, landmarks: Option<LandmarkMap>, source: &mut Source, output: &Path) -> Result<Summary> {
+pub fn run(
+    config: &RunConfig,
+    landmarks: Option<LandmarkMap>,
+    source: &mut Source,
+    output: &Path,
+) -> Result<Summary> {
     run_with(config, landmarks, None, source, output)
 }
 
@@ -246,7 +284,10 @@ pub fn run_with(
     output: &Path,
 ) -> Result<Summary> {
     let started = std::time::Instant::now();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(config.threads).build().context("cannot start worker threads")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(config.threads)
+        .build()
+        .context("cannot start worker threads")?;
     let max_in_flight = 2 * pool.current_num_threads() + 2;
     // one thread: chunks are processed where they are read, in order
     let inline = pool.current_num_threads() == 1;
@@ -266,7 +307,9 @@ pub fn run_with(
         right_joint: config.right_joint.clone(),
     });
     let mut queue: VecDeque<Pending> = VecDeque::new();
-    let mut progress = config.progress.then(|| crate::progress::Progress::new(source.len));
+    let mut progress = config
+        .progress
+        .then(|| crate::progress::Progress::new(source.len));
     let stopped = source.for_each_raw(|opcode, body, offset| {
         if let Some(p) = progress.as_mut() {
             p.update(offset, run.summary.scans);
@@ -274,7 +317,11 @@ pub fn run_with(
         match opcode {
             op::CHUNK if inline => {
                 let result = process_chunk(body, &run.catalog, &params);
-                queue.push_back(Pending::Done(ChunkDone { body: body.to_vec(), offset, result }));
+                queue.push_back(Pending::Done(ChunkDone {
+                    body: body.to_vec(),
+                    offset,
+                    result,
+                }));
             }
             op::CHUNK => {
                 let (tx, rx) = sync_channel(1);
@@ -283,13 +330,19 @@ pub fn run_with(
                 let params = Arc::clone(&params);
                 pool.spawn(move || {
                     let result = process_chunk(&body, &catalog, &params);
-                    let _ = tx.send(ChunkDone { body, offset, result });
+                    let _ = tx.send(ChunkDone {
+                        body,
+                        offset,
+                        result,
+                    });
                 });
                 queue.push_back(Pending::Chunk(rx));
             }
             // indexes, statistics and framing are rebuilt for the new file
             // its entries say how many messages a damaged chunk held
-            op::MESSAGE_INDEX => queue.push_back(Pending::Indexed(body.len().saturating_sub(6) as u64 / 16)),
+            op::MESSAGE_INDEX => {
+                queue.push_back(Pending::Indexed(body.len().saturating_sub(6) as u64 / 16))
+            }
             op::CHUNK_INDEX
             | op::ATTACHMENT_INDEX
             | op::METADATA_INDEX
@@ -297,7 +350,11 @@ pub fn run_with(
             | op::SUMMARY_OFFSET
             | op::DATA_END
             | op::FOOTER => {}
-            _ => queue.push_back(Pending::Loose { opcode, body: body.to_vec(), offset }),
+            _ => queue.push_back(Pending::Loose {
+                opcode,
+                body: body.to_vec(),
+                offset,
+            }),
         }
         while queue.len() > max_in_flight {
             let next = queue.pop_front().expect("a queued record");
@@ -316,7 +373,8 @@ pub fn run_with(
             // cut before the header record was complete: an empty but valid output
             run.sink = Some(Sink::create(output, "")?);
         }
-        run.summary.warn(format!("{why}; the output holds everything before it"));
+        run.summary
+            .warn(format!("{why}; the output holds everything before it"));
     }
     let mut summary = run.finish()?;
     summary.elapsed_s = started.elapsed().as_secs_f64();
@@ -334,7 +392,13 @@ fn parse_landmarks_attachment(data: &[u8]) -> Result<LandmarkMap> {
 }
 
 impl<'a> Run<'a> {
-    fn new(config: &'a RunConfig, pool: &'a rayon::ThreadPool, output: &'a Path, peek: Option<SummaryPeek>, input: &str) -> Self {
+    fn new(
+        config: &'a RunConfig,
+        pool: &'a rayon::ThreadPool,
+        output: &'a Path,
+        peek: Option<SummaryPeek>,
+        input: &str,
+    ) -> Self {
         let stream = Stream::new(StreamParams {
             window: REORDER_WINDOW_NS,
             max_gap: config.max_odom_gap_ns(),
@@ -378,7 +442,8 @@ impl<'a> Run<'a> {
     fn report_bad_chunk(&mut self) {
         if let Some((warning, count)) = self.bad_chunk.take() {
             if count > 0 {
-                self.summary.warnings[warning] += &format!(" ({count} messages lost, by its message index)");
+                self.summary.warnings[warning] +=
+                    &format!(" ({count} messages lost, by its message index)");
             }
         }
     }
@@ -389,7 +454,9 @@ impl<'a> Run<'a> {
     }
 
     fn sink(&mut self) -> Result<&mut Sink> {
-        self.sink.as_mut().context("the input has no MCAP header record before its other records")
+        self.sink
+            .as_mut()
+            .context("the input has no MCAP header record before its other records")
     }
 
     fn handle(&mut self, pending: Pending) -> Result<()> {
@@ -401,7 +468,11 @@ impl<'a> Run<'a> {
         }
         self.report_bad_chunk();
         match pending {
-            Pending::Loose { opcode, body, offset } => self.handle_loose(opcode, &body, offset)?,
+            Pending::Loose {
+                opcode,
+                body,
+                offset,
+            } => self.handle_loose(opcode, &body, offset)?,
             Pending::Chunk(rx) => {
                 let done = rx.recv().context("a worker thread died")?;
                 self.handle_chunk(done)?;
@@ -416,7 +487,10 @@ impl<'a> Run<'a> {
         let record = match crate::io::source::parse_record(opcode, body) {
             Ok(r) => r,
             Err(e) => {
-                self.summary.skip_record(Counter::BadOther, format!("record with opcode 0x{opcode:02x} before byte {offset}: {e}; skipped"));
+                self.summary.skip_record(
+                    Counter::BadOther,
+                    format!("record with opcode 0x{opcode:02x} before byte {offset}: {e}; skipped"),
+                );
                 return Ok(());
             }
         };
@@ -431,7 +505,12 @@ impl<'a> Run<'a> {
                 return Ok(());
             }
             Record::Schema { header, data } => {
-                self.add_schema(SchemaRecord { id: header.id, name: header.name.clone(), encoding: header.encoding.clone(), data: data.to_vec() });
+                self.add_schema(SchemaRecord {
+                    id: header.id,
+                    name: header.name.clone(),
+                    encoding: header.encoding.clone(),
+                    data: data.to_vec(),
+                });
             }
             Record::Channel(c) => self.add_channel(c),
             Record::Message { header, data } => {
@@ -441,7 +520,9 @@ impl<'a> Run<'a> {
                 self.handle_message(header, data);
                 return Ok(());
             }
-            Record::Attachment { header, data, .. } if header.name == LANDMARKS_ATTACHMENT && self.landmarks.is_none() => {
+            Record::Attachment { header, data, .. }
+                if header.name == LANDMARKS_ATTACHMENT && self.landmarks.is_none() =>
+            {
                 self.set_landmarks(parse_landmarks_attachment(data)?);
             }
             _ => {}
@@ -510,7 +591,9 @@ impl<'a> Run<'a> {
             return;
         }
         let codec = self.catalog.channel_codec(&HashMap::new(), c);
-        Arc::make_mut(&mut self.catalog).channels.insert(c.id, codec);
+        Arc::make_mut(&mut self.catalog)
+            .channels
+            .insert(c.id, codec);
         self.topics.insert(c.id, c.topic.clone());
         if let Some(role) = self.choose_role(c) {
             self.roles.insert(c.id, role);
@@ -543,7 +626,9 @@ impl<'a> Run<'a> {
         };
         let odom_explicit = config.odom_topic.as_deref();
         let role = match kind {
-            MessageKind::LaserScan if wanted(&config.scan_topic, self.scan_topic.is_some()) => Role::Scan,
+            MessageKind::LaserScan if wanted(&config.scan_topic, self.scan_topic.is_some()) => {
+                Role::Scan
+            }
             MessageKind::LaserScan => {
                 if config.scan_topic.is_none() {
                     let used = self.scan_topic.as_deref().unwrap_or("?");
@@ -551,11 +636,17 @@ impl<'a> Run<'a> {
                 }
                 return None;
             }
-            MessageKind::Odometry if wanted(&config.odom_topic, self.odom_topic.is_some()) => Role::Odometry,
-            MessageKind::PoseInFrame | MessageKind::PosesInFrame if odom_explicit.map_or(true, |t| t == topic) => {
+            MessageKind::Odometry if wanted(&config.odom_topic, self.odom_topic.is_some()) => {
+                Role::Odometry
+            }
+            MessageKind::PoseInFrame | MessageKind::PosesInFrame
+                if odom_explicit.map_or(true, |t| t == topic) =>
+            {
                 Role::PoseOdometry
             }
-            MessageKind::JointState if wanted(&config.odom_topic, self.wheel_topic.is_some()) => Role::Wheels,
+            MessageKind::JointState if wanted(&config.odom_topic, self.wheel_topic.is_some()) => {
+                Role::Wheels
+            }
             MessageKind::PoseWithCovarianceStamped if topic == "/initialpose" => Role::InitialPose,
             MessageKind::PointStamped | MessageKind::PoseStamped
                 if config.truth_topic.as_deref().unwrap_or("/ground_truth") == topic =>
@@ -564,18 +655,31 @@ impl<'a> Run<'a> {
             }
             k if k.is_transforms() => {
                 let static_topic = normalize_frame(topic) == "tf_static";
-                if rejected.is_none() && topic == fam::TF_CHANNEL.topic && matches!(k, MessageKind::TfMessage | MessageKind::FrameTransform) {
+                if rejected.is_none()
+                    && topic == fam::TF_CHANNEL.topic
+                    && matches!(k, MessageKind::TfMessage | MessageKind::FrameTransform)
+                {
                     self.tf_channels.entry(family).or_insert(c.id);
                 }
-                Role::Transforms { static_topic, odometry: !static_topic && odom_explicit.map_or(true, |t| t == topic) }
+                Role::Transforms {
+                    static_topic,
+                    odometry: !static_topic && odom_explicit.map_or(true, |t| t == topic),
+                }
             }
             _ => return None,
         };
         if let Some(reason) = rejected {
-            self.summary.warn(format!("channel {topic}: {reason}; its messages are not used"));
+            self.summary.warn(format!(
+                "channel {topic}: {reason}; its messages are not used"
+            ));
             return None;
         }
-        if odom_explicit == Some(topic) && matches!(role, Role::Odometry | Role::PoseOdometry | Role::Wheels | Role::Transforms { .. }) {
+        if odom_explicit == Some(topic)
+            && matches!(
+                role,
+                Role::Odometry | Role::PoseOdometry | Role::Wheels | Role::Transforms { .. }
+            )
+        {
             self.explicit_odom_found = true;
         }
         match role {
@@ -603,15 +707,22 @@ impl<'a> Run<'a> {
                 frame_from_laser: d.frame_from_laser,
                 cylinders: d.cylinders,
             }),
-            Err(e) => self.summary.skip_record(Counter::BadScan, format!("scan {ordinal} at log time {}: {e}", seconds(h.log_time))),
+            Err(e) => self.summary.skip_record(
+                Counter::BadScan,
+                format!("scan {ordinal} at log time {}: {e}", seconds(h.log_time)),
+            ),
         }
     }
 
     /// Decodes one message of a channel posefix reads.
     fn handle_message(&mut self, h: &MessageHeader, data: &[u8]) {
         self.stream.advance(h.log_time);
-        let Some(&role) = self.roles.get(&h.channel_id) else { return };
-        let Some(Some(codec)) = self.catalog.channels.get(&h.channel_id).cloned() else { return };
+        let Some(&role) = self.roles.get(&h.channel_id) else {
+            return;
+        };
+        let Some(Some(codec)) = self.catalog.channels.get(&h.channel_id).cloned() else {
+            return;
+        };
         let config = self.config;
         if role == Role::Scan {
             let detected = detect_scan(&codec, data, &config.detect_params());
@@ -625,7 +736,9 @@ impl<'a> Run<'a> {
     /// Feeds one decoded message of a channel posefix reads into the run, by the channel's role.
     fn apply_decoded(&mut self, h: &MessageHeader, decoded: Result<Decoded, String>) {
         self.stream.advance(h.log_time);
-        let Some(&role) = self.roles.get(&h.channel_id) else { return };
+        let Some(&role) = self.roles.get(&h.channel_id) else {
+            return;
+        };
         let at = seconds(h.log_time);
         let config = self.config;
         let decoded = match decoded {
@@ -638,7 +751,8 @@ impl<'a> Run<'a> {
                     Role::InitialPose => (Counter::BadOther, "initial pose"),
                     _ => (Counter::BadOther, "ground truth"),
                 };
-                self.summary.skip_record(counter, format!("{what} at log time {at}: {e}"));
+                self.summary
+                    .skip_record(counter, format!("{what} at log time {at}: {e}"));
                 return;
             }
         };
@@ -649,23 +763,40 @@ impl<'a> Run<'a> {
                     return; // a pose in another frame is not odometry
                 }
                 let id = h.channel_id;
-                let (used, _) = self.pose_channel.get_or_insert_with(|| (id, self.topics.get(&id).cloned().unwrap_or_default()));
+                let (used, _) = self
+                    .pose_channel
+                    .get_or_insert_with(|| (id, self.topics.get(&id).cloned().unwrap_or_default()));
                 if *used == id {
-                    self.stream.push_odometry(crate::odometry::OdomSample { stamp: p.stamp, odom_from_child: p.pose });
+                    self.stream.push_odometry(crate::odometry::OdomSample {
+                        stamp: p.stamp,
+                        odom_from_child: p.pose,
+                    });
                 }
             }
             (Role::Wheels, Decoded::Wheels(w)) => self.stream.push_wheels(w),
-            (Role::Transforms { static_topic, odometry }, Decoded::Transforms(ts)) => {
-                let (map, odom, base) = (config.map_frame(), config.odom_frame(), config.base_frame());
+            (
+                Role::Transforms {
+                    static_topic,
+                    odometry,
+                },
+                Decoded::Transforms(ts),
+            ) => {
+                let (map, odom, base) =
+                    (config.map_frame(), config.odom_frame(), config.base_frame());
                 for t in ts {
                     if !static_topic && t.parent == odom && t.child == base {
                         if odometry {
                             if self.tf_odom_topic.is_none() {
                                 self.tf_odom_topic = self.topics.get(&h.channel_id).cloned();
                             }
-                            self.stream.push_tf_odometry(crate::odometry::OdomSample { stamp: t.stamp, odom_from_child: t.parent_from_child });
+                            self.stream.push_tf_odometry(crate::odometry::OdomSample {
+                                stamp: t.stamp,
+                                odom_from_child: t.parent_from_child,
+                            });
                         }
-                    } else if static_topic || ![map, odom].iter().any(|f| *f == t.parent || *f == t.child) {
+                    } else if static_topic
+                        || ![map, odom].iter().any(|f| *f == t.parent || *f == t.child)
+                    {
                         self.tree.insert(&t.parent, &t.child, t.parent_from_child);
                     }
                 }
@@ -685,7 +816,9 @@ impl<'a> Run<'a> {
     /// tree (base frame → the scan's frame), then the scan's own origin in its frame. With wheel
     /// odometry the tracked frame is the scanner itself, as in the lecture.
     fn mount(&mut self, o: &Observation) -> Pose2 {
-        if matches!(self.stream.odom_source(), Some(OdomSource::Wheels) | None) || o.frame_id.is_empty() {
+        if matches!(self.stream.odom_source(), Some(OdomSource::Wheels) | None)
+            || o.frame_id.is_empty()
+        {
             return o.frame_from_laser;
         }
         match self.tree.lookup(self.config.base_frame(), &o.frame_id) {
@@ -713,7 +846,10 @@ impl<'a> Run<'a> {
             (None, Some(p)) => (p.pose, self.stream.odom_at_initial_pose()),
             (None, None) => (Pose2::identity(), None),
         };
-        let map_from_odom = match (self.config.initial_pose.is_some() || initial.is_some(), odom_from_child) {
+        let map_from_odom = match (
+            self.config.initial_pose.is_some() || initial.is_some(),
+            odom_from_child,
+        ) {
             (false, _) => Pose2::identity(),
             (true, o) => map_from_child * o.unwrap_or_else(Pose2::identity).inverse(),
         };
@@ -751,12 +887,27 @@ impl<'a> Run<'a> {
         let start = self.initial_map_from_odom;
         let mounts: Vec<Pose2> = ready.iter().map(|r| self.mount(&r.observation)).collect();
         let ready: Vec<(Ready, Pose2)> = ready.into_iter().zip(mounts).collect();
-        let cylinders = |r: &Ready| -> Vec<Point> { r.observation.cylinders.iter().map(|c| c.cyl_laser).collect() };
-        let one = |map_from_odom: &Pose2, (r, child_from_laser): &(Ready, Pose2)| -> Option<(Corrected, Pose2)> {
+        let cylinders = |r: &Ready| -> Vec<Point> {
+            r.observation
+                .cylinders
+                .iter()
+                .map(|c| c.cyl_laser)
+                .collect()
+        };
+        let one = |map_from_odom: &Pose2,
+                   (r, child_from_laser): &(Ready, Pose2)|
+         -> Option<(Corrected, Pose2)> {
             let odom_from_child = r.odom_from_child.ok()?;
             let cyl = cylinders(r);
-            let input = ScanInput { odom_from_child, child_from_laser: *child_from_laser, cyl_laser: &cyl };
-            Some((correct_scan(map_from_odom, &input, landmarks, &align), start * odom_from_child))
+            let input = ScanInput {
+                odom_from_child,
+                child_from_laser: *child_from_laser,
+                cyl_laser: &cyl,
+            };
+            Some((
+                correct_scan(map_from_odom, &input, landmarks, &align),
+                start * odom_from_child,
+            ))
         };
         let outcomes: Vec<Option<(Corrected, Pose2)>> = match self.config.mode {
             Mode::Track => {
@@ -773,7 +924,11 @@ impl<'a> Run<'a> {
                     .collect()
             }
             Mode::Estimate => self.pool.install(|| {
-                ready.par_iter().with_min_len(ESTIMATE_BATCH / 8).map(|r| one(&start, r)).collect()
+                ready
+                    .par_iter()
+                    .with_min_len(ESTIMATE_BATCH / 8)
+                    .map(|r| one(&start, r))
+                    .collect()
             }),
         };
         ready
@@ -781,11 +936,17 @@ impl<'a> Run<'a> {
             .zip(outcomes)
             .map(|((r, _), out)| {
                 let outcome = match (out, r.odom_from_child) {
-                    (Some((corrected, odometry)), _) => ScanOutcome::Aligned { corrected, odometry },
+                    (Some((corrected, odometry)), _) => ScanOutcome::Aligned {
+                        corrected,
+                        odometry,
+                    },
                     (None, Err(miss)) => ScanOutcome::NoOdometry(miss),
                     (None, Ok(_)) => unreachable!("aligned whenever there is odometry"),
                 };
-                ScanResult { observation: r.observation, outcome }
+                ScanResult {
+                    observation: r.observation,
+                    outcome,
+                }
             })
             .collect()
     }
@@ -793,7 +954,10 @@ impl<'a> Run<'a> {
     fn write_result(&mut self, r: &ScanResult) -> Result<()> {
         let o = &r.observation;
         let corrected = match &r.outcome {
-            ScanOutcome::Aligned { corrected, odometry } => {
+            ScanOutcome::Aligned {
+                corrected,
+                odometry,
+            } => {
                 self.summary.tally(corrected);
                 self.positions.push(TrackedPosition {
                     stamp: o.stamp,
@@ -804,22 +968,41 @@ impl<'a> Run<'a> {
             }
             ScanOutcome::NoOdometry(miss) => {
                 let (counter, why) = match miss {
-                    OdomMiss::OutOfRange => (Counter::NoOdometryAround, "before the first or after the last odometry message"),
-                    OdomMiss::Gap => (Counter::OdometryGap, "inside a gap of the odometry longer than max_odom_gap"),
+                    OdomMiss::OutOfRange => (
+                        Counter::NoOdometryAround,
+                        "before the first or after the last odometry message",
+                    ),
+                    OdomMiss::Gap => (
+                        Counter::OdometryGap,
+                        "inside a gap of the odometry longer than max_odom_gap",
+                    ),
                 };
-                self.summary.skip_record(counter, format!("scan {} at stamp {}: skipped, {why}", o.ordinal, seconds(o.stamp)));
+                self.summary.skip_record(
+                    counter,
+                    format!(
+                        "scan {} at stamp {}: skipped, {why}",
+                        o.ordinal,
+                        seconds(o.stamp)
+                    ),
+                );
                 return Ok(());
             }
         };
         let config = self.config;
         if self.outputs.is_none() {
-            let family = config.output_family.or(self.scan_family).unwrap_or(Family::Ros2);
+            let family = config
+                .output_family
+                .or(self.scan_family)
+                .unwrap_or(Family::Ros2);
             let tf = self.tf_channels.get(&family).copied();
             let sink = self.sink()?;
             self.outputs = Some(create_output_channels(sink, family, tf)?);
         }
         let family = self.outputs.as_ref().expect("created").family;
-        let frames = fam::Frames { map: config.map_frame(), odom: config.odom_frame() };
+        let frames = fam::Frames {
+            map: config.map_frame(),
+            odom: config.odom_frame(),
+        };
         let messages = match family {
             Family::Ros2 => [
                 fam::encode_pose(o.stamp, corrected, config.similarity, &frames),
@@ -836,33 +1019,64 @@ impl<'a> Run<'a> {
             .detections_map
             .iter()
             .zip(&corrected.alignment.paired)
-            .map(|(p, &paired)| crate::viz::Detection { x: p.x, y: p.y, paired, diameter: 0.0 })
+            .map(|(p, &paired)| crate::viz::Detection {
+                x: p.x,
+                y: p.y,
+                paired,
+                diameter: 0.0,
+            })
             .collect();
         let detections = match family {
             Family::Ros2 => crate::viz::detections_ros2(frames.map, o.stamp, &detections),
-            Family::FoxgloveJson => crate::viz::scene_json(&crate::viz::detections_scene(frames.map, o.stamp, &detections)),
-            Family::FoxgloveProtobuf => crate::viz::scene_proto(&crate::viz::detections_scene(frames.map, o.stamp, &detections)),
+            Family::FoxgloveJson => crate::viz::scene_json(&crate::viz::detections_scene(
+                frames.map,
+                o.stamp,
+                &detections,
+            )),
+            Family::FoxgloveProtobuf => crate::viz::scene_proto(&crate::viz::detections_scene(
+                frames.map,
+                o.stamp,
+                &detections,
+            )),
         };
         let out = self.outputs.as_mut().expect("created");
         out.sequence += 1;
         let first = out.sequence == 1;
-        let (ids, sequence, landmarks_id) = ([out.pose, out.tf, out.alignment, out.detections], out.sequence, out.landmarks);
+        let (ids, sequence, landmarks_id) = (
+            [out.pose, out.tf, out.alignment, out.detections],
+            out.sequence,
+            out.landmarks,
+        );
         let landmarks = match (&self.landmark_map, first) {
             (Some(map), true) => Some(match family {
                 Family::Ros2 => crate::viz::landmarks_ros2(map, frames.map, o.stamp),
-                Family::FoxgloveJson => crate::viz::scene_json(&crate::viz::landmarks_scene(map, frames.map, o.stamp)),
-                Family::FoxgloveProtobuf => crate::viz::scene_proto(&crate::viz::landmarks_scene(map, frames.map, o.stamp)),
+                Family::FoxgloveJson => {
+                    crate::viz::scene_json(&crate::viz::landmarks_scene(map, frames.map, o.stamp))
+                }
+                Family::FoxgloveProtobuf => {
+                    crate::viz::scene_proto(&crate::viz::landmarks_scene(map, frames.map, o.stamp))
+                }
             }),
             _ => None,
         };
         let sink = self.sink.as_mut().expect("a sink before any message");
         if let Some(data) = landmarks {
-            let header = MessageHeader { channel_id: landmarks_id, sequence: 1, log_time: o.log_time, publish_time: o.log_time };
+            let header = MessageHeader {
+                channel_id: landmarks_id,
+                sequence: 1,
+                log_time: o.log_time,
+                publish_time: o.log_time,
+            };
             sink.write(&header, &data)?;
         }
         let messages = messages.into_iter().chain(std::iter::once(detections));
         for (channel_id, data) in ids.into_iter().zip(messages) {
-            let header = MessageHeader { channel_id, sequence, log_time: o.log_time, publish_time: o.log_time };
+            let header = MessageHeader {
+                channel_id,
+                sequence,
+                log_time: o.log_time,
+                publish_time: o.log_time,
+            };
             sink.write(&header, &data)?;
         }
         Ok(())
@@ -874,10 +1088,16 @@ impl<'a> Run<'a> {
         let mut summary = std::mem::take(&mut self.summary);
         for (flag, explicit, found) in [
             ("--scan-topic", &self.config.scan_topic, &self.scan_topic),
-            ("--odom-topic", &self.config.odom_topic, &self.explicit_odom_found.then(String::new)),
+            (
+                "--odom-topic",
+                &self.config.odom_topic,
+                &self.explicit_odom_found.then(String::new),
+            ),
         ] {
             if let (Some(t), None) = (explicit, found) {
-                bail!("{flag} {t}: the input has no channel of that topic with a type posefix reads");
+                bail!(
+                    "{flag} {t}: the input has no channel of that topic with a type posefix reads"
+                );
             }
         }
         if summary.scans == 0 {
@@ -885,7 +1105,11 @@ impl<'a> Run<'a> {
                 "no scans in the input (no {} or {} channel{}): copied through unchanged",
                 crate::codec::ros2::LASER_SCAN,
                 crate::codec::foxglove::LASER_SCAN,
-                self.config.scan_topic.as_ref().map(|t| format!(" on {t}")).unwrap_or_default()
+                self.config
+                    .scan_topic
+                    .as_ref()
+                    .map(|t| format!(" on {t}"))
+                    .unwrap_or_default()
             ));
         } else if self.stream.odom_source().is_none() {
             summary.warn(format!(
@@ -902,8 +1126,15 @@ impl<'a> Run<'a> {
             );
             summary.skip_many(Counter::LateSample, n, why);
         }
-        summary.add_truth_errors(&self.positions, self.stream.truth(), self.config.max_odom_gap_ns());
-        let sink = self.sink.take().context("the input has no MCAP header record")?;
+        summary.add_truth_errors(
+            &self.positions,
+            self.stream.truth(),
+            self.config.max_odom_gap_ns(),
+        );
+        let sink = self
+            .sink
+            .take()
+            .context("the input has no MCAP header record")?;
         let written = sink.finish()?;
         summary.messages_written = written.messages;
         summary.written = Some(written);
@@ -922,12 +1153,24 @@ impl<'a> Run<'a> {
 
 /// Adds posefix's channels in `family`: pose, map→odom (on the input's `/tf` of that family
 /// when it has one) and diagnostics.
-fn create_output_channels(sink: &mut Sink, family: Family, tf_channel: Option<u16>) -> Result<OutputChannels> {
+fn create_output_channels(
+    sink: &mut Sink,
+    family: Family,
+    tf_channel: Option<u16>,
+) -> Result<OutputChannels> {
     use crate::codec::ros2 as r;
     // (topic, schema name, schema encoding, schema data, channel metadata)
     let ros2 = |topic: &str, schema: &'static str, latched: bool| {
-        let data = r::definition(schema).expect("posefix's own schemas are embedded").into_bytes();
-        (topic.to_owned(), schema, r::SCHEMA_ENCODING, std::borrow::Cow::Owned(data), r::ros2_channel_metadata_with(latched))
+        let data = r::definition(schema)
+            .expect("posefix's own schemas are embedded")
+            .into_bytes();
+        (
+            topic.to_owned(),
+            schema,
+            r::SCHEMA_ENCODING,
+            std::borrow::Cow::Owned(data),
+            r::ros2_channel_metadata_with(latched),
+        )
     };
     let fox = |topic: &str, schema: &'static str| {
         let (encoding, data) = if schema == crate::codec::foxglove::scene::SCENE_UPDATE {
@@ -936,19 +1179,36 @@ fn create_output_channels(sink: &mut Sink, family: Family, tf_channel: Option<u1
                     crate::codec::foxglove::PROTO_SCHEMA_ENCODING,
                     crate::codec::foxglove::proto::schema_data(schema).expect("embedded"),
                 ),
-                _ => (crate::codec::foxglove::JSON_SCHEMA_ENCODING, crate::codec::foxglove::scene::json_schema().as_bytes()),
+                _ => (
+                    crate::codec::foxglove::JSON_SCHEMA_ENCODING,
+                    crate::codec::foxglove::scene::json_schema().as_bytes(),
+                ),
             }
         } else {
             fox::schema(family, schema)
         };
-        (topic.to_owned(), schema, encoding, std::borrow::Cow::Borrowed(data), std::collections::BTreeMap::new())
+        (
+            topic.to_owned(),
+            schema,
+            encoding,
+            std::borrow::Cow::Borrowed(data),
+            std::collections::BTreeMap::new(),
+        )
     };
     let scene = crate::codec::foxglove::scene::SCENE_UPDATE;
     let specs = if family == Family::Ros2 {
         [
-            ros2(fam::POSE_CHANNEL.topic, fam::POSE_CHANNEL.schema_name, false),
+            ros2(
+                fam::POSE_CHANNEL.topic,
+                fam::POSE_CHANNEL.schema_name,
+                false,
+            ),
             ros2(fam::TF_CHANNEL.topic, fam::TF_CHANNEL.schema_name, false),
-            ros2(fam::ALIGNMENT_CHANNEL.topic, fam::ALIGNMENT_CHANNEL.schema_name, false),
+            ros2(
+                fam::ALIGNMENT_CHANNEL.topic,
+                fam::ALIGNMENT_CHANNEL.schema_name,
+                false,
+            ),
             ros2(crate::viz::LANDMARKS_TOPIC, r::MARKER_ARRAY, true),
             ros2(crate::viz::DETECTIONS_TOPIC, r::MARKER_ARRAY, false),
         ]
@@ -956,12 +1216,19 @@ fn create_output_channels(sink: &mut Sink, family: Family, tf_channel: Option<u1
         [
             fox(fox::POSE_CHANNEL.topic, fox::POSE_CHANNEL.schema_name),
             fox(fox::TF_CHANNEL.topic, fox::TF_CHANNEL.schema_name),
-            fox(fox::ALIGNMENT_CHANNEL.topic, fox::ALIGNMENT_CHANNEL.schema_name),
+            fox(
+                fox::ALIGNMENT_CHANNEL.topic,
+                fox::ALIGNMENT_CHANNEL.schema_name,
+            ),
             fox(crate::viz::LANDMARKS_TOPIC, scene),
             fox(crate::viz::DETECTIONS_TOPIC, scene),
         ]
     };
-    let message_encoding = if family == Family::Ros2 { r::MESSAGE_ENCODING } else { family.message_encoding() };
+    let message_encoding = if family == Family::Ros2 {
+        r::MESSAGE_ENCODING
+    } else {
+        family.message_encoding()
+    };
     let mut schema_ids: HashMap<&str, u16> = HashMap::new();
     let mut ids = [0u16; 5];
     for (k, (topic, schema, encoding, data, metadata)) in specs.iter().enumerate() {
@@ -982,5 +1249,13 @@ fn create_output_channels(sink: &mut Sink, family: Family, tf_channel: Option<u1
         ids[k] = sink.add_channel(schema_id, topic, message_encoding, metadata)?;
     }
     let [pose, tf, alignment, landmarks, detections] = ids;
-    Ok(OutputChannels { family, pose, tf, alignment, landmarks, detections, sequence: 0 })
+    Ok(OutputChannels {
+        family,
+        pose,
+        tf,
+        alignment,
+        landmarks,
+        detections,
+        sequence: 0,
+    })
 }

@@ -28,7 +28,11 @@ impl Progress {
         bar.set_style(ProgressStyle::with_template(template).expect("a valid template"));
         let now = Instant::now();
         // the first update draws at once
-        Progress { bar, started: now, last: now.checked_sub(TICK).unwrap_or(now) }
+        Progress {
+            bar,
+            started: now,
+            last: now.checked_sub(TICK).unwrap_or(now),
+        }
     }
 
     /// Notes that `bytes` of the input were read and `scans` scans seen.
@@ -40,7 +44,8 @@ impl Progress {
         self.last = now;
         let secs = now.duration_since(self.started).as_secs_f64().max(1e-3);
         self.bar.set_position(bytes);
-        self.bar.set_message(format!("{scans} scans, {:.0} scans/s", scans as f64 / secs));
+        self.bar
+            .set_message(format!("{scans} scans, {:.0} scans/s", scans as f64 / secs));
     }
 
     pub fn finish(&self) {

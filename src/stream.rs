@@ -24,7 +24,12 @@ struct Finalizer<T> {
 
 impl<T> Default for Finalizer<T> {
     fn default() -> Self {
-        Finalizer { waiting: BTreeMap::new(), seq: 0, final_until: None, late: 0 }
+        Finalizer {
+            waiting: BTreeMap::new(),
+            seq: 0,
+            final_until: None,
+            late: 0,
+        }
     }
 }
 
@@ -184,15 +189,21 @@ impl Stream {
         fn first<T>(f: &Finalizer<T>) -> Option<u64> {
             f.waiting.keys().next().map(|k| k.0)
         }
-        [first(&self.odometry), first(&self.tf_odometry), first(&self.wheels)]
-            .into_iter()
-            .flatten()
-            .min()
+        [
+            first(&self.odometry),
+            first(&self.tf_odometry),
+            first(&self.wheels),
+        ]
+        .into_iter()
+        .flatten()
+        .min()
     }
 
     /// Moves final samples into the track.
     fn finalize(&mut self, horizon: u64) {
-        let ripe = |stamp: u64| horizon == u64::MAX || self.horizon_log_time >= stamp.saturating_add(self.params.window);
+        let ripe = |stamp: u64| {
+            horizon == u64::MAX || self.horizon_log_time >= stamp.saturating_add(self.params.window)
+        };
         if self.source.is_none() && self.first_waiting().is_some_and(ripe) {
             self.source = if !self.odometry.is_empty() {
                 Some(OdomSource::Poses)
@@ -209,7 +220,10 @@ impl Stream {
                     _ => &mut self.tf_odometry,
                 };
                 for (stamp, odom_from_child) in samples.finalize(horizon) {
-                    self.track.push_back(OdomSample { stamp, odom_from_child });
+                    self.track.push_back(OdomSample {
+                        stamp,
+                        odom_from_child,
+                    });
                     self.track_until = Some(stamp);
                 }
                 // the other sources are not used: do not keep their samples
@@ -226,7 +240,10 @@ impl Stream {
                         self.odom_from_wheels *= self.params.robot.increment(l - pl, r - pr);
                     }
                     self.last_wheel = Some((stamp, l, r));
-                    self.track.push_back(OdomSample { stamp, odom_from_child: self.odom_from_wheels });
+                    self.track.push_back(OdomSample {
+                        stamp,
+                        odom_from_child: self.odom_from_wheels,
+                    });
                     self.track_until = Some(stamp);
                 }
                 self.odometry = Finalizer::default();
@@ -234,13 +251,19 @@ impl Stream {
             }
             None => {}
         }
-        self.truth_track.extend(self.truth.finalize(horizon).into_iter().map(|(_, t)| t));
-        self.late_samples = self.odometry.late + self.tf_odometry.late + self.wheels.late + self.truth.late;
+        self.truth_track
+            .extend(self.truth.finalize(horizon).into_iter().map(|(_, t)| t));
+        self.late_samples =
+            self.odometry.late + self.tf_odometry.late + self.wheels.late + self.truth.late;
     }
 
     /// Releases, in stamp order, every scan nothing still to come can change; with `end`, all.
     pub fn release(&mut self, end: bool) -> Vec<Ready> {
-        let horizon = if end { u64::MAX } else { self.horizon_log_time.saturating_sub(self.params.window) };
+        let horizon = if end {
+            u64::MAX
+        } else {
+            self.horizon_log_time.saturating_sub(self.params.window)
+        };
         self.finalize(horizon);
         if self.anchors.is_none() && !self.scans.is_empty() {
             let track = OdomTrack::new(self.track.iter().copied().collect());
@@ -256,7 +279,10 @@ impl Stream {
             }
             let (_, observation) = self.scans.pop_first().expect("a first scan");
             let odom_from_child = self.lookup(stamp);
-            out.push(Ready { observation, odom_from_child });
+            out.push(Ready {
+                observation,
+                odom_from_child,
+            });
         }
         out
     }
@@ -297,15 +323,30 @@ mod tests {
     const MS: u64 = 1_000_000;
 
     fn stream() -> Stream {
-        Stream::new(StreamParams { window: 100 * MS, max_gap: 500 * MS, robot: DiffDrive::LECTURE })
+        Stream::new(StreamParams {
+            window: 100 * MS,
+            max_gap: 500 * MS,
+            robot: DiffDrive::LECTURE,
+        })
     }
 
     fn obs(ordinal: usize, stamp: u64) -> Observation {
-        Observation { ordinal, log_time: stamp, publish_time: stamp, stamp, frame_id: "laser".into(), frame_from_laser: Pose2::identity(), cylinders: vec![] }
+        Observation {
+            ordinal,
+            log_time: stamp,
+            publish_time: stamp,
+            stamp,
+            frame_id: "laser".into(),
+            frame_from_laser: Pose2::identity(),
+            cylinders: vec![],
+        }
     }
 
     fn odom(stamp: u64, x: f64) -> OdomSample {
-        OdomSample { stamp, odom_from_child: pose(x, 0.0, 0.0) }
+        OdomSample {
+            stamp,
+            odom_from_child: pose(x, 0.0, 0.0),
+        }
     }
 
     #[test]
@@ -314,7 +355,10 @@ mod tests {
         s.push_odometry(odom(0, 0.0));
         s.push_scan(obs(0, 50 * MS));
         s.advance(200 * MS);
-        assert!(s.release(false).is_empty(), "no odometry after the scan yet");
+        assert!(
+            s.release(false).is_empty(),
+            "no odometry after the scan yet"
+        );
         s.push_odometry(odom(100 * MS, 1.0));
         s.advance(210 * MS);
         let r = s.release(false);
@@ -331,7 +375,10 @@ mod tests {
         s.push_scan(obs(0, 20 * MS));
         s.advance(300 * MS);
         let r = s.release(false);
-        assert_eq!(r.iter().map(|r| r.observation.ordinal).collect::<Vec<_>>(), vec![0, 1]);
+        assert_eq!(
+            r.iter().map(|r| r.observation.ordinal).collect::<Vec<_>>(),
+            vec![0, 1]
+        );
         assert!((r[0].odom_from_child.unwrap().translation.x - 0.2).abs() < 1e-12);
         // a sample older than what is final is too late
         s.push_odometry(odom(10 * MS, 9.0));
@@ -357,11 +404,19 @@ mod tests {
     #[test]
     fn odometry_poses_beat_tf_and_wheels_even_when_they_come_later() {
         let mut s = stream();
-        s.push_wheels(WheelSample { stamp: 0, left: 0.0, right: 0.0 });
+        s.push_wheels(WheelSample {
+            stamp: 0,
+            left: 0.0,
+            right: 0.0,
+        });
         s.push_tf_odometry(odom(0, 5.0));
         s.advance(50 * MS);
         assert!(s.release(false).is_empty());
-        assert_eq!(s.odom_source(), None, "not decided before a sample is final");
+        assert_eq!(
+            s.odom_source(),
+            None,
+            "not decided before a sample is final"
+        );
         s.push_odometry(odom(10 * MS, 1.0));
         s.push_odometry(odom(200 * MS, 1.0));
         s.push_tf_odometry(odom(200 * MS, 5.0));
@@ -375,7 +430,11 @@ mod tests {
     #[test]
     fn tf_odometry_beats_wheels() {
         let mut s = stream();
-        s.push_wheels(WheelSample { stamp: 0, left: 0.0, right: 0.0 });
+        s.push_wheels(WheelSample {
+            stamp: 0,
+            left: 0.0,
+            right: 0.0,
+        });
         s.push_tf_odometry(odom(0, 2.0));
         s.push_tf_odometry(odom(100 * MS, 4.0));
         s.push_scan(obs(0, 50 * MS));
@@ -387,7 +446,11 @@ mod tests {
     #[test]
     fn wheels_are_integrated_in_stamp_order() {
         let mut s = stream();
-        let w = |stamp, a| WheelSample { stamp, left: a, right: a };
+        let w = |stamp, a| WheelSample {
+            stamp,
+            left: a,
+            right: a,
+        };
         s.push_wheels(w(0, 0.0));
         s.push_wheels(w(100 * MS, 10.0));
         s.push_scan(obs(0, 100 * MS));

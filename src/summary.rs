@@ -156,7 +156,8 @@ impl Summary {
         if a.transform.is_ok() {
             self.scans_corrected += 1;
             // running mean
-            self.mean_residual += (a.residual_rms - self.mean_residual) / self.scans_corrected as f64;
+            self.mean_residual +=
+                (a.residual_rms - self.mean_residual) / self.scans_corrected as f64;
         } else {
             self.scans_uncorrected += 1;
         }
@@ -169,11 +170,19 @@ impl Summary {
     /// The error of the corrected and the odometry-only positions against the ground truth,
     /// matched by stamp: exact when a truth sample has the stamp, else interpolated between the
     /// two around it when they are at most `max_gap_ns` apart.
-    pub fn add_truth_errors(&mut self, positions: &[TrackedPosition], truth: &[TruthSample], max_gap_ns: u64) {
+    pub fn add_truth_errors(
+        &mut self,
+        positions: &[TrackedPosition],
+        truth: &[TruthSample],
+        max_gap_ns: u64,
+    ) {
         let truth_track = OdomTrack::new(
             truth
                 .iter()
-                .map(|t| OdomSample { stamp: t.stamp, odom_from_child: crate::geometry::pose(t.position.x, t.position.y, 0.0) })
+                .map(|t| OdomSample {
+                    stamp: t.stamp,
+                    odom_from_child: crate::geometry::pose(t.position.x, t.position.y, 0.0),
+                })
                 .collect(),
         );
         let (mut err_corr, mut err_odom) = (Vec::new(), Vec::new());

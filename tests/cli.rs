@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn posefix(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_posefix")).args(args).output().expect("run posefix")
+    Command::new(env!("CARGO_BIN_EXE_posefix"))
+        .args(args)
+        .output()
+        .expect("run posefix")
 }
 
 fn stderr(o: &Output) -> String {
@@ -34,7 +37,11 @@ fn summary_json(path: &Path) -> serde_json::Value {
 #[test]
 fn corrects_a_synthetic_log_and_exits_0() {
     let dir = scratch("ok");
-    let (input, output, summary) = (dir.join("in.mcap"), dir.join("out.mcap"), dir.join("s.json"));
+    let (input, output, summary) = (
+        dir.join("in.mcap"),
+        dir.join("out.mcap"),
+        dir.join("s.json"),
+    );
     synth::write_log(&input, 20);
     let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", s(&summary)]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
@@ -44,9 +51,15 @@ fn corrects_a_synthetic_log_and_exits_0() {
     // the odometry is 5 % short (up to 9.5 cm at the end); the correction removes most of it
     let corrected = j["error_corrected"]["max"].as_f64().unwrap();
     let odometry = j["error_odometry"]["max"].as_f64().unwrap();
-    assert!(odometry > 0.09 && corrected < 0.03, "corrected {corrected} odometry {odometry}");
+    assert!(
+        odometry > 0.09 && corrected < 0.03,
+        "corrected {corrected} odometry {odometry}"
+    );
     // no temporary file is left next to the output
-    let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names.len(), 3, "{names:?}");
 }
 
@@ -73,7 +86,10 @@ fn missing_and_non_mcap_inputs_exit_1_naming_the_file() {
     let o = posefix(&["run", s(&text), "-o", s(&out)]);
     assert_eq!(o.status.code(), Some(1));
     let e = stderr(&o);
-    assert!(e.contains("not an MCAP file") && e.contains("68 65 6C 6C 6F"), "{e}");
+    assert!(
+        e.contains("not an MCAP file") && e.contains("68 65 6C 6C 6F"),
+        "{e}"
+    );
     assert!(!out.exists());
 }
 
@@ -102,7 +118,10 @@ fn a_bad_config_names_line_and_column_and_writes_nothing() {
     let o = posefix(&["run", s(&input), "-o", s(&output), "--config", s(&cfg)]);
     assert_eq!(o.status.code(), Some(1));
     let e = stderr(&o);
-    assert!(e.contains("posefix.toml:2:1") && e.contains("depth_jmp"), "{e}");
+    assert!(
+        e.contains("posefix.toml:2:1") && e.contains("depth_jmp"),
+        "{e}"
+    );
     assert!(!output.exists());
 
     std::fs::write(&cfg, "max_pair_distance = -1.0\n").unwrap();
@@ -114,16 +133,38 @@ fn a_bad_config_names_line_and_column_and_writes_nothing() {
 #[test]
 fn flags_override_the_config_file() {
     let dir = scratch("override");
-    let (input, output, summary) = (dir.join("in.mcap"), dir.join("out.mcap"), dir.join("s.json"));
+    let (input, output, summary) = (
+        dir.join("in.mcap"),
+        dir.join("out.mcap"),
+        dir.join("s.json"),
+    );
     synth::write_log(&input, 5);
     let cfg = dir.join("posefix.toml");
     // pairing radius too small for anything to pair
     std::fs::write(&cfg, "max_pair_distance = 0.000001\n").unwrap();
-    let o = posefix(&["run", s(&input), "-o", s(&output), "--config", s(&cfg), "--summary", s(&summary)]);
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--config",
+        s(&cfg),
+        "--summary",
+        s(&summary),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_eq!(summary_json(&summary)["scans_corrected"], 0);
     let o = posefix(&[
-        "run", s(&input), "-o", s(&output), "--config", s(&cfg), "--max-pair-distance", "0.4", "--summary", s(&summary),
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--config",
+        s(&cfg),
+        "--max-pair-distance",
+        "0.4",
+        "--summary",
+        s(&summary),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_eq!(summary_json(&summary)["scans_corrected"], 5);
@@ -138,7 +179,12 @@ fn no_landmark_map_is_a_clear_error() {
     let bytes = std::fs::read(&input).unwrap();
     let stripped = dir.join("stripped.mcap");
     {
-        let mut w = mcap::WriteOptions::new().profile("ros2").create(std::io::BufWriter::new(std::fs::File::create(&stripped).unwrap())).unwrap();
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .create(std::io::BufWriter::new(
+                std::fs::File::create(&stripped).unwrap(),
+            ))
+            .unwrap();
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             w.write(&m.unwrap()).unwrap();
         }
@@ -146,7 +192,11 @@ fn no_landmark_map_is_a_clear_error() {
     }
     let o = posefix(&["run", s(&stripped), "-o", s(&output)]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("no landmark map") && stderr(&o).contains("--landmarks"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no landmark map") && stderr(&o).contains("--landmarks"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!output.exists());
 }
 
@@ -169,14 +219,27 @@ fn refuses_to_overwrite_its_input() {
 #[test]
 fn scans_without_odometry_are_skipped_and_counted() {
     let dir = scratch("no-odom");
-    let (input, output, summary) = (dir.join("in.mcap"), dir.join("out.mcap"), dir.join("s.json"));
+    let (input, output, summary) = (
+        dir.join("in.mcap"),
+        dir.join("out.mcap"),
+        dir.join("s.json"),
+    );
     synth::write_log(&input, 4);
     // an explicit odometry topic that carries nothing we can use
     let o = posefix(&["run", s(&input), "-o", s(&output), "--odom-topic", "/nope"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/nope"), "{}", stderr(&o));
     // joint names that are not in the messages: every joint state is a bad record, every scan skipped
-    let o = posefix(&["run", s(&input), "-o", s(&output), "--left-joint", "l", "--summary", s(&summary)]);
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--left-joint",
+        "l",
+        "--summary",
+        s(&summary),
+    ]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let j = summary_json(&summary);
     assert_eq!(j["skipped"]["bad_odometry"], 4, "{j}");
@@ -208,11 +271,23 @@ fn only_new_writes_a_side_file_with_just_the_new_channels() {
     let o = posefix(&["run", s(&input), "-o", s(&output), "--only-new", "-q"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let bytes = std::fs::read(&output).unwrap();
-    let mut topics: Vec<String> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap().channel.topic.clone()).collect();
+    let mut topics: Vec<String> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap().channel.topic.clone())
+        .collect();
     topics.dedup();
     topics.sort();
     topics.dedup();
-    assert_eq!(topics, ["/posefix/alignment", "/posefix/detections", "/posefix/landmarks", "/posefix/pose", "/tf"]);
+    assert_eq!(
+        topics,
+        [
+            "/posefix/alignment",
+            "/posefix/detections",
+            "/posefix/landmarks",
+            "/posefix/pose",
+            "/tf"
+        ]
+    );
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     // pose, tf, alignment and detections per scan, the landmark map once
     assert_eq!(summary.stats.unwrap().message_count, 4 * 6 + 1);
@@ -232,8 +307,16 @@ fn a_progress_bar_only_on_a_terminal() {
         return;
     }
     let run = |extra: &str| {
-        let cmd = format!("{} run {} -o {} {extra}", env!("CARGO_BIN_EXE_posefix"), s(&input), s(&output));
-        let o = Command::new("script").args(["-qec", &cmd, "/dev/null"]).output().unwrap();
+        let cmd = format!(
+            "{} run {} -o {} {extra}",
+            env!("CARGO_BIN_EXE_posefix"),
+            s(&input),
+            s(&output)
+        );
+        let o = Command::new("script")
+            .args(["-qec", &cmd, "/dev/null"])
+            .output()
+            .unwrap();
         String::from_utf8_lossy(&o.stdout).into_owned()
     };
     assert!(run("").contains("scans/s"));

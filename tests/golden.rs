@@ -13,7 +13,9 @@ use std::process::Command;
 const SIMULATE: [&str; 4] = ["--scans", "300", "--seed", "7"];
 
 fn testdata(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("testdata")
+        .join(name)
 }
 
 fn update() -> bool {
@@ -21,8 +23,15 @@ fn update() -> bool {
 }
 
 fn posefix(args: &[&str]) -> std::process::Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_posefix")).args(args).output().unwrap();
-    assert!(matches!(o.status.code(), Some(0 | 3)), "posefix {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(env!("CARGO_BIN_EXE_posefix"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        matches!(o.status.code(), Some(0 | 3)),
+        "posefix {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     o
 }
 
@@ -40,7 +49,12 @@ fn messages(path: &Path) -> Vec<(String, u64, u32, Vec<u8>)> {
         .unwrap()
         .map(|m| {
             let m = m.unwrap();
-            (m.channel.topic.clone(), m.log_time, m.sequence, m.data.into_owned())
+            (
+                m.channel.topic.clone(),
+                m.log_time,
+                m.sequence,
+                m.data.into_owned(),
+            )
         })
         .collect()
 }
@@ -109,8 +123,12 @@ fn check_golden(name: &str, actual: &str) {
         eprintln!("rewrote {}", path.display());
         return;
     }
-    let expected = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (make it with UPDATE_GOLDEN=1 cargo test --test golden)", path.display()));
+    let expected = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e} (make it with UPDATE_GOLDEN=1 cargo test --test golden)",
+            path.display()
+        )
+    });
     if expected != actual {
         let diff: Vec<String> = expected
             .lines()
@@ -154,7 +172,11 @@ fn sample() -> String {
 #[test]
 fn the_sample_log_is_what_simulate_makes() {
     // same records (the bytes may legitimately change with a compressor version)
-    assert_eq!(messages(fresh_sample()), messages(&testdata("sample.mcap")), "testdata/sample.mcap is stale: UPDATE_GOLDEN=1");
+    assert_eq!(
+        messages(fresh_sample()),
+        messages(&testdata("sample.mcap")),
+        "testdata/sample.mcap is stale: UPDATE_GOLDEN=1"
+    );
 }
 
 #[test]
@@ -169,7 +191,15 @@ fn track_mode_output_matches_its_golden() {
 fn estimate_mode_output_matches_its_golden() {
     let dir = scratch("estimate");
     let out = dir.join("out.mcap");
-    posefix(&["run", &sample(), "-o", out.to_str().unwrap(), "--mode", "estimate", "-q"]);
+    posefix(&[
+        "run",
+        &sample(),
+        "-o",
+        out.to_str().unwrap(),
+        "--mode",
+        "estimate",
+        "-q",
+    ]);
     check_golden("sample.estimate.golden.txt", &golden_text(&out));
 }
 
@@ -179,6 +209,9 @@ fn every_input_message_is_in_the_output_unchanged() {
     let out = dir.join("out.mcap");
     posefix(&["run", &sample(), "-o", out.to_str().unwrap(), "-q"]);
     let input = messages(Path::new(&sample()));
-    let output: Vec<_> = messages(&out).into_iter().filter(|m| !m.0.starts_with("/posefix") && m.0 != "/tf").collect();
+    let output: Vec<_> = messages(&out)
+        .into_iter()
+        .filter(|m| !m.0.starts_with("/posefix") && m.0 != "/tf")
+        .collect();
     assert_eq!(input, output);
 }

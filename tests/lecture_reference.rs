@@ -34,7 +34,10 @@ fn figures_match_readme() {
     eprintln!("estimate (rigid, not fed back): corrected mean {em:.3} mm, max {ex:.3} mm");
     eprintln!("track: scans with a transform {with_t}/278, detections total {dets}");
     eprintln!("track: pairs histogram {:?}", pairs_histogram(&track));
-    eprintln!("estimate: scans with a transform {est_with_t}/278, pairs histogram {:?}", pairs_histogram(&est));
+    eprintln!(
+        "estimate: scans with a transform {est_with_t}/278, pairs histogram {:?}",
+        pairs_histogram(&est)
+    );
 
     // README (rounded): odometry ~543 mm mean; track ~82 mm mean, ~235 mm max.
     assert_eq!(om.round(), 543.0, "odometry mean {om}");
@@ -86,9 +89,11 @@ fn unit_pieces() {
     let left = [(0.0, 0.0), (1000.0, 0.0), (0.0, 500.0)];
     let right: Vec<_> = left.iter().map(|&p| apply_transform(t0, p)).collect();
     let t = estimate_transform(&left, &right, true).unwrap();
-    for (a, b) in [t0.0, t0.1, t0.2, t0.3, t0.4].iter().zip([t.0, t.1, t.2, t.3, t.4]) {
+    for (a, b) in [t0.0, t0.1, t0.2, t0.3, t0.4]
+        .iter()
+        .zip([t.0, t.1, t.2, t.3, t.4])
+    {
         assert!((a - b).abs() < 1e-9);
     }
     assert!(estimate_transform(&left[..1], &right[..1], true).is_none());
 }
-

@@ -84,7 +84,12 @@ fn foxglove_readers_read_every_family() {
     }
     let o = Command::new("node")
         .arg(node_dir().join("read_outputs.mjs"))
-        .args(["--expect", "/posefix/landmarks", "--expect", "/posefix/detections"])
+        .args([
+            "--expect",
+            "/posefix/landmarks",
+            "--expect",
+            "/posefix/detections",
+        ])
         .args(&outputs)
         .output()
         .unwrap();

@@ -37,14 +37,32 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
     let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
     synth::write_log(&input, 12);
     let o = Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args(["run", input.to_str().unwrap(), "-o", output.to_str().unwrap(), "-q"])
+        .args([
+            "run",
+            input.to_str().unwrap(),
+            "-o",
+            output.to_str().unwrap(),
+            "-q",
+        ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/read_ros2.py");
-    let py = Command::new("python3").args([script, output.to_str().unwrap()]).output().unwrap();
-    assert!(py.status.success(), "{}", String::from_utf8_lossy(&py.stderr));
+    let py = Command::new("python3")
+        .args([script, output.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
     let j: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
 
     let s = &j["summary"];
@@ -58,7 +76,14 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
     // input: 12 scans, 12 joint states, 12 truth points; output adds pose, tf, alignment and
     // detections per scan, and the landmark map once
     assert_eq!(s["message_count"], 36 + 4 * 12 + 1);
-    for topic in ["/scan", "/joint_states", "/ground_truth", "/posefix/pose", "/tf", "/posefix/alignment"] {
+    for topic in [
+        "/scan",
+        "/joint_states",
+        "/ground_truth",
+        "/posefix/pose",
+        "/tf",
+        "/posefix/alignment",
+    ] {
         assert_eq!(j["topics"][topic], 12, "{topic}");
     }
 
@@ -79,7 +104,12 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
         assert_eq!(theirs["x"].as_f64().unwrap(), ours.pose.pose.position.x);
         assert_eq!(theirs["y"].as_f64().unwrap(), ours.pose.pose.position.y);
         assert_eq!(theirs["qz"].as_f64().unwrap(), ours.pose.pose.orientation.z);
-        let cov: Vec<f64> = theirs["cov"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let cov: Vec<f64> = theirs["cov"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
         assert_eq!(cov, ours.pose.covariance.to_vec());
     }
     for (ours, theirs) in alignments.iter().zip(j["alignment"].as_array().unwrap()) {

@@ -451,7 +451,10 @@ fn a_damaged_chunk_is_skipped_and_counted_the_rest_kept() {
         "stderr does not name the chunk at byte {start}: {err}"
     );
     let lost = chunks[k].2.len();
-    assert!(err.contains(&format!("{lost} messages lost")), "stderr does not give the {lost} messages: {err}");
+    assert!(
+        err.contains(&format!("{lost} messages lost")),
+        "stderr does not give the {lost} messages: {err}"
+    );
     let j = summary_json(&summary);
     assert_eq!(skipped(&j, "bad_chunk"), 1, "{j}");
     let out_all = valid_output(&std::fs::read(&output).unwrap(), "output");

@@ -1,11 +1,11 @@
 //! `posefix run`: flags over config file over defaults, then the pipeline.
 
 use super::Outcome;
+use crate::batch;
 use crate::cli::RunArgs;
 use crate::config::RunConfig;
-use crate::batch;
-use std::io::IsTerminal;
 use anyhow::{bail, Context, Result};
+use std::io::IsTerminal;
 use std::path::Path;
 
 /// Applies the flags over the config file (or the defaults).
@@ -37,7 +37,14 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
     macro_rules! set_opt {
         ($($field:ident),*) => {$( if args.$field.is_some() { c.$field = args.$field.clone(); } )*};
     }
-    set_opt!(scan_topic, odom_topic, truth_topic, initial_pose, landmarks, output_family);
+    set_opt!(
+        scan_topic,
+        odom_topic,
+        truth_topic,
+        initial_pose,
+        landmarks,
+        output_family
+    );
     if args.similarity {
         c.similarity = true;
     }
@@ -128,5 +135,9 @@ fn run_many(args: RunArgs) -> Result<Outcome> {
 
 /// Prints a usage error the way clap does and exits with code 2.
 fn usage_error(message: &str) -> ! {
-    clap::Error::raw(clap::error::ErrorKind::ArgumentConflict, format!("{message}\n")).exit()
+    clap::Error::raw(
+        clap::error::ErrorKind::ArgumentConflict,
+        format!("{message}\n"),
+    )
+    .exit()
 }

@@ -6,7 +6,11 @@ use crate::simulate::{write_simulation, SimulateOptions};
 use anyhow::{Context, Result};
 
 pub fn simulate(args: SimulateArgs) -> Result<Outcome> {
-    let mut o = SimulateOptions { scans: args.scans, seed: args.seed, ..SimulateOptions::default() };
+    let mut o = SimulateOptions {
+        scans: args.scans,
+        seed: args.seed,
+        ..SimulateOptions::default()
+    };
     if let Some(v) = args.beams {
         o.beams = v;
     }

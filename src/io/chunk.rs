@@ -15,7 +15,10 @@ pub const MAX_UNCOMPRESSED: u64 = 1 << 30;
 /// Decompresses a chunk's records and checks their CRC.
 pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
     if header.uncompressed_size > MAX_UNCOMPRESSED {
-        bail!("chunk claims {} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}", header.uncompressed_size);
+        bail!(
+            "chunk claims {} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}",
+            header.uncompressed_size
+        );
     }
     let size = header.uncompressed_size as usize;
     let mut out = Vec::new();
@@ -40,12 +43,18 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
         other => bail!("chunk compression `{other}` is not supported (zstd, lz4 or none)"),
     }
     if out.len() != size {
-        bail!("chunk decompresses to {} bytes, its header says {size}", out.len());
+        bail!(
+            "chunk decompresses to {} bytes, its header says {size}",
+            out.len()
+        );
     }
     if header.uncompressed_crc != 0 {
         let crc = crc32fast::hash(&out);
         if crc != header.uncompressed_crc {
-            bail!("chunk CRC mismatch: expected {:08X}, found {crc:08X}", header.uncompressed_crc);
+            bail!(
+                "chunk CRC mismatch: expected {:08X}, found {crc:08X}",
+                header.uncompressed_crc
+            );
         }
     }
     Ok(out)
@@ -92,7 +101,9 @@ pub fn salvage(body: &[u8]) -> Vec<(u8, Vec<u8>)> {
             break;
         }
         let body = &content[pos + 9..pos + 9 + len as usize];
-        if matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) && super::source::parse_record(opcode, body).is_ok() {
+        if matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE)
+            && super::source::parse_record(opcode, body).is_ok()
+        {
             out.push((opcode, body.to_vec()));
         }
         pos += 9 + len as usize;
@@ -130,13 +141,23 @@ pub fn parse(content: &[u8]) -> Result<ChunkContent<'_>> {
         let len = u64::from_le_bytes(content[pos + 1..pos + 9].try_into().expect("8 bytes"));
         let body_start = pos + 9;
         if len > (content.len() - body_start) as u64 {
-            bail!("record at chunk byte {pos} claims {len} bytes, only {} left", content.len() - body_start);
+            bail!(
+                "record at chunk byte {pos} claims {len} bytes, only {} left",
+                content.len() - body_start
+            );
         }
         let body = &content[body_start..body_start + len as usize];
-        let record = super::source::parse_record(opcode, body)
-            .with_context(|| format!("record with opcode 0x{opcode:02x} at chunk byte {pos} does not parse"))?;
+        let record = super::source::parse_record(opcode, body).with_context(|| {
+            format!("record with opcode 0x{opcode:02x} at chunk byte {pos} does not parse")
+        })?;
         if let Record::Message { header, .. } = &record {
-            index.entry(header.channel_id).or_default().push(MessageIndexEntry { log_time: header.log_time, offset: pos as u64 });
+            index
+                .entry(header.channel_id)
+                .or_default()
+                .push(MessageIndexEntry {
+                    log_time: header.log_time,
+                    offset: pos as u64,
+                });
         } else if opcode == op::MESSAGE {
             unreachable!("a message opcode parses as a message");
         }

@@ -56,7 +56,9 @@ where
     T: for<'a> BinWrite<Args<'a> = ()>,
 {
     let mut buf = Vec::new();
-    value.write_le(&mut Cursor::new(&mut buf)).expect("writing to a Vec cannot fail");
+    value
+        .write_le(&mut Cursor::new(&mut buf))
+        .expect("writing to a Vec cannot fail");
     buf
 }
 
@@ -115,9 +117,19 @@ pub struct McapWriter<W: Write> {
 impl<W: Write> McapWriter<W> {
     /// Starts a file: magic and header.
     pub fn new(out: W, profile: &str, library: &str) -> Result<Self> {
-        let mut out = Counting { out, offset: 0, crc: crc32fast::Hasher::new() };
+        let mut out = Counting {
+            out,
+            offset: 0,
+            crc: crc32fast::Hasher::new(),
+        };
         out.write(MAGIC)?;
-        out.record(op::HEADER, &serialise(&Header { profile: profile.into(), library: library.into() }))?;
+        out.record(
+            op::HEADER,
+            &serialise(&Header {
+                profile: profile.into(),
+                library: library.into(),
+            }),
+        )?;
         Ok(McapWriter {
             out,
             schemas: BTreeMap::new(),
@@ -180,11 +192,17 @@ impl<W: Write> McapWriter<W> {
     pub fn schema(&mut self, schema: SchemaRecord) -> Result<()> {
         if self.schemas.contains_key(&schema.id) {
             if self.schemas[&schema.id] != schema {
-                bail!("schema id {} is used twice with different content", schema.id);
+                bail!(
+                    "schema id {} is used twice with different content",
+                    schema.id
+                );
             }
             return Ok(());
         }
-        self.out.record(op::SCHEMA, &schema_body(schema.id, &schema.name, &schema.encoding, &schema.data))?;
+        self.out.record(
+            op::SCHEMA,
+            &schema_body(schema.id, &schema.name, &schema.encoding, &schema.data),
+        )?;
         self.note_schema(schema);
         Ok(())
     }
@@ -193,7 +211,10 @@ impl<W: Write> McapWriter<W> {
     pub fn channel(&mut self, channel: Channel) -> Result<()> {
         if let Some(known) = self.channels.get(&channel.id) {
             if known != &channel {
-                bail!("channel id {} is used twice with different content", channel.id);
+                bail!(
+                    "channel id {} is used twice with different content",
+                    channel.id
+                );
             }
             return Ok(());
         }
@@ -211,12 +232,21 @@ impl<W: Write> McapWriter<W> {
             self.stats.message_end_time = self.stats.message_end_time.max(log_time);
         }
         self.stats.message_count += 1;
-        *self.stats.channel_message_counts.entry(channel_id).or_insert(0) += 1;
+        *self
+            .stats
+            .channel_message_counts
+            .entry(channel_id)
+            .or_insert(0) += 1;
     }
 
     /// Copies an input chunk record byte for byte (`body` is the record after opcode and
     /// length), followed by a message index built from its decompressed content.
-    pub fn copy_chunk(&mut self, header: &ChunkHeader, body: &[u8], index: &ChunkMessageIndex) -> Result<()> {
+    pub fn copy_chunk(
+        &mut self,
+        header: &ChunkHeader,
+        body: &[u8],
+        index: &ChunkMessageIndex,
+    ) -> Result<()> {
         for (&channel, entries) in index {
             for e in entries {
                 self.count_message(channel, e.log_time);
@@ -225,7 +255,12 @@ impl<W: Write> McapWriter<W> {
         self.write_chunk(header, body, index)
     }
 
-    fn write_chunk(&mut self, header: &ChunkHeader, body: &[u8], index: &ChunkMessageIndex) -> Result<()> {
+    fn write_chunk(
+        &mut self,
+        header: &ChunkHeader,
+        body: &[u8],
+        index: &ChunkMessageIndex,
+    ) -> Result<()> {
         let chunk_start = self.out.offset;
         self.out.record(op::CHUNK, body)?;
         let chunk_length = self.out.offset - chunk_start;
@@ -233,7 +268,8 @@ impl<W: Write> McapWriter<W> {
         let mut message_index_offsets = BTreeMap::new();
         for (&channel_id, entries) in index {
             message_index_offsets.insert(channel_id, self.out.offset);
-            self.out.record(op::MESSAGE_INDEX, &message_index_body(channel_id, entries))?;
+            self.out
+                .record(op::MESSAGE_INDEX, &message_index_body(channel_id, entries))?;
         }
         self.chunk_indexes.push(ChunkIndex {
             message_start_time: header.message_start_time,
@@ -263,10 +299,17 @@ impl<W: Write> McapWriter<W> {
             b.end = b.end.max(header.log_time);
         }
         let offset = b.records.len() as u64;
-        b.index.entry(header.channel_id).or_default().push(MessageIndexEntry { log_time: header.log_time, offset });
+        b.index
+            .entry(header.channel_id)
+            .or_default()
+            .push(MessageIndexEntry {
+                log_time: header.log_time,
+                offset,
+            });
         let head = serialise(header);
         b.records.push(op::MESSAGE);
-        b.records.extend_from_slice(&((head.len() + data.len()) as u64).to_le_bytes());
+        b.records
+            .extend_from_slice(&((head.len() + data.len()) as u64).to_le_bytes());
         b.records.extend_from_slice(&head);
         b.records.extend_from_slice(data);
         b.messages += 1;
@@ -299,7 +342,12 @@ impl<W: Write> McapWriter<W> {
 
     /// Copies a record that lives outside chunks (a loose message, an attachment, metadata, a
     /// private record) byte for byte, indexing it.
-    pub fn copy_record(&mut self, opcode: u8, body: &[u8], record: &mcap::records::Record<'_>) -> Result<()> {
+    pub fn copy_record(
+        &mut self,
+        opcode: u8,
+        body: &[u8],
+        record: &mcap::records::Record<'_>,
+    ) -> Result<()> {
         use mcap::records::Record;
         let start = self.out.offset;
         match record {
@@ -322,19 +370,24 @@ impl<W: Write> McapWriter<W> {
         let length = self.out.offset - start;
         match record {
             Record::Attachment { header, data, .. } => {
-                self.attachment_indexes.push(mcap::records::AttachmentIndex {
-                    offset: start,
-                    length,
-                    log_time: header.log_time,
-                    create_time: header.create_time,
-                    data_size: data.len() as u64,
-                    name: header.name.clone(),
-                    media_type: header.media_type.clone(),
-                });
+                self.attachment_indexes
+                    .push(mcap::records::AttachmentIndex {
+                        offset: start,
+                        length,
+                        log_time: header.log_time,
+                        create_time: header.create_time,
+                        data_size: data.len() as u64,
+                        name: header.name.clone(),
+                        media_type: header.media_type.clone(),
+                    });
                 self.stats.attachment_count += 1;
             }
             Record::Metadata(m) => {
-                self.metadata_indexes.push(mcap::records::MetadataIndex { offset: start, length, name: m.name.clone() });
+                self.metadata_indexes.push(mcap::records::MetadataIndex {
+                    offset: start,
+                    length,
+                    name: m.name.clone(),
+                });
                 self.stats.metadata_count += 1;
             }
             _ => {}
@@ -343,7 +396,14 @@ impl<W: Write> McapWriter<W> {
     }
 
     /// Writes an attachment of posefix's own.
-    pub fn attach(&mut self, log_time: u64, create_time: u64, name: &str, media_type: &str, data: &[u8]) -> Result<()> {
+    pub fn attach(
+        &mut self,
+        log_time: u64,
+        create_time: u64,
+        name: &str,
+        media_type: &str,
+        data: &[u8],
+    ) -> Result<()> {
         let mut body = Vec::with_capacity(40 + name.len() + media_type.len() + data.len());
         body.extend_from_slice(&log_time.to_le_bytes());
         body.extend_from_slice(&create_time.to_le_bytes());
@@ -363,31 +423,57 @@ impl<W: Write> McapWriter<W> {
     pub fn finish(mut self) -> Result<(W, Statistics)> {
         self.flush_own_chunk()?;
         let data_section_crc = self.out.crc.clone().finalize();
-        self.out.record(op::DATA_END, &serialise(&DataEnd { data_section_crc }))?;
+        self.out
+            .record(op::DATA_END, &serialise(&DataEnd { data_section_crc }))?;
 
         // the summary has its own CRC, over everything from its start through the footer's
         // offsets
         self.out.crc = crc32fast::Hasher::new();
         let summary_start = self.out.offset;
         let mut offsets = Vec::new();
-        let mut group = |out: &mut Counting<W>, opcode: u8, bodies: Vec<Vec<u8>>| -> std::io::Result<()> {
-            if bodies.is_empty() {
-                return Ok(());
-            }
-            let start = out.offset;
-            for b in bodies {
-                out.record(opcode, &b)?;
-            }
-            offsets.push(SummaryOffset { group_opcode: opcode, group_start: start, group_length: out.offset - start });
-            Ok(())
-        };
-        let schemas = self.schemas.values().map(|s| schema_body(s.id, &s.name, &s.encoding, &s.data)).collect();
+        let mut group =
+            |out: &mut Counting<W>, opcode: u8, bodies: Vec<Vec<u8>>| -> std::io::Result<()> {
+                if bodies.is_empty() {
+                    return Ok(());
+                }
+                let start = out.offset;
+                for b in bodies {
+                    out.record(opcode, &b)?;
+                }
+                offsets.push(SummaryOffset {
+                    group_opcode: opcode,
+                    group_start: start,
+                    group_length: out.offset - start,
+                });
+                Ok(())
+            };
+        let schemas = self
+            .schemas
+            .values()
+            .map(|s| schema_body(s.id, &s.name, &s.encoding, &s.data))
+            .collect();
         group(&mut self.out, op::SCHEMA, schemas)?;
-        group(&mut self.out, op::CHANNEL, self.channels.values().map(serialise).collect())?;
+        group(
+            &mut self.out,
+            op::CHANNEL,
+            self.channels.values().map(serialise).collect(),
+        )?;
         group(&mut self.out, op::STATISTICS, vec![serialise(&self.stats)])?;
-        group(&mut self.out, op::CHUNK_INDEX, self.chunk_indexes.iter().map(serialise).collect())?;
-        group(&mut self.out, op::ATTACHMENT_INDEX, self.attachment_indexes.iter().map(serialise).collect())?;
-        group(&mut self.out, op::METADATA_INDEX, self.metadata_indexes.iter().map(serialise).collect())?;
+        group(
+            &mut self.out,
+            op::CHUNK_INDEX,
+            self.chunk_indexes.iter().map(serialise).collect(),
+        )?;
+        group(
+            &mut self.out,
+            op::ATTACHMENT_INDEX,
+            self.attachment_indexes.iter().map(serialise).collect(),
+        )?;
+        group(
+            &mut self.out,
+            op::METADATA_INDEX,
+            self.metadata_indexes.iter().map(serialise).collect(),
+        )?;
         let summary_offset_start = self.out.offset;
         for o in &offsets {
             self.out.record(op::SUMMARY_OFFSET, &serialise(o))?;
@@ -410,7 +496,13 @@ mod tests {
     use std::borrow::Cow;
 
     fn channel(id: u16, schema_id: u16, topic: &str) -> Channel {
-        Channel { id, schema_id, topic: topic.into(), message_encoding: "cdr".into(), metadata: BTreeMap::new() }
+        Channel {
+            id,
+            schema_id,
+            topic: topic.into(),
+            message_encoding: "cdr".into(),
+            metadata: BTreeMap::new(),
+        }
     }
 
     /// Writes a file with the crate's own writer, copies its chunks through ours, and reads the
@@ -427,8 +519,14 @@ mod tests {
             let s = w.add_schema("pkg/msg/T", "ros2msg", b"int32 a").unwrap();
             let c = w.add_channel(s, "/a", "cdr", &BTreeMap::new()).unwrap();
             for i in 0..20u32 {
-                let h = MessageHeader { channel_id: c, sequence: i, log_time: 100 + u64::from(i), publish_time: 7 };
-                w.write_to_known_channel(&h, &i.to_le_bytes().repeat(8)).unwrap();
+                let h = MessageHeader {
+                    channel_id: c,
+                    sequence: i,
+                    log_time: 100 + u64::from(i),
+                    publish_time: 7,
+                };
+                w.write_to_known_channel(&h, &i.to_le_bytes().repeat(8))
+                    .unwrap();
             }
             w.finish().unwrap();
         }
@@ -474,7 +572,8 @@ mod tests {
                             }
                             out.copy_chunk(&header, &body, &parsed.index).unwrap();
                         }
-                        other @ (mcap::records::Record::Attachment { .. } | mcap::records::Record::Metadata(_)) => {
+                        other @ (mcap::records::Record::Attachment { .. }
+                        | mcap::records::Record::Metadata(_)) => {
                             out.copy_record(opcode, &body, &other).unwrap();
                         }
                         _ => {}
@@ -482,30 +581,64 @@ mod tests {
                 }
             }
         }
-        out.schema(SchemaRecord { id: 2, name: "posefix/T".into(), encoding: "ros2msg".into(), data: b"uint8 b".to_vec() })
-            .unwrap();
+        out.schema(SchemaRecord {
+            id: 2,
+            name: "posefix/T".into(),
+            encoding: "ros2msg".into(),
+            data: b"uint8 b".to_vec(),
+        })
+        .unwrap();
         out.channel(channel(9, 2, "/posefix/b")).unwrap();
         for i in 0..3u64 {
-            let h = MessageHeader { channel_id: 9, sequence: i as u32, log_time: 200 + i, publish_time: 200 + i };
+            let h = MessageHeader {
+                channel_id: 9,
+                sequence: i as u32,
+                log_time: 200 + i,
+                publish_time: 200 + i,
+            };
             out.message(&h, &[i as u8]).unwrap();
         }
-        out.attach(5, 6, "x.json", "application/json", b"{}").unwrap();
+        out.attach(5, 6, "x.json", "application/json", b"{}")
+            .unwrap();
         let (bytes, stats) = out.finish().unwrap();
         assert_eq!(stats.message_count, 23);
 
-        let messages: Vec<_> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).collect();
+        let messages: Vec<_> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .collect();
         assert_eq!(messages.len(), 23);
-        assert_eq!(messages[5].data, Cow::<[u8]>::Owned(5u32.to_le_bytes().repeat(8)));
+        assert_eq!(
+            messages[5].data,
+            Cow::<[u8]>::Owned(5u32.to_le_bytes().repeat(8))
+        );
         assert_eq!(messages[22].channel.topic, "/posefix/b");
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
         let st = summary.stats.clone().unwrap();
-        assert_eq!((st.message_count, st.channel_count, st.schema_count, st.attachment_count), (23, 2, 2, 1));
+        assert_eq!(
+            (
+                st.message_count,
+                st.channel_count,
+                st.schema_count,
+                st.attachment_count
+            ),
+            (23, 2, 2, 1)
+        );
         assert_eq!(st.channel_message_counts[&9], 3);
         assert!(summary.chunk_indexes.len() > 2);
         // the indexed reader finds every message through the chunk and message indexes
         let mut n = 0;
-        for ci in summary.chunk_indexes.iter().filter(|c| !c.message_index_offsets.is_empty()) {
-            n += summary.read_message_indexes(&bytes, ci).unwrap().values().map(Vec::len).sum::<usize>();
+        for ci in summary
+            .chunk_indexes
+            .iter()
+            .filter(|c| !c.message_index_offsets.is_empty())
+        {
+            n += summary
+                .read_message_indexes(&bytes, ci)
+                .unwrap()
+                .values()
+                .map(Vec::len)
+                .sum::<usize>();
         }
         assert_eq!(n, 23);
         assert_eq!(summary.attachment_indexes[0].name, "x.json");

@@ -41,22 +41,42 @@ impl Sink {
     pub fn create(dest: &Path, profile: &str) -> Result<Sink> {
         let (out, target): (Box<dyn Write + Send>, Target) = if dest == Path::new("-") {
             if std::io::stdout().is_terminal() {
-                bail!("refusing to write binary MCAP to a terminal: redirect stdout or give -o FILE");
+                bail!(
+                    "refusing to write binary MCAP to a terminal: redirect stdout or give -o FILE"
+                );
             }
-            (Box::new(BufWriter::with_capacity(1 << 20, std::io::stdout())), Target::Stdout)
+            (
+                Box::new(BufWriter::with_capacity(1 << 20, std::io::stdout())),
+                Target::Stdout,
+            )
         } else {
             let dir = match dest.parent() {
                 Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
                 _ => PathBuf::from("."),
             };
-            let name = dest.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+            let name = dest
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "out".into());
             let tmp = dir.join(format!(".{name}.posefix-{}.tmp", std::process::id()));
-            let file = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-            (Box::new(BufWriter::with_capacity(1 << 20, file)), Target::File { tmp, dest: dest.to_path_buf() })
+            let file =
+                File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+            (
+                Box::new(BufWriter::with_capacity(1 << 20, file)),
+                Target::File {
+                    tmp,
+                    dest: dest.to_path_buf(),
+                },
+            )
         };
         let library = concat!("posefix ", env!("CARGO_PKG_VERSION"));
         // from here on, dropping the sink removes the temporary file
-        let mut sink = Sink { writer: None, target, reserved_schema_id: 0, reserved_channel_id: 0 };
+        let mut sink = Sink {
+            writer: None,
+            target,
+            reserved_schema_id: 0,
+            reserved_channel_id: 0,
+        };
         sink.writer = Some(McapWriter::new(out, profile, library)?);
         Ok(sink)
     }
@@ -91,7 +111,12 @@ impl Sink {
     }
 
     /// Copies an input chunk record as it is, with a message index.
-    pub fn copy_chunk(&mut self, header: &ChunkHeader, body: &[u8], index: &ChunkMessageIndex) -> Result<()> {
+    pub fn copy_chunk(
+        &mut self,
+        header: &ChunkHeader,
+        body: &[u8],
+        index: &ChunkMessageIndex,
+    ) -> Result<()> {
         self.w().copy_chunk(header, body, index)
     }
 
@@ -104,7 +129,9 @@ impl Sink {
             | Record::Message { .. }
             | Record::Attachment { .. }
             | Record::Metadata(_) => self.w().copy_record(opcode, body, record),
-            Record::Unknown { opcode, .. } if *opcode >= 0x80 => self.w().copy_record(*opcode, body, record),
+            Record::Unknown { opcode, .. } if *opcode >= 0x80 => {
+                self.w().copy_record(*opcode, body, record)
+            }
             _ => Ok(()),
         }
     }
@@ -112,8 +139,15 @@ impl Sink {
     /// Adds a schema of posefix's own, with an id after every input schema.
     pub fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16> {
         let base = self.reserved_schema_id.max(self.w().max_schema_id());
-        let id = base.checked_add(1).context("the input uses every schema id")?;
-        self.w().schema(SchemaRecord { id, name: name.into(), encoding: encoding.into(), data: data.to_vec() })?;
+        let id = base
+            .checked_add(1)
+            .context("the input uses every schema id")?;
+        self.w().schema(SchemaRecord {
+            id,
+            name: name.into(),
+            encoding: encoding.into(),
+            data: data.to_vec(),
+        })?;
         Ok(id)
     }
 
@@ -126,7 +160,9 @@ impl Sink {
         metadata: &BTreeMap<String, String>,
     ) -> Result<u16> {
         let base = self.reserved_channel_id.max(self.w().max_channel_id());
-        let id = base.checked_add(1).context("the input uses every channel id")?;
+        let id = base
+            .checked_add(1)
+            .context("the input uses every channel id")?;
         self.w().channel(Channel {
             id,
             schema_id,
@@ -148,7 +184,8 @@ impl Sink {
     }
 
     pub fn attach(&mut self, a: &Attachment<'_>) -> Result<()> {
-        self.w().attach(a.log_time, a.create_time, &a.name, &a.media_type, &a.data)
+        self.w()
+            .attach(a.log_time, a.create_time, &a.name, &a.media_type, &a.data)
     }
 
     /// Writes the summary and footer, then renames the file into place.
@@ -158,7 +195,8 @@ impl Sink {
         out.flush().context("cannot flush the output")?;
         drop(out);
         if let Target::File { tmp, dest } = &self.target {
-            std::fs::rename(tmp, dest).with_context(|| format!("cannot move {} to {}", tmp.display(), dest.display()))?;
+            std::fs::rename(tmp, dest)
+                .with_context(|| format!("cannot move {} to {}", tmp.display(), dest.display()))?;
         }
         Ok(Written {
             messages: stats.message_count,

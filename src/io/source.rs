@@ -100,18 +100,29 @@ impl Source {
     /// order, chunks undecompressed. Returns `Some(message)` when the input ended early or
     /// stopped being readable (truncated, corrupt framing): what came before was delivered,
     /// including the complete records at the start of a chunk cut short (as loose records).
-    pub fn for_each_raw(&mut self, mut f: impl FnMut(u8, &[u8], u64) -> Result<()>) -> Result<Option<String>> {
+    pub fn for_each_raw(
+        &mut self,
+        mut f: impl FnMut(u8, &[u8], u64) -> Result<()>,
+    ) -> Result<Option<String>> {
         let mut pos = MAGIC.len() as u64;
         let mut body = Vec::new();
         loop {
             let mut head = [0u8; 9];
-            let got = read_full(&mut self.reader, &mut head).with_context(|| format!("cannot read {}", self.name))?;
+            let got = read_full(&mut self.reader, &mut head)
+                .with_context(|| format!("cannot read {}", self.name))?;
             self.consumed = pos + got as u64;
             if got == 0 {
-                return Ok(Some(format!("{}: the file ends at byte {pos} without a footer (truncated?)", self.name)));
+                return Ok(Some(format!(
+                    "{}: the file ends at byte {pos} without a footer (truncated?)",
+                    self.name
+                )));
             }
             if got < head.len() {
-                return Ok(Some(format!("{}: the file ends at byte {} inside a record header", self.name, pos + got as u64)));
+                return Ok(Some(format!(
+                    "{}: the file ends at byte {} inside a record header",
+                    self.name,
+                    pos + got as u64
+                )));
             }
             let opcode = head[0];
             let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
@@ -122,7 +133,8 @@ impl Source {
                 )));
             }
             body.clear();
-            let got = read_growing(&mut self.reader, &mut body, len as usize).with_context(|| format!("cannot read {}", self.name))?;
+            let got = read_growing(&mut self.reader, &mut body, len as usize)
+                .with_context(|| format!("cannot read {}", self.name))?;
             self.consumed = pos + 9 + got as u64;
             if got < len as usize {
                 let mut why = format!(
@@ -131,7 +143,10 @@ impl Source {
                 );
                 if opcode == mcap::records::op::CHUNK {
                     let salvaged = super::chunk::salvage(&body);
-                    why += &format!("; {} complete records salvaged from the chunk", salvaged.len());
+                    why += &format!(
+                        "; {} complete records salvaged from the chunk",
+                        salvaged.len()
+                    );
                     for (op, rec) in salvaged {
                         f(op, &rec, pos)?;
                     }
@@ -142,7 +157,8 @@ impl Source {
             pos += 9 + len;
             if opcode == mcap::records::op::FOOTER {
                 let mut magic = [0u8; 8];
-                let got = read_full(&mut self.reader, &mut magic).with_context(|| format!("cannot read {}", self.name))?;
+                let got = read_full(&mut self.reader, &mut magic)
+                    .with_context(|| format!("cannot read {}", self.name))?;
                 self.consumed = pos + got as u64;
                 if got < MAGIC.len() {
                     return Ok(Some(format!(
@@ -151,7 +167,10 @@ impl Source {
                     )));
                 }
                 if &magic[..] != MAGIC {
-                    return Ok(Some(format!("{}: no closing magic after the footer at byte {pos}", self.name)));
+                    return Ok(Some(format!(
+                        "{}: no closing magic after the footer at byte {pos}",
+                        self.name
+                    )));
                 }
                 return Ok(None);
             }
@@ -173,7 +192,10 @@ impl Source {
             let event = match event {
                 Ok(e) => e,
                 Err(e) => {
-                    return Ok(Some(format!("{}: reading stopped at byte {}: {e}", self.name, self.consumed)));
+                    return Ok(Some(format!(
+                        "{}: reading stopped at byte {}: {e}",
+                        self.name, self.consumed
+                    )));
                 }
             };
             match event {
@@ -187,7 +209,8 @@ impl Source {
                         head.drain(..n);
                         n
                     } else {
-                        read_some(&mut self.reader, buf).with_context(|| format!("cannot read {}", self.name))?
+                        read_some(&mut self.reader, buf)
+                            .with_context(|| format!("cannot read {}", self.name))?
                     };
                     self.consumed += n as u64;
                     reader.notify_read(n);
@@ -226,7 +249,10 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
     }
     let summary_start = u64::from_le_bytes(tail[9..17].try_into().ok()?);
     let footer_start = len - FOOTER - 8;
-    if summary_start == 0 || summary_start >= footer_start || footer_start - summary_start > 256 << 20 {
+    if summary_start == 0
+        || summary_start >= footer_start
+        || footer_start - summary_start > 256 << 20
+    {
         return None;
     }
     let mut summary = vec![0u8; (footer_start - summary_start) as usize];
@@ -236,16 +262,21 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
     let mut wanted = None;
     for (opcode, body) in records_in(&summary) {
         match parse_record(opcode, body) {
-            Ok(Record::Schema { header, .. }) => peek.max_schema_id = peek.max_schema_id.max(header.id),
+            Ok(Record::Schema { header, .. }) => {
+                peek.max_schema_id = peek.max_schema_id.max(header.id)
+            }
             Ok(Record::Channel(c)) => peek.max_channel_id = peek.max_channel_id.max(c.id),
-            Ok(Record::AttachmentIndex(a)) if a.name == attachment && wanted.is_none() => wanted = Some(a),
+            Ok(Record::AttachmentIndex(a)) if a.name == attachment && wanted.is_none() => {
+                wanted = Some(a)
+            }
             _ => {}
         }
     }
     if let Some(a) = wanted {
         if a.length < 1 << 28 && a.offset + a.length <= footer_start {
             let mut record = vec![0u8; a.length as usize];
-            if file.seek(SeekFrom::Start(a.offset)).is_ok() && file.read_exact(&mut record).is_ok() {
+            if file.seek(SeekFrom::Start(a.offset)).is_ok() && file.read_exact(&mut record).is_ok()
+            {
                 if let Some((opcode, body)) = records_in(&record).next() {
                     if let Ok(Record::Attachment { data, .. }) = parse_record(opcode, body) {
                         peek.attachment = Some(data.into_owned());
@@ -323,7 +354,10 @@ pub fn parse_record(opcode: u8, body: &[u8]) -> mcap::McapResult<Record<'_>> {
     if let Err(Stop::PastEnd(pos)) = check_lengths(opcode, body) {
         return Err(mcap::McapError::Parse(binrw::Error::AssertFail {
             pos,
-            message: format!("a length at record byte {pos} reaches past the record's {} bytes", body.len()),
+            message: format!(
+                "a length at record byte {pos} reaches past the record's {} bytes",
+                body.len()
+            ),
         }));
     }
     mcap::parse_record(opcode, body)
