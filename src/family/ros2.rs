@@ -3,7 +3,7 @@
 
 use super::MessageKind;
 use crate::codec::ros2::{
-    self as msg, Alignment, Header, JointState, LaserScan, Message, Odometry, PointStamped, Pose,
+    self as msg, Alignment, Header, JointState, LaserScan, Message, PointStamped, Pose,
     PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TfMessage, Time,
     Transform, TransformStamped, Vector3,
 };
@@ -113,10 +113,18 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
 
 /// Decodes an Odometry message into the odom-frame pose of its child frame.
 pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
-    let o = Odometry::decode(data).map_err(|e| e.to_string())?;
+    // only the leading fields posefix uses: header, child frame, pose (not its covariance,
+    // not the twist); the odometry stream is several times the scan rate
+    let mut r = crate::codec::ros2::CdrReader::new(data, "Odometry").map_err(|e| e.to_string())?;
+    let header: Header = r.value("header").map_err(|e| e.to_string())?;
+    r.field("child_frame_id", |r| r.string())
+        .map_err(|e| e.to_string())?;
+    let pose: Pose = r
+        .field("pose", |r| r.value("pose"))
+        .map_err(|e| e.to_string())?;
     Ok(OdomSample {
-        stamp: stamp_of(&o.header, "Odometry")?,
-        odom_from_child: pose_of(&o.pose.pose),
+        stamp: stamp_of(&header, "Odometry")?,
+        odom_from_child: pose_of(&pose),
     })
 }
 

@@ -26,6 +26,11 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
     // corrupt header merely claims
     match header.compression.as_str() {
         "" => out.extend_from_slice(data),
+        // zstd compresses records rarely better than 1:64: a claim within that is believed and
+        // decompressed in one go; a bigger one streams, growing with what actually comes out
+        "zstd" if (size as u64) <= (data.len() as u64).saturating_mul(64) + (1 << 20) => {
+            out = zstd::bulk::decompress(data, size).context("zstd chunk does not decompress")?;
+        }
         "zstd" => {
             zstd::stream::read::Decoder::with_buffer(data)
                 .context("zstd chunk does not decompress")?

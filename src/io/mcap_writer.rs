@@ -306,11 +306,20 @@ impl<W: Write> McapWriter<W> {
                 log_time: header.log_time,
                 offset,
             });
-        let head = serialise(header);
+        if b.records.capacity() == 0 {
+            b.records.reserve(OWN_CHUNK_SIZE + (64 << 10));
+        }
+        // the message header: channel id, sequence, log time, publish time
+        const HEADER_LEN: usize = 2 + 4 + 8 + 8;
         b.records.push(op::MESSAGE);
         b.records
-            .extend_from_slice(&((head.len() + data.len()) as u64).to_le_bytes());
-        b.records.extend_from_slice(&head);
+            .extend_from_slice(&((HEADER_LEN + data.len()) as u64).to_le_bytes());
+        b.records
+            .extend_from_slice(&header.channel_id.to_le_bytes());
+        b.records.extend_from_slice(&header.sequence.to_le_bytes());
+        b.records.extend_from_slice(&header.log_time.to_le_bytes());
+        b.records
+            .extend_from_slice(&header.publish_time.to_le_bytes());
         b.records.extend_from_slice(data);
         b.messages += 1;
         self.count_message(header.channel_id, header.log_time);
