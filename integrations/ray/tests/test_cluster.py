@@ -126,7 +126,8 @@ def test_a_failing_log_is_reported_not_retried(cluster, logs, posefix_bin, tmp_p
     folder.mkdir()
     for n in ("good1.mcap", "good2.mcap"):
         shutil.copyfile(logs / "log000.mcap", folder / n)
-    (folder / "broken.mcap").write_bytes(b"\x89MCAP0\r\n" + b"garbage" * 100)
+    # not MCAP at all (a damaged MCAP would be salvaged, exit 3): posefix fails it, exit 1
+    (folder / "broken.mcap").write_bytes(b"PK\x03\x04 this is a zip, not a log" * 10)
     out = tmp_path / "out"
     rc, _, err = cluster.run_driver(folder, "-o", out, "--posefix", posefix_bin)
     assert rc == 1, err
