@@ -1137,7 +1137,6 @@ impl<'a> Run<'a> {
             .context("the input has no MCAP header record")?;
         let written = sink.finish()?;
         summary.messages_written = written.messages;
-        summary.written = Some(written);
         summary.profile = self.profile;
         summary.scan_topic = self.scan_topic;
         summary.odometry_topic = match self.stream.odom_source() {

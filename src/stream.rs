@@ -174,11 +174,6 @@ impl Stream {
         self.initial
     }
 
-    /// Scans waiting for odometry.
-    pub fn pending(&self) -> usize {
-        self.scans.len()
-    }
-
     /// Where the odometry comes from, once decided.
     pub fn odom_source(&self) -> Option<OdomSource> {
         self.source

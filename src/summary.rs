@@ -4,7 +4,6 @@
 
 use crate::correct::Corrected;
 use crate::geometry::Point;
-use crate::io::sink::Written;
 use crate::model::TruthSample;
 use crate::odometry::{OdomSample, OdomTrack};
 use serde::Serialize;
@@ -107,8 +106,6 @@ pub struct Summary {
     pub elapsed_s: f64,
     /// Warnings, in the order they arose (the first ones of each kind).
     pub warnings: Vec<String>,
-    #[serde(skip)]
-    pub written: Option<Written>,
 }
 
 /// At most this many warnings of one counter are kept in the list.

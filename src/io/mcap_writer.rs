@@ -142,20 +142,6 @@ impl<W: Write> McapWriter<W> {
         })
     }
 
-    /// Bytes written so far.
-    pub fn offset(&self) -> u64 {
-        self.out.offset
-    }
-
-    /// Whether a schema or channel id is known (written or seen in a copied chunk).
-    pub fn has_schema(&self, id: u16) -> bool {
-        self.schemas.contains_key(&id)
-    }
-
-    pub fn has_channel(&self, id: u16) -> bool {
-        self.channels.contains_key(&id)
-    }
-
     pub fn max_schema_id(&self) -> u16 {
         self.schemas.keys().next_back().copied().unwrap_or(0)
     }

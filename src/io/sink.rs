@@ -173,11 +173,6 @@ impl Sink {
         Ok(id)
     }
 
-    /// Whether an input channel id is already taken (by the input or by posefix).
-    pub fn has_channel(&self, id: u16) -> bool {
-        self.writer.as_ref().is_some_and(|w| w.has_channel(id))
-    }
-
     /// Writes a message of posefix's own (into its own chunks).
     pub fn write(&mut self, header: &MessageHeader, data: &[u8]) -> Result<()> {
         self.w().message(header, data)

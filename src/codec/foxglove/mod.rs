@@ -198,10 +198,11 @@ pub struct Alignment {
     pub residual_rms: f64,
 }
 
+/// The status values are those of `posefix_msgs/msg/Alignment`, one definition for every family.
 impl Alignment {
-    pub const STATUS_CORRECTED: u8 = 0;
-    pub const STATUS_TOO_FEW_PAIRS: u8 = 1;
-    pub const STATUS_DEGENERATE: u8 = 2;
+    pub const STATUS_CORRECTED: u8 = crate::codec::ros2::Alignment::STATUS_CORRECTED;
+    pub const STATUS_TOO_FEW_PAIRS: u8 = crate::codec::ros2::Alignment::STATUS_TOO_FEW_PAIRS;
+    pub const STATUS_DEGENERATE: u8 = crate::codec::ros2::Alignment::STATUS_DEGENERATE;
 }
 
 /// Any message of [`SCHEMA_NAMES`], as [`json::decode`] and [`proto::ProtoDecoder::decode`]

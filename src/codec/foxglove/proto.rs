@@ -903,14 +903,17 @@ pub fn encode_alignment(m: &Alignment) -> Vec<u8> {
 }
 
 /// Canonical proto3 writer: scalars equal to their default (0, "", false) are left out.
-struct Writer(Vec<u8>);
+/// The canonical proto3 writer of posefix's own messages (also for `super::scene`): zero
+/// scalars and empty strings left out, sub-messages always written, fields in number order.
+#[derive(Default)]
+pub(crate) struct Writer(pub(crate) Vec<u8>);
 
 impl Writer {
     fn with_capacity(n: usize) -> Self {
         Writer(Vec::with_capacity(n))
     }
 
-    fn varint(&mut self, tag: u32, v: u64) {
+    pub(crate) fn varint(&mut self, tag: u32, v: u64) {
         if v != 0 {
             encode_key(tag, WireType::Varint, &mut self.0);
             encode_varint(v, &mut self.0);
@@ -918,14 +921,14 @@ impl Writer {
     }
 
     /// A double; left out only when it is +0.0 (its bits are all zero), so -0.0 survives.
-    fn double(&mut self, tag: u32, v: f64) {
+    pub(crate) fn double(&mut self, tag: u32, v: f64) {
         if v.to_bits() != 0 {
             encode_key(tag, WireType::SixtyFourBit, &mut self.0);
             self.0.extend_from_slice(&v.to_le_bytes());
         }
     }
 
-    fn string(&mut self, tag: u32, s: &str) {
+    pub(crate) fn string(&mut self, tag: u32, s: &str) {
         if !s.is_empty() {
             encode_key(tag, WireType::LengthDelimited, &mut self.0);
             encode_varint(s.len() as u64, &mut self.0);
@@ -933,7 +936,7 @@ impl Writer {
         }
     }
 
-    fn packed_doubles(&mut self, tag: u32, xs: &[f64]) {
+    pub(crate) fn packed_doubles(&mut self, tag: u32, xs: &[f64]) {
         if !xs.is_empty() {
             encode_key(tag, WireType::LengthDelimited, &mut self.0);
             encode_varint(8 * xs.len() as u64, &mut self.0);
@@ -944,7 +947,7 @@ impl Writer {
     }
 
     /// A sub-message, always written (presence is what tells an identity pose from a zero one).
-    fn message(&mut self, tag: u32, f: impl FnOnce(&mut Writer)) {
+    pub(crate) fn message(&mut self, tag: u32, f: impl FnOnce(&mut Writer)) {
         let mut sub = Writer(Vec::new());
         f(&mut sub);
         encode_key(tag, WireType::LengthDelimited, &mut self.0);
@@ -953,27 +956,27 @@ impl Writer {
     }
 
     /// `google.protobuf.Timestamp`: int64 seconds = 1, int32 nanos = 2.
-    fn timestamp(&mut self, t: Timestamp) {
+    pub(crate) fn timestamp(&mut self, t: Timestamp) {
         // nanos is an int32 below one second: carry any excess into the seconds
         let t = Timestamp::from_nanos(t.to_nanos());
         self.varint(1, u64::from(t.sec));
         self.varint(2, u64::from(t.nsec));
     }
 
-    fn vector3(&mut self, v: &Vector3) {
+    pub(crate) fn vector3(&mut self, v: &Vector3) {
         self.double(1, v.x);
         self.double(2, v.y);
         self.double(3, v.z);
     }
 
-    fn quaternion(&mut self, q: &Quaternion) {
+    pub(crate) fn quaternion(&mut self, q: &Quaternion) {
         self.double(1, q.x);
         self.double(2, q.y);
         self.double(3, q.z);
         self.double(4, q.w);
     }
 
-    fn pose(&mut self, p: &Pose) {
+    pub(crate) fn pose(&mut self, p: &Pose) {
         self.message(1, |w| w.vector3(&p.position));
         self.message(2, |w| w.quaternion(&p.orientation));
     }

@@ -14,7 +14,7 @@
 //! [`proto::schema_data`]: super::proto::schema_data
 
 use super::{Pose, Quaternion, Timestamp, Vector3};
-use prost::encoding::{decode_key, decode_varint, encode_key, encode_varint, WireType};
+use prost::encoding::{decode_key, decode_varint, WireType};
 use serde_json::{json, Value};
 
 /// Schema name of `foxglove.SceneUpdate`.
@@ -436,59 +436,15 @@ impl JsonReader {
 // Protobuf
 // ---------------------------------------------------------------------------------------------
 
-/// Canonical proto3 writer: zero scalars and empty strings left out, sub-messages always
-/// written, fields in number order.
-#[derive(Default)]
-struct W(Vec<u8>);
+use super::proto::Writer as W;
 
-impl W {
-    fn varint(&mut self, tag: u32, v: u64) {
-        if v != 0 {
-            encode_key(tag, WireType::Varint, &mut self.0);
-            encode_varint(v, &mut self.0);
-        }
-    }
-    fn double(&mut self, tag: u32, v: f64) {
-        if v.to_bits() != 0 {
-            encode_key(tag, WireType::SixtyFourBit, &mut self.0);
-            self.0.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    fn string(&mut self, tag: u32, s: &str) {
-        if !s.is_empty() {
-            encode_key(tag, WireType::LengthDelimited, &mut self.0);
-            encode_varint(s.len() as u64, &mut self.0);
-            self.0.extend_from_slice(s.as_bytes());
-        }
-    }
-    fn message(&mut self, tag: u32, f: impl FnOnce(&mut W)) {
-        let mut sub = W::default();
-        f(&mut sub);
-        encode_key(tag, WireType::LengthDelimited, &mut self.0);
-        encode_varint(sub.0.len() as u64, &mut self.0);
-        self.0.extend_from_slice(&sub.0);
-    }
-    /// `google.protobuf.Timestamp` (int64 seconds = 1, int32 nanos = 2).
-    fn timestamp(&mut self, t: Timestamp) {
-        let t = Timestamp::from_nanos(t.to_nanos());
-        self.varint(1, u64::from(t.sec));
-        self.varint(2, u64::from(t.nsec));
-    }
-    fn vec3(&mut self, v: &Vector3) {
-        self.double(1, v.x);
-        self.double(2, v.y);
-        self.double(3, v.z);
-    }
-    fn pose(&mut self, p: &Pose) {
-        self.message(1, |w| w.vec3(&p.position));
-        self.message(2, |w| {
-            let q = &p.orientation;
-            w.double(1, q.x);
-            w.double(2, q.y);
-            w.double(3, q.z);
-            w.double(4, q.w);
-        });
-    }
+/// posefix's SceneUpdate fields on the shared proto3 writer.
+trait SceneFields {
+    fn color(&mut self, c: &Color);
+    fn entity(&mut self, e: &SceneEntity);
+}
+
+impl SceneFields for W {
     fn color(&mut self, c: &Color) {
         self.double(1, c.r);
         self.double(2, c.g);
@@ -525,21 +481,21 @@ impl W {
         for c in &e.cubes {
             self.message(8, |w| {
                 w.message(1, |w| w.pose(&c.pose));
-                w.message(2, |w| w.vec3(&c.size));
+                w.message(2, |w| w.vector3(&c.size));
                 w.message(3, |w| w.color(&c.color));
             });
         }
         for s in &e.spheres {
             self.message(9, |w| {
                 w.message(1, |w| w.pose(&s.pose));
-                w.message(2, |w| w.vec3(&s.size));
+                w.message(2, |w| w.vector3(&s.size));
                 w.message(3, |w| w.color(&s.color));
             });
         }
         for c in &e.cylinders {
             self.message(10, |w| {
                 w.message(1, |w| w.pose(&c.pose));
-                w.message(2, |w| w.vec3(&c.size));
+                w.message(2, |w| w.vector3(&c.size));
                 w.double(3, c.bottom_scale);
                 w.double(4, c.top_scale);
                 w.message(5, |w| w.color(&c.color));
