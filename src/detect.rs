@@ -72,35 +72,38 @@ fn classify(r: f32, min: f64, max: f64) -> Reading {
     }
 }
 
-/// The scan derivative `(r[i+1] - r[i-1]) / 2` where both neighbours count, 0 elsewhere and at
-/// both ends. A neighbour with no return counts as infinitely far.
-fn derivative(readings: &[Reading]) -> Vec<f64> {
-    let n = readings.len();
-    let mut der = vec![0.0; n];
-    for i in 1..n.saturating_sub(1) {
-        der[i] = match (readings[i - 1], readings[i + 1]) {
-            (Reading::Valid(l), Reading::Valid(r)) => (r - l) / 2.0,
-            (Reading::Valid(_), Reading::Far) => f64::INFINITY,
-            (Reading::Far, Reading::Valid(_)) => f64::NEG_INFINITY,
-            _ => 0.0,
-        };
+/// The scan derivative at a beam from its two neighbours, `(r[i+1] - r[i-1]) / 2` where both
+/// count, 0 where either is invalid. A neighbour with no return counts as infinitely far.
+fn derivative(left: Reading, right: Reading) -> f64 {
+    match (left, right) {
+        (Reading::Valid(l), Reading::Valid(r)) => (r - l) / 2.0,
+        (Reading::Valid(_), Reading::Far) => f64::INFINITY,
+        (Reading::Far, Reading::Valid(_)) => f64::NEG_INFINITY,
+        _ => 0.0,
     }
-    der
 }
 
-/// Detects the cylinders in one scan.
+/// Detects the cylinders in one scan. One pass over the ranges, no allocation but the result:
+/// each reading is classified once and the derivative (0 at both ends) taken from a window of
+/// three.
 pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Vec<Cylinder> {
     let min = beams.range_min.max(params.min_range);
-    let readings: Vec<Reading> = ranges
-        .iter()
-        .map(|&r| classify(r, min, beams.range_max))
-        .collect();
-    let der = derivative(&readings);
-
+    let class = |i: usize| match ranges.get(i) {
+        Some(&r) => classify(r, min, beams.range_max),
+        None => Reading::Invalid,
+    };
+    let n = ranges.len();
     let mut cylinders = Vec::new();
     let mut on_cylinder = false;
     let (mut sum_beam, mut sum_depth, mut count) = (0.0, 0.0, 0u32);
-    for (i, (&d, reading)) in der.iter().zip(&readings).enumerate() {
+    let (mut prev, mut cur) = (Reading::Invalid, class(0));
+    for i in 0..n {
+        let next = class(i + 1);
+        let d = if i == 0 || i + 1 == n {
+            0.0
+        } else {
+            derivative(prev, next)
+        };
         if d < -params.depth_jump {
             on_cylinder = true;
             (sum_beam, sum_depth, count) = (0.0, 0.0, 0);
@@ -119,11 +122,12 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
                 });
             }
             on_cylinder = false;
-        } else if let Reading::Valid(r) = *reading {
+        } else if let Reading::Valid(r) = cur {
             sum_beam += i as f64;
             sum_depth += r;
             count += 1;
         }
+        (prev, cur) = (cur, next);
     }
     cylinders
 }

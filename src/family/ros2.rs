@@ -3,9 +3,9 @@
 
 use super::MessageKind;
 use crate::codec::ros2::{
-    self as msg, Alignment, Header, JointState, LaserScan, Message, PointStamped, Pose,
-    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TfMessage, Time,
-    Transform, TransformStamped, Vector3,
+    self as msg, Alignment, Header, JointState, Message, PointStamped, Pose, PoseStamped,
+    PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform,
+    TransformStamped, Vector3,
 };
 use crate::correct::Corrected;
 use crate::detect::BeamGeometry;
@@ -55,11 +55,11 @@ pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), Str
     msg::check_standard(name, text)
 }
 
-fn stamp_of(h: &Header, what: &str) -> Result<u64, String> {
-    h.stamp.to_nanos().ok_or_else(|| {
+fn stamp_of(stamp: &Time, what: &str) -> Result<u64, String> {
+    stamp.to_nanos().ok_or_else(|| {
         format!(
             "{what}: header stamp {}.{:09} s is before the epoch",
-            h.stamp.sec, h.stamp.nanosec
+            stamp.sec, stamp.nanosec
         )
     })
 }
@@ -73,14 +73,36 @@ fn pose_of(p: &Pose) -> Pose2 {
     )
 }
 
-/// Decodes a LaserScan, checking its beam geometry.
+/// Decodes a LaserScan, checking its beam geometry. Reads the fields in place: the frame id
+/// borrowed, the intensities checked for length but not read (posefix does not use them).
 pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
-    let s = LaserScan::decode(data).map_err(|e| e.to_string())?;
-    let stamp = stamp_of(&s.header, "LaserScan")?;
+    let err = |e: msg::DecodeError| e.to_string();
+    let mut r = msg::CdrReader::new(data, "LaserScan").map_err(err)?;
+    let (stamp, frame_id) = r
+        .field("header", |r| {
+            Ok((r.value::<Time>("stamp")?, r.field("frame_id", |r| r.str())?))
+        })
+        .map_err(err)?;
+    let mut f32s = [0f32; 7];
+    for (v, name) in f32s.iter_mut().zip([
+        "angle_min",
+        "angle_max",
+        "angle_increment",
+        "time_increment",
+        "scan_time",
+        "range_min",
+        "range_max",
+    ]) {
+        *v = r.field(name, |r| r.f32()).map_err(err)?;
+    }
+    let [angle_min, angle_max, angle_increment, _, _, range_min, range_max] = f32s;
+    let ranges = r.field("ranges", |r| r.seq_f32()).map_err(err)?;
+    r.field("intensities", |r| r.skip_seq_f32()).map_err(err)?;
+    let stamp = stamp_of(&stamp, "LaserScan")?;
     let (amin, amax, inc) = (
-        f64::from(s.angle_min),
-        f64::from(s.angle_max),
-        f64::from(s.angle_increment),
+        f64::from(angle_min),
+        f64::from(angle_max),
+        f64::from(angle_increment),
     );
     if !(amin.is_finite() && amax.is_finite() && inc.is_finite())
         || inc == 0.0
@@ -90,40 +112,43 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
             "LaserScan: angles do not make a scan (angle_min {amin}, angle_max {amax}, angle_increment {inc})"
         ));
     }
-    if !(s.range_min >= 0.0 && s.range_max >= s.range_min) {
+    if !(range_min >= 0.0 && range_max >= range_min) {
         return Err(format!(
-            "LaserScan: range_min {} and range_max {} are not a range",
-            s.range_min, s.range_max
+            "LaserScan: range_min {range_min} and range_max {range_max} are not a range"
         ));
     }
     let beams = BeamGeometry {
         angle_min: amin,
         angle_increment: inc,
-        range_min: f64::from(s.range_min),
-        range_max: f64::from(s.range_max),
+        range_min: f64::from(range_min),
+        range_max: f64::from(range_max),
     };
     Ok(Scan {
         stamp,
-        frame_id: normalize_frame(&s.header.frame_id).to_owned(),
+        frame_id: normalize_frame(frame_id).to_owned(),
         frame_from_laser: Pose2::identity(),
         beams,
-        ranges: s.ranges,
+        ranges,
     })
 }
 
 /// Decodes an Odometry message into the odom-frame pose of its child frame.
 pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
-    // only the leading fields posefix uses: header, child frame, pose (not its covariance,
-    // not the twist); the odometry stream is several times the scan rate
-    let mut r = crate::codec::ros2::CdrReader::new(data, "Odometry").map_err(|e| e.to_string())?;
-    let header: Header = r.value("header").map_err(|e| e.to_string())?;
-    r.field("child_frame_id", |r| r.string())
-        .map_err(|e| e.to_string())?;
-    let pose: Pose = r
-        .field("pose", |r| r.value("pose"))
-        .map_err(|e| e.to_string())?;
+    // only the leading fields posefix uses, in place: header, child frame, pose (not its
+    // covariance, not the twist); the odometry stream is several times the scan rate
+    let err = |e: msg::DecodeError| e.to_string();
+    let mut r = msg::CdrReader::new(data, "Odometry").map_err(err)?;
+    let stamp = r
+        .field("header", |r| {
+            let stamp = r.value::<Time>("stamp")?;
+            r.field("frame_id", |r| r.str())?;
+            Ok(stamp)
+        })
+        .map_err(err)?;
+    r.field("child_frame_id", |r| r.str()).map_err(err)?;
+    let pose: Pose = r.field("pose", |r| r.value("pose")).map_err(err)?;
     Ok(OdomSample {
-        stamp: stamp_of(&header, "Odometry")?,
+        stamp: stamp_of(&stamp, "Odometry")?,
         odom_from_child: pose_of(&pose),
     })
 }
@@ -136,7 +161,7 @@ pub fn decode_tf(data: &[u8]) -> Result<Vec<StampedTransform>, String> {
         .map(|t| {
             let q = &t.transform.rotation;
             Ok(StampedTransform {
-                stamp: stamp_of(&t.header, "TFMessage")?,
+                stamp: stamp_of(&t.header.stamp, "TFMessage")?,
                 parent: normalize_frame(&t.header.frame_id).to_owned(),
                 child: normalize_frame(&t.child_frame_id).to_owned(),
                 parent_from_child: pose(
@@ -153,7 +178,7 @@ pub fn decode_tf(data: &[u8]) -> Result<Vec<StampedTransform>, String> {
 /// the first two positions).
 pub fn decode_wheels(data: &[u8], left: &str, right: &str) -> Result<WheelSample, String> {
     let j = JointState::decode(data).map_err(|e| e.to_string())?;
-    let stamp = stamp_of(&j.header, "JointState")?;
+    let stamp = stamp_of(&j.header.stamp, "JointState")?;
     let position = |joint: &str, fallback: usize| -> Result<f64, String> {
         let index = if j.name.is_empty() {
             Some(fallback)
@@ -180,7 +205,7 @@ pub fn decode_wheels(data: &[u8], left: &str, right: &str) -> Result<WheelSample
 pub fn decode_pose_with_covariance(data: &[u8]) -> Result<StampedPose, String> {
     let p = PoseWithCovarianceStamped::decode(data).map_err(|e| e.to_string())?;
     Ok(StampedPose {
-        stamp: stamp_of(&p.header, "PoseWithCovarianceStamped")?,
+        stamp: stamp_of(&p.header.stamp, "PoseWithCovarianceStamped")?,
         pose: pose_of(&p.pose.pose),
     })
 }
@@ -199,7 +224,7 @@ pub fn decode_truth(kind: MessageKind, data: &[u8]) -> Result<TruthSample, Strin
         other => return Err(format!("{other:?} is not a ground-truth type")),
     };
     Ok(TruthSample {
-        stamp: stamp_of(&header, "ground truth")?,
+        stamp: stamp_of(&header.stamp, "ground truth")?,
         position: Point::new(x, y),
     })
 }

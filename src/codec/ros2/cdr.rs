@@ -200,17 +200,26 @@ pub struct CdrReader<'a> {
     buf: &'a [u8],
     pos: usize,
     big_endian: bool,
-    path: Vec<&'static str>,
+    /// The error path: the names of the values being read, innermost last. Inline, so that a
+    /// reader costs no allocation; deeper nesting than it holds is counted, not named.
+    path: [&'static str; PATH_DEPTH],
+    depth: usize,
 }
+
+/// Nesting depth the error path names (posefix's messages nest 5 deep at most).
+const PATH_DEPTH: usize = 12;
 
 impl<'a> CdrReader<'a> {
     /// Checks the encapsulation header. `root` names the message in error paths.
     pub fn new(buf: &'a [u8], root: &'static str) -> Result<Self, DecodeError> {
+        let mut path = [""; PATH_DEPTH];
+        path[0] = root;
         let mut r = Self {
             buf,
             pos: 0,
             big_endian: false,
-            path: vec![root],
+            path,
+            depth: 1,
         };
         let header = buf.get(..4).unwrap_or(buf);
         r.big_endian = match header {
@@ -237,8 +246,12 @@ impl<'a> CdrReader<'a> {
     }
 
     fn error(&self, kind: DecodeErrorKind) -> DecodeError {
+        let mut path = self.path[..self.depth.min(PATH_DEPTH)].join(".");
+        if self.depth > PATH_DEPTH {
+            path += &format!(".(+{} levels)", self.depth - PATH_DEPTH);
+        }
         DecodeError {
-            path: self.path.join("."),
+            path,
             offset: self.pos,
             kind,
         }
@@ -258,9 +271,12 @@ impl<'a> CdrReader<'a> {
         name: &'static str,
         f: impl FnOnce(&mut Self) -> Result<T, DecodeError>,
     ) -> Result<T, DecodeError> {
-        self.path.push(name);
+        if let Some(slot) = self.path.get_mut(self.depth) {
+            *slot = name;
+        }
+        self.depth += 1;
         let v = f(self)?;
-        self.path.pop();
+        self.depth -= 1;
         Ok(v)
     }
 
@@ -325,6 +341,11 @@ impl<'a> CdrReader<'a> {
     }
 
     pub fn string(&mut self) -> Result<String, DecodeError> {
+        self.str().map(str::to_owned)
+    }
+
+    /// A string, borrowed from the payload (no allocation).
+    pub fn str(&mut self) -> Result<&'a str, DecodeError> {
         let len = self.field("length", |r| r.u32())? as usize;
         if len == 0 {
             self.pos -= 4;
@@ -338,7 +359,7 @@ impl<'a> CdrReader<'a> {
             return Err(self.error(DecodeErrorKind::MissingNul { found: nul[0] }));
         }
         match std::str::from_utf8(text) {
-            Ok(s) => Ok(s.to_string()),
+            Ok(s) => Ok(s),
             Err(e) => {
                 self.pos = start;
                 Err(self.error(DecodeErrorKind::InvalidUtf8 {
@@ -391,6 +412,15 @@ impl<'a> CdrReader<'a> {
     pub fn seq_f32(&mut self) -> Result<Vec<f32>, DecodeError> {
         let n = self.count("float32", 4, 4)?;
         self.prim_run(n, "float32", f32::from_le_bytes)
+    }
+    /// Checks a sequence of float32 and steps over it, without reading it.
+    pub fn skip_seq_f32(&mut self) -> Result<(), DecodeError> {
+        let n = self.count("float32", 4, 4)?;
+        if n > 0 {
+            self.align(4, "float32")?;
+            self.bytes(4 * n, || format!("{n} float32 elements"))?;
+        }
+        Ok(())
     }
     pub fn seq_f64(&mut self) -> Result<Vec<f64>, DecodeError> {
         let n = self.count("float64", 8, 8)?;
