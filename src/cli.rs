@@ -129,6 +129,10 @@ pub struct RunArgs {
     /// Write only the new channels: a side file that Foxglove opens next to the input.
     #[arg(long)]
     pub only_new: bool,
+    /// Compression of the chunks of the new channels (the input's chunks are copied as they
+    /// are) [zstd].
+    #[arg(long, value_enum)]
+    pub compression: Option<crate::io::mcap_writer::Compression>,
 
     /// track: corrections feed the next scan (default); estimate: every scan on its own.
     #[arg(long, value_enum)]

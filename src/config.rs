@@ -78,6 +78,8 @@ pub struct RunConfig {
     pub strict: bool,
     /// Write only posefix's own channels (a side file to open next to the input).
     pub only_new: bool,
+    /// Compression of the chunks posefix writes (the input's are copied as they are).
+    pub compression: crate::io::mcap_writer::Compression,
     /// Show a progress bar on stderr (set by the command when stderr is a terminal).
     #[serde(skip)]
     pub progress: bool,
@@ -113,6 +115,7 @@ impl Default for RunConfig {
             output_family: None,
             strict: false,
             only_new: false,
+            compression: crate::io::mcap_writer::Compression::Zstd,
             progress: false,
         }
     }

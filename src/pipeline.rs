@@ -5,11 +5,16 @@
 //!    │                                   │ results, in file order
 //!    └──loose records──────────────────▶ main: copy the chunk through as it is, gather
 //!                                         odometry, line scans up with it (stream), align
-//!                                         (fold in track mode, parallel in estimate mode),
-//!                                         write the new channels in chunks of their own
+//!                                         (fold in track mode, parallel in estimate mode)
+//!                                          │ every 256 aligned scans
+//!                                          ▼
+//!                                        workers: encode the new messages, compress them
+//!                                         into a chunk of posefix's own
+//!                                          │ written by main at a fixed place
 //! ```
 //!
-//! Workers fill private results; the main thread consumes them in file order, so the output
+//! Workers fill private results; the main thread consumes them in file order and writes own
+//! chunks at places fixed by counts (never by which worker finished first), so the output
 //! bytes do not depend on the thread count. At most a few chunks are in flight, so memory does
 //! not grow with the log.
 
@@ -21,7 +26,9 @@ use crate::family::ros2 as fam;
 use crate::family::{Codec, Decoded, Family, MessageKind, Rejected};
 use crate::geometry::{Point, Pose2};
 use crate::io::chunk;
-use crate::io::mcap_writer::{ChunkMessageIndex, SchemaRecord};
+use crate::io::mcap_writer::{
+    BuiltChunk, ChunkBuilder, ChunkMessageIndex, Compression, SchemaRecord,
+};
 use crate::io::sink::Sink;
 use crate::io::source::{Source, SummaryPeek};
 use crate::landmarks::LandmarkMap;
@@ -45,6 +52,14 @@ pub const LANDMARKS_ATTACHMENT: &str = "landmarks.json";
 pub const REORDER_WINDOW_NS: u64 = 1_000_000_000;
 /// Scans aligned per parallel batch in estimate mode.
 const ESTIMATE_BATCH: usize = 256;
+/// Scans whose new messages make one chunk of posefix's own, encoded and compressed by a
+/// worker.
+const OUTPUT_BATCH: usize = 256;
+/// An own chunk is written before the input chunk this many input chunks after the one whose
+/// handling cut it (its worker works meanwhile), or earlier when more than [`OWN_PENDING`] wait.
+/// Both are counts, not timings, so where it lands does not depend on the threads.
+const OWN_DELAY: u64 = 2;
+const OWN_PENDING: usize = 4;
 
 /// The role a channel plays in the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -248,21 +263,130 @@ struct Run<'a> {
     tracker: Option<Tracker>,
     initial_map_from_odom: Pose2,
     outputs: Option<OutputChannels>,
+    /// Aligned scans whose messages are not encoded yet, and the landmark map's message.
+    batch: OutputBatch,
+    /// Own chunks cut but not written yet, in order, with the input chunk they go before.
+    own_chunks: VecDeque<(u64, OwnChunk)>,
+    /// Input chunks handled so far.
+    input_chunks: u64,
     positions: Vec<TrackedPosition>,
     profile: String,
 }
 
-/// Ids of the channels posefix writes, created with the first result.
-struct OutputChannels {
+/// One aligned scan's new messages, as values (encoded by [`encode_batch`]).
+struct ScanOutput {
+    log_time: u64,
+    stamp: u64,
+    sequence: u32,
+    corrected: Corrected,
+    segment: Option<crate::viz::PathSegment>,
+}
+
+/// The new messages of a run of scans: one chunk of posefix's own.
+#[derive(Default)]
+struct OutputBatch {
+    /// The landmark map, once, in the first batch.
+    landmarks: Option<(MessageHeader, Vec<u8>)>,
+    scans: Vec<ScanOutput>,
+}
+
+/// A chunk of posefix's own: built where it was cut (one thread) or coming from a worker.
+enum OwnChunk {
+    Ready(Result<BuiltChunk>),
+    Pending(Receiver<Result<BuiltChunk>>),
+}
+
+/// What encoding the new messages needs, shared read-only with the workers.
+struct EncodeContext {
     family: Family,
+    map_frame: String,
+    odom_frame: String,
+    similarity: bool,
+    compression: Compression,
+    /// Channel ids: pose, tf, alignment, detections, path.
     pose: u16,
     tf: u16,
     alignment: u16,
-    /// The landmark map (written once, with the first result).
-    landmarks: u16,
-    /// Each scan's detections after correction.
     detections: u16,
+    path: u16,
+}
+
+/// Worker: encodes a batch's messages and compresses them into a chunk. Per scan, in this
+/// order: pose, map→odom, alignment, detections, path segment (from the second scan on).
+fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<BuiltChunk> {
+    let mut chunk = ChunkBuilder::with_capacity(batch.scans.len() * 1536 + 4096);
+    if let Some((header, data)) = &batch.landmarks {
+        chunk.push(header, data);
+    }
+    let frames = fam::Frames {
+        map: &cx.map_frame,
+        odom: &cx.odom_frame,
+    };
+    let family = cx.family;
+    let scene = |update: crate::codec::foxglove::scene::SceneUpdate| match family {
+        Family::FoxgloveJson => crate::viz::scene_json(&update),
+        _ => crate::viz::scene_proto(&update),
+    };
+    let mut detections = Vec::new();
+    for s in &batch.scans {
+        let (c, stamp) = (&s.corrected, s.stamp);
+        let header = |channel_id, sequence| MessageHeader {
+            channel_id,
+            sequence,
+            log_time: s.log_time,
+            publish_time: s.log_time,
+        };
+        detections.clear();
+        detections.extend(
+            c.detections_map
+                .iter()
+                .zip(&c.alignment.paired)
+                .map(|(p, &paired)| crate::viz::Detection {
+                    x: p.x,
+                    y: p.y,
+                    paired,
+                }),
+        );
+        let messages = match family {
+            Family::Ros2 => [
+                fam::encode_pose(stamp, c, cx.similarity, &frames),
+                fam::encode_tf(stamp, c, &frames),
+                fam::encode_alignment(stamp, frames.map, c),
+                crate::viz::detections_ros2(frames.map, stamp, &detections),
+            ],
+            _ => [
+                fox::encode_pose(family, stamp, c, frames.map),
+                fox::encode_tf(family, stamp, c, frames.map, frames.odom),
+                fox::encode_alignment(family, stamp, frames.map, c),
+                scene(crate::viz::detections_scene(frames.map, stamp, &detections)),
+            ],
+        };
+        for (channel_id, data) in [cx.pose, cx.tf, cx.alignment, cx.detections]
+            .into_iter()
+            .zip(&messages)
+        {
+            chunk.push(&header(channel_id, s.sequence), data);
+        }
+        if let Some(seg) = &s.segment {
+            let data = match family {
+                Family::Ros2 => crate::viz::path_ros2(frames.map, stamp, seg),
+                _ => scene(crate::viz::path_scene(frames.map, stamp, seg)),
+            };
+            chunk.push(&header(cx.path, s.sequence - 1), &data);
+        }
+    }
+    chunk.finish(cx.compression)
+}
+
+/// The channels posefix writes, created with the first result.
+struct OutputChannels {
+    /// The landmark map's channel (written once, with the first result).
+    landmarks: u16,
+    /// Family, frames and the ids of the channels written per scan.
+    encode: Arc<EncodeContext>,
     sequence: u32,
+    /// The previous corrected position, where the next path segment starts.
+    last_position: Option<[f64; 2]>,
 }
 
 /// Runs posefix on one log: reads `source`, writes `output`, returns the summary.
@@ -433,6 +557,9 @@ impl<'a> Run<'a> {
             tracker: None,
             initial_map_from_odom: Pose2::identity(),
             outputs: None,
+            batch: OutputBatch::default(),
+            own_chunks: VecDeque::new(),
+            input_chunks: 0,
             positions: Vec::new(),
             profile: String::new(),
         }
@@ -534,6 +661,8 @@ impl<'a> Run<'a> {
     }
 
     fn handle_chunk(&mut self, done: ChunkDone) -> Result<()> {
+        self.write_due_own_chunks()?;
+        self.input_chunks += 1;
         let (header, index, items) = match done.result {
             Ok(r) => r,
             Err(e) => {
@@ -739,7 +868,7 @@ impl<'a> Run<'a> {
         let Some(&role) = self.roles.get(&h.channel_id) else {
             return;
         };
-        let at = seconds(h.log_time);
+        let at = || seconds(h.log_time);
         let config = self.config;
         let decoded = match decoded {
             Ok(d) => d,
@@ -752,7 +881,7 @@ impl<'a> Run<'a> {
                     _ => (Counter::BadOther, "ground truth"),
                 };
                 self.summary
-                    .skip_record(counter, format!("{what} at log time {at}: {e}"));
+                    .skip_record(counter, format!("{what} at log time {}: {e}", at()));
                 return;
             }
         };
@@ -803,7 +932,10 @@ impl<'a> Run<'a> {
             }
             (Role::InitialPose, Decoded::InitialPose(p)) => {
                 if self.tracker.is_some() && self.stream.initial_pose().is_none() {
-                    self.summary.warn(format!("initial pose at log time {at} came after the first scans were aligned: not used"));
+                    self.summary.warn(format!(
+                        "initial pose at log time {} came after the first scans were aligned: not used",
+                        at()
+                    ));
                 }
                 self.stream.push_initial_pose(p);
             }
@@ -877,7 +1009,7 @@ impl<'a> Run<'a> {
         let results = self.align(ready, &landmarks);
         self.landmarks = Some(landmarks);
         for r in results {
-            self.write_result(&r)?;
+            self.write_result(r)?;
         }
         Ok(())
     }
@@ -951,14 +1083,14 @@ impl<'a> Run<'a> {
             .collect()
     }
 
-    fn write_result(&mut self, r: &ScanResult) -> Result<()> {
-        let o = &r.observation;
-        let corrected = match &r.outcome {
+    fn write_result(&mut self, r: ScanResult) -> Result<()> {
+        let o = r.observation;
+        let corrected = match r.outcome {
             ScanOutcome::Aligned {
                 corrected,
                 odometry,
             } => {
-                self.summary.tally(corrected);
+                self.summary.tally(&corrected);
                 self.positions.push(TrackedPosition {
                     stamp: o.stamp,
                     corrected: Point::from(corrected.map_from_child.translation.vector),
@@ -988,96 +1120,113 @@ impl<'a> Run<'a> {
                 return Ok(());
             }
         };
-        let config = self.config;
         if self.outputs.is_none() {
+            let config = self.config;
             let family = config
                 .output_family
                 .or(self.scan_family)
                 .unwrap_or(Family::Ros2);
             let tf = self.tf_channels.get(&family).copied();
             let sink = self.sink()?;
-            self.outputs = Some(create_output_channels(sink, family, tf)?);
+            self.outputs = Some(create_output_channels(sink, family, tf, config)?);
         }
-        let family = self.outputs.as_ref().expect("created").family;
-        let frames = fam::Frames {
-            map: config.map_frame(),
-            odom: config.odom_frame(),
-        };
-        let messages = match family {
-            Family::Ros2 => [
-                fam::encode_pose(o.stamp, corrected, config.similarity, &frames),
-                fam::encode_tf(o.stamp, corrected, &frames),
-                fam::encode_alignment(o.stamp, frames.map, corrected),
-            ],
-            _ => [
-                fox::encode_pose(family, o.stamp, corrected, frames.map),
-                fox::encode_tf(family, o.stamp, corrected, frames.map, frames.odom),
-                fox::encode_alignment(family, o.stamp, frames.map, corrected),
-            ],
-        };
-        let detections: Vec<crate::viz::Detection> = corrected
-            .detections_map
-            .iter()
-            .zip(&corrected.alignment.paired)
-            .map(|(p, &paired)| crate::viz::Detection {
-                x: p.x,
-                y: p.y,
-                paired,
-                diameter: 0.0,
-            })
-            .collect();
-        let detections = match family {
-            Family::Ros2 => crate::viz::detections_ros2(frames.map, o.stamp, &detections),
-            Family::FoxgloveJson => crate::viz::scene_json(&crate::viz::detections_scene(
-                frames.map,
-                o.stamp,
-                &detections,
-            )),
-            Family::FoxgloveProtobuf => crate::viz::scene_proto(&crate::viz::detections_scene(
-                frames.map,
-                o.stamp,
-                &detections,
-            )),
-        };
         let out = self.outputs.as_mut().expect("created");
+        let position = corrected.map_from_child.translation.vector;
+        let position = [position.x, position.y];
+        let segment = out
+            .last_position
+            .replace(position)
+            .map(|from| crate::viz::PathSegment {
+                id: out.sequence.saturating_sub(1),
+                from,
+                to: position,
+            });
         out.sequence += 1;
-        let first = out.sequence == 1;
-        let (ids, sequence, landmarks_id) = (
-            [out.pose, out.tf, out.alignment, out.detections],
-            out.sequence,
-            out.landmarks,
-        );
-        let landmarks = match (&self.landmark_map, first) {
-            (Some(map), true) => Some(match family {
-                Family::Ros2 => crate::viz::landmarks_ros2(map, frames.map, o.stamp),
-                Family::FoxgloveJson => {
-                    crate::viz::scene_json(&crate::viz::landmarks_scene(map, frames.map, o.stamp))
-                }
-                Family::FoxgloveProtobuf => {
-                    crate::viz::scene_proto(&crate::viz::landmarks_scene(map, frames.map, o.stamp))
-                }
-            }),
-            _ => None,
-        };
-        let sink = self.sink.as_mut().expect("a sink before any message");
-        if let Some(data) = landmarks {
-            let header = MessageHeader {
-                channel_id: landmarks_id,
-                sequence: 1,
-                log_time: o.log_time,
-                publish_time: o.log_time,
-            };
-            sink.write(&header, &data)?;
+        if out.sequence == 1 {
+            if let Some(map) = &self.landmark_map {
+                let cx = &out.encode;
+                let data =
+                    match cx.family {
+                        Family::Ros2 => crate::viz::landmarks_ros2(map, &cx.map_frame, o.stamp),
+                        Family::FoxgloveJson => crate::viz::scene_json(
+                            &crate::viz::landmarks_scene(map, &cx.map_frame, o.stamp),
+                        ),
+                        Family::FoxgloveProtobuf => crate::viz::scene_proto(
+                            &crate::viz::landmarks_scene(map, &cx.map_frame, o.stamp),
+                        ),
+                    };
+                let header = MessageHeader {
+                    channel_id: out.landmarks,
+                    sequence: 1,
+                    log_time: o.log_time,
+                    publish_time: o.log_time,
+                };
+                self.batch.landmarks = Some((header, data));
+            }
         }
-        let messages = messages.into_iter().chain(std::iter::once(detections));
-        for (channel_id, data) in ids.into_iter().zip(messages) {
-            let header = MessageHeader {
-                channel_id,
-                sequence,
-                log_time: o.log_time,
-                publish_time: o.log_time,
-            };
-            sink.write(&header, &data)?;
+        self.batch.scans.push(ScanOutput {
+            log_time: o.log_time,
+            stamp: o.stamp,
+            sequence: out.sequence,
+            corrected,
+            segment,
+        });
+        if self.batch.scans.len() >= OUTPUT_BATCH {
+            self.cut_batch()?;
+        }
+        Ok(())
+    }
+
+    /// Sends the aligned scans so far to be encoded into a chunk of posefix's own.
+    fn cut_batch(&mut self) -> Result<()> {
+        if self.batch.scans.is_empty() && self.batch.landmarks.is_none() {
+            return Ok(());
+        }
+        let batch = std::mem::take(&mut self.batch);
+        let cx = Arc::clone(
+            &self
+                .outputs
+                .as_ref()
+                .expect("created with the first scan")
+                .encode,
+        );
+        let chunk = if self.pool.current_num_threads() == 1 {
+            OwnChunk::Ready(encode_batch(batch, &cx))
+        } else {
+            let (tx, rx) = sync_channel(1);
+            self.pool.spawn(move || {
+                let _ = tx.send(encode_batch(batch, &cx));
+            });
+            OwnChunk::Pending(rx)
+        };
+        self.own_chunks
+            .push_back((self.input_chunks + OWN_DELAY, chunk));
+        while self.own_chunks.len() > OWN_PENDING {
+            self.write_own_chunk()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the oldest own chunk (waiting for its worker).
+    fn write_own_chunk(&mut self) -> Result<()> {
+        let Some((_, chunk)) = self.own_chunks.pop_front() else {
+            return Ok(());
+        };
+        let built = match chunk {
+            OwnChunk::Ready(b) => b,
+            OwnChunk::Pending(rx) => rx.recv().context("a worker thread died")?,
+        }?;
+        self.sink()?.write_built_chunk(&built)
+    }
+
+    /// Writes the own chunks due before the next input chunk.
+    fn write_due_own_chunks(&mut self) -> Result<()> {
+        while self
+            .own_chunks
+            .front()
+            .is_some_and(|(due, _)| *due <= self.input_chunks)
+        {
+            self.write_own_chunk()?;
         }
         Ok(())
     }
@@ -1085,6 +1234,12 @@ impl<'a> Run<'a> {
     fn finish(mut self) -> Result<Summary> {
         self.report_bad_chunk();
         self.pump(true)?;
+        if self.outputs.is_some() {
+            self.cut_batch()?;
+        }
+        while !self.own_chunks.is_empty() {
+            self.write_own_chunk()?;
+        }
         let mut summary = std::mem::take(&mut self.summary);
         for (flag, explicit, found) in [
             ("--scan-topic", &self.config.scan_topic, &self.scan_topic),
@@ -1151,11 +1306,12 @@ impl<'a> Run<'a> {
 }
 
 /// Adds posefix's channels in `family`: pose, map→odom (on the input's `/tf` of that family
-/// when it has one) and diagnostics.
+/// when it has one), diagnostics, and the landmarks, detections and path to draw.
 fn create_output_channels(
     sink: &mut Sink,
     family: Family,
     tf_channel: Option<u16>,
+    config: &RunConfig,
 ) -> Result<OutputChannels> {
     use crate::codec::ros2 as r;
     // (topic, schema name, schema encoding, schema data, channel metadata)
@@ -1210,6 +1366,7 @@ fn create_output_channels(
             ),
             ros2(crate::viz::LANDMARKS_TOPIC, r::MARKER_ARRAY, true),
             ros2(crate::viz::DETECTIONS_TOPIC, r::MARKER_ARRAY, false),
+            ros2(crate::viz::PATH_TOPIC, r::MARKER_ARRAY, false),
         ]
     } else {
         [
@@ -1221,6 +1378,7 @@ fn create_output_channels(
             ),
             fox(crate::viz::LANDMARKS_TOPIC, scene),
             fox(crate::viz::DETECTIONS_TOPIC, scene),
+            fox(crate::viz::PATH_TOPIC, scene),
         ]
     };
     let message_encoding = if family == Family::Ros2 {
@@ -1229,7 +1387,7 @@ fn create_output_channels(
         family.message_encoding()
     };
     let mut schema_ids: HashMap<&str, u16> = HashMap::new();
-    let mut ids = [0u16; 5];
+    let mut ids = [0u16; 6];
     for (k, (topic, schema, encoding, data, metadata)) in specs.iter().enumerate() {
         if k == 1 {
             if let Some(id) = tf_channel {
@@ -1247,14 +1405,22 @@ fn create_output_channels(
         };
         ids[k] = sink.add_channel(schema_id, topic, message_encoding, metadata)?;
     }
-    let [pose, tf, alignment, landmarks, detections] = ids;
+    let [pose, tf, alignment, landmarks, detections, path] = ids;
     Ok(OutputChannels {
-        family,
-        pose,
-        tf,
-        alignment,
         landmarks,
-        detections,
+        encode: Arc::new(EncodeContext {
+            family,
+            map_frame: config.map_frame().to_owned(),
+            odom_frame: config.odom_frame().to_owned(),
+            similarity: config.similarity,
+            compression: config.compression,
+            pose,
+            tf,
+            alignment,
+            detections,
+            path,
+        }),
         sequence: 0,
+        last_position: None,
     })
 }

@@ -1,17 +1,23 @@
-//! Visualisation channels: the landmark map (`/posefix/landmarks`) and each scan's detected
-//! cylinders after correction (`/posefix/detections`), as Foxglove's 3D panel and RViz draw
-//! them. Pure: values in, messages (or their bytes) out.
+//! Visualisation channels: the landmark map (`/posefix/landmarks`), each scan's detected
+//! cylinders after correction (`/posefix/detections`) and the corrected path
+//! (`/posefix/path`), as Foxglove's 3D panel and RViz draw them. Pure: values in, messages (or
+//! their bytes) out.
 //!
-//! | family | type | landmarks | detections |
-//! |---|---|---|---|
-//! | ROS 2 | `visualization_msgs/msg/MarkerArray` | per landmark a grey CYLINDER and a TEXT_VIEW_FACING id, ns `landmarks`, lifetime 0 (forever), not frame-locked | a DELETEALL marker, then per detection a CYLINDER, green when paired and red when not, ns `detections`, ids 0, 1, ... |
-//! | Foxglove | `foxglove.SceneUpdate` | one entity `landmarks`: cylinders and texts, lifetime 0 | one entity `detections`, replaced by every message (same id) |
+//! | family | type | landmarks | detections | path |
+//! |---|---|---|---|---|
+//! | ROS 2 | `visualization_msgs/msg/MarkerArray` | per landmark a grey CYLINDER and a TEXT_VIEW_FACING id, ns `landmarks`, lifetime 0 (forever), not frame-locked | one SPHERE_LIST, ns `detections`, id 0 (each scan's replaces the last; DELETE when the scan has none): a ball per detection, green when paired, red when not | per scan a LINE_STRIP from the previous corrected position to this one, ns `path`, id = the segment's number, lifetime 0: the segments add up to the path so far |
+//! | Foxglove | `foxglove.SceneUpdate` | one entity `landmarks`: cylinders and texts, lifetime 0 | one entity `detections`, a sphere per detection, replaced by every message (same id) | per scan an entity `path/N` with one line, lifetime 0 |
 //!
-//! Everything is drawn in the frame the caller names (the map frame, `map` by default), the
-//! cylinders standing on z = 0.
+//! Everything is drawn in the frame the caller names (the map frame, `map` by default): the
+//! landmark cylinders stand on z = 0, a detection's ball sits on top of where its cylinder
+//! would stand, and the path runs on the ground.
+//!
+//! A detection marker is one list of points, not a marker per detection, because it is written
+//! for every scan: it costs a tenth of the bytes (and of the time to encode and compress).
 
 use crate::codec::foxglove::scene::{
-    self, Color, CylinderPrimitive, Duration, KeyValuePair, SceneEntity, SceneUpdate, TextPrimitive,
+    self, Color, CylinderPrimitive, Duration, KeyValuePair, LinePrimitive, LineType, SceneEntity,
+    SceneUpdate, SpherePrimitive, TextPrimitive,
 };
 use crate::codec::foxglove::{self as fox, Timestamp};
 use crate::codec::ros2::{
@@ -23,6 +29,10 @@ use crate::landmarks::LandmarkMap;
 pub const LANDMARKS_TOPIC: &str = "/posefix/landmarks";
 /// Topic of the detections.
 pub const DETECTIONS_TOPIC: &str = "/posefix/detections";
+/// Topic of the corrected path.
+pub const PATH_TOPIC: &str = "/posefix/path";
+/// Marker namespace of the path, and the prefix of its SceneEntity ids (`path/N`).
+pub const PATH_NS: &str = "path";
 /// Marker namespace and SceneEntity id of the landmark map.
 pub const LANDMARKS_NS: &str = "landmarks";
 /// Marker namespace and SceneEntity id of the detections.
@@ -30,9 +40,11 @@ pub const DETECTIONS_NS: &str = "detections";
 
 /// Height of a landmark cylinder (m).
 pub const LANDMARK_HEIGHT: f64 = 0.3;
-/// Height of a detection cylinder (m): taller than the landmarks, so both show.
-pub const DETECTION_HEIGHT: f64 = 0.45;
-/// Diameter drawn when a landmark's or detection's diameter is unknown (0) or not finite (m).
+/// Diameter of a detection's ball (m).
+pub const DETECTION_SIZE: f64 = 0.12;
+/// Width of the path's line (m).
+pub const PATH_WIDTH: f64 = 0.03;
+/// Diameter drawn when a landmark's diameter is unknown (0) or not finite (m).
 pub const DEFAULT_DIAMETER: f64 = 0.1;
 /// Height of the id labels' text (m).
 pub const TEXT_SIZE: f64 = 0.15;
@@ -45,6 +57,11 @@ pub const TEXT_COLOR: [f64; 4] = [1.0, 1.0, 1.0, 1.0];
 pub const PAIRED_COLOR: [f64; 4] = [0.1, 0.85, 0.2, 0.75];
 /// Colour of a detection without a landmark (red).
 pub const UNPAIRED_COLOR: [f64; 4] = [0.95, 0.1, 0.1, 0.75];
+/// Colour of the path (amber, as the pose arrow in `foxglove/posefix.json`).
+pub const PATH_COLOR: [f64; 4] = [1.0, 0.70, 0.0, 1.0];
+
+/// Height of a detection's ball centre: on top of a landmark cylinder.
+const DETECTION_Z: f64 = LANDMARK_HEIGHT + DETECTION_SIZE / 2.0;
 
 /// One detected cylinder of a scan, after the correction, in the map frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,8 +70,16 @@ pub struct Detection {
     pub y: f64,
     /// Whether it was paired with a landmark.
     pub paired: bool,
-    /// Estimated diameter (m); 0 when unknown.
-    pub diameter: f64,
+}
+
+/// One segment of the corrected path: from the previous scan's corrected position to this
+/// one's, in the map frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathSegment {
+    /// Number of the segment, from 0; a marker id and part of a SceneEntity id.
+    pub id: u32,
+    pub from: [f64; 2],
+    pub to: [f64; 2],
 }
 
 fn diameter(d: f64) -> f64 {
@@ -178,9 +203,9 @@ pub fn landmarks_ros2(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) -> Vec<u
     landmarks_marker_array(map, frame_id, stamp_ns).encode()
 }
 
-/// One scan's detections as a MarkerArray: a DELETEALL marker (ns `detections`) that clears
-/// the previous scan's, then per detection a CYLINDER with id 0, 1, ..., green when paired,
-/// red when not.
+/// One scan's detections as a MarkerArray of one SPHERE_LIST (ns `detections`, id 0, which
+/// replaces the previous scan's): a ball per detection, green when paired, red when not. A
+/// scan without detections deletes the marker.
 pub fn detections_marker_array(
     frame_id: &str,
     stamp_ns: u64,
@@ -190,29 +215,58 @@ pub fn detections_marker_array(
         stamp: ros_time(stamp_ns),
         frame_id: frame_id.to_owned(),
     };
-    let mut markers = Vec::with_capacity(1 + detections.len());
-    let mut clear = marker(&header, DETECTIONS_NS, 0, Marker::CYLINDER);
-    clear.action = Marker::DELETEALL;
-    markers.push(clear);
-    for (i, d) in detections.iter().enumerate() {
-        let mut m = cylinder_marker(
-            &header,
-            DETECTIONS_NS,
-            i as i32,
-            d.x,
-            d.y,
-            diameter(d.diameter),
-            DETECTION_HEIGHT,
-        );
-        m.color = rgba(detection_color(d));
-        markers.push(m);
+    let mut m = marker(&header, DETECTIONS_NS, 0, Marker::SPHERE_LIST);
+    if detections.is_empty() {
+        m.action = Marker::DELETE;
+    } else {
+        m.scale = ros2::Vector3 {
+            x: DETECTION_SIZE,
+            y: DETECTION_SIZE,
+            z: DETECTION_SIZE,
+        };
+        m.color = rgba(PAIRED_COLOR);
+        m.points = detections
+            .iter()
+            .map(|d| ros_pose(d.x, d.y, DETECTION_Z).position)
+            .collect();
+        m.colors = detections
+            .iter()
+            .map(|d| rgba(detection_color(d)))
+            .collect();
     }
-    MarkerArray { markers }
+    MarkerArray { markers: vec![m] }
 }
 
 /// CDR payload of [`detections_marker_array`].
 pub fn detections_ros2(frame_id: &str, stamp_ns: u64, detections: &[Detection]) -> Vec<u8> {
     detections_marker_array(frame_id, stamp_ns, detections).encode()
+}
+
+/// One segment of the path as a MarkerArray of one LINE_STRIP (ns `path`, id the segment's
+/// number, lifetime 0), so that the segments stay and add up to the path so far.
+pub fn path_marker_array(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -> MarkerArray {
+    let header = Header {
+        stamp: ros_time(stamp_ns),
+        frame_id: frame_id.to_owned(),
+    };
+    // ids are int32: past 2^31 segments they wrap around and replace the oldest
+    let mut m = marker(&header, PATH_NS, segment.id as i32, Marker::LINE_STRIP);
+    m.scale = ros2::Vector3 {
+        x: PATH_WIDTH,
+        y: 0.0,
+        z: 0.0,
+    };
+    m.color = rgba(PATH_COLOR);
+    m.points = [segment.from, segment.to]
+        .iter()
+        .map(|&[x, y]| ros_pose(x, y, 0.0).position)
+        .collect();
+    MarkerArray { markers: vec![m] }
+}
+
+/// CDR payload of [`path_marker_array`].
+pub fn path_ros2(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -> Vec<u8> {
+    path_marker_array(frame_id, stamp_ns, segment).encode()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -287,7 +341,7 @@ pub fn landmarks_scene(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) -> Scen
 }
 
 /// One scan's detections as a SceneUpdate: one entity `detections` (lifetime 0, replaced by
-/// the next scan's, which has the same id), a cylinder per detection, green when paired, red
+/// the next scan's, which has the same id), a sphere per detection, green when paired, red
 /// when not. Metadata: the counts.
 pub fn detections_scene(frame_id: &str, stamp_ns: u64, detections: &[Detection]) -> SceneUpdate {
     let mut e = entity(DETECTIONS_NS, frame_id, stamp_ns);
@@ -301,14 +355,37 @@ pub fn detections_scene(frame_id: &str, stamp_ns: u64, detections: &[Detection])
         value: paired.to_string(),
     });
     for d in detections {
-        e.cylinders.push(cylinder(
-            d.x,
-            d.y,
-            diameter(d.diameter),
-            DETECTION_HEIGHT,
-            detection_color(d),
-        ));
+        e.spheres.push(SpherePrimitive {
+            pose: fox_pose(d.x, d.y, DETECTION_Z),
+            size: fox::Vector3 {
+                x: DETECTION_SIZE,
+                y: DETECTION_SIZE,
+                z: DETECTION_SIZE,
+            },
+            color: color(detection_color(d)),
+        });
     }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![e],
+    }
+}
+
+/// One segment of the path as a SceneUpdate: an entity `path/N` (lifetime 0, so the segments
+/// add up) with one line.
+pub fn path_scene(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -> SceneUpdate {
+    let mut e = entity(&format!("{PATH_NS}/{}", segment.id), frame_id, stamp_ns);
+    e.lines.push(LinePrimitive {
+        r#type: LineType::LineStrip,
+        pose: fox_pose(0.0, 0.0, 0.0),
+        thickness: PATH_WIDTH,
+        scale_invariant: false,
+        points: [segment.from, segment.to]
+            .iter()
+            .map(|&[x, y]| fox_pose(x, y, 0.0).position)
+            .collect(),
+        color: color(PATH_COLOR),
+    });
     SceneUpdate {
         deletions: Vec::new(),
         entities: vec![e],
@@ -357,19 +434,16 @@ mod tests {
                 x: 1.01,
                 y: 1.98,
                 paired: true,
-                diameter: 0.08,
             },
             Detection {
                 x: 4.0,
                 y: 4.0,
                 paired: false,
-                diameter: 0.0,
             },
             Detection {
                 x: -0.49,
-                y: 0.26,
+                y: f64::NAN,
                 paired: true,
-                diameter: f64::NAN,
             },
         ]
     }
@@ -406,25 +480,65 @@ mod tests {
     }
 
     #[test]
-    fn detection_markers_clear_then_colour_by_pairing() {
+    fn detection_markers_one_list_coloured_by_pairing() {
         let a = MarkerArray::decode(&detections_ros2("map", STAMP, &detections())).unwrap();
-        assert_eq!(a.markers.len(), 4);
-        assert_eq!(a.markers[0].action, Marker::DELETEALL);
-        assert_eq!(a.markers[0].ns, "detections");
-        let ds = &a.markers[1..];
-        assert!(ds
-            .iter()
-            .all(|m| m.r#type == Marker::CYLINDER && m.action == Marker::ADD));
-        assert_eq!(ds[0].color, rgba(PAIRED_COLOR));
-        assert_eq!(ds[1].color, rgba(UNPAIRED_COLOR));
-        assert_eq!(ds[2].color, rgba(PAIRED_COLOR));
+        assert_eq!(a, detections_marker_array("map", STAMP, &detections()));
+        assert_eq!(a.markers.len(), 1);
+        let m = &a.markers[0];
+        assert_eq!((m.ns.as_str(), m.id), ("detections", 0));
+        assert_eq!((m.r#type, m.action), (Marker::SPHERE_LIST, Marker::ADD));
+        assert_eq!(m.header.frame_id, "map");
+        assert_eq!(m.scale.x, DETECTION_SIZE);
+        assert_eq!(m.points.len(), 3);
+        assert_eq!(m.colors.len(), 3);
+        assert_eq!(
+            m.colors,
+            [rgba(PAIRED_COLOR), rgba(UNPAIRED_COLOR), rgba(PAIRED_COLOR)]
+        );
         assert_ne!(rgba(PAIRED_COLOR), rgba(UNPAIRED_COLOR));
-        assert_eq!(ds[1].scale.x, DEFAULT_DIAMETER);
-        assert_eq!(ds[2].scale.x, DEFAULT_DIAMETER);
-        assert_eq!(ds.iter().map(|m| m.id).collect::<Vec<_>>(), [0, 1, 2]);
-        // no detections: just the DELETEALL, so the previous scan's disappear
+        assert_eq!((m.points[0].x, m.points[0].y), (1.01, 1.98));
+        // a ball on top of the landmark cylinder; a non-finite coordinate is drawn at 0
+        assert_eq!(m.points[0].z, LANDMARK_HEIGHT + DETECTION_SIZE / 2.0);
+        assert_eq!(m.points[2].y, 0.0);
+        // no detections: the marker is deleted, so the previous scan's disappear
         let empty = MarkerArray::decode(&detections_ros2("map", STAMP, &[])).unwrap();
         assert_eq!(empty.markers.len(), 1);
+        assert_eq!(empty.markers[0].action, Marker::DELETE);
+        assert_eq!(
+            (empty.markers[0].ns.as_str(), empty.markers[0].id),
+            ("detections", 0)
+        );
+    }
+
+    #[test]
+    fn path_segments_stay_and_join_up() {
+        let seg = |id, from, to| PathSegment { id, from, to };
+        let a = MarkerArray::decode(&path_ros2("map", STAMP, &seg(7, [0.0, 1.0], [0.5, 1.25])))
+            .unwrap();
+        assert_eq!(a.markers.len(), 1);
+        let m = &a.markers[0];
+        assert_eq!((m.ns.as_str(), m.id), ("path", 7));
+        assert_eq!((m.r#type, m.action), (Marker::LINE_STRIP, Marker::ADD));
+        assert_eq!(m.lifetime, ros2::Duration::default());
+        assert_eq!(m.scale.x, PATH_WIDTH);
+        let xy: Vec<(f64, f64)> = m.points.iter().map(|p| (p.x, p.y)).collect();
+        assert_eq!(xy, [(0.0, 1.0), (0.5, 1.25)]);
+        assert_eq!(m.color, rgba(PATH_COLOR));
+
+        let s = path_scene("map", STAMP, &seg(7, [0.0, 1.0], [0.5, 1.25]));
+        let e = &s.entities[0];
+        assert_eq!(e.id, "path/7");
+        assert_eq!(e.lifetime, Duration::default());
+        assert_eq!(e.lines.len(), 1);
+        assert_eq!(e.lines[0].r#type, LineType::LineStrip);
+        assert_eq!(e.lines[0].points[1].x, 0.5);
+        assert_eq!(scene::decode_json(&scene_json(&s)).unwrap(), s);
+        assert_eq!(scene::decode_proto(&scene_proto(&s)).unwrap(), s);
+        // every segment its own entity, so that none replaces another
+        assert_ne!(
+            path_scene("map", STAMP, &seg(8, [0.5, 1.25], [1.0, 1.0])).entities[0].id,
+            e.id
+        );
     }
 
     #[test]
@@ -448,8 +562,8 @@ mod tests {
         let s = detections_scene("map", STAMP, &detections());
         let e = &s.entities[0];
         assert_eq!(e.id, "detections");
-        assert_eq!(e.cylinders.len(), 3);
-        let colours: Vec<Color> = e.cylinders.iter().map(|c| c.color).collect();
+        assert_eq!(e.spheres.len(), 3);
+        let colours: Vec<Color> = e.spheres.iter().map(|c| c.color).collect();
         assert_eq!(
             colours,
             [
@@ -458,7 +572,7 @@ mod tests {
                 color(PAIRED_COLOR)
             ]
         );
-        assert!(e.cylinders.iter().all(|c| c.pose.position.x.is_finite()));
+        assert!(e.spheres.iter().all(|c| c.pose.position.y.is_finite()));
         assert_eq!(e.metadata[1].value, "2");
         assert_eq!(scene::decode_json(&scene_json(&s)).unwrap(), s);
         assert_eq!(scene::decode_proto(&scene_proto(&s)).unwrap(), s);

@@ -89,6 +89,8 @@ fn foxglove_readers_read_every_family() {
             "/posefix/landmarks",
             "--expect",
             "/posefix/detections",
+            "--expect",
+            "/posefix/path",
         ])
         .args(&outputs)
         .output()

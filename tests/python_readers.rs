@@ -74,8 +74,8 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
         assert_eq!(has_qos, true, "{topic} lacks offered_qos_profiles");
     }
     // input: 12 scans, 12 joint states, 12 truth points; output adds pose, tf, alignment and
-    // detections per scan, and the landmark map once
-    assert_eq!(s["message_count"], 36 + 4 * 12 + 1);
+    // detections per scan, a path segment from the second scan on, and the landmark map once
+    assert_eq!(s["message_count"], 36 + 4 * 12 + 11 + 1);
     for topic in [
         "/scan",
         "/joint_states",
@@ -83,9 +83,11 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
         "/posefix/pose",
         "/tf",
         "/posefix/alignment",
+        "/posefix/detections",
     ] {
         assert_eq!(j["topics"][topic], 12, "{topic}");
     }
+    assert_eq!(j["topics"]["/posefix/path"], 11);
 
     // the same values posefix's own decoder reads
     let bytes = std::fs::read(&output).unwrap();

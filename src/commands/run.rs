@@ -45,6 +45,9 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
         landmarks,
         output_family
     );
+    if let Some(c2) = args.compression {
+        c.compression = c2;
+    }
     if args.similarity {
         c.similarity = true;
     }

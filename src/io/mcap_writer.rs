@@ -26,6 +26,56 @@ const OWN_CHUNK_SIZE: usize = 1 << 20;
 /// zstd level of posefix's own chunks.
 const ZSTD_LEVEL: i32 = 1;
 
+/// How posefix compresses the chunks it writes (input chunks are copied as they are).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Compression {
+    /// zstd level 1: small and quick, what the mcap CLI writes.
+    #[default]
+    Zstd,
+    /// LZ4 frames: about twice as fast to write as zstd, a quarter larger.
+    Lz4,
+    /// Uncompressed: the fastest to write and to read, the largest.
+    None,
+}
+
+impl Compression {
+    /// The chunk record's `compression` string.
+    pub fn name(self) -> &'static str {
+        match self {
+            Compression::Zstd => "zstd",
+            Compression::Lz4 => "lz4",
+            Compression::None => "",
+        }
+    }
+
+    fn compress(self, data: &[u8]) -> Result<Vec<u8>> {
+        Ok(match self {
+            Compression::Zstd => zstd::bulk::compress(data, ZSTD_LEVEL)?,
+            Compression::Lz4 => {
+                let mut e = lz4::EncoderBuilder::new()
+                    .level(0)
+                    .build(Vec::with_capacity(data.len() / 2 + 64))?;
+                e.write_all(data)?;
+                let (out, done) = e.finish();
+                done?;
+                out
+            }
+            Compression::None => data.to_vec(),
+        })
+    }
+}
+
 /// Per-channel message index of one chunk: `(log_time, offset in the uncompressed records)`.
 pub type ChunkMessageIndex = BTreeMap<u16, Vec<MessageIndexEntry>>;
 
@@ -92,14 +142,93 @@ pub struct SchemaRecord {
     pub data: Vec<u8>,
 }
 
-/// Messages being gathered into a chunk of posefix's own.
+/// Messages being gathered into a chunk of posefix's own. A value: it can be filled and
+/// [finished](ChunkBuilder::finish) (compressed) on any thread, and the result written later
+/// with [`McapWriter::write_built_chunk`].
 #[derive(Default)]
-struct ChunkBuilder {
+pub struct ChunkBuilder {
     records: Vec<u8>,
     index: ChunkMessageIndex,
     start: u64,
     end: u64,
     messages: u64,
+}
+
+/// A finished chunk: the chunk record's body (header and compressed records) and its message
+/// index.
+pub struct BuiltChunk {
+    header: ChunkHeader,
+    body: Vec<u8>,
+    index: ChunkMessageIndex,
+}
+
+impl ChunkBuilder {
+    /// An empty chunk with room for `bytes` of records.
+    pub fn with_capacity(bytes: usize) -> Self {
+        ChunkBuilder {
+            records: Vec::with_capacity(bytes),
+            ..ChunkBuilder::default()
+        }
+    }
+
+    /// Size of the records so far (uncompressed).
+    pub fn len(&self) -> usize {
+        self.records.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.messages == 0
+    }
+
+    /// Appends a message record.
+    pub fn push(&mut self, header: &MessageHeader, data: &[u8]) {
+        if self.messages == 0 {
+            (self.start, self.end) = (header.log_time, header.log_time);
+        } else {
+            self.start = self.start.min(header.log_time);
+            self.end = self.end.max(header.log_time);
+        }
+        let offset = self.records.len() as u64;
+        self.index
+            .entry(header.channel_id)
+            .or_default()
+            .push(MessageIndexEntry {
+                log_time: header.log_time,
+                offset,
+            });
+        // the message header: channel id, sequence, log time, publish time
+        const HEADER_LEN: usize = 2 + 4 + 8 + 8;
+        let r = &mut self.records;
+        r.reserve(9 + HEADER_LEN + data.len());
+        r.push(op::MESSAGE);
+        r.extend_from_slice(&((HEADER_LEN + data.len()) as u64).to_le_bytes());
+        r.extend_from_slice(&header.channel_id.to_le_bytes());
+        r.extend_from_slice(&header.sequence.to_le_bytes());
+        r.extend_from_slice(&header.log_time.to_le_bytes());
+        r.extend_from_slice(&header.publish_time.to_le_bytes());
+        r.extend_from_slice(data);
+        self.messages += 1;
+    }
+
+    /// Compresses the records into a chunk record.
+    pub fn finish(self, compression: Compression) -> Result<BuiltChunk> {
+        let compressed = compression.compress(&self.records)?;
+        let header = ChunkHeader {
+            message_start_time: self.start,
+            message_end_time: self.end,
+            uncompressed_size: self.records.len() as u64,
+            uncompressed_crc: crc32fast::hash(&self.records),
+            compression: compression.name().into(),
+            compressed_size: compressed.len() as u64,
+        };
+        let mut body = serialise(&header);
+        body.extend_from_slice(&compressed);
+        Ok(BuiltChunk {
+            header,
+            body,
+            index: self.index,
+        })
+    }
 }
 
 /// The writer. Call [`McapWriter::finish`] to get a complete file.
@@ -112,6 +241,7 @@ pub struct McapWriter<W: Write> {
     attachment_indexes: Vec<mcap::records::AttachmentIndex>,
     metadata_indexes: Vec<mcap::records::MetadataIndex>,
     own: ChunkBuilder,
+    compression: Compression,
 }
 
 impl<W: Write> McapWriter<W> {
@@ -139,7 +269,13 @@ impl<W: Write> McapWriter<W> {
             attachment_indexes: Vec::new(),
             metadata_indexes: Vec::new(),
             own: ChunkBuilder::default(),
+            compression: Compression::default(),
         })
+    }
+
+    /// Sets the compression of the chunks the writer builds itself.
+    pub fn set_compression(&mut self, compression: Compression) {
+        self.compression = compression;
     }
 
     pub fn max_schema_id(&self) -> u16 {
@@ -209,20 +345,34 @@ impl<W: Write> McapWriter<W> {
         Ok(())
     }
 
-    fn count_message(&mut self, channel_id: u16, log_time: u64) {
-        if self.stats.message_count == 0 {
-            self.stats.message_start_time = log_time;
-            self.stats.message_end_time = log_time;
-        } else {
-            self.stats.message_start_time = self.stats.message_start_time.min(log_time);
-            self.stats.message_end_time = self.stats.message_end_time.max(log_time);
+    /// Counts `n` messages of a channel, from `start` to `end` in log time.
+    fn count_messages(&mut self, channel_id: u16, n: u64, start: u64, end: u64) {
+        if n == 0 {
+            return;
         }
-        self.stats.message_count += 1;
+        if self.stats.message_count == 0 {
+            self.stats.message_start_time = start;
+            self.stats.message_end_time = end;
+        } else {
+            self.stats.message_start_time = self.stats.message_start_time.min(start);
+            self.stats.message_end_time = self.stats.message_end_time.max(end);
+        }
+        self.stats.message_count += n;
         *self
             .stats
             .channel_message_counts
             .entry(channel_id)
-            .or_insert(0) += 1;
+            .or_insert(0) += n;
+    }
+
+    fn count_index(&mut self, index: &ChunkMessageIndex) {
+        for (&channel, entries) in index {
+            let times = entries.iter().map(|e| e.log_time);
+            let (start, end) = (times.clone().min(), times.max());
+            if let (Some(start), Some(end)) = (start, end) {
+                self.count_messages(channel, entries.len() as u64, start, end);
+            }
+        }
     }
 
     /// Copies an input chunk record byte for byte (`body` is the record after opcode and
@@ -233,12 +383,21 @@ impl<W: Write> McapWriter<W> {
         body: &[u8],
         index: &ChunkMessageIndex,
     ) -> Result<()> {
-        for (&channel, entries) in index {
-            for e in entries {
-                self.count_message(channel, e.log_time);
-            }
-        }
+        self.count_index(index);
         self.write_chunk(header, body, index)
+    }
+
+    /// Writes a chunk built with [`ChunkBuilder`] (its channels must have been written).
+    pub fn write_built_chunk(&mut self, chunk: &BuiltChunk) -> Result<()> {
+        if let Some(id) = chunk
+            .index
+            .keys()
+            .find(|id| !self.channels.contains_key(id))
+        {
+            bail!("message on unknown channel {id}");
+        }
+        self.count_index(&chunk.index);
+        self.write_chunk(&chunk.header, &chunk.body, &chunk.index)
     }
 
     fn write_chunk(
@@ -277,39 +436,11 @@ impl<W: Write> McapWriter<W> {
         if !self.channels.contains_key(&header.channel_id) {
             bail!("message on unknown channel {}", header.channel_id);
         }
-        let b = &mut self.own;
-        if b.messages == 0 {
-            (b.start, b.end) = (header.log_time, header.log_time);
-        } else {
-            b.start = b.start.min(header.log_time);
-            b.end = b.end.max(header.log_time);
+        if self.own.records.capacity() == 0 {
+            self.own = ChunkBuilder::with_capacity(OWN_CHUNK_SIZE + (64 << 10));
         }
-        let offset = b.records.len() as u64;
-        b.index
-            .entry(header.channel_id)
-            .or_default()
-            .push(MessageIndexEntry {
-                log_time: header.log_time,
-                offset,
-            });
-        if b.records.capacity() == 0 {
-            b.records.reserve(OWN_CHUNK_SIZE + (64 << 10));
-        }
-        // the message header: channel id, sequence, log time, publish time
-        const HEADER_LEN: usize = 2 + 4 + 8 + 8;
-        b.records.push(op::MESSAGE);
-        b.records
-            .extend_from_slice(&((HEADER_LEN + data.len()) as u64).to_le_bytes());
-        b.records
-            .extend_from_slice(&header.channel_id.to_le_bytes());
-        b.records.extend_from_slice(&header.sequence.to_le_bytes());
-        b.records.extend_from_slice(&header.log_time.to_le_bytes());
-        b.records
-            .extend_from_slice(&header.publish_time.to_le_bytes());
-        b.records.extend_from_slice(data);
-        b.messages += 1;
-        self.count_message(header.channel_id, header.log_time);
-        if self.own.records.len() >= OWN_CHUNK_SIZE {
+        self.own.push(header, data);
+        if self.own.len() >= OWN_CHUNK_SIZE {
             self.flush_own_chunk()?;
         }
         Ok(())
@@ -317,22 +448,12 @@ impl<W: Write> McapWriter<W> {
 
     /// Closes the current chunk of posefix's own messages, if any.
     pub fn flush_own_chunk(&mut self) -> Result<()> {
-        if self.own.messages == 0 {
+        if self.own.is_empty() {
             return Ok(());
         }
-        let b = std::mem::take(&mut self.own);
-        let compressed = zstd::bulk::compress(&b.records, ZSTD_LEVEL)?;
-        let header = ChunkHeader {
-            message_start_time: b.start,
-            message_end_time: b.end,
-            uncompressed_size: b.records.len() as u64,
-            uncompressed_crc: crc32fast::hash(&b.records),
-            compression: "zstd".into(),
-            compressed_size: compressed.len() as u64,
-        };
-        let mut body = serialise(&header);
-        body.extend_from_slice(&compressed);
-        self.write_chunk(&header, &body, &b.index)
+        let chunk = std::mem::take(&mut self.own).finish(self.compression)?;
+        self.count_index(&chunk.index);
+        self.write_chunk(&chunk.header, &chunk.body, &chunk.index)
     }
 
     /// Copies a record that lives outside chunks (a loose message, an attachment, metadata, a

@@ -2,7 +2,7 @@
 //! only when complete, or stdout (`-`, never a terminal). Input chunks are copied through as
 //! they are; posefix's own messages go into chunks of their own (see [`super::mcap_writer`]).
 
-use super::mcap_writer::{ChunkMessageIndex, McapWriter, SchemaRecord};
+use super::mcap_writer::{BuiltChunk, ChunkMessageIndex, Compression, McapWriter, SchemaRecord};
 use anyhow::{bail, Context, Result};
 use mcap::records::{Channel, ChunkHeader, MessageHeader, Record};
 use mcap::Attachment;
@@ -171,6 +171,16 @@ impl Sink {
             metadata: metadata.clone(),
         })?;
         Ok(id)
+    }
+
+    /// Writes a chunk of posefix's own messages built elsewhere (see [`ChunkBuilder`]).
+    pub fn write_built_chunk(&mut self, chunk: &BuiltChunk) -> Result<()> {
+        self.w().write_built_chunk(chunk)
+    }
+
+    /// Sets the compression of the chunks the sink builds itself.
+    pub fn set_compression(&mut self, compression: Compression) {
+        self.w().set_compression(compression)
     }
 
     /// Writes a message of posefix's own (into its own chunks).

@@ -1,7 +1,7 @@
 //! `foxglove.SceneUpdate`: entities for Foxglove's 3D panel, in both Foxglove encodings.
 //!
-//! The structs cover what posefix draws (arrows, cubes, spheres, cylinders, texts and
-//! metadata); the schema's other primitive lists (`lines`, `triangles`, `models`) are always
+//! The structs cover what posefix draws (arrows, cubes, spheres, cylinders, lines, texts and
+//! metadata); the schema's other primitive lists (`triangles`, `models`) are always
 //! empty: written as `[]` in JSON (the published JSON Schema requires every field) and left out
 //! in protobuf. The protobuf schema is the full published `foxglove.SceneUpdate`
 //! (`schemas/foxglove/foxglove/SceneUpdate.proto` and the files it imports; its Schema data is
@@ -108,6 +108,30 @@ pub struct CylinderPrimitive {
     pub color: Color,
 }
 
+/// `foxglove.LinePrimitive.Type`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LineType {
+    /// 0-1, 1-2, ..., (n-1)-n.
+    #[default]
+    LineStrip = 0,
+    /// A strip closed back to the first point.
+    LineLoop = 1,
+    /// 0-1, 2-3, ...
+    LineList = 2,
+}
+
+/// `foxglove.LinePrimitive` (`points` are `foxglove.Point3`; one colour for the whole line,
+/// no per-point colours or indices).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LinePrimitive {
+    pub r#type: LineType,
+    pub pose: Pose,
+    pub thickness: f64,
+    pub scale_invariant: bool,
+    pub points: Vec<Vector3>,
+    pub color: Color,
+}
+
 /// `foxglove.TextPrimitive`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TextPrimitive {
@@ -137,7 +161,7 @@ pub struct SceneEntityDeletion {
     pub id: String,
 }
 
-/// `foxglove.SceneEntity` (without `lines`, `triangles`, `models`, always empty here).
+/// `foxglove.SceneEntity` (without `triangles` and `models`, always empty here).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SceneEntity {
     pub timestamp: Timestamp,
@@ -151,6 +175,7 @@ pub struct SceneEntity {
     pub cubes: Vec<CubePrimitive>,
     pub spheres: Vec<SpherePrimitive>,
     pub cylinders: Vec<CylinderPrimitive>,
+    pub lines: Vec<LinePrimitive>,
     pub texts: Vec<TextPrimitive>,
 }
 
@@ -212,7 +237,16 @@ fn j_entity(e: &SceneEntity) -> Value {
             "top_scale": c.top_scale,
             "color": j_color(&c.color),
         })).collect::<Vec<_>>(),
-        "lines": [],
+        "lines": e.lines.iter().map(|l| json!({
+            "type": l.r#type as u8,
+            "pose": j_pose(&l.pose),
+            "thickness": l.thickness,
+            "scale_invariant": l.scale_invariant,
+            "points": l.points.iter().map(j_vec).collect::<Vec<_>>(),
+            "color": j_color(&l.color),
+            "colors": [],
+            "indices": [],
+        })).collect::<Vec<_>>(),
         "triangles": [],
         "texts": e.texts.iter().map(|t| json!({
             "pose": j_pose(&t.pose),
@@ -402,6 +436,16 @@ impl JsonReader {
                     color: self.sub(c, "color", |c| self.color(c))?,
                 })
             })?,
+            lines: self.list(v, "lines", |l| {
+                Ok(LinePrimitive {
+                    r#type: line_type(self.int(l, "type")?)?,
+                    pose: self.sub(l, "pose", |p| self.pose(p))?,
+                    thickness: self.f64(l, "thickness")?,
+                    scale_invariant: self.bool(l, "scale_invariant")?,
+                    points: self.list(l, "points", |p| self.vec3(p))?,
+                    color: self.sub(l, "color", |c| self.color(c))?,
+                })
+            })?,
             texts: self.list(v, "texts", |t| {
                 Ok(TextPrimitive {
                     pose: self.sub(t, "pose", |p| self.pose(p))?,
@@ -501,6 +545,18 @@ impl SceneFields for W {
                 w.message(5, |w| w.color(&c.color));
             });
         }
+        for l in &e.lines {
+            self.message(11, |w| {
+                w.varint(1, l.r#type as u64);
+                w.message(2, |w| w.pose(&l.pose));
+                w.double(3, l.thickness);
+                w.varint(4, u64::from(l.scale_invariant));
+                for p in &l.points {
+                    w.message(5, |w| w.vector3(p));
+                }
+                w.message(6, |w| w.color(&l.color));
+            });
+        }
         for t in &e.texts {
             self.message(13, |w| {
                 w.message(1, |w| w.pose(&t.pose));
@@ -532,7 +588,7 @@ pub fn encode_proto(m: &SceneUpdate) -> Vec<u8> {
 }
 
 /// Decodes a `protobuf` SceneUpdate written by posefix's numbering (the published one);
-/// unknown fields (lines, triangles, models) are skipped. For tests and tools.
+/// unknown fields (triangles, models) are skipped. For tests and tools.
 pub fn decode_proto(bytes: &[u8]) -> Result<SceneUpdate, String> {
     let mut out = SceneUpdate::default();
     each_field(bytes, |tag, f| {
@@ -706,6 +762,15 @@ fn pose(b: &[u8]) -> Result<Pose, String> {
     Ok(p)
 }
 
+fn line_type(n: i64) -> Result<LineType, String> {
+    match n {
+        0 => Ok(LineType::LineStrip),
+        1 => Ok(LineType::LineLoop),
+        2 => Ok(LineType::LineList),
+        n => Err(format!("type: unknown line type {n}")),
+    }
+}
+
 /// Pose, size and colour of a cube or sphere (fields 1, 2, 3).
 fn shape(b: &[u8]) -> Result<(Pose, Vector3, Color), String> {
     let (mut p, mut s, mut c) = Default::default();
@@ -794,6 +859,22 @@ fn entity(b: &[u8]) -> Result<SceneEntity, String> {
                 })?;
                 e.cylinders.push(c);
             }
+            11 => {
+                let mut l = LinePrimitive::default();
+                each_field(f.bytes()?, |tag, f| {
+                    match tag {
+                        1 => l.r#type = line_type(f.varint()? as i64)?,
+                        2 => l.pose = pose(f.bytes()?)?,
+                        3 => l.thickness = f.double()?,
+                        4 => l.scale_invariant = f.varint()? != 0,
+                        5 => l.points.push(vec3(f.bytes()?)?),
+                        6 => l.color = color(f.bytes()?)?,
+                        _ => {}
+                    }
+                    Ok(())
+                })?;
+                e.lines.push(l);
+            }
             13 => {
                 let mut t = TextPrimitive::default();
                 each_field(f.bytes()?, |tag, f| {
@@ -880,6 +961,21 @@ mod tests {
                     bottom_scale: 1.0,
                     top_scale: 1.0,
                     color: Color::rgba(0.5, 0.5, 0.5, 1.0),
+                }],
+                lines: vec![LinePrimitive {
+                    r#type: LineType::LineList,
+                    pose,
+                    thickness: 0.03,
+                    scale_invariant: false,
+                    points: vec![
+                        Vector3::default(),
+                        Vector3 {
+                            x: 1.0,
+                            y: -0.5,
+                            z: 0.0,
+                        },
+                    ],
+                    color: Color::rgba(1.0, 0.7, 0.0, 1.0),
                 }],
                 texts: vec![TextPrimitive {
                     pose,
