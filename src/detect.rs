@@ -50,60 +50,39 @@ pub struct Cylinder {
     pub cyl_laser: Point,
 }
 
-/// How one reading enters the derivative.
-#[derive(Clone, Copy, PartialEq)]
-enum Reading {
-    /// A range inside `[min, range_max]`.
-    Valid(f64),
-    /// +inf: no return, far away for edge detection, never a depth.
-    Far,
-    /// NaN, -inf, below the minimum or beyond `range_max`.
-    Invalid,
-}
-
-fn classify(r: f32, min: f64, max: f64) -> Reading {
+/// How one reading enters the derivative, as a number: a range inside `[min, range_max]` as
+/// it is; +inf (no return: far away for edge detection, never a depth) as +inf; anything else
+/// (NaN, -inf, below the minimum, beyond `range_max`) as NaN.
+///
+/// Then the derivative `(next - prev) / 2` is plain arithmetic: between two ranges their
+/// slope, from a range to no return +inf, from no return to a range -inf, and NaN (no edge,
+/// as 0 would be) wherever an invalid reading or two no-returns are involved.
+fn classify(r: f32, min: f64, max: f64) -> f64 {
     let r = f64::from(r);
-    if r == f64::INFINITY {
-        Reading::Far
-    } else if r >= min && r <= max {
-        Reading::Valid(r)
+    if r == f64::INFINITY || (r >= min && r <= max) {
+        r
     } else {
-        Reading::Invalid
-    }
-}
-
-/// The scan derivative at a beam from its two neighbours, `(r[i+1] - r[i-1]) / 2` where both
-/// count, 0 where either is invalid. A neighbour with no return counts as infinitely far.
-fn derivative(left: Reading, right: Reading) -> f64 {
-    match (left, right) {
-        (Reading::Valid(l), Reading::Valid(r)) => (r - l) / 2.0,
-        (Reading::Valid(_), Reading::Far) => f64::INFINITY,
-        (Reading::Far, Reading::Valid(_)) => f64::NEG_INFINITY,
-        _ => 0.0,
+        f64::NAN
     }
 }
 
 /// Detects the cylinders in one scan. One pass over the ranges, no allocation but the result:
-/// each reading is classified once and the derivative (0 at both ends) taken from a window of
-/// three.
+/// each reading is classified once and the derivative taken from a window of three (no edge
+/// at either end).
 pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Vec<Cylinder> {
     let min = beams.range_min.max(params.min_range);
     let class = |i: usize| match ranges.get(i) {
         Some(&r) => classify(r, min, beams.range_max),
-        None => Reading::Invalid,
+        None => f64::NAN,
     };
-    let n = ranges.len();
     let mut cylinders = Vec::new();
     let mut on_cylinder = false;
     let (mut sum_beam, mut sum_depth, mut count) = (0.0, 0.0, 0u32);
-    let (mut prev, mut cur) = (Reading::Invalid, class(0));
-    for i in 0..n {
+    // NaN before the first beam and after the last: no edge at the ends
+    let (mut prev, mut cur) = (f64::NAN, class(0));
+    for i in 0..ranges.len() {
         let next = class(i + 1);
-        let d = if i == 0 || i + 1 == n {
-            0.0
-        } else {
-            derivative(prev, next)
-        };
+        let d = (next - prev) * 0.5;
         if d < -params.depth_jump {
             on_cylinder = true;
             (sum_beam, sum_depth, count) = (0.0, 0.0, 0);
@@ -122,9 +101,9 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
                 });
             }
             on_cylinder = false;
-        } else if let Reading::Valid(r) = cur {
+        } else if cur.is_finite() {
             sum_beam += i as f64;
-            sum_depth += r;
+            sum_depth += cur;
             count += 1;
         }
         (prev, cur) = (cur, next);

@@ -58,8 +58,8 @@ const OUTPUT_BATCH: usize = 256;
 /// An own chunk is written before the input chunk this many input chunks after the one whose
 /// handling cut it (its worker works meanwhile), or earlier when more than [`OWN_PENDING`] wait.
 /// Both are counts, not timings, so where it lands does not depend on the threads.
-const OWN_DELAY: u64 = 2;
-const OWN_PENDING: usize = 4;
+const OWN_DELAY: u64 = 16;
+const OWN_PENDING: usize = 16;
 
 /// The role a channel plays in the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
