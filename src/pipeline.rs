@@ -162,11 +162,42 @@ fn process_chunk(
     let Record::Chunk { header, data } = crate::io::source::parse_record(op::CHUNK, body)? else {
         unreachable!("a chunk opcode parses as a chunk");
     };
-    let content = chunk::decompress(&header, &data)?;
-    let parsed = chunk::parse(&content)?;
+    // each worker keeps its decompression buffer and zstd context from chunk to chunk
+    thread_local! {
+        static BUFFERS: std::cell::RefCell<(Vec<u8>, Option<zstd::bulk::Decompressor<'static>>)> =
+            const { std::cell::RefCell::new((Vec::new(), None)) };
+    }
+    BUFFERS.with_borrow_mut(|(content, zstd_context)| {
+        if zstd_context.is_none() {
+            *zstd_context = zstd::bulk::Decompressor::new().ok();
+        }
+        chunk::decompress_into(&header, &data, content, zstd_context.as_mut())?;
+        let result = chunk_items(content, catalog, params);
+        if content.capacity() > KEPT_BUFFER {
+            *content = Vec::new(); // a huge chunk's buffer is not kept
+        }
+        let (index, items) = result?;
+        let header = ChunkHeader {
+            compressed_size: header.compressed_size,
+            ..header
+        };
+        Ok((header, index, items))
+    })
+}
+
+/// Largest decompression buffer a worker keeps for the next chunk.
+const KEPT_BUFFER: usize = 64 << 20;
+
+/// Worker: the records of a decompressed chunk, decoded, with its message index.
+fn chunk_items(
+    content: &[u8],
+    catalog: &Catalog,
+    params: &WorkerParams,
+) -> Result<(ChunkMessageIndex, Vec<Item>)> {
+    let parsed = chunk::parse(content)?;
     let mut local_schemas = HashMap::new();
     let mut local_channels = HashMap::new();
-    let mut items = Vec::new();
+    let mut items = Vec::with_capacity(parsed.records.len());
     for record in parsed.records {
         match record {
             Record::Schema { header, data } => {
@@ -203,11 +234,7 @@ fn process_chunk(
             _ => {}
         }
     }
-    let header = ChunkHeader {
-        compressed_size: header.compressed_size,
-        ..header
-    };
-    Ok((header, parsed.index, items))
+    Ok((parsed.index, items))
 }
 
 /// A record in the order the main thread handles them.
@@ -431,6 +458,7 @@ pub fn run_with(
         right_joint: config.right_joint.clone(),
     });
     let mut queue: VecDeque<Pending> = VecDeque::new();
+    let mut chunks_queued = 0usize;
     let mut progress = config
         .progress
         .then(|| crate::progress::Progress::new(source.len));
@@ -442,14 +470,14 @@ pub fn run_with(
             op::CHUNK if inline => {
                 let result = process_chunk(body, &run.catalog, &params);
                 queue.push_back(Pending::Done(ChunkDone {
-                    body: body.to_vec(),
+                    body: std::mem::take(body),
                     offset,
                     result,
                 }));
             }
             op::CHUNK => {
                 let (tx, rx) = sync_channel(1);
-                let body = body.to_vec();
+                let body = std::mem::take(body);
                 let catalog = Arc::clone(&run.catalog);
                 let params = Arc::clone(&params);
                 pool.spawn(move || {
@@ -476,12 +504,20 @@ pub fn run_with(
             | op::FOOTER => {}
             _ => queue.push_back(Pending::Loose {
                 opcode,
-                body: body.to_vec(),
+                body: std::mem::take(body),
                 offset,
             }),
         }
-        while queue.len() > max_in_flight {
+        // only chunks count: the message indexes after each chunk must not crowd them out of
+        // the queue, or the workers would run dry
+        if opcode == op::CHUNK {
+            chunks_queued += 1;
+        }
+        while chunks_queued > max_in_flight || queue.len() > 64 * max_in_flight {
             let next = queue.pop_front().expect("a queued record");
+            if matches!(next, Pending::Chunk(_) | Pending::Done(_)) {
+                chunks_queued -= 1;
+            }
             run.handle(next)?;
         }
         Ok(())

@@ -14,6 +14,20 @@ pub const MAX_UNCOMPRESSED: u64 = 1 << 30;
 
 /// Decompresses a chunk's records and checks their CRC.
 pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    decompress_into(header, data, &mut out, None)?;
+    Ok(out)
+}
+
+/// [`decompress`] into `out` (cleared first; its allocation is reused), with a zstd context
+/// to reuse when given.
+pub fn decompress_into(
+    header: &ChunkHeader,
+    data: &[u8],
+    out: &mut Vec<u8>,
+    zstd_context: Option<&mut zstd::bulk::Decompressor<'static>>,
+) -> Result<()> {
+    out.clear();
     if header.uncompressed_size > MAX_UNCOMPRESSED {
         bail!(
             "chunk claims {} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}",
@@ -21,7 +35,6 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
         );
     }
     let size = header.uncompressed_size as usize;
-    let mut out = Vec::new();
     // streaming decoders: the buffer grows with what actually decompresses, never to a size a
     // corrupt header merely claims
     match header.compression.as_str() {
@@ -29,20 +42,25 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
         // zstd compresses records rarely better than 1:64: a claim within that is believed and
         // decompressed in one go; a bigger one streams, growing with what actually comes out
         "zstd" if (size as u64) <= (data.len() as u64).saturating_mul(64) + (1 << 20) => {
-            out = zstd::bulk::decompress(data, size).context("zstd chunk does not decompress")?;
+            out.reserve(size);
+            match zstd_context {
+                Some(d) => d.decompress_to_buffer(data, out),
+                None => zstd::bulk::Decompressor::new()?.decompress_to_buffer(data, out),
+            }
+            .context("zstd chunk does not decompress")?;
         }
         "zstd" => {
             zstd::stream::read::Decoder::with_buffer(data)
                 .context("zstd chunk does not decompress")?
                 .take(size as u64 + 1)
-                .read_to_end(&mut out)
+                .read_to_end(out)
                 .context("zstd chunk does not decompress")?;
         }
         "lz4" => {
             lz4::Decoder::new(data)
                 .context("lz4 chunk does not decompress")?
                 .take(size as u64 + 1)
-                .read_to_end(&mut out)
+                .read_to_end(out)
                 .context("lz4 chunk does not decompress")?;
         }
         other => bail!("chunk compression `{other}` is not supported (zstd, lz4 or none)"),
@@ -54,7 +72,7 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
         );
     }
     if header.uncompressed_crc != 0 {
-        let crc = crc32fast::hash(&out);
+        let crc = crc32fast::hash(out);
         if crc != header.uncompressed_crc {
             bail!(
                 "chunk CRC mismatch: expected {:08X}, found {crc:08X}",
@@ -62,7 +80,7 @@ pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
             );
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The complete records at the start of a chunk record cut short (`body` is what there is of
@@ -135,7 +153,8 @@ pub struct ChunkContent<'a> {
 
 /// Parses the records of a decompressed chunk.
 pub fn parse(content: &[u8]) -> Result<ChunkContent<'_>> {
-    let mut records = Vec::new();
+    // most records are messages of a few hundred bytes or more
+    let mut records = Vec::with_capacity(content.len() / 256 + 4);
     let mut index = ChunkMessageIndex::new();
     let mut pos = 0usize;
     while pos < content.len() {

@@ -102,7 +102,7 @@ impl Source {
     /// including the complete records at the start of a chunk cut short (as loose records).
     pub fn for_each_raw(
         &mut self,
-        mut f: impl FnMut(u8, &[u8], u64) -> Result<()>,
+        mut f: impl FnMut(u8, &mut Vec<u8>, u64) -> Result<()>,
     ) -> Result<Option<String>> {
         let mut pos = MAGIC.len() as u64;
         let mut body = Vec::new();
@@ -147,13 +147,13 @@ impl Source {
                         "; {} complete records salvaged from the chunk",
                         salvaged.len()
                     );
-                    for (op, rec) in salvaged {
-                        f(op, &rec, pos)?;
+                    for (op, mut rec) in salvaged {
+                        f(op, &mut rec, pos)?;
                     }
                 }
                 return Ok(Some(why));
             }
-            f(opcode, &body, pos)?;
+            f(opcode, &mut body, pos)?;
             pos += 9 + len;
             if opcode == mcap::records::op::FOOTER {
                 let mut magic = [0u8; 8];
@@ -351,6 +351,19 @@ fn read_some(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
 /// after its data length with a panic. Such records fail here, with the error mcap gives for a
 /// string past the end, before anything is allocated. Found by `fuzz/` (`mcap_read`).
 pub fn parse_record(opcode: u8, body: &[u8]) -> mcap::McapResult<Record<'_>> {
+    // the record nearly every chunk is made of: a fixed header and the data, read directly
+    if opcode == mcap::records::op::MESSAGE && body.len() >= 22 {
+        let u64_at = |i: usize| u64::from_le_bytes(body[i..i + 8].try_into().expect("8 bytes"));
+        return Ok(Record::Message {
+            header: mcap::records::MessageHeader {
+                channel_id: u16::from_le_bytes([body[0], body[1]]),
+                sequence: u32::from_le_bytes(body[2..6].try_into().expect("4 bytes")),
+                log_time: u64_at(6),
+                publish_time: u64_at(14),
+            },
+            data: std::borrow::Cow::Borrowed(&body[22..]),
+        });
+    }
     if let Err(Stop::PastEnd(pos)) = check_lengths(opcode, body) {
         return Err(mcap::McapError::Parse(binrw::Error::AssertFail {
             pos,
