@@ -113,9 +113,11 @@ impl Default for CdrWriter {
 
 impl CdrWriter {
     pub fn new() -> Self {
-        Self {
-            buf: CDR_LE_HEADER.to_vec(),
-        }
+        // room for posefix's own messages (a few hundred bytes), so that writing one does not
+        // grow the buffer step by step
+        let mut buf = Vec::with_capacity(512);
+        buf.extend_from_slice(&CDR_LE_HEADER);
+        Self { buf }
     }
 
     /// The payload written so far, header included.
@@ -439,9 +441,20 @@ impl<'a> CdrReader<'a> {
     }
     /// Fixed-size array of `N` float64 (no count).
     pub fn array_f64<const N: usize>(&mut self) -> Result<[f64; N], DecodeError> {
-        let v = self.prim_run(N, "float64", f64::from_le_bytes)?;
         let mut out = [0.0; N];
-        out.copy_from_slice(&v);
+        if N == 0 {
+            return Ok(out);
+        }
+        self.align(8, "float64")?;
+        let big_endian = self.big_endian;
+        let bytes = self.bytes(8 * N, || format!("{N} float64 elements"))?;
+        for (v, c) in out.iter_mut().zip(bytes.chunks_exact(8)) {
+            let mut b: [u8; 8] = c.try_into().expect("chunks of 8");
+            if big_endian {
+                b.reverse();
+            }
+            *v = f64::from_le_bytes(b);
+        }
         Ok(out)
     }
 }
