@@ -3,9 +3,8 @@
 
 use super::MessageKind;
 use crate::codec::ros2::{
-    self as msg, Alignment, Header, JointState, Message, PointStamped, Pose, PoseStamped,
-    PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform,
-    TransformStamped, Vector3,
+    self as msg, Alignment, Header, JointState, Message, Pose, PoseWithCovariance,
+    PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform, TransformStamped, Vector3,
 };
 use crate::correct::Corrected;
 use crate::detect::BeamGeometry;
@@ -212,20 +211,35 @@ pub fn decode_pose_with_covariance(data: &[u8]) -> Result<StampedPose, String> {
 
 /// Decodes a ground-truth position from a PointStamped or PoseStamped.
 pub fn decode_truth(kind: MessageKind, data: &[u8]) -> Result<TruthSample, String> {
-    let (header, x, y) = match kind {
-        MessageKind::PointStamped => {
-            let p = PointStamped::decode(data).map_err(|e| e.to_string())?;
-            (p.header, p.point.x, p.point.y)
-        }
-        MessageKind::PoseStamped => {
-            let p = PoseStamped::decode(data).map_err(|e| e.to_string())?;
-            (p.header, p.pose.position.x, p.pose.position.y)
-        }
+    // in place: the header's stamp and the position (PointStamped's point, PoseStamped's
+    // pose.position, both a Point right after the header)
+    let (root, field) = match kind {
+        MessageKind::PointStamped => ("PointStamped", "point"),
+        MessageKind::PoseStamped => ("PoseStamped", "pose"),
         other => return Err(format!("{other:?} is not a ground-truth type")),
     };
+    let err = |e: msg::DecodeError| e.to_string();
+    let mut r = msg::CdrReader::new(data, root).map_err(err)?;
+    let stamp = r
+        .field("header", |r| {
+            let stamp = r.value::<Time>("stamp")?;
+            r.field("frame_id", |r| r.str())?;
+            Ok(stamp)
+        })
+        .map_err(err)?;
+    let p: msg::Point = match kind {
+        MessageKind::PointStamped => r.value(field),
+        // the orientation too: the whole message must be there, as a full decode requires
+        _ => r.field(field, |r| {
+            let position = r.value("position")?;
+            r.value::<Quaternion>("orientation")?;
+            Ok(position)
+        }),
+    }
+    .map_err(err)?;
     Ok(TruthSample {
-        stamp: stamp_of(&header.stamp, "ground truth")?,
-        position: Point::new(x, y),
+        stamp: stamp_of(&stamp, "ground truth")?,
+        position: Point::new(p.x, p.y),
     })
 }
 

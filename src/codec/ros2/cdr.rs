@@ -391,7 +391,8 @@ impl<'a> CdrReader<'a> {
         &mut self,
         n: usize,
         what: &str,
-        from: fn([u8; N]) -> T,
+        // generic, not a fn pointer: the conversion inlines into the loop
+        from: impl Fn([u8; N]) -> T,
     ) -> Result<Vec<T>, DecodeError> {
         if n == 0 {
             return Ok(Vec::new());
@@ -399,16 +400,20 @@ impl<'a> CdrReader<'a> {
         self.align(N, what)?;
         let big_endian = self.big_endian;
         let bytes = self.bytes(n * N, || format!("{n} {what} elements"))?;
-        Ok(bytes
-            .chunks_exact(N)
-            .map(|c| {
-                let mut b: [u8; N] = c.try_into().expect("chunks of N");
-                if big_endian {
+        let chunks = bytes.chunks_exact(N);
+        let fixed = |c: &[u8]| -> [u8; N] { c.try_into().expect("chunks of N") };
+        // the byte order decided once, so the common little-endian loop is a plain copy
+        Ok(if big_endian {
+            chunks
+                .map(|c| {
+                    let mut b = fixed(c);
                     b.reverse();
-                }
-                from(b)
-            })
-            .collect())
+                    from(b)
+                })
+                .collect()
+        } else {
+            chunks.map(|c| from(fixed(c))).collect()
+        })
     }
 
     pub fn seq_f32(&mut self) -> Result<Vec<f32>, DecodeError> {
