@@ -7,7 +7,7 @@
 //!
 //! Makes the logs with `posefix simulate` (cached under `target/bench-logs/`), reads each once
 //! to put it in the page cache, then times, each as its own process (wall time, CPU time and
-//! peak RSS from `wait4`):
+//! peak RSS from `wait4`), round-robin, the best of `--runs` (default 3) for each:
 //!
 //! * `file copy`: a plain copy of the file;
 //! * `mcap copy`: every record through the mcap crate's reader and `Writer` (re-chunked, zstd:
@@ -158,14 +158,6 @@ fn measure(cmd: &mut Command) -> Measured {
     }
 }
 
-/// The best of `runs` (least wall time), to keep noise out.
-fn best(runs: usize, mut f: impl FnMut() -> Measured) -> Measured {
-    (0..runs)
-        .map(|_| f())
-        .min_by(|a, b| a.wall.total_cmp(&b.wall))
-        .unwrap()
-}
-
 fn log_for(scans: usize) -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-logs");
     std::fs::create_dir_all(&dir).unwrap();
@@ -243,26 +235,27 @@ fn main() {
             c.args(["run", l, "-o", o, "-q"]).args(extra);
             c
         };
-        let rows = vec![
-            ("file copy", best(runs, || measure(&mut base("file-copy")))),
-            ("mcap copy", best(runs, || measure(&mut base("mcap-copy")))),
-            (
-                "read+decode",
-                best(runs, || measure(&mut base("read-decode"))),
-            ),
-            (
-                "posefix -j1",
-                best(runs, || measure(&mut pf(&["--threads", "1"]))),
-            ),
-            (
-                "posefix -j2",
-                best(runs, || measure(&mut pf(&["--threads", "2"]))),
-            ),
-            (
-                "posefix side",
-                best(runs, || measure(&mut pf(&["--threads", "2", "--only-new"]))),
-            ),
+        let mut commands: Vec<(&str, Command)> = vec![
+            ("file copy", base("file-copy")),
+            ("mcap copy", base("mcap-copy")),
+            ("read+decode", base("read-decode")),
+            ("posefix -j1", pf(&["--threads", "1"])),
+            ("posefix -j2", pf(&["--threads", "2"])),
+            ("posefix side", pf(&["--threads", "2", "--only-new"])),
         ];
+        // round-robin, the best of each: a machine whose speed drifts (a shared host) then
+        // slows every row alike instead of the rows measured during a slow spell
+        let mut rows: Vec<(&str, Measured)> = Vec::new();
+        for _ in 0..runs {
+            for (k, (name, cmd)) in commands.iter_mut().enumerate() {
+                let m = measure(cmd);
+                match rows.get_mut(k) {
+                    None => rows.push((name, m)),
+                    Some((_, b)) if m.wall < b.wall => *b = m,
+                    Some(_) => {}
+                }
+            }
+        }
         println!("\n{scans} scans ({:.0} MB log)", bytes as f64 / 1e6);
         println!("| run | wall s | CPU s | peak RSS MiB | scans/s |");
         println!("|---|---:|---:|---:|---:|");

@@ -324,3 +324,53 @@ fn a_progress_bar_only_on_a_terminal() {
     assert!(run("").contains("scans/s"));
     assert!(!run("--quiet").contains("scans/s"));
 }
+
+#[test]
+fn compression_of_the_new_chunks_changes_no_message() {
+    let dir = scratch("compression");
+    let input = dir.join("in.mcap");
+    synth::write_log(&input, 20);
+    let mut decoded = Vec::new();
+    for c in ["zstd", "lz4", "none"] {
+        let output = dir.join(format!("{c}.mcap"));
+        let o = posefix(&[
+            "run",
+            s(&input),
+            "-o",
+            s(&output),
+            "--only-new",
+            "-q",
+            "--compression",
+            c,
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let bytes = std::fs::read(&output).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let names: std::collections::BTreeSet<&str> = summary
+            .chunk_indexes
+            .iter()
+            .map(|i| i.compression.as_str())
+            .collect();
+        let want = if c == "none" { "" } else { c };
+        assert_eq!(names.into_iter().collect::<Vec<_>>(), [want], "{c}");
+        let messages: Vec<(String, u64, Vec<u8>)> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| {
+                let m = m.unwrap();
+                (m.channel.topic.clone(), m.log_time, m.data.into_owned())
+            })
+            .collect();
+        assert!(messages.len() >= 4 * 20, "{} messages", messages.len());
+        decoded.push(messages);
+    }
+    assert!(decoded[0] == decoded[1] && decoded[0] == decoded[2]);
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&dir.join("x.mcap")),
+        "--compression",
+        "brotli",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
