@@ -72,6 +72,13 @@ fn pose_of(p: &Pose) -> Pose2 {
     )
 }
 
+/// A std_msgs/Header read in place: the stamp and the frame id, borrowed.
+fn header_in_place<'a>(r: &mut msg::CdrReader<'a>) -> Result<(Time, &'a str), msg::DecodeError> {
+    r.field("header", |r| {
+        Ok((r.value("stamp")?, r.field("frame_id", |r| r.str())?))
+    })
+}
+
 /// Decodes a LaserScan, checking its beam geometry. Reads the fields in place: the frame id
 /// borrowed, the intensities checked for length but not read (posefix does not use them).
 pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
@@ -137,13 +144,7 @@ pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
     // covariance, not the twist); the odometry stream is several times the scan rate
     let err = |e: msg::DecodeError| e.to_string();
     let mut r = msg::CdrReader::new(data, "Odometry").map_err(err)?;
-    let stamp = r
-        .field("header", |r| {
-            let stamp = r.value::<Time>("stamp")?;
-            r.field("frame_id", |r| r.str())?;
-            Ok(stamp)
-        })
-        .map_err(err)?;
+    let (stamp, _) = header_in_place(&mut r).map_err(err)?;
     r.field("child_frame_id", |r| r.str()).map_err(err)?;
     let pose: Pose = r.field("pose", |r| r.value("pose")).map_err(err)?;
     Ok(OdomSample {
@@ -220,13 +221,7 @@ pub fn decode_truth(kind: MessageKind, data: &[u8]) -> Result<TruthSample, Strin
     };
     let err = |e: msg::DecodeError| e.to_string();
     let mut r = msg::CdrReader::new(data, root).map_err(err)?;
-    let stamp = r
-        .field("header", |r| {
-            let stamp = r.value::<Time>("stamp")?;
-            r.field("frame_id", |r| r.str())?;
-            Ok(stamp)
-        })
-        .map_err(err)?;
+    let (stamp, _) = header_in_place(&mut r).map_err(err)?;
     let p: msg::Point = match kind {
         MessageKind::PointStamped => r.value(field),
         // the orientation too: the whole message must be there, as a full decode requires
