@@ -63,7 +63,20 @@ impl Compression {
 
     fn compress(self, data: &[u8]) -> Result<Vec<u8>> {
         Ok(match self {
-            Compression::Zstd => zstd::bulk::compress(data, ZSTD_LEVEL)?,
+            Compression::Zstd => {
+                // one compression context per thread, kept from chunk to chunk
+                thread_local! {
+                    static ZSTD: std::cell::RefCell<Option<zstd::bulk::Compressor<'static>>> =
+                        const { std::cell::RefCell::new(None) };
+                }
+                ZSTD.with_borrow_mut(|c| -> Result<Vec<u8>> {
+                    if c.is_none() {
+                        *c = Some(zstd::bulk::Compressor::new(ZSTD_LEVEL)?);
+                    }
+                    let c = c.as_mut().expect("made above");
+                    Ok(c.compress(data)?)
+                })?
+            }
             Compression::Lz4 => {
                 let mut e = lz4::EncoderBuilder::new()
                     .level(0)
