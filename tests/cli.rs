@@ -374,3 +374,28 @@ fn compression_of_the_new_chunks_changes_no_message() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn a_device_or_pipe_as_output_is_written_not_replaced() {
+    let dir = scratch("device-output");
+    let input = dir.join("in.mcap");
+    synth::write_log(&input, 6);
+    // a link to the process's stdout, as /dev/stdout is (made here, so that a regression
+    // replaces this link and not the machine's /dev/stdout)
+    let link = dir.join("stdout");
+    std::os::unix::fs::symlink("/proc/self/fd/1", &link).unwrap();
+    let dash = posefix(&["run", s(&input), "-o", "-", "-q"]);
+    let dev = posefix(&["run", s(&input), "-o", s(&link), "-q"]);
+    assert_eq!(dev.status.code(), Some(0), "{}", stderr(&dev));
+    assert!(dash.stdout.len() > 1000);
+    assert!(
+        dev.stdout == dash.stdout,
+        "-o {} differs from -o -",
+        link.display()
+    );
+    let meta = std::fs::symlink_metadata(&link).unwrap();
+    assert!(
+        meta.file_type().is_symlink(),
+        "the link was replaced by a file"
+    );
+}

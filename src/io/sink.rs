@@ -22,8 +22,13 @@ pub struct Written {
 
 /// Where the bytes go.
 enum Target {
-    File { tmp: PathBuf, dest: PathBuf },
-    Stdout,
+    File {
+        tmp: PathBuf,
+        dest: PathBuf,
+    },
+    /// Stdout, or a path that is not a regular file (`/dev/stdout`, a named pipe): written
+    /// as it goes, never replaced.
+    Stream,
 }
 
 /// The output log.
@@ -47,7 +52,23 @@ impl Sink {
             }
             (
                 Box::new(BufWriter::with_capacity(1 << 20, std::io::stdout())),
-                Target::Stdout,
+                Target::Stream,
+            )
+        } else if std::fs::metadata(dest).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+            // a device or a pipe: a temporary file renamed over it would replace it
+            let file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(dest)
+                .with_context(|| format!("cannot open {} for writing", dest.display()))?;
+            if file.is_terminal() {
+                bail!(
+                    "refusing to write binary MCAP to a terminal ({}): redirect it or give -o FILE",
+                    dest.display()
+                );
+            }
+            (
+                Box::new(BufWriter::with_capacity(1 << 20, file)),
+                Target::Stream,
             )
         } else {
             let dir = match dest.parent() {
