@@ -439,46 +439,10 @@ pub fn run_with(
         .num_threads(config.threads)
         .build()
         .context("cannot start worker threads")?;
-    // The main loop runs on one of the pool's threads, which works on queued chunks itself
-    // while it waits (see `wait`): as many threads as cores, none of them idle while another
-    // waits for a core.
-    let mut summary = if pool.current_num_threads() == 1 {
-        main_loop(config, landmarks, peek, source, output, &pool)?
-    } else {
-        pool.install(|| main_loop(config, landmarks, peek, source, output, &pool))?
-    };
-    summary.elapsed_s = started.elapsed().as_secs_f64();
-    Ok(summary)
-}
-
-/// Waits for a worker's result; meanwhile the waiting thread, when it is one of the pool's,
-/// does queued work itself.
-fn wait<T>(rx: &Receiver<T>) -> Result<T> {
-    loop {
-        match rx.try_recv() {
-            Ok(v) => return Ok(v),
-            Err(std::sync::mpsc::TryRecvError::Disconnected) => bail!("a worker thread died"),
-            Err(std::sync::mpsc::TryRecvError::Empty) => {
-                if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                    return rx.recv().context("a worker thread died");
-                }
-            }
-        }
-    }
-}
-
-fn main_loop(
-    config: &RunConfig,
-    landmarks: Option<LandmarkMap>,
-    peek: Option<SummaryPeek>,
-    source: &mut Source,
-    output: &Path,
-    pool: &rayon::ThreadPool,
-) -> Result<Summary> {
     let max_in_flight = 2 * pool.current_num_threads() + 2;
     // one thread: chunks are processed where they are read, in order
     let inline = pool.current_num_threads() == 1;
-    let mut run = Run::new(config, pool, output, peek, source.name());
+    let mut run = Run::new(config, &pool, output, peek, source.name());
     if let Some(l) = landmarks {
         run.set_landmarks(l);
     }
@@ -572,7 +536,9 @@ fn main_loop(
         run.summary
             .warn(format!("{why}; the output holds everything before it"));
     }
-    run.finish()
+    let mut summary = run.finish()?;
+    summary.elapsed_s = started.elapsed().as_secs_f64();
+    Ok(summary)
 }
 
 fn points_of(map: &LandmarkMap) -> Vec<Point> {
@@ -671,7 +637,7 @@ impl<'a> Run<'a> {
                 offset,
             } => self.handle_loose(opcode, &body, offset)?,
             Pending::Chunk(rx) => {
-                let done = wait(&rx)?;
+                let done = rx.recv().context("a worker thread died")?;
                 self.handle_chunk(done)?;
             }
             Pending::Done(done) => self.handle_chunk(done)?,
@@ -1284,7 +1250,7 @@ impl<'a> Run<'a> {
         };
         let built = match chunk {
             OwnChunk::Ready(b) => b,
-            OwnChunk::Pending(rx) => wait(&rx)?,
+            OwnChunk::Pending(rx) => rx.recv().context("a worker thread died")?,
         }?;
         self.sink()?.write_built_chunk(&built)
     }
