@@ -56,9 +56,12 @@ const ESTIMATE_BATCH: usize = 256;
 /// worker.
 const OUTPUT_BATCH: usize = 256;
 /// An own chunk is written before the input chunk this many input chunks after the one whose
-/// handling cut it (its worker works meanwhile), or earlier when more than [`OWN_PENDING`] wait.
-/// Both are counts, not timings, so where it lands does not depend on the threads.
+/// handling cut it, or earlier when more than [`OWN_PENDING`] wait. Long enough that the
+/// chunk jobs queued before its encoding are done by then, so the main thread rarely waits
+/// for it (with 2, it waited while the queue drained, and the workers then sat idle). Both are
+/// counts, not timings, so where it lands does not depend on the threads.
 const OWN_DELAY: u64 = 16;
+/// Own chunks that may wait to be written (each holds up to 256 scans' messages).
 const OWN_PENDING: usize = 16;
 
 /// The role a channel plays in the run.
