@@ -341,6 +341,14 @@ struct EncodeContext {
     path: u16,
 }
 
+/// A SceneUpdate in the encoding of a Foxglove family.
+fn scene_bytes(family: Family, update: &crate::codec::foxglove::scene::SceneUpdate) -> Vec<u8> {
+    match family {
+        Family::FoxgloveJson => crate::viz::scene_json(update),
+        _ => crate::viz::scene_proto(update),
+    }
+}
+
 /// Worker: encodes a batch's messages and compresses them into a chunk. Per scan, in this
 /// order: pose, map→odom, alignment, detections, path segment (from the second scan on).
 fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<BuiltChunk> {
@@ -353,10 +361,7 @@ fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<BuiltChunk> {
         odom: &cx.odom_frame,
     };
     let family = cx.family;
-    let scene = |update: crate::codec::foxglove::scene::SceneUpdate| match family {
-        Family::FoxgloveJson => crate::viz::scene_json(&update),
-        _ => crate::viz::scene_proto(&update),
-    };
+    let scene = |update| scene_bytes(family, &update);
     let mut detections = Vec::new();
     for s in &batch.scans {
         let (c, stamp) = (&s.corrected, s.stamp);
@@ -1184,16 +1189,13 @@ impl<'a> Run<'a> {
         if out.sequence == 1 {
             if let Some(map) = &self.landmark_map {
                 let cx = &out.encode;
-                let data =
-                    match cx.family {
-                        Family::Ros2 => crate::viz::landmarks_ros2(map, &cx.map_frame, o.stamp),
-                        Family::FoxgloveJson => crate::viz::scene_json(
-                            &crate::viz::landmarks_scene(map, &cx.map_frame, o.stamp),
-                        ),
-                        Family::FoxgloveProtobuf => crate::viz::scene_proto(
-                            &crate::viz::landmarks_scene(map, &cx.map_frame, o.stamp),
-                        ),
-                    };
+                let data = match cx.family {
+                    Family::Ros2 => crate::viz::landmarks_ros2(map, &cx.map_frame, o.stamp),
+                    family => scene_bytes(
+                        family,
+                        &crate::viz::landmarks_scene(map, &cx.map_frame, o.stamp),
+                    ),
+                };
                 let header = MessageHeader {
                     channel_id: out.landmarks,
                     sequence: 1,
