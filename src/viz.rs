@@ -13,7 +13,8 @@
 //! would stand, and the path runs on the ground.
 //!
 //! A detection marker is one list of points, not a marker per detection, because it is written
-//! for every scan: it costs a tenth of the bytes (and of the time to encode and compress).
+//! for every scan: with seven detections it is about 490 bytes of CDR against about 1,400 for a
+//! DELETEALL and a CYLINDER marker per detection.
 
 use crate::codec::foxglove::scene::{
     self, Color, CylinderPrimitive, Duration, KeyValuePair, LinePrimitive, LineType, SceneEntity,
