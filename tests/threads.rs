@@ -74,7 +74,7 @@ fn same_bytes_for_every_thread_count_on_many_chunks() {
         .unwrap()
         .chunk_indexes
         .len();
-    // more input chunks than the delay before an own chunk is written
+    // (328 here) more input chunks than the delay before an own chunk is written
     assert!(chunks > 40, "{chunks} input chunks");
 
     let mut outputs = Vec::new();
