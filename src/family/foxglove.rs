@@ -6,7 +6,7 @@
 //! Schema names are exact (`foxglove.LaserScan`). Only finite numbers are written, so that the
 //! JSON messages validate against their JSON Schemas (`schemas/foxglove/*.json`).
 
-use super::{Decoded, Family, MessageKind};
+use super::{Decoded, Family, MessageKind, OutputChannel};
 use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use crate::correct::Corrected;
 use crate::detect::BeamGeometry;
@@ -144,12 +144,6 @@ pub fn decode(decoder: Decoder<'_>, kind: MessageKind, data: &[u8]) -> Result<De
 // ---------------------------------------------------------------------------------------------
 // Outputs
 // ---------------------------------------------------------------------------------------------
-
-/// One output channel of the Foxglove family.
-pub struct OutputChannel {
-    pub topic: &'static str,
-    pub schema_name: &'static str,
-}
 
 pub const POSE_CHANNEL: OutputChannel = OutputChannel {
     topic: "/posefix/pose",

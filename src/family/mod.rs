@@ -13,6 +13,12 @@
 pub mod foxglove;
 pub mod ros2;
 
+/// One output channel of posefix in a family: its topic and schema name.
+pub struct OutputChannel {
+    pub topic: &'static str,
+    pub schema_name: &'static str,
+}
+
 use crate::codec::foxglove as fx;
 use crate::codec::foxglove::proto::ProtoDecoder;
 use crate::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};

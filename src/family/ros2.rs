@@ -1,7 +1,7 @@
 //! The ROS 2 family: which schemas mean what, decoding them into [`crate::model`] values and
 //! encoding posefix's results as ROS 2 messages (REP-105 frames, `cdr`).
 
-use super::MessageKind;
+use super::{MessageKind, OutputChannel};
 use crate::codec::ros2::{
     self as msg, Alignment, Header, JointState, Message, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform, TransformStamped, Vector3,
@@ -255,12 +255,6 @@ fn ros_pose(p: &Pose2) -> Pose {
         },
         orientation: Quaternion { x, y, z, w },
     }
-}
-
-/// One output channel of the ROS 2 family.
-pub struct OutputChannel {
-    pub topic: &'static str,
-    pub schema_name: &'static str,
 }
 
 pub const POSE_CHANNEL: OutputChannel = OutputChannel {
