@@ -2,37 +2,20 @@
 //! summary per log plus the total, a failed log among good ones, resuming (checked, not
 //! assumed), `--force`, and name conflicts refused before anything runs.
 
+#[path = "support/cli.rs"]
+mod support;
 #[path = "support/synth.rs"]
 mod synth;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use support::{posefix, s, stderr};
+
+fn scratch(name: &str) -> PathBuf {
+    support::scratch("batch", name)
+}
 use std::time::SystemTime;
 
 const SCANS: usize = 8;
-
-fn posefix(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args(args)
-        .output()
-        .expect("run posefix")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A fresh folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("batch-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -1,33 +1,17 @@
 //! Process-boundary tests of the `posefix` binary: exit codes, error messages a user can act
 //! on, flags over config file over defaults, and that a failed run leaves no output.
 
+#[path = "support/cli.rs"]
+mod support;
 #[path = "support/synth.rs"]
 mod synth;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
+use support::{posefix, s, stderr};
 
-fn posefix(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args(args)
-        .output()
-        .expect("run posefix")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A fresh folder for one test.
 fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    support::scratch("cli", name)
 }
 
 fn summary_json(path: &Path) -> serde_json::Value {

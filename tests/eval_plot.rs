@@ -3,36 +3,16 @@
 //! JSON parses, the odometry is worse than the correction, the plot is a well-formed SVG or PNG
 //! and the same input gives the same bytes; a file that is not a posefix output is an error.
 
+#[path = "support/cli.rs"]
+mod support;
 #[path = "support/synth.rs"]
 mod synth;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn posefix(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args(args)
-        .output()
-        .expect("run posefix")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+use support::{posefix, s, stderr, stdout};
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("eval-plot-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    support::scratch("eval-plot", name)
 }
 
 fn json(text: &str) -> serde_json::Value {

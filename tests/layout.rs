@@ -2,13 +2,13 @@
 //! layout shows is in an output (or its input), every plotted or inspected field is a field of
 //! the message, and the pose layer's settings are the ones Foxglove's 3D panel knows.
 
+#[path = "support/cli.rs"]
+mod support;
 #[path = "support/synth.rs"]
 mod synth;
 
 use serde_json::Value;
 use std::collections::BTreeSet;
-use std::path::PathBuf;
-use std::process::Command;
 
 fn layout() -> Value {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/foxglove/posefix.json");
@@ -17,27 +17,10 @@ fn layout() -> Value {
 
 /// The topics of a posefix output of the synthetic log, and its schema texts by topic.
 fn output_topics() -> (BTreeSet<String>, std::collections::BTreeMap<String, String>) {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("layout");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = support::scratch("layout", "output");
     let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
     synth::write_log(&input, 8);
-    let o = Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args([
-            "run",
-            input.to_str().unwrap(),
-            "-o",
-            output.to_str().unwrap(),
-            "-q",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    support::posefix_ok(&["run", support::s(&input), "-o", support::s(&output), "-q"]);
     let bytes = std::fs::read(&output).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let mut topics = BTreeSet::new();

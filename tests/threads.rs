@@ -3,24 +3,11 @@
 //! input's (by the delay and by the bound on chunks waiting), and every message survives.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
+use support::{posefix_ok as posefix, s};
 
-fn posefix(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "posefix {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+#[path = "support/cli.rs"]
+mod support;
 
 /// Rewrites `input` with the mcap crate's writer in chunks of about `chunk_size` bytes.
 fn rechunk(input: &Path, output: &Path, chunk_size: u64) {
@@ -54,9 +41,7 @@ fn topics(path: &Path) -> BTreeMap<String, usize> {
 
 #[test]
 fn same_bytes_for_every_thread_count_on_many_chunks() {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("threads");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = support::scratch("threads", "many-chunks");
     let (sim, input) = (dir.join("sim.mcap"), dir.join("in.mcap"));
     const SCANS: usize = 3000;
     posefix(&[
