@@ -180,10 +180,6 @@ fn process_chunk(
             *content = Vec::new(); // a huge chunk's buffer is not kept
         }
         let (index, items) = result?;
-        let header = ChunkHeader {
-            compressed_size: header.compressed_size,
-            ..header
-        };
         Ok((header, index, items))
     })
 }
