@@ -59,56 +59,96 @@ pub struct Cylinder {
 /// as 0 would be) wherever an invalid reading or two no-returns are involved.
 fn classify(r: f32, min: f64, max: f64) -> f64 {
     let r = f64::from(r);
-    if r == f64::INFINITY || (r >= min && r <= max) {
+    // `|` and `&`, not `||` and `&&`: no branch, so a tile is classified with vector instructions
+    if (r == f64::INFINITY) | ((r >= min) & (r <= max)) {
         r
     } else {
         f64::NAN
     }
 }
 
-/// Detects the cylinders in one scan. One pass over the ranges, no allocation but the result:
-/// each reading is classified once and the derivative taken from a window of three (no edge
-/// at either end).
+/// Detects the cylinders in one scan, in two steps: find the edges, then average the readings
+/// between each falling edge and a rising edge right after it. No allocation but the result.
+///
+/// The edges are found a tile of [`TILE`] beams at a time: classify the tile's readings, take
+/// their derivative and set a bit per edge, all without a branch, so the compiler can use
+/// vector instructions; then visit only the set bits. The readings on a cylinder are summed in
+/// beam order, so the means are exactly those of a single pass over the scan.
 pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Vec<Cylinder> {
-    let min = beams.range_min.max(params.min_range);
-    let class = |i: usize| match ranges.get(i) {
-        Some(&r) => classify(r, min, beams.range_max),
-        None => f64::NAN,
-    };
+    let (min, max, jump) = (
+        beams.range_min.max(params.min_range),
+        beams.range_max,
+        params.depth_jump,
+    );
+    let class = |r: f32| classify(r, min, max);
+    let n = ranges.len();
     let mut cylinders = Vec::new();
-    let mut on_cylinder = false;
-    let (mut sum_beam, mut sum_depth, mut count) = (0.0, 0.0, 0u32);
-    // NaN before the first beam and after the last: no edge at the ends
-    let (mut prev, mut cur) = (f64::NAN, class(0));
-    for i in 0..ranges.len() {
-        let next = class(i + 1);
-        let d = (next - prev) * 0.5;
-        if d < -params.depth_jump {
-            on_cylinder = true;
-            (sum_beam, sum_depth, count) = (0.0, 0.0, 0);
-        } else if d > params.depth_jump {
-            if on_cylinder && count > 0 {
-                let beam = sum_beam / f64::from(count);
-                let depth = sum_depth / f64::from(count);
-                let bearing = beams.angle_min + beam * beams.angle_increment;
-                let dist = depth + params.cylinder_offset;
-                let cyl_laser = Point::new(dist * bearing.cos(), dist * bearing.sin());
-                cylinders.push(Cylinder {
-                    beam,
-                    bearing,
-                    depth,
-                    cyl_laser,
-                });
-            }
-            on_cylinder = false;
-        } else if cur.is_finite() {
-            sum_beam += i as f64;
-            sum_depth += cur;
-            count += 1;
+    // the last falling edge with no edge after it yet
+    let mut open: Option<usize> = None;
+    // classes of the beams t - 1 ..= t + TILE; NaN before the first and after the last beam,
+    // so that the end beams are never edges
+    let mut c = [f64::NAN; TILE + 2];
+    for t in (0..n).step_by(TILE) {
+        let (lo, hi) = (t.saturating_sub(1), (t + TILE + 1).min(n));
+        let first = lo + 1 - t;
+        c.fill(f64::NAN);
+        for (c, &r) in c[first..first + (hi - lo)].iter_mut().zip(&ranges[lo..hi]) {
+            *c = class(r);
         }
-        (prev, cur) = (cur, next);
+        let derivative = |k: usize| (c[k + 2] - c[k]) * 0.5;
+        let mut edges = 0u64;
+        for k in 0..TILE {
+            let d = derivative(k);
+            edges |= u64::from((d < -jump) | (d > jump)) << k;
+        }
+        while edges != 0 {
+            let k = edges.trailing_zeros() as usize;
+            edges &= edges - 1;
+            if derivative(k) < -jump {
+                open = Some(t + k);
+            } else if let Some(from) = open.take() {
+                cylinders.extend(cylinder(ranges, from, t + k, beams, params, &class));
+            }
+        }
     }
     cylinders
+}
+
+/// Beams per step of the edge search: one bit each in a `u64`.
+const TILE: usize = 64;
+
+/// The cylinder between a falling edge at beam `from` and a rising one at `to`: the mean beam
+/// index and depth of the valid readings strictly between them (none: no cylinder).
+fn cylinder(
+    ranges: &[f32],
+    from: usize,
+    to: usize,
+    beams: &BeamGeometry,
+    params: &DetectParams,
+    class: &impl Fn(f32) -> f64,
+) -> Option<Cylinder> {
+    let (mut sum_beam, mut sum_depth, mut count) = (0.0, 0.0, 0u32);
+    for (i, &r) in ranges.iter().enumerate().take(to).skip(from + 1) {
+        let r = class(r);
+        if r.is_finite() {
+            sum_beam += i as f64;
+            sum_depth += r;
+            count += 1;
+        }
+    }
+    if count == 0 {
+        return None;
+    }
+    let beam = sum_beam / f64::from(count);
+    let depth = sum_depth / f64::from(count);
+    let bearing = beams.angle_min + beam * beams.angle_increment;
+    let dist = depth + params.cylinder_offset;
+    Some(Cylinder {
+        beam,
+        bearing,
+        depth,
+        cyl_laser: Point::new(dist * bearing.cos(), dist * bearing.sin()),
+    })
 }
 
 #[cfg(test)]
@@ -181,6 +221,70 @@ mod tests {
         };
         // the cylinder readings are now invalid: no edges at all
         assert!(detect(&ranges, &BEAMS, &params).is_empty());
+    }
+
+    /// The lecture's detector as one plain pass, the reference for the tiled one.
+    fn reference(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Vec<Cylinder> {
+        let min = beams.range_min.max(params.min_range);
+        let class = |i: usize| match ranges.get(i) {
+            Some(&r) => classify(r, min, beams.range_max),
+            None => f64::NAN,
+        };
+        let mut found = Vec::new();
+        let (mut on, mut sum_beam, mut sum_depth, mut count) = (false, 0.0, 0.0, 0u32);
+        for i in 0..ranges.len() {
+            let prev = if i == 0 { f64::NAN } else { class(i - 1) };
+            let d = (class(i + 1) - prev) * 0.5;
+            if d < -params.depth_jump {
+                (on, sum_beam, sum_depth, count) = (true, 0.0, 0.0, 0);
+            } else if d > params.depth_jump {
+                if on && count > 0 {
+                    let (beam, depth) = (sum_beam / f64::from(count), sum_depth / f64::from(count));
+                    let bearing = beams.angle_min + beam * beams.angle_increment;
+                    let dist = depth + params.cylinder_offset;
+                    let cyl_laser = Point::new(dist * bearing.cos(), dist * bearing.sin());
+                    found.push(Cylinder {
+                        beam,
+                        bearing,
+                        depth,
+                        cyl_laser,
+                    });
+                }
+                on = false;
+            } else if class(i).is_finite() {
+                sum_beam += i as f64;
+                sum_depth += class(i);
+                count += 1;
+            }
+        }
+        found
+    }
+
+    proptest::proptest! {
+        /// Same cylinders, to the bit, as the plain pass: on scans up to three tiles long with
+        /// walls, cylinders, no-returns, NaN and out-of-range readings anywhere, tile borders
+        /// included.
+        #[test]
+        fn tiled_detector_equals_the_plain_pass(
+            readings in proptest::collection::vec(0u8..16, 0..200),
+            jump in 0.05f64..0.5,
+        ) {
+            let ranges: Vec<f32> = readings
+                .iter()
+                .map(|&k| match k {
+                    0 => f32::INFINITY,
+                    1 => f32::NAN,
+                    2 => 0.01,
+                    3 => 50.0,
+                    k => 0.5 + 0.3 * f32::from(k),
+                })
+                .collect();
+            let params = DetectParams { depth_jump: jump, ..DetectParams::default() };
+            proptest::prop_assert_eq!(
+                detect(&ranges, &BEAMS, &params),
+                reference(&ranges, &BEAMS, &params)
+            );
+        }
     }
 
     #[test]
