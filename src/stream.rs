@@ -13,10 +13,13 @@ use crate::odometry::{DiffDrive, OdomMiss, OdomSample, OdomTrack, WheelSample};
 use std::collections::{BTreeMap, VecDeque};
 
 /// Samples waiting for the window to pass, then final, in stamp order.
+///
+/// Kept sorted by stamp, ties in arrival order. Logs mostly arrive in stamp order, so a sample
+/// is nearly always appended at the back and finalized from the front: no allocation per
+/// sample, unlike a tree.
 #[derive(Debug)]
 struct Finalizer<T> {
-    waiting: BTreeMap<(u64, u64), T>,
-    seq: u64,
+    waiting: VecDeque<(u64, T)>,
     /// Stamp of the newest final sample: anything older that arrives now is too late.
     final_until: Option<u64>,
     late: u64,
@@ -25,8 +28,7 @@ struct Finalizer<T> {
 impl<T> Default for Finalizer<T> {
     fn default() -> Self {
         Finalizer {
-            waiting: BTreeMap::new(),
-            seq: 0,
+            waiting: VecDeque::new(),
             final_until: None,
             late: 0,
         }
@@ -39,19 +41,27 @@ impl<T> Finalizer<T> {
             self.late += 1;
             return;
         }
-        self.seq += 1;
-        self.waiting.insert((stamp, self.seq), value);
+        match self.waiting.back() {
+            Some(&(last, _)) if stamp < last => {
+                // after every sample of the same stamp: ties keep their arrival order
+                let at = self.waiting.partition_point(|&(s, _)| s <= stamp);
+                self.waiting.insert(at, (stamp, value));
+            }
+            _ => self.waiting.push_back((stamp, value)),
+        }
     }
 
     /// Moves out the samples with stamp <= `horizon`, in stamp order.
-    fn finalize(&mut self, horizon: u64) -> Vec<(u64, T)> {
-        let rest = self.waiting.split_off(&(horizon.saturating_add(1), 0));
-        let done = std::mem::replace(&mut self.waiting, rest);
-        let out: Vec<(u64, T)> = done.into_iter().map(|((stamp, _), v)| (stamp, v)).collect();
-        if let Some((s, _)) = out.last() {
-            self.final_until = Some(*s);
+    fn finalize(&mut self, horizon: u64) -> impl Iterator<Item = (u64, T)> + '_ {
+        let n = self.waiting.partition_point(|&(s, _)| s <= horizon);
+        if n > 0 {
+            self.final_until = Some(self.waiting[n - 1].0);
         }
-        out
+        self.waiting.drain(..n)
+    }
+
+    fn first_stamp(&self) -> Option<u64> {
+        self.waiting.front().map(|&(s, _)| s)
     }
 
     fn is_empty(&self) -> bool {
@@ -182,7 +192,7 @@ impl Stream {
     /// The earliest stamp waiting in any odometry source.
     fn first_waiting(&self) -> Option<u64> {
         fn first<T>(f: &Finalizer<T>) -> Option<u64> {
-            f.waiting.keys().next().map(|k| k.0)
+            f.first_stamp()
         }
         [
             first(&self.odometry),
@@ -379,6 +389,29 @@ mod tests {
         s.push_odometry(odom(10 * MS, 9.0));
         s.release(false);
         assert_eq!(s.late_samples, 1);
+    }
+
+    #[test]
+    fn finalizer_sorts_by_stamp_and_keeps_ties_in_arrival_order() {
+        let mut f = Finalizer::default();
+        for (stamp, v) in [
+            (10, 'a'),
+            (30, 'b'),
+            (20, 'c'),
+            (10, 'd'),
+            (30, 'e'),
+            (5, 'f'),
+        ] {
+            f.push(stamp, v);
+        }
+        let first: Vec<_> = f.finalize(20).collect();
+        assert_eq!(first, vec![(5, 'f'), (10, 'a'), (10, 'd'), (20, 'c')]);
+        f.push(15, 'g'); // older than the newest final sample: too late
+        f.push(25, 'h');
+        assert_eq!(f.late, 1);
+        let rest: Vec<_> = f.finalize(u64::MAX).collect();
+        assert_eq!(rest, vec![(25, 'h'), (30, 'b'), (30, 'e')]);
+        assert!(f.finalize(u64::MAX).next().is_none());
     }
 
     #[test]

@@ -31,6 +31,10 @@ enum Target {
     Stream,
 }
 
+/// Output buffer size. Small records gather here; a chunk copied through is larger and goes
+/// to the file in one write, not through the buffer.
+const OUT_BUFFER: usize = 64 << 10;
+
 /// The output log.
 pub struct Sink {
     writer: Option<McapWriter<Box<dyn Write + Send>>>,
@@ -51,7 +55,7 @@ impl Sink {
                 );
             }
             (
-                Box::new(BufWriter::with_capacity(1 << 20, std::io::stdout())),
+                Box::new(BufWriter::with_capacity(OUT_BUFFER, std::io::stdout())),
                 Target::Stream,
             )
         } else if std::fs::metadata(dest).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
@@ -67,7 +71,7 @@ impl Sink {
                 );
             }
             (
-                Box::new(BufWriter::with_capacity(1 << 20, file)),
+                Box::new(BufWriter::with_capacity(OUT_BUFFER, file)),
                 Target::Stream,
             )
         } else {
@@ -83,7 +87,7 @@ impl Sink {
             let file =
                 File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
             (
-                Box::new(BufWriter::with_capacity(1 << 20, file)),
+                Box::new(BufWriter::with_capacity(OUT_BUFFER, file)),
                 Target::File {
                     tmp,
                     dest: dest.to_path_buf(),
