@@ -42,7 +42,7 @@ impl Source {
                 let len = file.metadata().ok().map(|m| m.len());
                 (
                     path.display().to_string(),
-                    Box::new(BufReader::with_capacity(1 << 20, file)),
+                    Box::new(BufReader::with_capacity(IN_BUFFER, file)),
                     len,
                 )
             };
@@ -308,6 +308,10 @@ fn records_in(buf: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
     })
 }
 
+/// Input buffer size. Record headers and small records are read through it; the body of a
+/// larger record (a chunk) mostly bypasses it, read straight into its own buffer.
+const IN_BUFFER: usize = 64 << 10;
+
 /// Reads until `buf` is full or the input ends; returns the bytes read.
 fn read_full(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
     let mut n = 0;
@@ -321,15 +325,15 @@ fn read_full(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
 }
 
 /// Reads up to `len` bytes into `out`, growing it as the bytes arrive (so a corrupt length
-/// cannot make us allocate what the input does not hold); returns the bytes read.
+/// cannot make us allocate what the input does not hold); returns the bytes read. The bytes go
+/// straight into `out`'s spare room: no zeroing first.
 fn read_growing(r: &mut dyn Read, out: &mut Vec<u8>, len: usize) -> io::Result<usize> {
     const STEP: usize = 4 << 20;
     while out.len() < len {
         let start = out.len();
         let want = (len - start).min(STEP.max(start));
-        out.resize(start + want, 0);
-        let got = read_full(r, &mut out[start..])?;
-        out.truncate(start + got);
+        out.reserve_exact(want);
+        let got = (&mut *r).take(want as u64).read_to_end(out)?;
         if got < want {
             break;
         }
