@@ -378,32 +378,44 @@ fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<BuiltChunk> {
                     paired,
                 }),
         );
-        let messages = match family {
-            Family::Ros2 => [
-                fam::encode_pose(stamp, c, cx.similarity, &frames),
-                fam::encode_tf(stamp, c, &frames),
-                fam::encode_alignment(stamp, frames.map, c),
-                crate::viz::detections_ros2(frames.map, stamp, &detections),
-            ],
-            _ => [
-                fox::encode_pose(family, stamp, c, frames.map),
-                fox::encode_tf(family, stamp, c, frames.map, frames.odom),
-                fox::encode_alignment(family, stamp, frames.map, c),
-                scene(crate::viz::detections_scene(frames.map, stamp, &detections)),
-            ],
-        };
-        for (channel_id, data) in [cx.pose, cx.tf, cx.alignment, cx.detections]
-            .into_iter()
-            .zip(&messages)
-        {
-            chunk.push(&header(channel_id, s.sequence), data);
-        }
-        if let Some(seg) = &s.segment {
-            let data = match family {
-                Family::Ros2 => crate::viz::path_ros2(frames.map, stamp, seg),
-                _ => scene(crate::viz::path_scene(frames.map, stamp, seg)),
-            };
-            chunk.push(&header(cx.path, s.sequence - 1), &data);
+        let h = |channel_id| header(channel_id, s.sequence);
+        match family {
+            // CDR straight into the chunk
+            Family::Ros2 => {
+                use crate::codec::ros2::Message as _;
+                let pose = fam::pose_message(stamp, c, cx.similarity, &frames);
+                chunk.push_with(&h(cx.pose), |out| pose.encode_into(out));
+                let tf = fam::tf_message(stamp, c, &frames);
+                chunk.push_with(&h(cx.tf), |out| tf.encode_into(out));
+                let alignment = fam::alignment_message(stamp, frames.map, c);
+                chunk.push_with(&h(cx.alignment), |out| alignment.encode_into(out));
+                let marker = crate::viz::detections_marker_array(frames.map, stamp, &detections);
+                chunk.push_with(&h(cx.detections), |out| marker.encode_into(out));
+                if let Some(seg) = &s.segment {
+                    let marker = crate::viz::path_marker_array(frames.map, stamp, seg);
+                    chunk.push_with(&header(cx.path, s.sequence - 1), |out| {
+                        marker.encode_into(out)
+                    });
+                }
+            }
+            _ => {
+                let messages = [
+                    fox::encode_pose(family, stamp, c, frames.map),
+                    fox::encode_tf(family, stamp, c, frames.map, frames.odom),
+                    fox::encode_alignment(family, stamp, frames.map, c),
+                    scene(crate::viz::detections_scene(frames.map, stamp, &detections)),
+                ];
+                for (channel_id, data) in [cx.pose, cx.tf, cx.alignment, cx.detections]
+                    .into_iter()
+                    .zip(&messages)
+                {
+                    chunk.push(&h(channel_id), data);
+                }
+                if let Some(seg) = &s.segment {
+                    let data = scene(crate::viz::path_scene(frames.map, stamp, seg));
+                    chunk.push(&header(cx.path, s.sequence - 1), &data);
+                }
+            }
         }
     }
     chunk.finish(cx.compression)

@@ -278,7 +278,12 @@ pub struct Frames<'a> {
 
 /// `/posefix/pose`: the corrected map pose of the odometry's child frame, with the covariance
 /// of the fit.
-pub fn encode_pose(stamp: u64, c: &Corrected, similarity: bool, frames: &Frames<'_>) -> Vec<u8> {
+pub fn pose_message(
+    stamp: u64,
+    c: &Corrected,
+    similarity: bool,
+    frames: &Frames<'_>,
+) -> PoseWithCovarianceStamped {
     PoseWithCovarianceStamped {
         header: header(stamp, frames.map),
         pose: PoseWithCovariance {
@@ -286,11 +291,10 @@ pub fn encode_pose(stamp: u64, c: &Corrected, similarity: bool, frames: &Frames<
             covariance: c.alignment.covariance(&c.map_from_child, similarity),
         },
     }
-    .encode()
 }
 
 /// `/tf`: map→odom after the scan.
-pub fn encode_tf(stamp: u64, c: &Corrected, frames: &Frames<'_>) -> Vec<u8> {
+pub fn tf_message(stamp: u64, c: &Corrected, frames: &Frames<'_>) -> TfMessage {
     let p = ros_pose(&c.map_from_odom);
     TfMessage {
         transforms: vec![TransformStamped {
@@ -306,11 +310,10 @@ pub fn encode_tf(stamp: u64, c: &Corrected, frames: &Frames<'_>) -> Vec<u8> {
             },
         }],
     }
-    .encode()
 }
 
 /// `/posefix/alignment`: the per-scan diagnostics.
-pub fn encode_alignment(stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
+pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment {
     let a = &c.alignment;
     let (status, t) = match a.transform {
         Ok(t) => (Alignment::STATUS_CORRECTED, Some(t)),
@@ -337,5 +340,4 @@ pub fn encode_alignment(stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
         ty: t0.ty,
         residual_rms: a.residual_rms,
     }
-    .encode()
 }

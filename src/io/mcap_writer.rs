@@ -197,6 +197,12 @@ impl ChunkBuilder {
 
     /// Appends a message record.
     pub fn push(&mut self, header: &MessageHeader, data: &[u8]) {
+        self.push_with(header, |records| records.extend_from_slice(data));
+    }
+
+    /// Appends a message record whose data `write` appends to the records, in place: no
+    /// buffer per message.
+    pub fn push_with(&mut self, header: &MessageHeader, write: impl FnOnce(&mut Vec<u8>)) {
         if self.messages == 0 {
             (self.start, self.end) = (header.log_time, header.log_time);
         } else {
@@ -211,17 +217,21 @@ impl ChunkBuilder {
                 log_time: header.log_time,
                 offset,
             });
-        // the message header: channel id, sequence, log time, publish time
+        // the message header: channel id, sequence, log time, publish time; the record's
+        // length is filled in once the data is there
         const HEADER_LEN: usize = 2 + 4 + 8 + 8;
         let r = &mut self.records;
-        r.reserve(9 + HEADER_LEN + data.len());
+        let start = r.len();
         r.push(op::MESSAGE);
-        r.extend_from_slice(&((HEADER_LEN + data.len()) as u64).to_le_bytes());
+        r.extend_from_slice(&[0; 8]);
         r.extend_from_slice(&header.channel_id.to_le_bytes());
         r.extend_from_slice(&header.sequence.to_le_bytes());
         r.extend_from_slice(&header.log_time.to_le_bytes());
         r.extend_from_slice(&header.publish_time.to_le_bytes());
-        r.extend_from_slice(data);
+        write(r);
+        let len = (r.len() - start - 9) as u64;
+        debug_assert!(len >= HEADER_LEN as u64);
+        r[start + 1..start + 9].copy_from_slice(&len.to_le_bytes());
         self.messages += 1;
     }
 

@@ -103,6 +103,8 @@ pub trait Decode: Sized {
 #[derive(Debug, Clone)]
 pub struct CdrWriter {
     buf: Vec<u8>,
+    /// Where the payload (its encapsulation header) starts in `buf`.
+    base: usize,
 }
 
 impl Default for CdrWriter {
@@ -115,20 +117,27 @@ impl CdrWriter {
     pub fn new() -> Self {
         // room for posefix's own messages (a few hundred bytes), so that writing one does not
         // grow the buffer step by step
-        let mut buf = Vec::with_capacity(512);
-        buf.extend_from_slice(&CDR_LE_HEADER);
-        Self { buf }
+        Self::append_to(Vec::with_capacity(512))
     }
 
-    /// The payload written so far, header included.
+    /// A payload written at the end of `buf`, after what it already holds (a chunk being
+    /// built): no buffer of its own. [`CdrWriter::finish`] gives `buf` back.
+    pub fn append_to(mut buf: Vec<u8>) -> Self {
+        let base = buf.len();
+        buf.extend_from_slice(&CDR_LE_HEADER);
+        Self { buf, base }
+    }
+
+    /// The payload written so far, header included (after what the buffer held before, for
+    /// [`CdrWriter::append_to`]).
     pub fn finish(self) -> Vec<u8> {
         self.buf
     }
 
     fn align(&mut self, n: usize) {
-        while (self.buf.len() - 4) % n != 0 {
-            self.buf.push(0);
-        }
+        // relative to the end of the encapsulation header
+        let pad = (n - (self.buf.len() - self.base - 4) % n) % n;
+        self.buf.resize(self.buf.len() + pad, 0);
     }
 
     pub fn u8(&mut self, v: u8) {

@@ -17,6 +17,13 @@ pub trait Message: Encode + Decode {
         w.finish()
     }
 
+    /// [`Message::encode`], appended to `out` (a chunk being built).
+    fn encode_into(&self, out: &mut Vec<u8>) {
+        let mut w = CdrWriter::append_to(std::mem::take(out));
+        self.encode_cdr(&mut w);
+        *out = w.finish();
+    }
+
     /// Decodes a payload (LE or BE); trailing bytes (DDS padding) are ignored.
     fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
         let short = Self::TYPE_NAME
