@@ -43,6 +43,9 @@ pub struct Alignment {
     pub paired: Vec<bool>,
 }
 
+/// A scan's detections or pairs: on the stack up to 16.
+type Points = smallvec::SmallVec<[Point; 16]>;
+
 /// Aligns one scan: `cyl_laser` are the detected cylinder centres in the laser frame,
 /// `map_from_laser` the predicted laser pose, `landmarks_map` the map.
 pub fn align(
@@ -51,14 +54,14 @@ pub fn align(
     landmarks_map: &[Point],
     params: &AlignParams,
 ) -> Alignment {
-    let cyl_map: Vec<Point> = cyl_laser.iter().map(|c| map_from_laser * c).collect();
+    let cyl_map: Points = cyl_laser.iter().map(|c| map_from_laser * c).collect();
     let pairs = pair(&cyl_map, landmarks_map, params.max_pair_distance);
     let mut paired = vec![false; cyl_laser.len()];
     for p in &pairs {
         paired[p.detection] = true;
     }
-    let left: Vec<Point> = pairs.iter().map(|p| cyl_map[p.detection]).collect();
-    let right: Vec<Point> = pairs.iter().map(|p| landmarks_map[p.landmark]).collect();
+    let left: Points = pairs.iter().map(|p| cyl_map[p.detection]).collect();
+    let right: Points = pairs.iter().map(|p| landmarks_map[p.landmark]).collect();
     let transform = estimate(&left, &right, !params.similarity);
     let residual_rms = transform
         .unwrap_or(Similarity::IDENTITY)

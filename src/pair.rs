@@ -10,12 +10,15 @@ pub struct Pair {
     pub landmark: usize,
 }
 
+/// The pairs of one scan: on the stack up to 16.
+pub type Pairs = smallvec::SmallVec<[Pair; 16]>;
+
 /// Pairs each detection (map frame) with the closest landmark strictly within `max_distance`.
 /// Ties go to the landmark listed first. Several detections may pair with one landmark, as in
 /// the lecture.
-pub fn pair(cyl_map: &[Point], landmarks_map: &[Point], max_distance: f64) -> Vec<Pair> {
+pub fn pair(cyl_map: &[Point], landmarks_map: &[Point], max_distance: f64) -> Pairs {
     let max_sq = max_distance * max_distance;
-    let mut pairs = Vec::new();
+    let mut pairs = Pairs::new();
     for (detection, c) in cyl_map.iter().enumerate() {
         let mut best: Option<(usize, f64)> = None;
         for (landmark, l) in landmarks_map.iter().enumerate() {
@@ -52,8 +55,8 @@ mod tests {
         ];
         let pairs = pair(&detections, &landmarks, 0.4);
         assert_eq!(
-            pairs,
-            vec![
+            pairs.as_slice(),
+            [
                 Pair {
                     detection: 0,
                     landmark: 1
