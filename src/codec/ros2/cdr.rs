@@ -14,9 +14,22 @@ pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 /// Encapsulation header of big-endian plain CDR, accepted by the reader.
 pub const CDR_BE_HEADER: [u8; 4] = [0x00, 0x00, 0x00, 0x00];
 
-/// Why a CDR payload could not be decoded, where, and what was read instead.
+/// Why a CDR payload could not be decoded, where, and what was read instead: the
+/// [`DecodeErrorDetails`], boxed so that a `Result` of a decoded value stays the size of the
+/// value (every field read returns one).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct DecodeError {
+pub struct DecodeError(Box<DecodeErrorDetails>);
+
+impl std::ops::Deref for DecodeError {
+    type Target = DecodeErrorDetails;
+    fn deref(&self) -> &DecodeErrorDetails {
+        &self.0
+    }
+}
+
+/// What a [`DecodeError`] says.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DecodeErrorDetails {
     /// Dotted path of the value being read, e.g. `LaserScan.ranges`.
     pub path: String,
     /// Byte offset in the whole payload (encapsulation header included) where it went wrong.
@@ -261,11 +274,11 @@ impl<'a> CdrReader<'a> {
         if self.depth > PATH_DEPTH {
             path += &format!(".(+{} levels)", self.depth - PATH_DEPTH);
         }
-        DecodeError {
+        DecodeError(Box::new(DecodeErrorDetails {
             path,
             offset: self.pos,
             kind,
-        }
+        }))
     }
 
     fn truncated(&self, what: String, needed: u64) -> DecodeError {
