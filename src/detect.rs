@@ -73,7 +73,9 @@ fn classify(r: f32, min: f64, max: f64) -> f64 {
 /// The edges are found a tile of [`TILE`] beams at a time: classify the tile's readings, take
 /// their derivative and set a bit per edge, all without a branch, so the compiler can use
 /// vector instructions; then visit only the set bits. The readings on a cylinder are summed in
-/// beam order, so the means are exactly those of a single pass over the scan.
+/// beam order, so the means are exactly those of a single pass over the scan. Compiled for
+/// AVX2 as well, used where the processor has it.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
 pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Vec<Cylinder> {
     let (min, max, jump) = (
         beams.range_min.max(params.min_range),
