@@ -148,9 +148,11 @@ impl CdrWriter {
     }
 
     fn align(&mut self, n: usize) {
-        // relative to the end of the encapsulation header
+        // relative to the end of the encapsulation header; n is 1, 2, 4 or 8
         let pad = (n - (self.buf.len() - self.base - 4) % n) % n;
-        self.buf.resize(self.buf.len() + pad, 0);
+        if pad != 0 {
+            self.buf.extend_from_slice(&[0; 8][..pad]);
+        }
     }
 
     pub fn u8(&mut self, v: u8) {
@@ -194,7 +196,7 @@ impl CdrWriter {
     }
     pub fn seq_f64(&mut self, v: &[f64]) {
         self.count(v.len());
-        v.iter().for_each(|&x| self.f64(x));
+        self.array_f64(v);
     }
     pub fn seq_string(&mut self, v: &[String]) {
         self.count(v.len());
@@ -204,9 +206,15 @@ impl CdrWriter {
         self.count(v.len());
         v.iter().for_each(|x| x.encode_cdr(self));
     }
-    /// Fixed-size array: no count.
+    /// Fixed-size array: no count. Aligned once: the elements after the first stay aligned.
     pub fn array_f64(&mut self, v: &[f64]) {
-        v.iter().for_each(|&x| self.f64(x));
+        if v.is_empty() {
+            return;
+        }
+        self.align(8);
+        self.buf.reserve(8 * v.len());
+        v.iter()
+            .for_each(|x| self.buf.extend_from_slice(&x.to_le_bytes()));
     }
     pub fn value<T: Encode>(&mut self, v: &T) {
         v.encode_cdr(self);
