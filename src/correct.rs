@@ -43,8 +43,8 @@ pub struct Alignment {
     pub paired: Vec<bool>,
 }
 
-/// A scan's detections or pairs: on the stack up to 16.
-type Points = smallvec::SmallVec<[Point; 16]>;
+/// A scan's detections or paired points: on the stack up to 16.
+pub type Points = smallvec::SmallVec<[Point; 16]>;
 
 /// Aligns one scan: `cyl_laser` are the detected cylinder centres in the laser frame,
 /// `map_from_laser` the predicted laser pose, `landmarks_map` the map.

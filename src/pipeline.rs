@@ -1071,7 +1071,7 @@ impl<'a> Run<'a> {
         let start = self.initial_map_from_odom;
         let mounts: Vec<Pose2> = ready.iter().map(|r| self.mount(&r.observation)).collect();
         let ready: Vec<(Ready, Pose2)> = ready.into_iter().zip(mounts).collect();
-        let cylinders = |r: &Ready| -> smallvec::SmallVec<[Point; 16]> {
+        let cylinders = |r: &Ready| -> crate::correct::Points {
             r.observation
                 .cylinders
                 .iter()

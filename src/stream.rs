@@ -191,13 +191,10 @@ impl Stream {
 
     /// The earliest stamp waiting in any odometry source.
     fn first_waiting(&self) -> Option<u64> {
-        fn first<T>(f: &Finalizer<T>) -> Option<u64> {
-            f.first_stamp()
-        }
         [
-            first(&self.odometry),
-            first(&self.tf_odometry),
-            first(&self.wheels),
+            self.odometry.first_stamp(),
+            self.tf_odometry.first_stamp(),
+            self.wheels.first_stamp(),
         ]
         .into_iter()
         .flatten()
@@ -257,7 +254,7 @@ impl Stream {
             None => {}
         }
         self.truth_track
-            .extend(self.truth.finalize(horizon).into_iter().map(|(_, t)| t));
+            .extend(self.truth.finalize(horizon).map(|(_, t)| t));
         self.late_samples =
             self.odometry.late + self.tf_odometry.late + self.wheels.late + self.truth.late;
     }

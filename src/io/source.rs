@@ -98,9 +98,10 @@ impl Source {
 
     /// Calls `f(opcode, body, offset of the record)` with every top-level record in file
     /// order, chunks undecompressed. `f` may take the body (`std::mem::take`) to keep it
-    /// without a copy; the next record is read into a new buffer then. Returns `Some(message)` when the input ended early or
-    /// stopped being readable (truncated, corrupt framing): what came before was delivered,
-    /// including the complete records at the start of a chunk cut short (as loose records).
+    /// without a copy; the next record is read into a new buffer then. Returns `Some(message)`
+    /// when the input ended early or stopped being readable (truncated, corrupt framing): what
+    /// came before was delivered, including the complete records at the start of a chunk cut
+    /// short (as loose records).
     pub fn for_each_raw(
         &mut self,
         mut f: impl FnMut(u8, &mut Vec<u8>, u64) -> Result<()>,
