@@ -238,11 +238,6 @@ pub fn detections_marker_array(
     MarkerArray { markers: vec![m] }
 }
 
-/// CDR payload of [`detections_marker_array`].
-pub fn detections_ros2(frame_id: &str, stamp_ns: u64, detections: &[Detection]) -> Vec<u8> {
-    detections_marker_array(frame_id, stamp_ns, detections).encode()
-}
-
 /// One segment of the path as a MarkerArray of one LINE_STRIP (ns `path`, id the segment's
 /// number, lifetime 0), so that the segments stay and add up to the path so far.
 pub fn path_marker_array(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -> MarkerArray {
@@ -263,11 +258,6 @@ pub fn path_marker_array(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -
         .map(|&[x, y]| ros_pose(x, y, 0.0).position)
         .collect();
     MarkerArray { markers: vec![m] }
-}
-
-/// CDR payload of [`path_marker_array`].
-pub fn path_ros2(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -> Vec<u8> {
-    path_marker_array(frame_id, stamp_ns, segment).encode()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -482,7 +472,8 @@ mod tests {
 
     #[test]
     fn detection_markers_one_list_coloured_by_pairing() {
-        let a = MarkerArray::decode(&detections_ros2("map", STAMP, &detections())).unwrap();
+        let a = MarkerArray::decode(&detections_marker_array("map", STAMP, &detections()).encode())
+            .unwrap();
         assert_eq!(a, detections_marker_array("map", STAMP, &detections()));
         assert_eq!(a.markers.len(), 1);
         let m = &a.markers[0];
@@ -502,7 +493,8 @@ mod tests {
         assert_eq!(m.points[0].z, LANDMARK_HEIGHT + DETECTION_SIZE / 2.0);
         assert_eq!(m.points[2].y, 0.0);
         // no detections: the marker is deleted, so the previous scan's disappear
-        let empty = MarkerArray::decode(&detections_ros2("map", STAMP, &[])).unwrap();
+        let empty =
+            MarkerArray::decode(&detections_marker_array("map", STAMP, &[]).encode()).unwrap();
         assert_eq!(empty.markers.len(), 1);
         assert_eq!(empty.markers[0].action, Marker::DELETE);
         assert_eq!(
@@ -514,8 +506,10 @@ mod tests {
     #[test]
     fn path_segments_stay_and_join_up() {
         let seg = |id, from, to| PathSegment { id, from, to };
-        let a = MarkerArray::decode(&path_ros2("map", STAMP, &seg(7, [0.0, 1.0], [0.5, 1.25])))
-            .unwrap();
+        let a = MarkerArray::decode(
+            &path_marker_array("map", STAMP, &seg(7, [0.0, 1.0], [0.5, 1.25])).encode(),
+        )
+        .unwrap();
         assert_eq!(a.markers.len(), 1);
         let m = &a.markers[0];
         assert_eq!((m.ns.as_str(), m.id), ("path", 7));

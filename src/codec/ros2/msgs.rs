@@ -688,6 +688,26 @@ mod tests {
         }
     }
 
+    #[test]
+    fn encode_into_appends_the_same_payload_after_any_prefix() {
+        // a chunk's record header ends at any offset: the padding counts from the payload's own
+        // start, so the bytes must be exactly those of encode()
+        let m = PoseWithCovarianceStamped {
+            header: header("map"),
+            pose: PoseWithCovariance {
+                pose: pose(),
+                covariance: cov(0.5),
+            },
+        };
+        let alone = m.encode();
+        for prefix in 0..9 {
+            let mut out = vec![0xAB; prefix];
+            m.encode_into(&mut out);
+            assert_eq!(&out[..prefix], &vec![0xAB; prefix][..]);
+            assert_eq!(&out[prefix..], &alone[..], "after {prefix} bytes");
+        }
+    }
+
     fn scan() -> LaserScan {
         LaserScan {
             header: header("laser"),
