@@ -7,7 +7,8 @@
 //!
 //! Makes the logs with `posefix simulate` (cached under `target/bench-logs/`), reads each once
 //! to put it in the page cache, then times, each as its own process (wall time, CPU time and
-//! peak RSS from `wait4`), round-robin, the best of `--runs` (default 3) for each:
+//! peak RSS from `wait4`), round-robin, the best of `--runs` (default 3) for each, into a file
+//! that does not exist yet (the previous output is removed, untimed):
 //!
 //! * `file copy`: a plain copy of the file;
 //! * `mcap copy`: every record through the mcap crate's reader and `Writer` (re-chunked, zstd:
@@ -158,6 +159,15 @@ fn measure(cmd: &mut Command) -> Measured {
     }
 }
 
+/// Removes the output of the previous run, if any (outside the timed part).
+fn remove_output(out: &Path) {
+    match std::fs::remove_file(out) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => panic!("cannot remove {}: {e}", out.display()),
+    }
+}
+
 fn log_for(scans: usize) -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-logs");
     std::fs::create_dir_all(&dir).unwrap();
@@ -248,6 +258,10 @@ fn main() {
         let mut rows: Vec<(&str, Measured)> = Vec::new();
         for _ in 0..runs {
             for (k, (name, cmd)) in commands.iter_mut().enumerate() {
+                // every run writes a new file: replacing the last run's output would time the
+                // filesystem freeing its blocks (0.25 s for posefix's 445 MB on this ext4
+                // mounted with `discard`, paid in rename or in O_TRUNC) along with the run
+                remove_output(&out);
                 let m = measure(cmd);
                 match rows.get_mut(k) {
                     None => rows.push((name, m)),
