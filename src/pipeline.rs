@@ -35,7 +35,7 @@ use crate::landmarks::LandmarkMap;
 use crate::model::{Observation, ScanOutcome, ScanResult};
 use crate::odometry::OdomMiss;
 use crate::stream::{OdomSource, Ready, Stream, StreamParams};
-use crate::summary::{seconds, Counter, Summary, TrackedPosition};
+use crate::summary::{seconds, Counter, Summary, TrackedPosition, TruthErrors};
 use crate::tf::{normalize_frame, TfTree};
 use anyhow::{bail, Context, Result};
 use mcap::records::{op, Channel, ChunkHeader, MessageHeader, Record};
@@ -295,7 +295,7 @@ struct Run<'a> {
     own_chunks: VecDeque<(u64, OwnChunk)>,
     /// Input chunks handled so far.
     input_chunks: u64,
-    positions: Vec<TrackedPosition>,
+    truth_errors: TruthErrors,
     profile: String,
 }
 
@@ -612,7 +612,7 @@ impl<'a> Run<'a> {
             batch: OutputBatch::default(),
             own_chunks: VecDeque::new(),
             input_chunks: 0,
-            positions: Vec::new(),
+            truth_errors: TruthErrors::new(config.max_odom_gap_ns()),
             profile: String::new(),
         }
     }
@@ -1047,6 +1047,9 @@ impl<'a> Run<'a> {
             return Ok(()); // the map may still come as an attachment
         }
         let ready = self.stream.release(end);
+        for t in self.stream.drain_truth() {
+            self.truth_errors.push_truth(t);
+        }
         if ready.is_empty() {
             return Ok(());
         }
@@ -1143,7 +1146,7 @@ impl<'a> Run<'a> {
                 odometry,
             } => {
                 self.summary.tally(&corrected);
-                self.positions.push(TrackedPosition {
+                self.truth_errors.push_position(TrackedPosition {
                     stamp: o.stamp,
                     corrected: Point::from(corrected.map_from_child.translation.vector),
                     odometry: Point::from(odometry.translation.vector),
@@ -1330,11 +1333,7 @@ impl<'a> Run<'a> {
             );
             summary.skip_many(Counter::LateSample, n, why);
         }
-        summary.add_truth_errors(
-            &self.positions,
-            self.stream.truth(),
-            self.config.max_odom_gap_ns(),
-        );
+        summary.add_truth_errors(std::mem::take(&mut self.truth_errors));
         let sink = self
             .sink
             .take()

@@ -123,7 +123,7 @@ pub struct Stream {
     /// Log time read so far.
     horizon_log_time: u64,
     /// Truth samples made final, for the error figures.
-    truth_track: Vec<TruthSample>,
+    truth_final: Vec<TruthSample>,
     pub late_samples: u64,
 }
 
@@ -144,7 +144,7 @@ impl Stream {
             initial: None,
             anchors: None,
             horizon_log_time: 0,
-            truth_track: Vec::new(),
+            truth_final: Vec::new(),
             late_samples: 0,
         }
     }
@@ -253,7 +253,7 @@ impl Stream {
             }
             None => {}
         }
-        self.truth_track
+        self.truth_final
             .extend(self.truth.finalize(horizon).map(|(_, t)| t));
         self.late_samples =
             self.odometry.late + self.tf_odometry.late + self.wheels.late + self.truth.late;
@@ -311,9 +311,10 @@ impl Stream {
         self.anchors.and_then(|(_, at)| at)
     }
 
-    /// The final ground-truth samples (all of them after `release(true)`).
-    pub fn truth(&self) -> &[TruthSample] {
-        &self.truth_track
+    /// The ground-truth samples made final since the last call, in stamp order (all that are
+    /// left after `release(true)`).
+    pub fn drain_truth(&mut self) -> std::vec::Drain<'_, TruthSample> {
+        self.truth_final.drain(..)
     }
 }
 

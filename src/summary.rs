@@ -5,9 +5,8 @@
 use crate::correct::Corrected;
 use crate::geometry::Point;
 use crate::model::TruthSample;
-use crate::odometry::{OdomSample, OdomTrack};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::fmt::Write as _;
 
 /// Why a record or scan was skipped.
@@ -62,18 +61,121 @@ pub struct ErrorStats {
     pub max: f64,
 }
 
-impl ErrorStats {
-    pub fn of(errors: &[f64]) -> Option<ErrorStats> {
-        if errors.is_empty() {
+/// A running sum of errors, giving the same [`ErrorStats`] as the list of them in this order.
+#[derive(Debug, Clone, Copy, Default)]
+struct ErrorSum {
+    n: usize,
+    sum: f64,
+    sum_sq: f64,
+    max: f64,
+}
+
+impl ErrorSum {
+    fn add(&mut self, e: f64) {
+        self.n += 1;
+        self.sum += e;
+        self.sum_sq += e * e;
+        self.max = self.max.max(e);
+    }
+
+    fn stats(self) -> Option<ErrorStats> {
+        (self.n > 0).then(|| {
+            let n = self.n as f64;
+            ErrorStats {
+                matched: self.n,
+                mean: self.sum / n,
+                rms: (self.sum_sq / n).sqrt(),
+                max: self.max,
+            }
+        })
+    }
+}
+
+/// How far back, in stamps behind the newest scan, ground truth is kept for scans that come
+/// out of order, and how long a scan waits for the ground truth after its stamp. A scan whose
+/// truth is further off counts as unmatched; this is what keeps the comparison's memory bounded
+/// on logs of any length.
+pub const TRUTH_WINDOW_NS: u64 = 60_000_000_000;
+
+/// The error of the corrected and the odometry-only positions against the ground truth, matched
+/// by stamp: exact when a truth sample has the stamp, else interpolated between the two around
+/// it when they are at most `max_gap_ns` apart. Accumulated as positions and final truth
+/// samples (in stamp order) arrive, holding only [`TRUTH_WINDOW_NS`] of either.
+#[derive(Debug, Clone, Default)]
+pub struct TruthErrors {
+    max_gap_ns: u64,
+    truth: VecDeque<TruthSample>,
+    /// Positions waiting for a truth sample after their stamp.
+    pending: VecDeque<TrackedPosition>,
+    /// The newest position stamp so far.
+    newest: u64,
+    corrected: ErrorSum,
+    odometry: ErrorSum,
+}
+
+impl TruthErrors {
+    pub fn new(max_gap_ns: u64) -> Self {
+        TruthErrors {
+            max_gap_ns,
+            ..TruthErrors::default()
+        }
+    }
+
+    /// A final truth sample, none older than the ones before.
+    pub fn push_truth(&mut self, t: TruthSample) {
+        self.truth.push_back(t);
+        self.match_pending(false);
+    }
+
+    pub fn push_position(&mut self, p: TrackedPosition) {
+        self.newest = self.newest.max(p.stamp);
+        self.pending.push_back(p);
+        self.match_pending(false);
+    }
+
+    /// The statistics, every position matched against all the truth there is.
+    pub fn finish(mut self) -> (Option<ErrorStats>, Option<ErrorStats>) {
+        self.match_pending(true);
+        (self.corrected.stats(), self.odometry.stats())
+    }
+
+    fn match_pending(&mut self, end: bool) {
+        let oldest_kept = self.newest.saturating_sub(TRUTH_WINDOW_NS);
+        while let Some(p) = self.pending.front() {
+            // the truth around `p` is final once a sample after it has come
+            let settled = self.truth.back().is_some_and(|t| t.stamp > p.stamp);
+            if !(end || settled || p.stamp < oldest_kept) {
+                break;
+            }
+            if let Some(t) = self.truth_at(p.stamp) {
+                self.corrected.add((p.corrected - t).norm());
+                self.odometry.add((p.odometry - t).norm());
+            }
+            self.pending.pop_front();
+        }
+        // keep one sample at or before the oldest stamp still to be matched
+        let keep_from = self
+            .pending
+            .front()
+            .map_or(oldest_kept, |p| p.stamp.min(oldest_kept));
+        while self.truth.get(1).is_some_and(|t| t.stamp <= keep_from) {
+            self.truth.pop_front();
+        }
+    }
+
+    /// The truth position at `stamp`, as [`crate::odometry::OdomTrack::at`] finds it.
+    fn truth_at(&self, stamp: u64) -> Option<Point> {
+        let after = self.truth.partition_point(|s| s.stamp <= stamp);
+        let before = self.truth.get(after.checked_sub(1)?)?;
+        if before.stamp == stamp {
+            return Some(before.position);
+        }
+        let next = self.truth.get(after)?;
+        if next.stamp - before.stamp > self.max_gap_ns {
             return None;
         }
-        let n = errors.len() as f64;
-        Some(ErrorStats {
-            matched: errors.len(),
-            mean: errors.iter().sum::<f64>() / n,
-            rms: (errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
-            max: errors.iter().cloned().fold(0.0, f64::max),
-        })
+        let f = (stamp - before.stamp) as f64 / (next.stamp - before.stamp) as f64;
+        Some(before.position.lerp(&next.position, f))
     }
 }
 
@@ -164,34 +266,9 @@ impl Summary {
         self.pairs_histogram[a.pairs] += 1;
     }
 
-    /// The error of the corrected and the odometry-only positions against the ground truth,
-    /// matched by stamp: exact when a truth sample has the stamp, else interpolated between the
-    /// two around it when they are at most `max_gap_ns` apart.
-    pub fn add_truth_errors(
-        &mut self,
-        positions: &[TrackedPosition],
-        truth: &[TruthSample],
-        max_gap_ns: u64,
-    ) {
-        let truth_track = OdomTrack::new(
-            truth
-                .iter()
-                .map(|t| OdomSample {
-                    stamp: t.stamp,
-                    odom_from_child: crate::geometry::pose(t.position.x, t.position.y, 0.0),
-                })
-                .collect(),
-        );
-        let (mut err_corr, mut err_odom) = (Vec::new(), Vec::new());
-        for p in positions {
-            if let Ok(t) = truth_track.at(p.stamp, max_gap_ns) {
-                let t = Point::from(t.translation.vector);
-                err_corr.push((p.corrected - t).norm());
-                err_odom.push((p.odometry - t).norm());
-            }
-        }
-        self.error_corrected = ErrorStats::of(&err_corr);
-        self.error_odometry = ErrorStats::of(&err_odom);
+    /// The position errors against the ground truth, from all the run's positions.
+    pub fn add_truth_errors(&mut self, errors: TruthErrors) {
+        (self.error_corrected, self.error_odometry) = errors.finish();
     }
 
     /// The human-readable summary for stderr.
@@ -252,4 +329,119 @@ pub fn seconds(ns: u64) -> String {
         ns / 1_000_000_000,
         (ns % 1_000_000_000) / 1_000_000
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::odometry::{OdomSample, OdomTrack};
+
+    /// The comparison as it was made at the end of a run, over every position and truth sample.
+    fn at_the_end(
+        positions: &[TrackedPosition],
+        truth: &[TruthSample],
+        max_gap_ns: u64,
+    ) -> (Option<ErrorStats>, Option<ErrorStats>) {
+        let track = OdomTrack::new(
+            truth
+                .iter()
+                .map(|t| OdomSample {
+                    stamp: t.stamp,
+                    odom_from_child: crate::geometry::pose(t.position.x, t.position.y, 0.0),
+                })
+                .collect(),
+        );
+        let (mut corrected, mut odometry) = (ErrorSum::default(), ErrorSum::default());
+        for p in positions {
+            if let Ok(t) = track.at(p.stamp, max_gap_ns) {
+                let t = Point::from(t.translation.vector);
+                corrected.add((p.corrected - t).norm());
+                odometry.add((p.odometry - t).norm());
+            }
+        }
+        (corrected.stats(), odometry.stats())
+    }
+
+    fn position(stamp: u64, x: f64) -> TrackedPosition {
+        TrackedPosition {
+            stamp,
+            corrected: Point::new(x, 0.5 * x),
+            odometry: Point::new(x + 0.3, -x),
+        }
+    }
+
+    proptest::proptest! {
+        /// Streamed, in any interleaving, the statistics are those of the whole lists, to the
+        /// bit: exact stamps, interpolation, gaps, positions before, between and after the truth.
+        #[test]
+        fn streamed_errors_equal_the_errors_of_the_whole_lists(
+            // coarse stamps, so that positions fall on truth samples, several share a stamp,
+            // and some truth samples are further apart than the gap
+            truth_steps in proptest::collection::vec(0u64..4, 0..60),
+            position_steps in proptest::collection::vec(0u64..6, 0..60),
+            order in proptest::collection::vec(proptest::bool::ANY, 120),
+            gap in 50u64..350,
+        ) {
+            let mut stamp = 0;
+            let truth: Vec<TruthSample> = truth_steps.iter().enumerate().map(|(k, step)| {
+                stamp += 100 * step;
+                TruthSample { stamp, position: Point::new(k as f64 * 0.1, (k % 7) as f64) }
+            }).collect();
+            let mut stamp = 0;
+            let positions: Vec<TrackedPosition> = position_steps.iter().enumerate().map(|(k, step)| {
+                stamp += 50 * step;
+                position(stamp, k as f64 * 0.07)
+            }).collect();
+            let mut streamed = TruthErrors::new(gap);
+            let (mut t, mut p) = (truth.iter(), positions.iter());
+            for &truth_first in &order {
+                match (truth_first, t.next(), p.next()) {
+                    (true, Some(a), b) => { streamed.push_truth(*a); if let Some(b) = b { streamed.push_position(*b) } }
+                    (_, a, Some(b)) => { streamed.push_position(*b); if let Some(a) = a { streamed.push_truth(*a) } }
+                    (false, Some(a), None) => streamed.push_truth(*a),
+                    (_, None, None) => {}
+                }
+            }
+            t.for_each(|a| streamed.push_truth(*a));
+            p.for_each(|b| streamed.push_position(*b));
+            proptest::prop_assert_eq!(streamed.finish(), at_the_end(&positions, &truth, gap));
+        }
+    }
+
+    #[test]
+    fn memory_stays_bounded_on_a_long_run() {
+        // a day of scans at 10 Hz and truth at 50 Hz, interleaved as in a log
+        let mut errors = TruthErrors::new(100_000_000);
+        let (mut most_truth, mut most_pending) = (0, 0);
+        for k in 0..864_000u64 {
+            let stamp = k * 100_000_000;
+            for i in 0..5 {
+                let t = stamp + i * 20_000_000;
+                errors.push_truth(TruthSample {
+                    stamp: t,
+                    position: Point::new(t as f64 * 1e-9, 0.0),
+                });
+            }
+            errors.push_position(position(stamp, stamp as f64 * 1e-9));
+            most_truth = most_truth.max(errors.truth.len());
+            most_pending = most_pending.max(errors.pending.len());
+        }
+        // 60 s of truth at 50 Hz, one before them and four ahead of the newest position; no
+        // position waits once the truth has passed it
+        assert!(most_truth <= 3_005, "{most_truth} truth samples held");
+        assert!(most_pending <= 1, "{most_pending} positions held");
+        let (corrected, _) = errors.finish();
+        assert_eq!(corrected.map(|c| c.matched), Some(864_000));
+    }
+
+    #[test]
+    fn without_truth_positions_are_not_held_past_the_window() {
+        let mut errors = TruthErrors::new(100_000_000);
+        for k in 0..100_000u64 {
+            errors.push_position(position(k * 100_000_000, 1.0));
+        }
+        // 60 s at 10 Hz
+        assert!(errors.pending.len() <= 601, "{} held", errors.pending.len());
+        assert_eq!(errors.finish(), (None, None));
+    }
 }
