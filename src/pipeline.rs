@@ -359,6 +359,9 @@ fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<BuiltChunk> {
     let family = cx.family;
     let scene = |update| scene_bytes(family, &update);
     let mut detections = Vec::new();
+    // the ROS 2 markers, made once per batch and set per scan
+    let mut detections_marker = crate::viz::DetectionsMarker::new(frames.map);
+    let mut path_marker = crate::viz::PathMarker::new(frames.map);
     for s in &batch.scans {
         let (c, stamp) = (&s.corrected, s.stamp);
         let header = |channel_id, sequence| MessageHeader {
@@ -389,12 +392,14 @@ fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<BuiltChunk> {
                 chunk.push_with(&h(cx.tf), |out| tf.encode_into(out));
                 let alignment = fam::alignment_message(stamp, frames.map, c);
                 chunk.push_with(&h(cx.alignment), |out| alignment.encode_into(out));
-                let marker = crate::viz::detections_marker_array(frames.map, stamp, &detections);
-                chunk.push_with(&h(cx.detections), |out| marker.encode_into(out));
+                detections_marker.set(stamp, &detections);
+                chunk.push_with(&h(cx.detections), |out| {
+                    detections_marker.0.encode_into(out)
+                });
                 if let Some(seg) = &s.segment {
-                    let marker = crate::viz::path_marker_array(frames.map, stamp, seg);
+                    path_marker.set(stamp, seg);
                     chunk.push_with(&header(cx.path, s.sequence - 1), |out| {
-                        marker.encode_into(out)
+                        path_marker.0.encode_into(out)
                     });
                 }
             }

@@ -212,52 +212,98 @@ pub fn detections_marker_array(
     stamp_ns: u64,
     detections: &[Detection],
 ) -> MarkerArray {
-    let header = Header {
-        stamp: ros_time(stamp_ns),
-        frame_id: frame_id.to_owned(),
-    };
-    let mut m = marker(&header, DETECTIONS_NS, 0, Marker::SPHERE_LIST);
-    if detections.is_empty() {
-        m.action = Marker::DELETE;
-    } else {
-        m.scale = ros2::Vector3 {
-            x: DETECTION_SIZE,
-            y: DETECTION_SIZE,
-            z: DETECTION_SIZE,
+    let mut a = DetectionsMarker::new(frame_id);
+    a.set(stamp_ns, detections);
+    a.0
+}
+
+/// [`detections_marker_array`] made once and set per scan: the encoder reuses its strings and
+/// lists from scan to scan instead of allocating them again.
+pub struct DetectionsMarker(pub MarkerArray);
+
+impl DetectionsMarker {
+    pub fn new(frame_id: &str) -> Self {
+        let header = Header {
+            stamp: ros_time(0),
+            frame_id: frame_id.to_owned(),
         };
-        m.color = rgba(PAIRED_COLOR);
-        m.points = detections
-            .iter()
-            .map(|d| ros_pose(d.x, d.y, DETECTION_Z).position)
-            .collect();
-        m.colors = detections
-            .iter()
-            .map(|d| rgba(detection_color(d)))
-            .collect();
+        let m = Marker {
+            header,
+            ns: DETECTIONS_NS.to_owned(),
+            id: 0,
+            r#type: Marker::SPHERE_LIST,
+            ..Marker::default()
+        };
+        DetectionsMarker(MarkerArray { markers: vec![m] })
     }
-    MarkerArray { markers: vec![m] }
+
+    /// Sets every field that depends on the scan.
+    pub fn set(&mut self, stamp_ns: u64, detections: &[Detection]) {
+        let m = &mut self.0.markers[0];
+        m.header.stamp = ros_time(stamp_ns);
+        m.points.clear();
+        m.colors.clear();
+        if detections.is_empty() {
+            m.action = Marker::DELETE;
+            m.scale = ros2::Vector3::default();
+            m.color = ros2::ColorRgba::default();
+        } else {
+            m.action = Marker::ADD;
+            m.scale = ros2::Vector3 {
+                x: DETECTION_SIZE,
+                y: DETECTION_SIZE,
+                z: DETECTION_SIZE,
+            };
+            m.color = rgba(PAIRED_COLOR);
+            m.points.extend(
+                detections
+                    .iter()
+                    .map(|d| ros_pose(d.x, d.y, DETECTION_Z).position),
+            );
+            m.colors
+                .extend(detections.iter().map(|d| rgba(detection_color(d))));
+        }
+    }
 }
 
 /// One segment of the path as a MarkerArray of one LINE_STRIP (ns `path`, id the segment's
 /// number, lifetime 0), so that the segments stay and add up to the path so far.
 pub fn path_marker_array(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -> MarkerArray {
-    let header = Header {
-        stamp: ros_time(stamp_ns),
-        frame_id: frame_id.to_owned(),
-    };
-    // ids are int32: past 2^31 segments they wrap around and replace the oldest
-    let mut m = marker(&header, PATH_NS, segment.id as i32, Marker::LINE_STRIP);
-    m.scale = ros2::Vector3 {
-        x: PATH_WIDTH,
-        y: 0.0,
-        z: 0.0,
-    };
-    m.color = rgba(PATH_COLOR);
-    m.points = [segment.from, segment.to]
-        .iter()
-        .map(|&[x, y]| ros_pose(x, y, 0.0).position)
-        .collect();
-    MarkerArray { markers: vec![m] }
+    let mut a = PathMarker::new(frame_id);
+    a.set(stamp_ns, segment);
+    a.0
+}
+
+/// [`path_marker_array`] made once and set per segment, as [`DetectionsMarker`].
+pub struct PathMarker(pub MarkerArray);
+
+impl PathMarker {
+    pub fn new(frame_id: &str) -> Self {
+        let header = Header {
+            stamp: ros_time(0),
+            frame_id: frame_id.to_owned(),
+        };
+        let mut m = marker(&header, PATH_NS, 0, Marker::LINE_STRIP);
+        m.scale = ros2::Vector3 {
+            x: PATH_WIDTH,
+            y: 0.0,
+            z: 0.0,
+        };
+        m.color = rgba(PATH_COLOR);
+        m.points = vec![ros_pose(0.0, 0.0, 0.0).position; 2];
+        PathMarker(MarkerArray { markers: vec![m] })
+    }
+
+    /// Sets every field that depends on the segment.
+    pub fn set(&mut self, stamp_ns: u64, segment: &PathSegment) {
+        let m = &mut self.0.markers[0];
+        m.header.stamp = ros_time(stamp_ns);
+        // ids are int32: past 2^31 segments they wrap around and replace the oldest
+        m.id = segment.id as i32;
+        for (p, &[x, y]) in m.points.iter_mut().zip(&[segment.from, segment.to]) {
+            *p = ros_pose(x, y, 0.0).position;
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -501,6 +547,39 @@ mod tests {
             (empty.markers[0].ns.as_str(), empty.markers[0].id),
             ("detections", 0)
         );
+    }
+
+    #[test]
+    fn markers_set_again_are_the_markers_made_afresh() {
+        // more detections, none, fewer: nothing of an earlier scan may stay behind
+        let all = detections();
+        let mut reused = DetectionsMarker::new("map");
+        for (k, d) in [&all[..], &[], &all[..1], &all[1..], &[]]
+            .into_iter()
+            .enumerate()
+        {
+            let stamp = STAMP + k as u64;
+            reused.set(stamp, d);
+            assert_eq!(
+                reused.0,
+                detections_marker_array("map", stamp, d),
+                "scan {k}"
+            );
+        }
+        let mut reused = PathMarker::new("map");
+        for (k, (from, to)) in [([0.0, 1.0], [0.5, 1.25]), ([0.5, 1.25], [f64::NAN, 2.0])]
+            .into_iter()
+            .enumerate()
+        {
+            let seg = PathSegment {
+                id: 9 + k as u32,
+                from,
+                to,
+            };
+            reused.set(STAMP + k as u64, &seg);
+            let fresh = path_marker_array("map", STAMP + k as u64, &seg);
+            assert_eq!(reused.0.encode(), fresh.encode(), "segment {k}");
+        }
     }
 
     #[test]
