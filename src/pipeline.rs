@@ -1239,7 +1239,13 @@ impl<'a> Run<'a> {
         if self.batch.scans.is_empty() && self.batch.landmarks.is_none() {
             return Ok(());
         }
-        let batch = std::mem::take(&mut self.batch);
+        let batch = std::mem::replace(
+            &mut self.batch,
+            OutputBatch {
+                landmarks: None,
+                scans: Vec::with_capacity(OUTPUT_BATCH),
+            },
+        );
         let cx = Arc::clone(
             &self
                 .outputs
