@@ -140,17 +140,68 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
 
 /// Decodes an Odometry message into the odom-frame pose of its child frame.
 pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
-    // only the leading fields posefix uses, in place: header, child frame, pose (not its
-    // covariance, not the twist); the odometry stream is several times the scan rate
+    let (stamp, pose) = match odometry_in_place(data) {
+        Some(fields) => fields,
+        None => odometry_by_reader(data)?,
+    };
+    Ok(OdomSample {
+        stamp: stamp_of(&stamp, "Odometry")?,
+        odom_from_child: pose_of(&pose),
+    })
+}
+
+/// The stamp and pose of a well-formed little-endian Odometry, read at their offsets: a
+/// payload is read this way several times per scan. Anything else (`None`) goes through
+/// [`odometry_by_reader`], which names what is wrong; the two agree wherever this one answers.
+fn odometry_in_place(data: &[u8]) -> Option<(Time, Pose)> {
+    // offsets and alignment count from the end of the encapsulation header
+    let body = data.strip_prefix(&msg::CDR_LE_HEADER)?;
+    let word = |at: usize| -> Option<[u8; 4]> { body.get(at..at + 4)?.try_into().ok() };
+    let stamp = Time {
+        sec: i32::from_le_bytes(word(0)?),
+        nanosec: u32::from_le_bytes(word(4)?),
+    };
+    // frame_id, child_frame_id: a length, then that many bytes ending in NUL, UTF-8
+    let mut at = 8;
+    for _ in 0..2 {
+        let len = u32::from_le_bytes(word(at)?) as usize;
+        let bytes = body.get(at + 4..(at + 4).checked_add(len)?)?;
+        let (&nul, text) = bytes.split_last()?;
+        if nul != 0 || std::str::from_utf8(text).is_err() {
+            return None;
+        }
+        at = (at + 4 + len).next_multiple_of(4);
+    }
+    let at = at.next_multiple_of(8);
+    let f = |k: usize| -> Option<f64> {
+        let at = at + 8 * k;
+        Some(f64::from_le_bytes(body.get(at..at + 8)?.try_into().ok()?))
+    };
+    let pose = Pose {
+        position: msg::Point {
+            x: f(0)?,
+            y: f(1)?,
+            z: f(2)?,
+        },
+        orientation: Quaternion {
+            x: f(3)?,
+            y: f(4)?,
+            z: f(5)?,
+            w: f(6)?,
+        },
+    };
+    Some((stamp, pose))
+}
+
+/// The leading fields posefix uses, by the general reader: header, child frame, pose (not its
+/// covariance, not the twist).
+fn odometry_by_reader(data: &[u8]) -> Result<(Time, Pose), String> {
     let err = |e: msg::DecodeError| e.to_string();
     let mut r = msg::CdrReader::new(data, "Odometry").map_err(err)?;
     let (stamp, _) = header_in_place(&mut r).map_err(err)?;
     r.field("child_frame_id", |r| r.str()).map_err(err)?;
     let pose: Pose = r.field("pose", |r| r.value("pose")).map_err(err)?;
-    Ok(OdomSample {
-        stamp: stamp_of(&stamp, "Odometry")?,
-        odom_from_child: pose_of(&pose),
-    })
+    Ok((stamp, pose))
 }
 
 /// Decodes a TFMessage into its transforms (frame ids without a leading `/`).
@@ -339,5 +390,56 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment
         tx: t0.tx,
         ty: t0.ty,
         residual_rms: a.residual_rms,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn by_reader(data: &[u8]) -> Result<OdomSample, String> {
+        let (stamp, pose) = odometry_by_reader(data)?;
+        Ok(OdomSample {
+            stamp: stamp_of(&stamp, "Odometry")?,
+            odom_from_child: pose_of(&pose),
+        })
+    }
+
+    proptest::proptest! {
+        /// Reading at the offsets gives what the general reader gives, error text included: on
+        /// well-formed messages with any frame names and on every truncation, flipped byte
+        /// and big-endian header of them.
+        #[test]
+        fn odometry_in_place_agrees_with_the_reader(
+            frame in "[a-z_/é]{0,12}",
+            child in "[a-z_/]{0,12}",
+            sec in proptest::num::i32::ANY,
+            values in proptest::array::uniform7(-1e3f64..1e3),
+            cut in proptest::num::usize::ANY,
+            flip in proptest::num::usize::ANY,
+            bits in 1u8..=255,
+            mutation in 0u8..4,
+        ) {
+            let m = msg::Odometry {
+                header: Header { stamp: Time { sec, nanosec: 999 }, frame_id: frame },
+                child_frame_id: child,
+                pose: PoseWithCovariance {
+                    pose: Pose {
+                        position: msg::Point { x: values[0], y: values[1], z: values[2] },
+                        orientation: Quaternion { x: values[3], y: values[4], z: values[5], w: values[6] },
+                    },
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            let mut data = m.encode();
+            match mutation {
+                0 => {}
+                1 => data.truncate(cut % (data.len() + 1)),
+                2 => { let k = flip % data.len(); data[k] ^= bits; }
+                _ => data[..4].copy_from_slice(&msg::CDR_BE_HEADER),
+            }
+            proptest::prop_assert_eq!(decode_odometry(&data), by_reader(&data));
+        }
     }
 }
