@@ -7,8 +7,9 @@
 //!
 //! Makes the logs with `posefix simulate` (cached under `target/bench-logs/`), reads each once
 //! to put it in the page cache, then times, each as its own process (wall time, CPU time and
-//! peak RSS from `wait4`), round-robin, the best of `--runs` (default 3) for each, into a file
-//! that does not exist yet (the previous output is removed, untimed):
+//! peak RSS from `wait4`), round-robin, the best of `--runs` (default 3; five times that for
+//! logs under 50,000 scans) for each, into a file that does not exist yet (the previous output
+//! is removed, untimed):
 //!
 //! * `file copy`: a plain copy of the file;
 //! * `mcap copy`: every record through the mcap crate's reader and `Writer` (re-chunked, zstd:
@@ -17,7 +18,8 @@
 //!   limit of the job);
 //! * `posefix` with `--threads 1` and `--threads 2` (full output), and `--only-new` (a side file).
 //!
-//! and prints a table and the ratios issue 4 asks for.
+//! and prints a table, the ratios issue 4 asks for, and posefix's peak RSS (below 64 MiB, and
+//! not growing from the small log to the large one).
 
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -231,10 +233,7 @@ fn main() {
         let log = log_for(scans);
         let l = log.to_str().unwrap();
         let bytes = std::fs::metadata(&log).unwrap().len();
-        eprintln!(
-            "{scans} scans, {:.1} MB: measuring, best of {runs} ...",
-            bytes as f64 / 1e6
-        );
+
         let base = |name: &str| {
             let mut c = Command::new(&me);
             c.args(["--baseline", name, l, o]);
@@ -256,7 +255,14 @@ fn main() {
         // round-robin, the best of each: a machine whose speed drifts (a shared host) then
         // slows every row alike instead of the rows measured during a slow spell
         let mut rows: Vec<(&str, Measured)> = Vec::new();
-        for _ in 0..runs {
+        // a run of a small log lasts a fifth of a second, where one slow spell of the host
+        // decides the row: small logs get five times the rounds
+        let rounds = if scans < 50_000 { 5 * runs } else { runs };
+        eprintln!(
+            "{scans} scans, {:.1} MB: measuring, best of {rounds} ...",
+            bytes as f64 / 1e6
+        );
+        for _ in 0..rounds {
             for (k, (name, cmd)) in commands.iter_mut().enumerate() {
                 // every run writes a new file: replacing the last run's output would time the
                 // filesystem freeing its blocks (0.25 s for posefix's 445 MB on this ext4
@@ -320,4 +326,27 @@ fn main() {
     }
     let r5 = get(big, "posefix side") / get(big, "read+decode");
     ratio("side file / read+decode", r5, "<= 0.8", r5 <= 0.8);
+    // memory: bounded, and not growing with the log
+    let rss = |scans: usize| {
+        table[&scans]
+            .iter()
+            .filter(|(n, _)| n.starts_with("posefix"))
+            .map(|(_, m)| m.max_rss_kib as f64 / 1024.0)
+            .fold(0.0, f64::max)
+    };
+    let peak = rss(big);
+    println!(
+        "| peak RSS of posefix, {big} scans (MiB) | {peak:.1} | < 64 | {} |",
+        if peak < 64.0 { "ok" } else { "MISSED" }
+    );
+    if sizes.len() >= 2 {
+        let small = *sizes.iter().min().unwrap();
+        let growth = peak / rss(small);
+        ratio(
+            &format!("peak RSS {big} / {small}"),
+            growth,
+            "<= 1.25 (no growth)",
+            growth <= 1.25,
+        );
+    }
 }
