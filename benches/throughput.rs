@@ -138,6 +138,8 @@ struct Measured {
     max_rss_kib: i64,
 }
 
+// the child is reaped by wait4 below (for its rusage), not by Child::wait
+#[allow(clippy::zombie_processes)]
 fn measure(cmd: &mut Command) -> Measured {
     let started = Instant::now();
     let child = cmd

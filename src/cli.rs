@@ -15,6 +15,8 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
+// parsed once per process: the size of the largest arguments does not matter
+#[allow(clippy::large_enum_variant)]
 pub enum Command {
     /// Correct the poses of a log: detect landmarks in every scan, align them with the map, and
     /// write the input with the corrected poses as new channels.

@@ -68,6 +68,8 @@ pub struct PoseInFrame {
 
 /// What happened to one scan.
 #[derive(Debug, Clone, PartialEq)]
+// nearly every scan is aligned: boxing the large variant would cost an allocation per scan
+#[allow(clippy::large_enum_variant)]
 pub enum ScanOutcome {
     /// Odometry was found at the scan's stamp: it was aligned (corrected or not).
     Aligned {

@@ -826,7 +826,7 @@ impl<'a> Run<'a> {
                 Role::Odometry
             }
             MessageKind::PoseInFrame | MessageKind::PosesInFrame
-                if odom_explicit.map_or(true, |t| t == topic) =>
+                if odom_explicit.is_none_or(|t| t == topic) =>
             {
                 Role::PoseOdometry
             }
@@ -849,7 +849,7 @@ impl<'a> Run<'a> {
                 }
                 Role::Transforms {
                     static_topic,
-                    odometry: !static_topic && odom_explicit.map_or(true, |t| t == topic),
+                    odometry: !static_topic && odom_explicit.is_none_or(|t| t == topic),
                 }
             }
             _ => return None,

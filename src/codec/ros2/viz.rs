@@ -237,8 +237,10 @@ mod tests {
             mesh_resource: String::new(),
             mesh_use_embedded_materials: true,
         };
-        let mut deleteall = Marker::default();
-        deleteall.action = Marker::DELETEALL;
+        let deleteall = Marker {
+            action: Marker::DELETEALL,
+            ..Marker::default()
+        };
         MarkerArray {
             markers: vec![deleteall, m],
         }
