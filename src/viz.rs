@@ -217,24 +217,24 @@ pub fn detections_marker_array(
     a.0
 }
 
+/// A MarkerArray of one marker (id 0, stamp 0) for the reusable markers below to set.
+fn one_marker(frame_id: &str, ns: &str, r#type: i32) -> MarkerArray {
+    let header = Header {
+        stamp: ros_time(0),
+        frame_id: frame_id.to_owned(),
+    };
+    MarkerArray {
+        markers: vec![marker(&header, ns, 0, r#type)],
+    }
+}
+
 /// [`detections_marker_array`] made once and set per scan: the encoder reuses its strings and
 /// lists from scan to scan instead of allocating them again.
 pub struct DetectionsMarker(pub MarkerArray);
 
 impl DetectionsMarker {
     pub fn new(frame_id: &str) -> Self {
-        let header = Header {
-            stamp: ros_time(0),
-            frame_id: frame_id.to_owned(),
-        };
-        let m = Marker {
-            header,
-            ns: DETECTIONS_NS.to_owned(),
-            id: 0,
-            r#type: Marker::SPHERE_LIST,
-            ..Marker::default()
-        };
-        DetectionsMarker(MarkerArray { markers: vec![m] })
+        DetectionsMarker(one_marker(frame_id, DETECTIONS_NS, Marker::SPHERE_LIST))
     }
 
     /// Sets every field that depends on the scan.
@@ -279,11 +279,8 @@ pub struct PathMarker(pub MarkerArray);
 
 impl PathMarker {
     pub fn new(frame_id: &str) -> Self {
-        let header = Header {
-            stamp: ros_time(0),
-            frame_id: frame_id.to_owned(),
-        };
-        let mut m = marker(&header, PATH_NS, 0, Marker::LINE_STRIP);
+        let mut a = one_marker(frame_id, PATH_NS, Marker::LINE_STRIP);
+        let m = &mut a.markers[0];
         m.scale = ros2::Vector3 {
             x: PATH_WIDTH,
             y: 0.0,
@@ -291,7 +288,7 @@ impl PathMarker {
         };
         m.color = rgba(PATH_COLOR);
         m.points = vec![ros_pose(0.0, 0.0, 0.0).position; 2];
-        PathMarker(MarkerArray { markers: vec![m] })
+        PathMarker(a)
     }
 
     /// Sets every field that depends on the segment.
