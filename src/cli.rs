@@ -3,6 +3,7 @@
 
 use crate::config::Mode;
 use crate::import::Sync;
+use crate::io::mcap_writer::Compression;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -134,7 +135,7 @@ pub struct RunArgs {
     /// Compression of the chunks of the new channels (the input's chunks are copied as they
     /// are) [zstd].
     #[arg(long, value_enum)]
-    pub compression: Option<crate::io::mcap_writer::Compression>,
+    pub compression: Option<Compression>,
 
     /// track: corrections feed the next scan (default); estimate: every scan on its own.
     #[arg(long, value_enum)]
@@ -263,6 +264,26 @@ fn parse_pose(s: &str) -> Result<[f64; 3], String> {
         }
     }
     Ok(out)
+}
+
+/// `--compression`'s values and their help, here so that `io` does not depend on clap.
+impl clap::ValueEnum for Compression {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Compression::Zstd, Compression::Lz4, Compression::None]
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        use clap::builder::PossibleValue;
+        Some(match self {
+            Compression::Zstd => PossibleValue::new("zstd")
+                .help("zstd at a fast level: small and quick to write and to read"),
+            Compression::Lz4 => PossibleValue::new("lz4").help(
+                "LZ4 frames: quicker to read than zstd, about 15 % larger, and no quicker to write",
+            ),
+            Compression::None => PossibleValue::new("none")
+                .help("Uncompressed: the fastest to write and to read, the largest"),
+        })
+    }
 }
 
 #[cfg(test)]

@@ -29,17 +29,7 @@ const OWN_CHUNK_SIZE: usize = 1 << 20;
 const ZSTD_LEVEL: i32 = -3;
 
 /// How posefix compresses the chunks it writes (input chunks are copied as they are).
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Compression {
     /// zstd at a fast level: small and quick to write and to read.
