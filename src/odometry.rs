@@ -88,6 +88,67 @@ pub enum OdomMiss {
     Gap,
 }
 
+/// Where a stamp falls among samples sorted by stamp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bracket {
+    /// At sample `i` (the last of several with the stamp).
+    At(usize),
+    /// A fraction `f` of the way from sample `i` to sample `i + 1`.
+    Between(usize, f64),
+}
+
+/// The rule every lookup by stamp follows: exact at a sample, else between the two samples
+/// around the stamp if they are at most `max_gap` ns apart. `stamp_of(i)` is the stamp of
+/// sample `i` of `n`, in order.
+pub fn bracket(
+    n: usize,
+    stamp_of: impl Fn(usize) -> u64,
+    stamp: u64,
+    max_gap: u64,
+) -> Result<Bracket, OdomMiss> {
+    // the first sample with a stamp > `stamp`
+    let (mut after, mut end) = (0, n);
+    while after < end {
+        let mid = after + (end - after) / 2;
+        if stamp_of(mid) <= stamp {
+            after = mid + 1;
+        } else {
+            end = mid;
+        }
+    }
+    let before = after.checked_sub(1).ok_or(OdomMiss::OutOfRange)?;
+    let t0 = stamp_of(before);
+    if t0 == stamp {
+        return Ok(Bracket::At(before));
+    }
+    if after == n {
+        return Err(OdomMiss::OutOfRange);
+    }
+    let t1 = stamp_of(after);
+    if t1 - t0 > max_gap {
+        return Err(OdomMiss::Gap);
+    }
+    Ok(Bracket::Between(
+        before,
+        (stamp - t0) as f64 / (t1 - t0) as f64,
+    ))
+}
+
+/// The pose at `stamp` among `samples` sorted by stamp ([`bracket`]): position linear and
+/// heading on the shortest arc between the two samples around it.
+pub fn pose_at(samples: &[OdomSample], stamp: u64, max_gap: u64) -> Result<Pose2, OdomMiss> {
+    match bracket(samples.len(), |i| samples[i].stamp, stamp, max_gap)? {
+        Bracket::At(i) => Ok(samples[i].odom_from_child),
+        Bracket::Between(i, f) => {
+            let (a, b) = (&samples[i].odom_from_child, &samples[i + 1].odom_from_child);
+            let p = a.translation.vector.lerp(&b.translation.vector, f);
+            let a_yaw = a.rotation.angle();
+            let turn = wrap_angle(b.rotation.angle() - a_yaw);
+            Ok(pose(p.x, p.y, a_yaw + f * turn))
+        }
+    }
+}
+
 /// Odometry samples sorted by stamp, looked up by interpolation.
 #[derive(Debug, Clone, Default)]
 pub struct OdomTrack {
@@ -113,30 +174,9 @@ impl OdomTrack {
         self.samples.first()
     }
 
-    /// The pose at `stamp`: exact at a sample, else position linear and heading on the shortest
-    /// arc between the two samples around it, if they are at most `max_gap` ns apart.
+    /// The pose at `stamp`, as [`pose_at`] finds it.
     pub fn at(&self, stamp: u64, max_gap: u64) -> Result<Pose2, OdomMiss> {
-        // index of the first sample with a stamp > `stamp`
-        let after = self.samples.partition_point(|s| s.stamp <= stamp);
-        if after == 0 {
-            return Err(OdomMiss::OutOfRange);
-        }
-        let before = &self.samples[after - 1];
-        if before.stamp == stamp {
-            return Ok(before.odom_from_child);
-        }
-        let Some(next) = self.samples.get(after) else {
-            return Err(OdomMiss::OutOfRange);
-        };
-        if next.stamp - before.stamp > max_gap {
-            return Err(OdomMiss::Gap);
-        }
-        let f = (stamp - before.stamp) as f64 / (next.stamp - before.stamp) as f64;
-        let (a, b) = (&before.odom_from_child, &next.odom_from_child);
-        let p = a.translation.vector.lerp(&b.translation.vector, f);
-        let a_yaw = a.rotation.angle();
-        let turn = wrap_angle(b.rotation.angle() - a_yaw);
-        Ok(pose(p.x, p.y, a_yaw + f * turn))
+        pose_at(&self.samples, stamp, max_gap)
     }
 
     /// Like [`Self::at`], but clamped to the first and last sample: for placing an initial pose.

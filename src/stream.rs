@@ -9,7 +9,7 @@
 
 use crate::geometry::Pose2;
 use crate::model::{Observation, StampedPose, TruthSample};
-use crate::odometry::{DiffDrive, OdomMiss, OdomSample, OdomTrack, WheelSample};
+use crate::odometry::{pose_at, DiffDrive, OdomMiss, OdomSample, OdomTrack, WheelSample};
 use std::collections::{BTreeMap, VecDeque};
 
 /// Samples waiting for the window to pass, then final, in stamp order.
@@ -296,8 +296,9 @@ impl Stream {
         while self.track.len() >= 2 && self.track[1].stamp <= stamp {
             self.track.pop_front();
         }
-        let around: Vec<OdomSample> = self.track.iter().take(2).copied().collect();
-        OdomTrack::new(around).at(stamp, self.params.max_gap)
+        let around: smallvec::SmallVec<[OdomSample; 2]> =
+            self.track.iter().take(2).copied().collect();
+        pose_at(&around, stamp, self.params.max_gap)
     }
 
     /// The first odometry pose, as it was at the first release.

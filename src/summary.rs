@@ -5,6 +5,7 @@
 use crate::correct::Corrected;
 use crate::geometry::Point;
 use crate::model::TruthSample;
+use crate::odometry::{bracket, Bracket};
 use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt::Write as _;
@@ -153,29 +154,22 @@ impl TruthErrors {
             }
             self.pending.pop_front();
         }
-        // keep one sample at or before the oldest stamp still to be matched
-        let keep_from = self
-            .pending
-            .front()
-            .map_or(oldest_kept, |p| p.stamp.min(oldest_kept));
-        while self.truth.get(1).is_some_and(|t| t.stamp <= keep_from) {
+        // keep one sample at or before the window's start (the oldest position still waiting
+        // is inside it: an older one was given up on above)
+        while self.truth.get(1).is_some_and(|t| t.stamp <= oldest_kept) {
             self.truth.pop_front();
         }
     }
 
-    /// The truth position at `stamp`, as [`crate::odometry::OdomTrack::at`] finds it.
+    /// The truth position at `stamp`, by the rule of every lookup by stamp ([`bracket`]).
     fn truth_at(&self, stamp: u64) -> Option<Point> {
-        let after = self.truth.partition_point(|s| s.stamp <= stamp);
-        let before = self.truth.get(after.checked_sub(1)?)?;
-        if before.stamp == stamp {
-            return Some(before.position);
-        }
-        let next = self.truth.get(after)?;
-        if next.stamp - before.stamp > self.max_gap_ns {
-            return None;
-        }
-        let f = (stamp - before.stamp) as f64 / (next.stamp - before.stamp) as f64;
-        Some(before.position.lerp(&next.position, f))
+        let truth = &self.truth;
+        Some(
+            match bracket(truth.len(), |i| truth[i].stamp, stamp, self.max_gap_ns).ok()? {
+                Bracket::At(i) => truth[i].position,
+                Bracket::Between(i, f) => truth[i].position.lerp(&truth[i + 1].position, f),
+            },
+        )
     }
 }
 
