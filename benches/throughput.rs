@@ -235,7 +235,6 @@ fn main() {
         let log = log_for(scans);
         let l = log.to_str().unwrap();
         let bytes = std::fs::metadata(&log).unwrap().len();
-
         let base = |name: &str| {
             let mut c = Command::new(&me);
             c.args(["--baseline", name, l, o]);

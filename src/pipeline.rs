@@ -309,11 +309,20 @@ struct ScanOutput {
 }
 
 /// The new messages of a run of scans: one chunk of posefix's own.
-#[derive(Default)]
 struct OutputBatch {
     /// The landmark map, once, in the first batch.
     landmarks: Option<(MessageHeader, Vec<u8>)>,
     scans: Vec<ScanOutput>,
+}
+
+impl OutputBatch {
+    /// An empty batch with room for its [`OUTPUT_BATCH`] scans.
+    fn new() -> Self {
+        OutputBatch {
+            landmarks: None,
+            scans: Vec::with_capacity(OUTPUT_BATCH),
+        }
+    }
 }
 
 /// A chunk of posefix's own: built where it was cut (one thread) or coming from a worker.
@@ -614,7 +623,7 @@ impl<'a> Run<'a> {
             tracker: None,
             initial_map_from_odom: Pose2::identity(),
             outputs: None,
-            batch: OutputBatch::default(),
+            batch: OutputBatch::new(),
             own_chunks: VecDeque::new(),
             input_chunks: 0,
             truth_errors: TruthErrors::new(config.max_odom_gap_ns()),
@@ -1239,13 +1248,7 @@ impl<'a> Run<'a> {
         if self.batch.scans.is_empty() && self.batch.landmarks.is_none() {
             return Ok(());
         }
-        let batch = std::mem::replace(
-            &mut self.batch,
-            OutputBatch {
-                landmarks: None,
-                scans: Vec::with_capacity(OUTPUT_BATCH),
-            },
-        );
+        let batch = std::mem::replace(&mut self.batch, OutputBatch::new());
         let cx = Arc::clone(
             &self
                 .outputs

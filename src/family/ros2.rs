@@ -140,10 +140,13 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
 
 /// Decodes an Odometry message into the odom-frame pose of its child frame.
 pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
-    let (stamp, pose) = match odometry_in_place(data) {
-        Some(fields) => fields,
-        None => odometry_by_reader(data)?,
-    };
+    match odometry_in_place(data) {
+        Some(fields) => odom_sample(fields),
+        None => odom_sample(odometry_by_reader(data)?),
+    }
+}
+
+fn odom_sample((stamp, pose): (Time, Pose)) -> Result<OdomSample, String> {
     Ok(OdomSample {
         stamp: stamp_of(&stamp, "Odometry")?,
         odom_from_child: pose_of(&pose),
@@ -397,14 +400,6 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment
 mod tests {
     use super::*;
 
-    fn by_reader(data: &[u8]) -> Result<OdomSample, String> {
-        let (stamp, pose) = odometry_by_reader(data)?;
-        Ok(OdomSample {
-            stamp: stamp_of(&stamp, "Odometry")?,
-            odom_from_child: pose_of(&pose),
-        })
-    }
-
     proptest::proptest! {
         /// Reading at the offsets gives what the general reader gives, error text included: on
         /// well-formed messages with any frame names and on every truncation, flipped byte
@@ -439,7 +434,10 @@ mod tests {
                 2 => { let k = flip % data.len(); data[k] ^= bits; }
                 _ => data[..4].copy_from_slice(&msg::CDR_BE_HEADER),
             }
-            proptest::prop_assert_eq!(decode_odometry(&data), by_reader(&data));
+            proptest::prop_assert_eq!(
+                decode_odometry(&data),
+                odometry_by_reader(&data).and_then(odom_sample)
+            );
         }
     }
 }
