@@ -7,7 +7,7 @@ use posefix::cli::Cli;
 use posefix::commands::{dispatch, Outcome};
 use std::process::ExitCode;
 
-/// mimalloc: 7–10 % less CPU than glibc's malloc on every kind of run (see Cargo.toml).
+/// mimalloc: 7–10 % less CPU than glibc's malloc on every kind of run (why: Cargo.toml).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
