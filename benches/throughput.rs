@@ -16,6 +16,8 @@
 //!   what `mcap filter` does);
 //! * `read+decode`: the mcap crate reads the log and every scan is decoded, one thread (the
 //!   limit of the job);
+//! * `decode+detect -j2`: the least a side file does, on two threads: decompress every chunk,
+//!   decode its scans and odometry, detect the cylinders; nothing paired, encoded or written;
 //! * `posefix` with `--threads 1` and `--threads 2` (full output), and `--only-new` (a side file).
 //!
 //! and prints a table, the ratios issue 4 asks for, and posefix's peak RSS (below 64 MiB, and
@@ -80,6 +82,103 @@ fn read_decode(input: &Path) {
         _ => {}
     });
     assert!(scans > 0 && beams > 0);
+}
+
+/// The topics of a log's scan and odometry channels, by channel id, from its summary section.
+fn scan_and_odom_channels(path: &Path) -> (Vec<u16>, Vec<u16>) {
+    use std::io::{Seek, SeekFrom};
+    let mut file = std::fs::File::open(path).unwrap();
+    // footer: opcode, length, summary start, summary offset start, CRC; then the magic
+    let footer_at = file.seek(SeekFrom::End(-(8 + 9 + 20))).unwrap();
+    let mut footer = [0u8; 29];
+    file.read_exact(&mut footer).unwrap();
+    let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap());
+    assert!(summary_start > 0, "the log has no summary section");
+    file.seek(SeekFrom::Start(summary_start)).unwrap();
+    let mut summary = vec![0u8; (footer_at - summary_start) as usize];
+    file.read_exact(&mut summary).unwrap();
+    let (mut schemas, mut scans, mut odom) = (BTreeMap::new(), Vec::new(), Vec::new());
+    let mut pos = 0;
+    while pos < summary.len() {
+        let len = u64::from_le_bytes(summary[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        match mcap::parse_record(summary[pos], &summary[pos + 9..pos + 9 + len]).unwrap() {
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, header.name);
+            }
+            Record::Channel(c) => match schemas.get(&c.schema_id).map(String::as_str) {
+                Some("sensor_msgs/msg/LaserScan") => scans.push(c.id),
+                Some("nav_msgs/msg/Odometry") => odom.push(c.id),
+                _ => {}
+            },
+            _ => {}
+        }
+        pos += 9 + len;
+    }
+    assert!(!scans.is_empty() && !odom.is_empty());
+    (scans, odom)
+}
+
+/// The least any side file does, as a baseline: posefix's reader hands every chunk to two
+/// threads, which decompress it, decode its scans and odometry, and detect the cylinders in
+/// every scan. Nothing is paired, aligned, encoded or written.
+fn decode_detect(input: &Path) {
+    use posefix::io::{chunk, source::Source};
+    use std::sync::{mpsc, Mutex};
+    let (scan_channels, odom_channels) = scan_and_odom_channels(input);
+    let (send, receive) = mpsc::sync_channel::<Vec<u8>>(4);
+    let receive = Mutex::new(receive);
+    let cylinders = std::thread::scope(|s| {
+        let workers: Vec<_> = (0..2)
+            .map(|_| {
+                s.spawn(|| {
+                    let (mut content, mut found) = (Vec::new(), 0usize);
+                    let mut zstd = zstd::bulk::Decompressor::new().unwrap();
+                    let params = posefix::detect::DetectParams::default();
+                    loop {
+                        let Ok(body) = receive.lock().unwrap().recv() else {
+                            return found;
+                        };
+                        let Record::Chunk { header, data } =
+                            mcap::parse_record(mcap::records::op::CHUNK, &body).unwrap()
+                        else {
+                            unreachable!()
+                        };
+                        chunk::decompress_into(&header, &data, &mut content, Some(&mut zstd))
+                            .unwrap();
+                        for record in chunk::parse(&content).unwrap().records {
+                            let Record::Message { header, data } = record else {
+                                continue;
+                            };
+                            if scan_channels.contains(&header.channel_id) {
+                                let scan = posefix::family::ros2::decode_scan(&data).unwrap();
+                                found +=
+                                    posefix::detect::detect(&scan.ranges, &scan.beams, &params)
+                                        .len();
+                            } else if odom_channels.contains(&header.channel_id) {
+                                posefix::family::ros2::decode_odometry(&data).unwrap();
+                            }
+                        }
+                    }
+                })
+            })
+            .collect();
+        let mut source = Source::open(input).unwrap();
+        let ended = source
+            .for_each_raw(|opcode, body, _| {
+                if opcode == mcap::records::op::CHUNK {
+                    send.send(std::mem::take(body)).unwrap();
+                }
+                Ok(())
+            })
+            .unwrap();
+        assert!(ended.is_none(), "{ended:?}");
+        drop(send);
+        workers
+            .into_iter()
+            .map(|w| w.join().unwrap())
+            .sum::<usize>()
+    });
+    assert!(cylinders > 0);
 }
 
 /// Baseline: every record through the mcap crate's `Writer`, re-chunked and zstd-compressed.
@@ -207,6 +306,7 @@ fn main() {
         let (name, input) = (&args[i + 1], Path::new(&args[i + 2]));
         match name.as_str() {
             "read-decode" => read_decode(input),
+            "decode-detect" => decode_detect(input),
             "mcap-copy" => mcap_copy(input, Path::new(&args[i + 3])),
             "file-copy" => {
                 std::fs::copy(input, &args[i + 3]).unwrap();
@@ -249,6 +349,7 @@ fn main() {
             ("file copy", base("file-copy")),
             ("mcap copy", base("mcap-copy")),
             ("read+decode", base("read-decode")),
+            ("decode+detect -j2", base("decode-detect")),
             ("posefix -j1", pf(&["--threads", "1"])),
             ("posefix -j2", pf(&["--threads", "2"])),
             ("posefix side", pf(&["--threads", "2", "--only-new"])),
@@ -327,6 +428,9 @@ fn main() {
     }
     let r5 = get(big, "posefix side") / get(big, "read+decode");
     ratio("side file / read+decode", r5, "<= 0.8", r5 <= 0.8);
+    // not a goal: the least a side file does, measured; ratio 5 cannot be lower than this
+    let floor = get(big, "decode+detect -j2") / get(big, "read+decode");
+    println!("| (decode+detect -j2 / read+decode: the floor under ratio 5) | {floor:.2} | | |");
     // memory: bounded, and not growing with the log
     let rss = |scans: usize| {
         table[&scans]
