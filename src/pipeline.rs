@@ -92,6 +92,11 @@ type SchemaCodec = Option<Result<Codec, Rejected>>;
 struct Catalog {
     schemas: HashMap<u16, SchemaCodec>,
     channels: HashMap<u16, Option<Codec>>,
+    /// The channels posefix reads as the summary section declares them: for the first chunks,
+    /// read before the main thread has handled the records that declare their channels, so
+    /// that workers decode their messages too. The main thread uses such a message's decoding
+    /// only once the data section has declared its channel and schema exactly so.
+    from_summary: HashMap<u16, Codec>,
 }
 
 impl Catalog {
@@ -129,16 +134,31 @@ fn detect_scan(codec: &Codec, data: &[u8], params: &DetectParams) -> Result<Dete
     })
 }
 
+/// A message of a channel posefix reads, decoded by a worker.
+enum Decoding {
+    /// A LaserScan, decoded and its cylinders detected.
+    Scan(Result<Detected, String>),
+    /// A message of another kind posefix reads.
+    Other(Result<Decoded, String>),
+}
+
+fn decode_message(codec: &Codec, data: &[u8], params: &WorkerParams) -> Decoding {
+    if codec.kind == MessageKind::LaserScan {
+        Decoding::Scan(detect_scan(codec, data, &params.detect))
+    } else {
+        Decoding::Other(codec.decode(data, (&params.left_joint, &params.right_joint)))
+    }
+}
+
 /// One record of a chunk, as the main thread needs it.
 enum Item {
     Schema(SchemaRecord),
     Channel(Channel),
-    /// A message on a LaserScan channel, already decoded and detected.
-    Scan(MessageHeader, Result<Detected, String>),
-    /// A message of another kind posefix reads, already decoded.
-    Decoded(MessageHeader, Result<Decoded, String>),
-    /// A message on a channel the worker did not know yet: the main thread decodes it.
-    Raw(MessageHeader, Vec<u8>),
+    /// A message of a channel posefix reads, decoded.
+    Message(MessageHeader, Decoding),
+    /// A message on a channel the worker did not know yet: the main thread decodes it, unless
+    /// the data section confirms the summary's word for the channel, by which it was decoded.
+    Raw(MessageHeader, Vec<u8>, Option<Box<Decoding>>),
 }
 
 /// What workers need to decode: the detector's parameters and the wheel joint names.
@@ -218,15 +238,16 @@ fn chunk_items(
                     .get(&h.channel_id)
                     .or_else(|| catalog.channels.get(&h.channel_id))
                 {
-                    Some(Some(codec)) if codec.kind == MessageKind::LaserScan => {
-                        items.push(Item::Scan(h, detect_scan(codec, &data, &params.detect)))
-                    }
                     Some(Some(codec)) => {
-                        let decoded =
-                            codec.decode(&data, (&params.left_joint, &params.right_joint));
-                        items.push(Item::Decoded(h, decoded))
+                        items.push(Item::Message(h, decode_message(codec, &data, params)))
                     }
-                    None => items.push(Item::Raw(h, data.into_owned())),
+                    None => {
+                        let early = catalog
+                            .from_summary
+                            .get(&h.channel_id)
+                            .map(|codec| Box::new(decode_message(codec, &data, params)));
+                        items.push(Item::Raw(h, data.into_owned(), early))
+                    }
                     Some(None) => {}
                 }
             }
@@ -263,6 +284,10 @@ struct Run<'a> {
     /// The warning of the last damaged chunk and the messages its index counted so far.
     bad_chunk: Option<(usize, u64)>,
     catalog: Arc<Catalog>,
+    /// The summary section's channels, each with its schema record.
+    summary_channels: HashMap<u16, (Channel, Option<SchemaRecord>)>,
+    /// The channels the data section declared as the summary does.
+    confirmed_from_summary: HashSet<u16>,
     schemas: HashMap<u16, SchemaRecord>,
     seen_channels: HashSet<u16>,
     roles: HashMap<u16, Role>,
@@ -586,9 +611,30 @@ impl<'a> Run<'a> {
         config: &'a RunConfig,
         pool: &'a rayon::ThreadPool,
         output: &'a Path,
-        peek: Option<SummaryPeek>,
+        mut peek: Option<SummaryPeek>,
         input: &str,
     ) -> Self {
+        let (mut catalog, mut summary_channels) = (Catalog::default(), HashMap::new());
+        if let Some(p) = peek.as_mut() {
+            let mut schemas: HashMap<u16, SchemaRecord> = HashMap::new();
+            for s in p.schemas.drain(..) {
+                schemas.entry(s.id).or_insert(s);
+            }
+            let codecs = schemas
+                .iter()
+                .map(|(&id, s)| (id, Catalog::schema_codec(s)))
+                .collect();
+            for c in p.channels.drain(..) {
+                if summary_channels.contains_key(&c.id) {
+                    continue; // the first record of an id counts, as in the data section
+                }
+                if let Some(codec) = catalog.channel_codec(&codecs, &c) {
+                    catalog.from_summary.insert(c.id, codec);
+                }
+                let schema = schemas.get(&c.schema_id).cloned();
+                summary_channels.insert(c.id, (c, schema));
+            }
+        }
         let stream = Stream::new(StreamParams {
             window: REORDER_WINDOW_NS,
             max_gap: config.max_odom_gap_ns(),
@@ -603,7 +649,9 @@ impl<'a> Run<'a> {
             landmark_map: None,
             bad_chunk: None,
             summary: Summary::new(input, &output.display().to_string()),
-            catalog: Arc::new(Catalog::default()),
+            catalog: Arc::new(catalog),
+            summary_channels,
+            confirmed_from_summary: HashSet::new(),
             schemas: HashMap::new(),
             seen_channels: HashSet::new(),
             roles: HashMap::new(),
@@ -756,13 +804,13 @@ impl<'a> Run<'a> {
                     }
                     self.add_channel(&c);
                 }
-                Item::Scan(h, detected) => {
+                Item::Message(h, Decoding::Scan(detected)) => {
                     if self.roles.get(&h.channel_id) == Some(&Role::Scan) {
                         self.push_scan(&h, detected);
                     }
                 }
-                Item::Decoded(h, decoded) => self.apply_decoded(&h, decoded),
-                Item::Raw(h, data) => self.handle_message(&h, &data),
+                Item::Message(h, Decoding::Other(decoded)) => self.apply_decoded(&h, decoded),
+                Item::Raw(h, data, early) => self.handle_early(&h, &data, early),
             }
         }
         self.stream.advance(header.message_end_time);
@@ -784,6 +832,11 @@ impl<'a> Run<'a> {
     fn add_channel(&mut self, c: &Channel) {
         if !self.seen_channels.insert(c.id) {
             return;
+        }
+        if let Some((channel, schema)) = self.summary_channels.get(&c.id) {
+            if channel == c && schema.as_ref() == self.schemas.get(&c.schema_id) {
+                self.confirmed_from_summary.insert(c.id);
+            }
         }
         let codec = self.catalog.channel_codec(&HashMap::new(), c);
         Arc::make_mut(&mut self.catalog)
@@ -906,6 +959,27 @@ impl<'a> Run<'a> {
                 Counter::BadScan,
                 format!("scan {ordinal} at log time {}: {e}", seconds(h.log_time)),
             ),
+        }
+    }
+
+    /// A message a worker could only decode by the summary's word for its channel: that
+    /// decoding is used when the data section has declared the channel and its schema as the
+    /// summary does, so the message is handled as [`Run::handle_message`] would.
+    fn handle_early(&mut self, h: &MessageHeader, data: &[u8], early: Option<Box<Decoding>>) {
+        let role = self.roles.get(&h.channel_id).copied();
+        let confirmed = self.confirmed_from_summary.contains(&h.channel_id);
+        match early.map(|e| *e) {
+            Some(Decoding::Scan(detected)) if confirmed && role == Some(Role::Scan) => {
+                self.stream.advance(h.log_time);
+                self.push_scan(h, detected);
+            }
+            Some(Decoding::Other(decoded))
+                if confirmed && role.is_some_and(|r| r != Role::Scan) =>
+            {
+                self.stream.advance(h.log_time);
+                self.apply_decoded(h, decoded);
+            }
+            _ => self.handle_message(h, data),
         }
     }
 

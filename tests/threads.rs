@@ -102,3 +102,120 @@ fn same_bytes_for_every_thread_count_on_many_chunks() {
         .collect();
     assert_eq!(side, new, "the side file holds just the new channels");
 }
+
+/// Appends a record: opcode, length, body.
+fn record(out: &mut Vec<u8>, opcode: u8, body: &[u8]) {
+    out.push(opcode);
+    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    out.extend_from_slice(body);
+}
+
+fn string(out: &mut Vec<u8>, s: &[u8]) {
+    out.extend_from_slice(&(s.len() as u32).to_le_bytes());
+    out.extend_from_slice(s);
+}
+
+/// `bytes` with its summary section rewritten, without summary offsets or CRC, and with
+/// `/scan` declared there as a Foxglove JSON LaserScan when `at_odds`: a summary that says
+/// otherwise than the data section, which declares a ROS 2 one.
+fn with_summary(bytes: &[u8], at_odds: bool) -> Vec<u8> {
+    use mcap::records::{op, Record};
+    let field = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+    let footer_at = bytes.len() - 8 - (1 + 8 + 20);
+    let summary_start = field(footer_at + 9);
+    let mut out = bytes[..summary_start].to_vec();
+    let mut pos = summary_start;
+    while pos < footer_at {
+        let (opcode, len) = (bytes[pos], field(pos + 1));
+        let body = &bytes[pos + 9..pos + 9 + len];
+        pos += 9 + len;
+        let mut new = Vec::new();
+        match mcap::parse_record(opcode, body).unwrap() {
+            Record::SummaryOffset(_) => continue,
+            Record::Schema { header, .. } if at_odds && header.name.ends_with("LaserScan") => {
+                let json = Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("schemas/foxglove/foxglove.LaserScan.json");
+                new.extend_from_slice(&header.id.to_le_bytes());
+                string(&mut new, b"foxglove.LaserScan");
+                string(&mut new, b"jsonschema");
+                string(&mut new, &std::fs::read(json).unwrap());
+            }
+            Record::Channel(c) if at_odds && c.topic == "/scan" => {
+                new.extend_from_slice(&c.id.to_le_bytes());
+                new.extend_from_slice(&c.schema_id.to_le_bytes());
+                string(&mut new, c.topic.as_bytes());
+                string(&mut new, b"json");
+                new.extend_from_slice(&0u32.to_le_bytes()); // no metadata
+            }
+            _ => new.extend_from_slice(body),
+        }
+        record(&mut out, opcode, &new);
+    }
+    let mut footer = Vec::new();
+    footer.extend_from_slice(&(summary_start as u64).to_le_bytes());
+    footer.extend_from_slice(&[0u8; 8 + 4]); // no summary offsets, no CRC
+    record(&mut out, op::FOOTER, &footer);
+    out.extend_from_slice(&bytes[bytes.len() - 8..]);
+    out
+}
+
+/// Workers decode the first chunks' messages by what the summary section says of their
+/// channels; a summary that says otherwise than the data section changes nothing.
+#[test]
+fn a_summary_at_odds_with_the_data_section_changes_nothing() {
+    let dir = support::scratch("threads", "summary-at-odds");
+    let (sim, input) = (dir.join("sim.mcap"), dir.join("in.mcap"));
+    posefix(&["simulate", "-o", s(&sim), "--scans", "400", "--seed", "6"]);
+    // many small chunks: several are in flight before the first is handled
+    rechunk(&sim, &input, 16 << 10);
+    let bytes = std::fs::read(&input).unwrap();
+    let (honest, at_odds) = (dir.join("honest.mcap"), dir.join("at-odds.mcap"));
+    std::fs::write(&honest, with_summary(&bytes, false)).unwrap();
+    std::fs::write(&at_odds, with_summary(&bytes, true)).unwrap();
+    let scan_schema = |p: &Path| {
+        let summary = mcap::Summary::read(&std::fs::read(p).unwrap())
+            .unwrap()
+            .unwrap();
+        let scan = summary
+            .channels
+            .values()
+            .find(|c| c.topic == "/scan")
+            .unwrap();
+        scan.schema.as_ref().unwrap().name.clone()
+    };
+    assert_eq!(scan_schema(&honest), "sensor_msgs/msg/LaserScan");
+    assert_eq!(scan_schema(&at_odds), "foxglove.LaserScan");
+
+    // a side file: the input's summary records are not written, so nothing there sees that
+    // they contradict the data section
+    let mut outputs = Vec::new();
+    for (name, input) in [("honest", &honest), ("at-odds", &at_odds)] {
+        let out = dir.join(format!("side-{name}.mcap"));
+        let args = [
+            "run",
+            s(input),
+            "-o",
+            s(&out),
+            "-q",
+            "--threads",
+            "3",
+            "--only-new",
+        ];
+        posefix(&args);
+        outputs.push(std::fs::read(&out).unwrap());
+    }
+    assert!(
+        outputs[0] == outputs[1],
+        "the summary's word changed the output"
+    );
+    let corrected = topics(&dir.join("side-honest.mcap"))["/posefix/pose"];
+    assert!(corrected + 5 >= 400, "{corrected} of 400 scans corrected");
+
+    // the full output copies the summary's records too, and refuses the contradiction
+    let out = dir.join("full-at-odds.mcap");
+    let failed = support::posefix(&["run", s(&at_odds), "-o", s(&out), "-q", "--threads", "3"]);
+    let said = support::stderr(&failed);
+    let refused = said.contains("is used twice with different content");
+    assert!(!failed.status.success() && refused, "{said}");
+    assert!(!out.exists());
+}

@@ -12,6 +12,8 @@ use std::fs::File;
 use std::io::{self, BufReader, Read};
 use std::path::Path;
 
+use super::mcap_writer::SchemaRecord;
+
 /// The MCAP magic that starts and ends every file.
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
@@ -229,6 +231,10 @@ impl Source {
 pub struct SummaryPeek {
     pub max_schema_id: u16,
     pub max_channel_id: u16,
+    /// The summary's schema records: what the data section should declare again, before use.
+    pub schemas: Vec<SchemaRecord>,
+    /// The summary's channel records, likewise.
+    pub channels: Vec<mcap::records::Channel>,
     /// The bytes of the attachment of this name, if the summary indexes one.
     pub attachment: Option<Vec<u8>>,
 }
@@ -264,10 +270,19 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
     let mut wanted = None;
     for (opcode, body) in records_in(&summary) {
         match parse_record(opcode, body) {
-            Ok(Record::Schema { header, .. }) => {
-                peek.max_schema_id = peek.max_schema_id.max(header.id)
+            Ok(Record::Schema { header, data }) => {
+                peek.max_schema_id = peek.max_schema_id.max(header.id);
+                peek.schemas.push(SchemaRecord {
+                    id: header.id,
+                    name: header.name,
+                    encoding: header.encoding,
+                    data: data.into_owned(),
+                });
             }
-            Ok(Record::Channel(c)) => peek.max_channel_id = peek.max_channel_id.max(c.id),
+            Ok(Record::Channel(c)) => {
+                peek.max_channel_id = peek.max_channel_id.max(c.id);
+                peek.channels.push(c);
+            }
             Ok(Record::AttachmentIndex(a)) if a.name == attachment && wanted.is_none() => {
                 wanted = Some(a)
             }
