@@ -20,8 +20,10 @@
 //!   decode its scans and odometry, detect the cylinders; nothing paired, encoded or written;
 //! * `posefix` with `--threads 1` and `--threads 2` (full output), and `--only-new` (a side file).
 //!
-//! and prints a table, the ratios issue 4 asks for, and posefix's peak RSS (below 64 MiB, and
-//! not growing from the small log to the large one).
+//! and prints a table, the ratios issue 4 asks for (ratio 4, the per-scan cost of the large log
+//! over the small one, from rounds that interleave the two, not from the table's rows, which
+//! are minutes apart), and posefix's peak RSS (below 64 MiB, and not growing from the small
+//! log to the large one).
 
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -299,6 +301,39 @@ fn log_for(scans: usize) -> PathBuf {
     path
 }
 
+/// Ratio 4, measured in interleaved rounds: in each, one run of the large log at `--threads 2`,
+/// then as many runs of the small one as make the same number of scans, so that both meet the
+/// same spells of a host whose speed drifts (the table's rows are minutes apart). Returns the
+/// per-scan cost ratio, large over small, of every round, sorted.
+fn per_scan_ratios(
+    posefix: &Path,
+    (small, small_log): (usize, &Path),
+    (big, big_log): (usize, &Path),
+    out: &Path,
+    rounds: usize,
+) -> Vec<f64> {
+    let run = |log: &Path| {
+        remove_output(out);
+        let mut c = Command::new(posefix);
+        c.arg("run")
+            .arg(log)
+            .arg("-o")
+            .arg(out)
+            .args(["-q", "--threads", "2"]);
+        measure(&mut c).wall
+    };
+    let k = (big / small).max(1);
+    let mut ratios: Vec<f64> = (0..rounds)
+        .map(|_| {
+            let big_cost = run(big_log) / big as f64;
+            let small_cost = (0..k).map(|_| run(small_log)).sum::<f64>() / (k * small) as f64;
+            big_cost / small_cost
+        })
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    ratios
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     // child modes: the baselines as processes of their own
@@ -417,10 +452,16 @@ fn main() {
     ratio("threads 1 / threads 2", r3, ">= 1.7", r3 >= 1.7);
     if sizes.len() >= 2 {
         let small = *sizes.iter().min().unwrap();
-        let per = |s: usize| get(s, "posefix -j2") / s as f64;
-        let r4 = per(big) / per(small);
+        let rounds = 2 * runs + 1;
+        let (small_log, big_log) = (log_for(small), log_for(big));
+        let r = per_scan_ratios(&posefix, (small, &small_log), (big, &big_log), &out, rounds);
+        let r4 = r[r.len() / 2];
         ratio(
-            &format!("per-scan cost {big} / {small}"),
+            &format!(
+                "per-scan cost {big} / {small} (-j2; median of {rounds} interleaved rounds, {:.2}-{:.2})",
+                r[0],
+                r[r.len() - 1]
+            ),
             r4,
             "within 0.9..1.1",
             (0.9..=1.1).contains(&r4),
