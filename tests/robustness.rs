@@ -2,8 +2,15 @@
 //! input: truncated logs, a damaged chunk, hostile messages, every kind of valid MCAP from a
 //! pipe, files that stay safe when a run fails or is killed, and inputs that are not MCAP.
 
+#[path = "support/rechunk.rs"]
+mod rechunk;
+#[path = "support/cli.rs"]
+mod support;
 #[path = "support/synth.rs"]
 mod synth;
+
+use rechunk::rechunk;
+use support::{posefix, s, stderr};
 
 use posefix::codec::ros2::{self, Header, JointState, LaserScan, Message, Time};
 use std::collections::BTreeMap;
@@ -15,24 +22,9 @@ use std::sync::Mutex;
 
 const BIN: &str = env!("CARGO_BIN_EXE_posefix");
 
-fn posefix(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().expect("run posefix")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// A fresh folder for one test.
 fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("robustness-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    support::scratch("robustness", name)
 }
 
 fn summary_json(path: &Path) -> serde_json::Value {
@@ -147,44 +139,6 @@ fn count(all: &[Msg], topic: &str) -> usize {
     all.iter().filter(|m| m.topic == topic).count()
 }
 
-/// Rewrites a log with chunks of about `chunk_size` bytes (the same messages, channels and
-/// attachments), so that a damaged chunk can sit in the middle.
-fn rechunk(input: &Path, output: &Path, chunk_size: u64) {
-    let bytes = std::fs::read(input).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let file = std::fs::File::create(output).unwrap();
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .chunk_size(Some(chunk_size))
-        .create(std::io::BufWriter::new(file))
-        .unwrap();
-    let mut ids = std::collections::HashMap::new();
-    let mut channels: Vec<_> = summary.channels.values().cloned().collect();
-    channels.sort_by_key(|c| c.id);
-    for c in channels {
-        let schema = c.schema.as_ref().unwrap();
-        let sid = w
-            .add_schema(&schema.name, &schema.encoding, &schema.data)
-            .unwrap();
-        ids.insert(
-            c.id,
-            w.add_channel(sid, &c.topic, &c.message_encoding, &c.metadata)
-                .unwrap(),
-        );
-    }
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
-        let header = mcap::records::MessageHeader {
-            channel_id: ids[&m.channel.id],
-            sequence: m.sequence,
-            log_time: m.log_time,
-            publish_time: m.publish_time,
-        };
-        w.write_to_known_channel(&header, &m.data).unwrap();
-    }
-    w.finish().unwrap();
-}
-
 /// Runs `f` over `items` on a few threads; returns the failures.
 fn parallel<T: Sync>(items: &[T], f: impl Fn(&T) -> Result<(), String> + Sync) -> Vec<String> {
     let next = AtomicUsize::new(0);
@@ -255,28 +209,10 @@ fn truncated_at_any_byte_keeps_every_complete_message_and_its_corrections() {
     cuts.dedup();
 
     let failures = parallel(&cuts, |&cut| {
-        let input = dir.join(format!("cut-{cut}.mcap"));
-        let (output, summary) = (
-            dir.join(format!("cut-{cut}.out.mcap")),
-            dir.join(format!("cut-{cut}.json")),
-        );
-        std::fs::write(&input, &full[..cut as usize]).unwrap();
-        let o = posefix(&[
-            "run",
-            s(&input),
-            "-o",
-            s(&output),
-            "--landmarks",
-            s(&landmarks),
-            "--summary",
-            s(&summary),
-        ]);
-        let err = stderr(&o);
-        let result = check_cut(cut, &o, &err, &output, &summary, &chunks, &input_all);
-        for p in [&input, &output, &summary] {
-            let _ = std::fs::remove_file(p);
-        }
-        result.map_err(|e| format!("cut at {cut} of {len}: {e}\n--- stderr:\n{err}"))
+        run_cut(&dir, &full, cut, &landmarks, |o, err, output, summary| {
+            check_cut(cut, o, err, output, summary, &chunks, &input_all)
+                .map_err(|e| format!("cut at {cut} of {len}: {e}\n--- stderr:\n{err}"))
+        })
     });
     eprintln!(
         "truncated: {} cuts tested in a log of {len} bytes ({} chunks); {} outputs hold messages salvaged from a chunk cut short",
@@ -304,25 +240,10 @@ fn truncated_before_the_end_of_the_header_record_is_a_warning_too() {
     let header_end = 8 + 9 + u64::from_le_bytes(full[9..17].try_into().unwrap());
     let cuts = [8, 9, 12, 17, 18, header_end - 1];
     let failures = parallel(&cuts, |&cut| {
-        let input = dir.join(format!("cut-{cut}.mcap"));
-        let (output, summary) = (
-            dir.join(format!("cut-{cut}.out.mcap")),
-            dir.join(format!("cut-{cut}.json")),
-        );
-        std::fs::write(&input, &full[..cut as usize]).unwrap();
-        let o = posefix(&[
-            "run",
-            s(&input),
-            "-o",
-            s(&output),
-            "--landmarks",
-            s(&landmarks),
-            "--summary",
-            s(&summary),
-        ]);
-        let err = stderr(&o);
-        check_cut(cut, &o, &err, &output, &summary, &[], &[])
-            .map_err(|e| format!("cut at {cut}: {e}\n--- stderr:\n{err}"))
+        run_cut(&dir, &full, cut, &landmarks, |o, err, output, summary| {
+            check_cut(cut, o, err, output, summary, &[], &[])
+                .map_err(|e| format!("cut at {cut}: {e}\n--- stderr:\n{err}"))
+        })
     });
     assert!(
         failures.is_empty(),
@@ -335,6 +256,41 @@ fn truncated_before_the_end_of_the_header_record_is_a_warning_too() {
 
 /// Cuts whose output holds messages salvaged from the chunk the cut fell into.
 static SALVAGED: AtomicUsize = AtomicUsize::new(0);
+
+/// `posefix run INPUT -o OUTPUT --landmarks LANDMARKS --summary SUMMARY`.
+fn run_with_summary(input: &Path, output: &Path, landmarks: &Path, summary: &Path) -> Output {
+    posefix(&[
+        "run",
+        s(input),
+        "-o",
+        s(output),
+        "--landmarks",
+        s(landmarks),
+        "--summary",
+        s(summary),
+    ])
+}
+
+/// Runs posefix on the first `cut` bytes of `full` and hands `check` the process, its stderr,
+/// the output and the summary; the files are removed afterwards.
+fn run_cut(
+    dir: &Path,
+    full: &[u8],
+    cut: u64,
+    landmarks: &Path,
+    check: impl FnOnce(&Output, &str, &Path, &Path) -> Result<(), String>,
+) -> Result<(), String> {
+    let input = dir.join(format!("cut-{cut}.mcap"));
+    let output = dir.join(format!("cut-{cut}.out.mcap"));
+    let summary = dir.join(format!("cut-{cut}.json"));
+    std::fs::write(&input, &full[..cut as usize]).unwrap();
+    let o = run_with_summary(&input, &output, landmarks, &summary);
+    let result = check(&o, &stderr(&o), &output, &summary);
+    for p in [&input, &output, &summary] {
+        let _ = std::fs::remove_file(p);
+    }
+    result
+}
 
 fn check_cut(
     cut: u64,
@@ -434,16 +390,7 @@ fn a_damaged_chunk_is_skipped_and_counted_the_rest_kept() {
     std::fs::write(&damaged, &bytes).unwrap();
 
     let (output, summary) = (dir.join("out.mcap"), dir.join("out.json"));
-    let o = posefix(&[
-        "run",
-        s(&damaged),
-        "-o",
-        s(&output),
-        "--landmarks",
-        s(&landmarks),
-        "--summary",
-        s(&summary),
-    ]);
+    let o = run_with_summary(&damaged, &output, &landmarks, &summary);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(
@@ -726,16 +673,7 @@ fn hostile_messages_are_counted_never_a_panic() {
     let scans = 30;
     let bad = write_hostile_log(&log, scans);
     let (output, summary) = (dir.join("out.mcap"), dir.join("out.json"));
-    let o = posefix(&[
-        "run",
-        s(&log),
-        "-o",
-        s(&output),
-        "--landmarks",
-        s(&landmarks),
-        "--summary",
-        s(&summary),
-    ]);
+    let o = run_with_summary(&log, &output, &landmarks, &summary);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(!err.contains("panicked"), "{err}");

@@ -6,28 +6,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use support::{posefix_ok as posefix, s};
 
+#[path = "support/rechunk.rs"]
+mod rechunk;
 #[path = "support/cli.rs"]
 mod support;
-
-/// Rewrites `input` with the mcap crate's writer in chunks of about `chunk_size` bytes.
-fn rechunk(input: &Path, output: &Path, chunk_size: u64) {
-    let bytes = std::fs::read(input).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let out = std::io::BufWriter::new(std::fs::File::create(output).unwrap());
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .chunk_size(Some(chunk_size))
-        .create(out)
-        .unwrap();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        w.write(&m.unwrap()).unwrap();
-    }
-    for a in &summary.attachment_indexes {
-        let a = mcap::read::attachment(&bytes, a).unwrap();
-        w.attach(&a).unwrap();
-    }
-    w.finish().unwrap();
-}
+use rechunk::rechunk;
 
 /// Messages per topic.
 fn topics(path: &Path) -> BTreeMap<String, usize> {
