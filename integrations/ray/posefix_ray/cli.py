@@ -23,7 +23,7 @@ def parser() -> argparse.ArgumentParser:
         epilog="Options after -- go to every `posefix run`, e.g. -- --mode estimate.",
     )
     p.add_argument("inputs", nargs="+", help="log files, folders (their *.mcap) or glob patterns")
-    p.add_argument("-o", "--out-dir", required=True, help="folder for NAME.corrected.mcap and NAME.summary.json")
+    p.add_argument("-o", "--out-dir", required=True, help="folder for NAME.mcap and NAME.summary.json (as posefix run names a batch's outputs)")
     p.add_argument(
         "--posefix",
         default=os.environ.get("POSEFIX_BIN", "posefix"),

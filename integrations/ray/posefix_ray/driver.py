@@ -29,9 +29,23 @@ class ClusterError(Exception):
     """No cluster to run on: the CLI exits 1 before any log is touched."""
 
 
-def find_inputs(specs: Iterable[str], recursive: bool = False) -> List[Path]:
-    """Files, folders (their ``*.mcap``) and glob patterns, deduplicated, in a stable order."""
+def find_inputs(
+    specs: Iterable[str], recursive: bool = False, out_dir: Optional[Path] = None
+) -> List[Path]:
+    """Files, folders (their ``*.mcap``) and glob patterns, deduplicated, in a stable order.
+
+    A folder's files inside ``out_dir`` are not inputs: the outputs of an earlier run with the
+    output folder inside an input folder (as ``posefix run`` does).
+    """
     found: List[Path] = []
+    excluded = os.path.realpath(out_dir) if out_dir is not None else None
+
+    def outside(p: Path, folder: str) -> bool:
+        real = os.path.realpath(p)
+        if excluded is None or excluded == os.path.realpath(folder):
+            return True  # the output folder given as the input: refused by check_names
+        return os.path.commonpath([real, excluded]) != excluded
+
     for spec in specs:
         if any(c in spec for c in "*?["):
             matches = sorted(glob.glob(spec, recursive=True))
@@ -40,7 +54,9 @@ def find_inputs(specs: Iterable[str], recursive: bool = False) -> List[Path]:
             found.extend(Path(m) for m in matches if Path(m).is_file())
         elif Path(spec).is_dir():
             pattern = "**/*.mcap" if recursive else "*.mcap"
-            found.extend(sorted(p for p in Path(spec).glob(pattern) if p.is_file()))
+            found.extend(
+                sorted(p for p in Path(spec).glob(pattern) if p.is_file() and outside(p, spec))
+            )
         elif Path(spec).is_file():
             found.append(Path(spec))
         else:
@@ -168,7 +184,7 @@ def run_batch(
     started = time.time()
     t0 = time.monotonic()
     out = Path(os.path.abspath(out_dir))
-    logs = find_inputs(inputs, recursive=recursive)
+    logs = find_inputs(inputs, recursive=recursive, out_dir=out)
     if not logs:
         raise UsageError("no input logs")
     check_names(logs, out)

@@ -2,7 +2,8 @@
 
 For an input ``DIR_IN/NAME.mcap`` and an output folder ``OUT``:
 
-* ``OUT/NAME.corrected.mcap``  the corrected log (posefix's output)
+* ``OUT/NAME.mcap``            the corrected log (posefix's output), named as ``posefix run``
+  names a batch's outputs
 * ``OUT/NAME.summary.json``    posefix's summary, plus a ``posefix_ray`` block
 * ``OUT/.posefix-ray/NAME/``   staging: one sub-folder per attempt, and one marker file per
   attempt (``attempt-ID.json``) that the driver counts to report retries
@@ -26,7 +27,7 @@ FOOTER_LEN = 20  # summary_start u64, summary_offset_start u64, summary_crc u32
 # The smallest valid MCAP: magic, header record, footer record (1 + 8 + 20 bytes), magic.
 MIN_MCAP_BYTES = 2 * len(MCAP_MAGIC) + 9 + 9 + FOOTER_LEN
 STAGING_DIR = ".posefix-ray"
-OUTPUT_SUFFIX = ".corrected.mcap"
+OUTPUT_SUFFIX = ".mcap"
 SUMMARY_SUFFIX = ".summary.json"
 
 

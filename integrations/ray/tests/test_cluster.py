@@ -85,14 +85,14 @@ def test_rerun_skips_complete_force_redoes_corrupt_redone(cluster, logs, posefix
     assert ok(rc), err
     first = read_report(out)
     assert first["logs"]["done"] == N_LOGS
-    mtimes = {p.name: p.stat().st_mtime_ns for p in out.glob("*.corrected.mcap")}
+    mtimes = {p.name: p.stat().st_mtime_ns for p in out.glob("*.mcap")}
 
     rc, _, err = cluster.run_driver(logs, "-o", out, "--posefix", posefix_bin)
     assert ok(rc), err
     second = read_report(out)
     timing("rerun", second)
     assert second["logs"]["skipped"] == N_LOGS and second["logs"]["done"] == 0
-    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.corrected.mcap")} == mtimes
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.mcap")} == mtimes
     assert all(e["scans"] for e in second["entries"]), "skipped entries keep their figures"
 
     # damage three logs' results in three ways: each is redone, the rest skipped
@@ -118,7 +118,7 @@ def test_rerun_skips_complete_force_redoes_corrupt_redone(cluster, logs, posefix
     timing("force", forced)
     assert forced["logs"]["done"] == N_LOGS and forced["logs"]["skipped"] == 0
     assert_exactly_once(logs, out, forced)
-    assert all(p.stat().st_mtime_ns != mtimes[p.name] for p in out.glob("*.corrected.mcap"))
+    assert all(p.stat().st_mtime_ns != mtimes[p.name] for p in out.glob("*.mcap"))
 
 
 def test_a_failing_log_is_reported_not_retried(cluster, logs, posefix_bin, tmp_path):
@@ -139,7 +139,7 @@ def test_a_failing_log_is_reported_not_retried(cluster, logs, posefix_bin, tmp_p
     assert list(report["errors_by_reason"].values()) == [1]
     assert "broken.mcap" not in next(iter(report["errors_by_reason"]))
     assert not (out / "broken.summary.json").exists()
-    assert not (out / "broken.corrected.mcap").exists()
+    assert not (out / "broken.mcap").exists()
 
 
 def slow_posefix(folder: Path, posefix: Path, delay_s: float) -> Path:

@@ -27,14 +27,14 @@ def test_task_commits_output_then_summary(posefix_bin, one_log, tmp_path):
     paths = LogPaths.of(one_log, tmp_path)
     assert why_incomplete(paths) is None
     s = json.loads(paths.summary.read_text())
-    assert s["output"] == "a.corrected.mcap"
+    assert s["output"] == "a.mcap"
     assert s["posefix_ray"]["run_id"] == "r1"
     assert s["posefix_ray"]["output_bytes"] == paths.output.stat().st_size
     assert s["scans"] > 0
     assert len(r["attempts"]) == 1
     # nothing but the two results: no temp names, the attempt's staging folder is gone
     leftovers = sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
-    assert leftovers == ["a.corrected.mcap", "a.summary.json", f"attempt-{r['attempt']}.json"]
+    assert leftovers == ["a.mcap", "a.summary.json", f"attempt-{r['attempt']}.json"]
     assert list(paths.staging.iterdir()) == [paths.staging / f"attempt-{r['attempt']}.json"]
 
     # the same run again (a retry after a commit whose result was lost): not redone
@@ -79,7 +79,7 @@ def test_incomplete_results_are_detected(posefix_bin, one_log, tmp_path):
     paths.output.write_bytes(good)
     assert why_incomplete(paths) is None
     s = json.loads(paths.summary.read_text())
-    paths.summary.write_text(json.dumps({**s, "output": "other.corrected.mcap"}))
+    paths.summary.write_text(json.dumps({**s, "output": "other.mcap"}))
     assert "names output" in why_incomplete(paths)
     paths.summary.write_text("{ not json")
     assert "not a JSON object" in why_incomplete(paths)
@@ -103,6 +103,22 @@ def test_find_inputs_files_folders_globs(tmp_path):
     (tmp_path / "b/x.mcap").write_bytes(b"")
     with pytest.raises(UsageError, match="more than once"):
         check_names(find_inputs([str(tmp_path / "a"), str(tmp_path / "b")]), tmp_path / "out")
+
+
+def test_outputs_inside_an_input_folder_are_not_inputs(tmp_path):
+    # as `posefix run logs -o logs/corrected` does: a rerun does not take last run's outputs
+    logs, out = tmp_path / "logs", tmp_path / "logs" / "corrected"
+    (logs / "day1").mkdir(parents=True)
+    out.mkdir()
+    for n in ("a.mcap", "day1/b.mcap", "corrected/a.mcap", "corrected/b.mcap"):
+        (logs / n).write_bytes(b"")
+    found = find_inputs([str(logs)], recursive=True, out_dir=out)
+    assert [p.relative_to(logs).as_posix() for p in found] == ["a.mcap", "day1/b.mcap"]
+    # without the output folder named, everything below is an input
+    assert len(find_inputs([str(logs)], recursive=True)) == 4
+    # the output folder itself as an input is refused: its logs' outputs would overwrite them
+    with pytest.raises(UsageError, match="overwrite"):
+        check_names(find_inputs([str(out)], out_dir=out), out)
 
 
 def test_error_reason_drops_paths_and_numbers():
