@@ -22,8 +22,9 @@ pub enum Command {
     /// Correct the poses of a log: detect landmarks in every scan, align them with the map, and
     /// write the input with the corrected poses as new channels.
     Run(RunArgs),
-    /// Generate a realistic ROS 2 log: an arena with cylinder landmarks, a robot driving a
-    /// smooth path, ray-cast scans, drifting odometry at a higher rate, ground truth.
+    /// Generate a realistic log (ROS 2, or Foxglove schemas with --family): an arena with
+    /// cylinder landmarks, a robot driving a smooth path, ray-cast scans, drifting odometry at a
+    /// higher rate, ground truth.
     Simulate(SimulateArgs),
     /// Convert a log from another format into a ROS 2 MCAP.
     Import {
@@ -68,6 +69,11 @@ pub struct SimulateArgs {
     /// Also write the landmark map as JSON to this file.
     #[arg(long)]
     pub landmarks_out: Option<PathBuf>,
+    /// Family of the log: ROS 2, or the same values in Foxglove schemas (scans as
+    /// foxglove.LaserScan; odometry, ground truth and initial pose as foxglove.PoseInFrame)
+    /// [ros2].
+    #[arg(long, value_enum, default_value = "ros2", hide_default_value = true)]
+    pub family: crate::family::Family,
 }
 
 #[derive(Debug, Subcommand)]

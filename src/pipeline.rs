@@ -309,6 +309,8 @@ struct Run<'a> {
     /// The static frame tree (laser mount).
     tree: TfTree,
     mount_warned: bool,
+    /// The Foxglove truth and initial-pose channels warned of a pose outside the map frame.
+    off_map_warned: HashSet<u16>,
     landmarks: Option<Vec<Point>>,
     stream: Stream,
     tracker: Option<Tracker>,
@@ -666,6 +668,7 @@ impl<'a> Run<'a> {
             tf_channels: HashMap::new(),
             tree: TfTree::new(),
             mount_warned: false,
+            off_map_warned: HashSet::new(),
             landmarks: None,
             stream,
             tracker: None,
@@ -887,6 +890,17 @@ impl<'a> Run<'a> {
             MessageKind::Odometry if wanted(&config.odom_topic, self.odom_topic.is_some()) => {
                 Role::Odometry
             }
+            // Foxglove has no types of their own for these: a pose in the map frame on their
+            // topics (the odometry's topic, when named, is odometry)
+            MessageKind::PoseInFrame if odom_explicit != Some(topic) && topic == "/initialpose" => {
+                Role::InitialPose
+            }
+            MessageKind::PoseInFrame
+                if odom_explicit != Some(topic)
+                    && config.truth_topic.as_deref().unwrap_or("/ground_truth") == topic =>
+            {
+                Role::Truth
+            }
             MessageKind::PoseInFrame | MessageKind::PosesInFrame
                 if odom_explicit.is_none_or(|t| t == topic) =>
             {
@@ -1070,18 +1084,44 @@ impl<'a> Run<'a> {
                     }
                 }
             }
-            (Role::InitialPose, Decoded::InitialPose(p)) => {
-                if self.tracker.is_some() && self.stream.initial_pose().is_none() {
-                    self.summary.warn(format!(
-                        "initial pose at log time {} came after the first scans were aligned: not used",
-                        at()
-                    ));
-                }
-                self.stream.push_initial_pose(p);
-            }
+            (Role::InitialPose, Decoded::InitialPose(p)) => self.initial_pose(p, h.log_time),
             (Role::Truth, Decoded::Truth(t)) => self.stream.push_truth(t),
+            (Role::InitialPose | Role::Truth, Decoded::Pose(p)) => {
+                if p.frame_id != config.map_frame() {
+                    if self.off_map_warned.insert(h.channel_id) {
+                        let topic = self.topics.get(&h.channel_id).cloned().unwrap_or_default();
+                        self.summary.warn(format!(
+                            "{topic}: a pose in frame `{}`, not in the map frame `{}`, at log time {}: its poses in other frames are not used",
+                            p.frame_id,
+                            config.map_frame(),
+                            at()
+                        ));
+                    }
+                } else if role == Role::Truth {
+                    self.stream.push_truth(crate::model::TruthSample {
+                        stamp: p.stamp,
+                        position: p.pose.translation.vector.into(),
+                    });
+                } else {
+                    let p = crate::model::StampedPose {
+                        stamp: p.stamp,
+                        pose: p.pose,
+                    };
+                    self.initial_pose(p, h.log_time);
+                }
+            }
             _ => {}
         }
+    }
+
+    fn initial_pose(&mut self, p: crate::model::StampedPose, log_time: u64) {
+        if self.tracker.is_some() && self.stream.initial_pose().is_none() {
+            self.summary.warn(format!(
+                "initial pose at log time {} came after the first scans were aligned: not used",
+                seconds(log_time)
+            ));
+        }
+        self.stream.push_initial_pose(p);
     }
 
     /// Pose of the scan's origin in the odometry's child frame: the static mount from the frame

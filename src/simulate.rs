@@ -1,4 +1,5 @@
-//! A generator of realistic ROS 2 robot logs: the engine of `posefix simulate`.
+//! A generator of realistic robot logs (ROS 2, or the same in Foxglove schemas): the engine of
+//! `posefix simulate`.
 //!
 //! ```text
 //! arena (walls) + cylinders ─┐
@@ -59,6 +60,13 @@
 //! time and holds back only the messages whose log time may still be overtaken, so memory
 //! stays constant however many scans are asked for. [`simulate`] collects it;
 //! [`write_simulation`] streams it into an MCAP file.
+//!
+//! **Families.** The generator makes ROS 2 messages; [`write_simulation`] writes them as they
+//! are, or, for `family` a Foxglove one, as the Foxglove schemas carry the same values, in JSON
+//! or protobuf: the scans as `foxglove.LaserScan` (frame `laser`, identity pose, from
+//! `angle_min` to `angle_max`), and the odometry (frame `odom`), the ground truth and the
+//! initial pose (frame `map`) as `foxglove.PoseInFrame`, on the same topics. The twist and the
+//! covariances have no place there and are left out.
 
 use std::borrow::Cow;
 use std::cmp::{Ordering, Reverse};
@@ -70,10 +78,12 @@ use anyhow::{bail, Context, Result};
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::codec::foxglove as fx;
 use crate::codec::ros2::{
     self, Header, LaserScan, Message, Odometry, Point, Pose, PoseStamped, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, Time, Twist, TwistWithCovariance, Vector3,
 };
+use crate::family::Family;
 use crate::geometry::quaternion_from_yaw;
 use crate::io::sink::{Sink, Written};
 use crate::landmarks::{self, Landmark, LandmarkMap};
@@ -205,6 +215,9 @@ pub struct SimulateOptions {
     pub drift: OdomDrift,
     /// The first header stamp `t0`, nanoseconds since the Unix epoch. Default 1.7e18.
     pub epoch_ns: u64,
+    /// The family [`write_simulation`] writes (the [`Simulation`] itself makes ROS 2
+    /// messages). Default ROS 2.
+    pub family: Family,
 }
 
 impl Default for SimulateOptions {
@@ -228,6 +241,7 @@ impl Default for SimulateOptions {
             wheel_base: 0.3,
             drift: OdomDrift::default(),
             epoch_ns: DEFAULT_EPOCH_NS,
+            family: Family::Ros2,
         }
     }
 }
@@ -369,6 +383,14 @@ impl SimChannel {
         }
     }
 
+    /// The schema name in a Foxglove family.
+    pub fn foxglove_type_name(self) -> &'static str {
+        match self {
+            SimChannel::Scan => fx::LASER_SCAN,
+            _ => fx::POSE_IN_FRAME,
+        }
+    }
+
     /// Whether the topic is latched (QoS durability transient_local).
     pub fn transient_local(self) -> bool {
         self == SimChannel::InitialPose
@@ -458,21 +480,34 @@ pub fn landmark_map(options: &SimulateOptions) -> Result<LandmarkMap> {
 pub fn write_simulation(options: &SimulateOptions, output: &Path) -> Result<SimReport> {
     let mut sim = Simulation::new(options)?;
     let landmarks = sim.landmarks().clone();
-    let mut sink = Sink::create(output, "ros2")?;
+    let family = options.family;
+    let ros = family == Family::Ros2;
+    let mut sink = Sink::create(output, if ros { "ros2" } else { "" })?;
     let mut channel_ids = [0u16; 4];
     for channel in SimChannel::ALL {
-        let definition = ros2::definition(channel.type_name())
-            .with_context(|| format!("no embedded definition of {}", channel.type_name()))?;
-        let schema = sink.add_schema(
-            channel.type_name(),
-            ros2::SCHEMA_ENCODING,
-            definition.as_bytes(),
-        )?;
+        let schema = if ros {
+            let definition = ros2::definition(channel.type_name())
+                .with_context(|| format!("no embedded definition of {}", channel.type_name()))?;
+            sink.add_schema(
+                channel.type_name(),
+                ros2::SCHEMA_ENCODING,
+                definition.as_bytes(),
+            )?
+        } else {
+            let name = channel.foxglove_type_name();
+            let (encoding, data) = crate::family::foxglove::schema(family, name);
+            sink.add_schema(name, encoding, data)?
+        };
+        let metadata = if ros {
+            ros2::ros2_channel_metadata_with(channel.transient_local())
+        } else {
+            Default::default()
+        };
         channel_ids[channel.index()] = sink.add_channel(
             schema,
             channel.topic(),
-            ros2::MESSAGE_ENCODING,
-            &ros2::ros2_channel_metadata_with(channel.transient_local()),
+            family.message_encoding(),
+            &metadata,
         )?;
     }
     let json = landmarks::to_json(&landmarks);
@@ -490,13 +525,68 @@ pub fn write_simulation(options: &SimulateOptions, output: &Path) -> Result<SimR
             log_time: m.log_time,
             publish_time: m.publish_time,
         };
-        sink.write(&header, &m.data)?;
+        if ros {
+            sink.write(&header, &m.data)?;
+        } else {
+            let m = foxglove_message(&m)?;
+            sink.write(&header, &crate::family::foxglove::encode(family, &m))?;
+        }
     }
     let written = sink.finish()?;
     Ok(SimReport {
         landmarks,
         stats: sim.stats(),
         written,
+    })
+}
+
+/// A generated ROS 2 message as the Foxglove schemas carry its values.
+fn foxglove_message(m: &SimMessage) -> Result<fx::Message> {
+    let timestamp = fx::Timestamp::from_nanos(m.stamp);
+    let in_frame = |header: Header, p: &Pose| {
+        fx::Message::PoseInFrame(fx::PoseInFrame {
+            timestamp,
+            frame_id: header.frame_id,
+            pose: fx::Pose {
+                position: fx::Vector3 {
+                    x: p.position.x,
+                    y: p.position.y,
+                    z: p.position.z,
+                },
+                orientation: fx::Quaternion {
+                    x: p.orientation.x,
+                    y: p.orientation.y,
+                    z: p.orientation.z,
+                    w: p.orientation.w,
+                },
+            },
+        })
+    };
+    Ok(match m.channel {
+        SimChannel::Scan => {
+            let s = LaserScan::decode(&m.data)?;
+            fx::Message::LaserScan(fx::LaserScan {
+                timestamp,
+                frame_id: s.header.frame_id,
+                pose: fx::Pose::default(),
+                start_angle: f64::from(s.angle_min),
+                end_angle: f64::from(s.angle_max),
+                ranges: s.ranges.iter().map(|&r| f64::from(r)).collect(),
+                intensities: Vec::new(),
+            })
+        }
+        SimChannel::Odom => {
+            let o = Odometry::decode(&m.data)?;
+            in_frame(o.header, &o.pose.pose)
+        }
+        SimChannel::GroundTruth => {
+            let t = PoseStamped::decode(&m.data)?;
+            in_frame(t.header, &t.pose)
+        }
+        SimChannel::InitialPose => {
+            let p = PoseWithCovarianceStamped::decode(&m.data)?;
+            in_frame(p.header, &p.pose.pose)
+        }
     })
 }
 

@@ -794,3 +794,130 @@ fn a_foxglove_scan_pose_is_its_origin_in_its_frame() {
         );
     }
 }
+
+/// `posefix simulate --family` writes the same log in each family: scans as foxglove.LaserScan,
+/// odometry, ground truth and initial pose as foxglove.PoseInFrame; posefix corrects each to
+/// the same poses, starts from the same initial pose, and measures the same truth error.
+#[test]
+fn a_simulated_log_in_every_family_gives_the_same_correction() {
+    let dir = TempDir::new("sim-families");
+    let summary = |family: &str| -> (serde_json::Value, Out) {
+        let (log, out, json) = (
+            dir.join(&format!("sim-{family}.mcap")),
+            dir.join(&format!("out-{family}.mcap")),
+            dir.join(&format!("out-{family}.json")),
+        );
+        let sim = ["simulate", "-o", log.to_str().unwrap(), "--scans", "300"];
+        posefix_ok(
+            &[&sim[..], &["--seed", "4", "--family", family]].concat(),
+            &[0],
+        );
+        let (o, j) = (out.to_str().unwrap(), json.to_str().unwrap());
+        posefix_ok(
+            &["run", log.to_str().unwrap(), "-o", o, "-q", "--summary", j],
+            &[0],
+        );
+        let read = std::fs::read_to_string(&json).unwrap();
+        (serde_json::from_str(&read).unwrap(), read_out(&out))
+    };
+    let (ros, ros_out) = summary("ros2");
+    assert!(ros["scans_corrected"].as_u64().unwrap() >= 290, "{ros}");
+    for (family, encoding) in [("foxglove-json", "json"), ("foxglove-protobuf", "protobuf")] {
+        let (fox, fox_out) = summary(family);
+        for key in ["scans", "scans_corrected", "pairs_histogram"] {
+            assert_eq!(fox[key], ros[key], "{family}: {key}");
+        }
+        // the same values, but the beam angles come from start and end angle in f64
+        let (dx, dyaw) = max_diff(&fox_out.poses, &ros_out.poses);
+        assert!(
+            dx < 1e-6 && dyaw < 1e-6,
+            "{family}: poses differ by {dx} m, {dyaw} rad"
+        );
+        for key in ["error_corrected", "error_odometry"] {
+            let (f, r) = (&fox[key], &ros[key]);
+            assert_eq!(f["matched"], r["matched"], "{family}: {key}");
+            assert_eq!(r["matched"].as_u64(), Some(300), "{key}");
+            let (f, r) = (f["mean"].as_f64().unwrap(), r["mean"].as_f64().unwrap());
+            assert!(
+                (f - r).abs() < 1e-6,
+                "{family}: truth error of {key}, {f} against {r}"
+            );
+        }
+        assert_eq!(fox_out.encodings, vec![encoding.to_string()], "{family}");
+        let (schema, ..) = &fox_out.channels["/posefix/pose"];
+        assert_eq!(schema, fx::POSE_IN_FRAME);
+    }
+}
+
+/// A Foxglove ground truth in another frame than the map is not taken for one: the run says so
+/// once, naming the topic and the frame, and measures no truth error.
+#[test]
+fn a_foxglove_truth_outside_the_map_frame_is_named_not_used() {
+    let dir = TempDir::new("sim-truth-frame");
+    let (sim, log, out) = (
+        dir.join("sim.mcap"),
+        dir.join("odom-truth.mcap"),
+        dir.join("out.mcap"),
+    );
+    let args = ["simulate", "-o", sim.to_str().unwrap(), "--scans", "50"];
+    posefix_ok(&[&args[..], &["--family", "foxglove-json"]].concat(), &[0]);
+    // the same log, its truth said to be in `odom`
+    let bytes = std::fs::read(&sim).unwrap();
+    let file = std::io::BufWriter::new(std::fs::File::create(&log).unwrap());
+    let mut w = mcap::WriteOptions::new().profile("").create(file).unwrap();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let mut m = m.unwrap();
+        if m.channel.topic == "/ground_truth" {
+            let text = String::from_utf8(m.data.to_vec()).unwrap();
+            assert!(text.contains(r#""frame_id":"map""#), "{text}");
+            let moved = text.replace(r#""frame_id":"map""#, r#""frame_id":"odom""#);
+            m.data = moved.into_bytes().into();
+        }
+        w.write(&m).unwrap();
+    }
+    w.finish().unwrap();
+    let json = dir.join("out.json");
+    let (l, o, j) = (
+        log.to_str().unwrap(),
+        out.to_str().unwrap(),
+        json.to_str().unwrap(),
+    );
+    let landmarks = dir.join("landmarks.json");
+    std::fs::write(&landmarks, attachment(&bytes, "landmarks.json")).unwrap();
+    let run = ["run", l, "-o", o, "-q", "--summary", j, "--landmarks"];
+    posefix_ok(&[&run[..], &[landmarks.to_str().unwrap()]].concat(), &[3]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let warnings: Vec<&str> = s["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    let named: Vec<_> = warnings
+        .iter()
+        .filter(|w| w.contains("/ground_truth"))
+        .collect();
+    assert_eq!(named.len(), 1, "{warnings:?}");
+    assert!(
+        named[0].contains("frame `odom`") && named[0].contains("`map`"),
+        "{}",
+        named[0]
+    );
+    assert!(s["error_corrected"].is_null(), "{s}");
+    assert!(s["scans_corrected"].as_u64().unwrap() > 40, "{s}");
+}
+
+/// The data of the attachment `name` of an MCAP file.
+fn attachment(bytes: &[u8], name: &str) -> Vec<u8> {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    let index = summary
+        .attachment_indexes
+        .iter()
+        .find(|a| a.name == name)
+        .unwrap();
+    mcap::read::attachment(bytes, index)
+        .unwrap()
+        .data
+        .into_owned()
+}

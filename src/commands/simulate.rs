@@ -9,6 +9,7 @@ pub fn simulate(args: SimulateArgs) -> Result<Outcome> {
     let mut o = SimulateOptions {
         scans: args.scans,
         seed: args.seed,
+        family: args.family,
         ..SimulateOptions::default()
     };
     if let Some(v) = args.beams {

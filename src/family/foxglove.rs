@@ -175,7 +175,8 @@ pub fn schema(family: Family, name: &str) -> (&'static str, &'static [u8]) {
     }
 }
 
-fn encode(family: Family, m: &fx::Message) -> Vec<u8> {
+/// A Foxglove message in the encoding of `family` (JSON unless protobuf).
+pub fn encode(family: Family, m: &fx::Message) -> Vec<u8> {
     match family {
         Family::FoxgloveProtobuf => fx::proto::encode(m),
         _ => json::encode(m),
