@@ -17,6 +17,7 @@
 pub mod json;
 pub mod proto;
 pub mod scene;
+mod wire;
 
 use std::fmt;
 

@@ -85,6 +85,9 @@ pub struct ProtoDecoder {
     schema_name: &'static str,
     desc: MessageDescriptor,
     layout: Layout,
+    /// The schema is laid out as posefix's own (names, numbers, types, recursively), so that
+    /// [`super::wire`] may read its messages.
+    wire: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -139,10 +142,16 @@ impl ProtoDecoder {
             _ => AlignmentL::new(&desc).map(Layout::Alignment),
         }
         .map_err(err)?;
+        let wire = matches!(known, LASER_SCAN | POSE_IN_FRAME)
+            && pool_of(self::schema_data(known).expect("posefix's own schema"))
+                .ok()
+                .and_then(|own| own.get_message_by_name(known))
+                .is_some_and(|own| same_layout(&desc, &own));
         Ok(ProtoDecoder {
             schema_name: known,
             desc,
             layout,
+            wire,
         })
     }
 
@@ -158,6 +167,23 @@ impl ProtoDecoder {
 
     /// Decodes a message of this decoder's schema.
     pub fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
+        if self.wire {
+            let read = match self.layout {
+                Layout::LaserScan(_) => super::wire::laser_scan(bytes).map(Message::LaserScan),
+                Layout::PoseInFrame(_) => {
+                    super::wire::pose_in_frame(bytes).map(Message::PoseInFrame)
+                }
+                _ => None,
+            };
+            if let Some(m) = read {
+                return Ok(m);
+            }
+        }
+        self.decode_dynamic(bytes)
+    }
+
+    /// [`ProtoDecoder::decode`] through a dynamic message of the schema, always.
+    pub fn decode_dynamic(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
         let name = self.schema_name;
         let msg = self.parse(bytes)?;
         let decoded = match &self.layout {
@@ -241,6 +267,23 @@ impl ProtoDecoder {
 
 /// The descriptor pool of a binary FileDescriptorSet, with posefix's
 /// `google/protobuf/timestamp.proto` added when a file imports it and the set lacks it.
+/// Whether two message types have the same fields: names, numbers, types, lists (recursively).
+fn same_layout(a: &MessageDescriptor, b: &MessageDescriptor) -> bool {
+    a.fields().len() == b.fields().len()
+        && a.fields().all(|fa| {
+            b.get_field(fa.number()).is_some_and(|fb| {
+                fa.name() == fb.name()
+                    && fa.is_list() == fb.is_list()
+                    && fa.is_map() == fb.is_map()
+                    && match (fa.kind(), fb.kind()) {
+                        (Kind::Message(ma), Kind::Message(mb)) => same_layout(&ma, &mb),
+                        (Kind::Enum(_), _) | (_, Kind::Enum(_)) => false,
+                        (ka, kb) => std::mem::discriminant(&ka) == std::mem::discriminant(&kb),
+                    }
+            })
+        })
+}
+
 fn pool_of(schema_data: &[u8]) -> Result<DescriptorPool, String> {
     let mut set = FileDescriptorSet::decode(schema_data)
         .map_err(|e| format!("schema data is not a binary FileDescriptorSet: {e}"))?;
