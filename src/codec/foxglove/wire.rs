@@ -137,41 +137,26 @@ fn timestamp(r: Reader<'_>) -> Option<Timestamp> {
     })
 }
 
-fn vector3(r: Reader<'_>) -> Option<Vector3> {
-    let mut v = Vector3::default();
+/// A message of `N` doubles, fields 1 to `N`, the missing ones 0 (Vector3, Quaternion).
+fn components<const N: usize>(r: Reader<'_>) -> Option<[f64; N]> {
+    let mut v = [0.0; N];
     r.fields(|r, number, wire| {
         let x = double(r, wire)?;
-        match number {
-            1 => v.x = x,
-            2 => v.y = x,
-            3 => v.z = x,
-            _ => return None,
-        }
+        *v.get_mut(usize::try_from(number).ok()?.checked_sub(1)?)? = x;
         Some(())
     })?;
     Some(v)
 }
 
+fn vector3(r: Reader<'_>) -> Option<Vector3> {
+    let [x, y, z] = components(r)?;
+    Some(Vector3 { x, y, z })
+}
+
 /// A Quaternion that is there: its missing components are 0, as in protobuf.
 fn quaternion(r: Reader<'_>) -> Option<Quaternion> {
-    let mut q = Quaternion {
-        x: 0.0,
-        y: 0.0,
-        z: 0.0,
-        w: 0.0,
-    };
-    r.fields(|r, number, wire| {
-        let x = double(r, wire)?;
-        match number {
-            1 => q.x = x,
-            2 => q.y = x,
-            3 => q.z = x,
-            4 => q.w = x,
-            _ => return None,
-        }
-        Some(())
-    })?;
-    Some(q)
+    let [x, y, z, w] = components(r)?;
+    Some(Quaternion { x, y, z, w })
 }
 
 /// A Pose that is there: a missing position is the origin, a missing orientation the identity.
@@ -195,20 +180,42 @@ fn pose(r: Reader<'_>) -> Option<Pose> {
     Some(p)
 }
 
-/// A foxglove.LaserScan, or `None` for the general decoder.
-pub fn laser_scan(bytes: &[u8]) -> Option<LaserScan> {
-    let (mut s, mut seen) = (LaserScan::default(), 0u8);
-    Reader(bytes).fields(|r, number, wire| {
+/// The fields LaserScan and PoseInFrame begin with: timestamp (1), frame_id (2), pose (3).
+#[derive(Default)]
+struct Stamped {
+    timestamp: Timestamp,
+    frame_id: String,
+    pose: Pose,
+    seen: u8,
+}
+
+impl Stamped {
+    /// Reads field `number` if it is one of the three: `Some(true)`; `Some(false)` for another.
+    fn field(&mut self, r: &mut Reader<'_>, number: u64, wire: u8) -> Option<bool> {
         match number {
             1 => {
-                once(&mut seen, 1)?;
-                s.timestamp = timestamp(message(r, wire)?)?;
+                once(&mut self.seen, 1)?;
+                self.timestamp = timestamp(message(r, wire)?)?;
             }
-            2 => s.frame_id = string(r, wire)?,
+            2 => self.frame_id = string(r, wire)?,
             3 => {
-                once(&mut seen, 3)?;
-                s.pose = pose(message(r, wire)?)?;
+                once(&mut self.seen, 3)?;
+                self.pose = pose(message(r, wire)?)?;
             }
+            _ => return Some(false),
+        }
+        Some(true)
+    }
+}
+
+/// A foxglove.LaserScan, or `None` for the general decoder.
+pub fn laser_scan(bytes: &[u8]) -> Option<LaserScan> {
+    let (mut head, mut s) = (Stamped::default(), LaserScan::default());
+    Reader(bytes).fields(|r, number, wire| {
+        if head.field(r, number, wire)? {
+            return Some(());
+        }
+        match number {
             4 => s.start_angle = double(r, wire)?,
             5 => s.end_angle = double(r, wire)?,
             6 => doubles(r, wire, &mut s.ranges)?,
@@ -217,28 +224,19 @@ pub fn laser_scan(bytes: &[u8]) -> Option<LaserScan> {
         }
         Some(())
     })?;
+    (s.timestamp, s.frame_id, s.pose) = (head.timestamp, head.frame_id, head.pose);
     Some(s)
 }
 
 /// A foxglove.PoseInFrame, or `None` for the general decoder.
 pub fn pose_in_frame(bytes: &[u8]) -> Option<PoseInFrame> {
-    let (mut p, mut seen) = (PoseInFrame::default(), 0u8);
-    Reader(bytes).fields(|r, number, wire| {
-        match number {
-            1 => {
-                once(&mut seen, 1)?;
-                p.timestamp = timestamp(message(r, wire)?)?;
-            }
-            2 => p.frame_id = string(r, wire)?,
-            3 => {
-                once(&mut seen, 3)?;
-                p.pose = pose(message(r, wire)?)?;
-            }
-            _ => return None,
-        }
-        Some(())
-    })?;
-    Some(p)
+    let mut head = Stamped::default();
+    Reader(bytes).fields(|r, number, wire| head.field(r, number, wire)?.then_some(()))?;
+    Some(PoseInFrame {
+        timestamp: head.timestamp,
+        frame_id: head.frame_id,
+        pose: head.pose,
+    })
 }
 
 #[cfg(test)]
