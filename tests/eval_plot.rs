@@ -281,3 +281,57 @@ fn lego_log_figures() {
     let (w, _) = png_size(&std::fs::read(&png).unwrap());
     assert_eq!(w, 1000);
 }
+
+/// eval and plot read the outputs of every family: a simulated log written in each family
+/// gives the same evaluation, and a plot.
+#[test]
+fn eval_and_plot_read_every_family() {
+    let dir = scratch("families");
+    let mut evals = Vec::new();
+    for family in ["ros2", "foxglove-json", "foxglove-protobuf"] {
+        let (log, out) = (
+            dir.join(format!("{family}.mcap")),
+            dir.join(format!("{family}.out.mcap")),
+        );
+        let sim = [
+            "simulate",
+            "-o",
+            s(&log),
+            "--scans",
+            "200",
+            "--seed",
+            "2",
+            "--family",
+            family,
+        ];
+        assert_eq!(posefix(&sim).status.code(), Some(0));
+        let o = posefix(&["run", s(&log), "-o", s(&out), "-q"]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        evals.push((family, eval_json(&[s(&out)])));
+        let svg = dir.join(format!("{family}.svg"));
+        let o = posefix(&["plot", s(&out), "-o", s(&svg)]);
+        assert_eq!(o.status.code(), Some(0), "{family}: {}", stderr(&o));
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(
+            text.starts_with("<svg") || text.starts_with("<?xml"),
+            "{family}"
+        );
+    }
+    let (_, ros) = &evals[0];
+    let ape = |e: &serde_json::Value, of: &str, what: &str| e[of]["ape"][what]["rmse"].clone();
+    assert!(f(&ape(ros, "corrected", "translation_m")) < 0.05, "{ros}");
+    for (family, e) in &evals[1..] {
+        for of in ["corrected", "odometry"] {
+            for what in ["translation_m", "heading_deg"] {
+                let (a, b) = (f(&ape(e, of, what)), f(&ape(ros, of, what)));
+                assert!(
+                    (a - b).abs() < 1e-5,
+                    "{family} {of} {what}: APE {a} against {b}"
+                );
+            }
+            assert_eq!(e[of]["matched"], ros[of]["matched"], "{family} {of}");
+        }
+        assert_eq!(e["scans"], ros["scans"], "{family}");
+        assert_eq!(e["truth_type"], "foxglove.PoseInFrame");
+    }
+}

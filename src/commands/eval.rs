@@ -3,12 +3,14 @@
 
 use super::Outcome;
 use crate::cli::EvalArgs;
+use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use crate::codec::ros2::{
     self as msg, Alignment, Header, Message, Odometry, PointStamped, Pose, PoseStamped,
     PoseWithCovarianceStamped, TfMessage,
 };
 use crate::estimate::Similarity;
 use crate::eval::{AlignmentRecord, EvalParams, RunLog, TimedPose, TruthPose};
+use crate::family::{Codec, Decoded, Family, MessageKind};
 use crate::geometry::{pose, yaw_from_quaternion, Point, Pose2};
 use crate::io::source::Source;
 use anyhow::{bail, Context, Result};
@@ -68,6 +70,12 @@ enum Role {
     Truth(Kind),
     Alignment,
     Tf,
+    /// Foxglove families: the channel's codec (in `Reader::codecs`) decodes them.
+    FoxPose,
+    FoxTruth,
+    FoxTf,
+    /// posefix.Alignment, by its protobuf decoder in `Reader::alignment` (none: JSON).
+    FoxAlignment,
 }
 
 /// The pose-carrying types eval reads.
@@ -140,13 +148,39 @@ fn decode_pose(kind: Kind, data: &[u8]) -> Result<(u64, String, Point, Option<f6
     ))
 }
 
+/// The read-back record of an Alignment message of either family: posefix_msgs/msg/Alignment
+/// and posefix.Alignment have the same fields.
+macro_rules! alignment_record {
+    ($a:expr, $stamp:expr) => {{
+        let a = $a;
+        AlignmentRecord {
+            stamp: $stamp,
+            detections: a.detections,
+            pairs: a.pairs,
+            transform: a.has_transform.then_some(Similarity {
+                scale: a.scale,
+                cos: a.cos,
+                sin: a.sin,
+                tx: a.tx,
+                ty: a.ty,
+            }),
+            residual_rms: a.residual_rms,
+        }
+    }};
+}
+
 /// What the pass over the file keeps besides the [`RunLog`].
 struct Reader<'a> {
     pose_topic: &'a str,
     truth_topic: &'a str,
     log: RunLog,
-    schemas: HashMap<u16, (String, String)>,
+    /// Name, encoding and data of every schema.
+    schemas: HashMap<u16, (String, String, Vec<u8>)>,
     roles: HashMap<u16, Vec<Role>>,
+    /// The codecs of the Foxglove channels read, by channel id.
+    codecs: HashMap<u16, Codec>,
+    /// The decoders of Foxglove `/posefix/alignment` channels (none: JSON).
+    alignment: HashMap<u16, Option<ProtoDecoder>>,
     pose_channel: bool,
     pose_frame: Option<String>,
     transforms: Vec<(u64, String, Pose2)>,
@@ -156,11 +190,11 @@ impl Reader<'_> {
     /// Decides once per channel id what its messages are used for.
     fn channel(&mut self, c: &mcap::records::Channel) -> Result<()> {
         let name = &self.log.name;
-        let Some((schema, encoding)) = self.schemas.get(&c.schema_id) else {
+        let Some((schema, encoding, _)) = self.schemas.get(&c.schema_id) else {
             return Ok(());
         };
         if encoding != msg::SCHEMA_ENCODING || c.message_encoding != msg::MESSAGE_ENCODING {
-            return Ok(());
+            return self.foxglove_channel(c);
         }
         let kind = kind_of(schema);
         let ty = msg::normalize_type_name(schema);
@@ -195,9 +229,112 @@ impl Reader<'_> {
         Ok(())
     }
 
+    /// A channel of a Foxglove family: poses, truth and transforms by posefix's codec of the
+    /// family, the alignment diagnostics by their own decoder.
+    fn foxglove_channel(&mut self, c: &mcap::records::Channel) -> Result<()> {
+        let name = &self.log.name;
+        let (schema, encoding, data) = &self.schemas[&c.schema_id];
+        let family = match encoding.as_str() {
+            fx::JSON_SCHEMA_ENCODING => Family::FoxgloveJson,
+            fx::PROTO_SCHEMA_ENCODING => Family::FoxgloveProtobuf,
+            _ => return Ok(()),
+        };
+        if c.message_encoding != family.message_encoding() {
+            return Ok(());
+        }
+        let bare = schema.strip_prefix('.').unwrap_or(schema);
+        let mut roles = Vec::new();
+        if c.topic == ALIGNMENT_TOPIC && bare == fx::ALIGNMENT {
+            let decoder = match family {
+                Family::FoxgloveProtobuf => Some(ProtoDecoder::new(bare, data)?),
+                _ => None,
+            };
+            self.alignment.insert(c.id, decoder);
+            roles.push(Role::FoxAlignment);
+        }
+        let codec = match Codec::of_schema(schema, encoding, data) {
+            Some(Ok(codec)) => Some(codec),
+            Some(Err(r)) => bail!("{name}: channel {}: {}", c.topic, r.reason),
+            None => None,
+        };
+        let pose_kind = codec.as_ref().is_some_and(|k| {
+            matches!(k.kind, MessageKind::PoseInFrame | MessageKind::PosesInFrame)
+        });
+        if c.topic == self.pose_topic {
+            if !pose_kind {
+                bail!(
+                    "{name}: channel {} is {schema}, not a pose (foxglove.PoseInFrame or PosesInFrame)",
+                    self.pose_topic
+                );
+            }
+            self.pose_channel = true;
+            roles.push(Role::FoxPose);
+        }
+        if c.topic == self.truth_topic {
+            if !pose_kind {
+                bail!(
+                    "{name}: channel {} is {schema}, not a ground truth (foxglove.PoseInFrame or PosesInFrame)",
+                    self.truth_topic
+                );
+            }
+            self.log.truth_type = Some(bare.to_owned());
+            roles.push(Role::FoxTruth);
+        }
+        if c.topic == "/tf" && codec.as_ref().is_some_and(|k| k.kind.is_transforms()) {
+            roles.push(Role::FoxTf);
+        }
+        if let Some(codec) = codec {
+            self.codecs.insert(c.id, codec);
+        }
+        self.roles.insert(c.id, roles);
+        Ok(())
+    }
+
+    /// A message of a Foxglove channel, decoded by its codec.
+    fn foxglove(&self, channel: u16, data: &[u8]) -> Result<Decoded> {
+        let codec = &self.codecs[&channel];
+        codec.decode(data, ("", "")).map_err(anyhow::Error::msg)
+    }
+
     /// Decodes one message of a channel of interest.
-    fn message(&mut self, role: Role, data: &[u8]) -> Result<()> {
+    fn message(&mut self, role: Role, channel: u16, data: &[u8]) -> Result<()> {
         match role {
+            Role::FoxPose | Role::FoxTruth => {
+                let Decoded::Pose(p) = self.foxglove(channel, data)? else {
+                    bail!("not a pose");
+                };
+                if role == Role::FoxPose {
+                    self.pose_frame.get_or_insert(p.frame_id);
+                    self.log.poses.push(TimedPose {
+                        stamp: p.stamp,
+                        pose: p.pose,
+                    });
+                } else {
+                    self.log.truth.push(TruthPose {
+                        stamp: p.stamp,
+                        position: Point::from(p.pose.translation.vector),
+                        yaw: Some(p.pose.rotation.angle()),
+                    });
+                }
+            }
+            Role::FoxTf => {
+                let Decoded::Transforms(ts) = self.foxglove(channel, data)? else {
+                    bail!("not transforms");
+                };
+                for t in ts {
+                    self.transforms
+                        .push((t.stamp, t.parent, t.parent_from_child));
+                }
+            }
+            Role::FoxAlignment => {
+                let a = match &self.alignment[&channel] {
+                    Some(d) => d.decode_alignment(data),
+                    None => json::decode_alignment(data),
+                }
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+                let stamp = a.timestamp.to_nanos();
+                self.log.alignments.push(alignment_record!(a, stamp));
+            }
             Role::Pose(kind) => {
                 let (s, frame, p, h) = decode_pose(kind, data)?;
                 self.pose_frame.get_or_insert(frame);
@@ -216,19 +353,8 @@ impl Reader<'_> {
             }
             Role::Alignment => {
                 let a = Alignment::decode(data)?;
-                self.log.alignments.push(AlignmentRecord {
-                    stamp: stamp(&a.header)?,
-                    detections: a.detections,
-                    pairs: a.pairs,
-                    transform: a.has_transform.then_some(Similarity {
-                        scale: a.scale,
-                        cos: a.cos,
-                        sin: a.sin,
-                        tx: a.tx,
-                        ty: a.ty,
-                    }),
-                    residual_rms: a.residual_rms,
-                });
+                let stamp = stamp(&a.header)?;
+                self.log.alignments.push(alignment_record!(a, stamp));
             }
             Role::Tf => {
                 for t in TfMessage::decode(data)?.transforms {
@@ -248,10 +374,10 @@ impl Reader<'_> {
 
     fn topic(&self, role: Role) -> &str {
         match role {
-            Role::Pose(_) => self.pose_topic,
-            Role::Truth(_) => self.truth_topic,
-            Role::Alignment => ALIGNMENT_TOPIC,
-            Role::Tf => "/tf",
+            Role::Pose(_) | Role::FoxPose => self.pose_topic,
+            Role::Truth(_) | Role::FoxTruth => self.truth_topic,
+            Role::Alignment | Role::FoxAlignment => ALIGNMENT_TOPIC,
+            Role::Tf | Role::FoxTf => "/tf",
         }
     }
 }
@@ -273,22 +399,28 @@ pub(super) fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Resu
         },
         schemas: HashMap::new(),
         roles: HashMap::new(),
+        codecs: HashMap::new(),
+        alignment: HashMap::new(),
         pose_channel: false,
         pose_frame: None,
         transforms: Vec::new(),
     };
     source.for_each_record(|record| {
         match record {
-            Record::Schema { header, .. } => {
-                r.schemas
-                    .insert(header.id, (header.name.clone(), header.encoding.clone()));
+            Record::Schema { header, data } => {
+                let schema = (
+                    header.name.clone(),
+                    header.encoding.clone(),
+                    data.into_owned(),
+                );
+                r.schemas.insert(header.id, schema);
             }
             // a channel may be repeated in the summary section: decide once
             Record::Channel(c) if !r.roles.contains_key(&c.id) => r.channel(&c)?,
             Record::Message { header, data } => {
                 let roles = r.roles.get(&header.channel_id).cloned().unwrap_or_default();
                 for role in roles {
-                    r.message(role, &data).with_context(|| {
+                    r.message(role, header.channel_id, &data).with_context(|| {
                         format!(
                             "{}: message on {} at log time {}",
                             r.log.name,
@@ -313,7 +445,7 @@ pub(super) fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Resu
     let mut log = r.log;
     if !r.pose_channel {
         bail!(
-            "{} has no {pose_topic} channel (geometry_msgs/msg/PoseWithCovarianceStamped, as `posefix run` writes): is it an output of posefix run? Name another pose topic with --pose TOPIC",
+            "{} has no {pose_topic} channel (geometry_msgs/msg/PoseWithCovarianceStamped or foxglove.PoseInFrame, as `posefix run` writes): is it an output of posefix run? Name another pose topic with --pose TOPIC",
             log.name
         );
     }
