@@ -761,7 +761,7 @@ impl<'a> Run<'a> {
                 if !self.config.only_new {
                     self.sink()?.copy_record(opcode, body, &record)?;
                 }
-                self.handle_message(header, data);
+                self.handle_message(header, data, None);
                 return Ok(());
             }
             Record::Attachment { header, data, .. }
@@ -813,7 +813,7 @@ impl<'a> Run<'a> {
                     }
                 }
                 Item::Message(h, Decoding::Other(decoded)) => self.apply_decoded(&h, decoded),
-                Item::Raw(h, data, early) => self.handle_early(&h, &data, early),
+                Item::Raw(h, data, early) => self.handle_message(&h, &data, early),
             }
         }
         self.stream.advance(header.message_end_time);
@@ -976,29 +976,10 @@ impl<'a> Run<'a> {
         }
     }
 
-    /// A message a worker could only decode by the summary's word for its channel: that
-    /// decoding is used when the data section has declared the channel and its schema as the
-    /// summary does, so the message is handled as [`Run::handle_message`] would.
-    fn handle_early(&mut self, h: &MessageHeader, data: &[u8], early: Option<Box<Decoding>>) {
-        let role = self.roles.get(&h.channel_id).copied();
-        let confirmed = self.confirmed_from_summary.contains(&h.channel_id);
-        match early.map(|e| *e) {
-            Some(Decoding::Scan(detected)) if confirmed && role == Some(Role::Scan) => {
-                self.stream.advance(h.log_time);
-                self.push_scan(h, detected);
-            }
-            Some(Decoding::Other(decoded))
-                if confirmed && role.is_some_and(|r| r != Role::Scan) =>
-            {
-                self.stream.advance(h.log_time);
-                self.apply_decoded(h, decoded);
-            }
-            _ => self.handle_message(h, data),
-        }
-    }
-
-    /// Decodes one message of a channel posefix reads.
-    fn handle_message(&mut self, h: &MessageHeader, data: &[u8]) {
+    /// Decodes one message of a channel posefix reads, unless a worker has (`early`, by the
+    /// summary's word for the channel): that decoding is used once the data section has declared
+    /// the channel and its schema as the summary does, so the codec is the one used here.
+    fn handle_message(&mut self, h: &MessageHeader, data: &[u8], early: Option<Box<Decoding>>) {
         self.stream.advance(h.log_time);
         let Some(&role) = self.roles.get(&h.channel_id) else {
             return;
@@ -1006,14 +987,20 @@ impl<'a> Run<'a> {
         let Some(Some(codec)) = self.catalog.channels.get(&h.channel_id).cloned() else {
             return;
         };
+        let early = early.filter(|_| self.confirmed_from_summary.contains(&h.channel_id));
         let config = self.config;
-        if role == Role::Scan {
-            let detected = detect_scan(&codec, data, &config.detect_params());
-            self.push_scan(h, detected);
-            return;
+        match (role, early.map(|e| *e)) {
+            (Role::Scan, Some(Decoding::Scan(detected))) => self.push_scan(h, detected),
+            (Role::Scan, _) => {
+                let detected = detect_scan(&codec, data, &config.detect_params());
+                self.push_scan(h, detected);
+            }
+            (_, Some(Decoding::Other(decoded))) => self.apply_decoded(h, decoded),
+            _ => {
+                let decoded = codec.decode(data, (&config.left_joint, &config.right_joint));
+                self.apply_decoded(h, decoded);
+            }
         }
-        let decoded = codec.decode(data, (&config.left_joint, &config.right_joint));
-        self.apply_decoded(h, decoded);
     }
 
     /// Feeds one decoded message of a channel posefix reads into the run, by the channel's role.
