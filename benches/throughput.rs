@@ -86,36 +86,23 @@ fn read_decode(input: &Path) {
     assert!(scans > 0 && beams > 0);
 }
 
-/// The topics of a log's scan and odometry channels, by channel id, from its summary section.
+/// The ids of a log's scan and odometry channels, from its summary section ([`peek_summary`](posefix::io::source::peek_summary)).
 fn scan_and_odom_channels(path: &Path) -> (Vec<u16>, Vec<u16>) {
-    use std::io::{Seek, SeekFrom};
-    let mut file = std::fs::File::open(path).unwrap();
-    // footer: opcode, length, summary start, summary offset start, CRC; then the magic
-    let footer_at = file.seek(SeekFrom::End(-(8 + 9 + 20))).unwrap();
-    let mut footer = [0u8; 29];
-    file.read_exact(&mut footer).unwrap();
-    let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap());
-    assert!(summary_start > 0, "the log has no summary section");
-    file.seek(SeekFrom::Start(summary_start)).unwrap();
-    let mut summary = vec![0u8; (footer_at - summary_start) as usize];
-    file.read_exact(&mut summary).unwrap();
-    let (mut schemas, mut scans, mut odom) = (BTreeMap::new(), Vec::new(), Vec::new());
-    let mut pos = 0;
-    while pos < summary.len() {
-        let len = u64::from_le_bytes(summary[pos + 1..pos + 9].try_into().unwrap()) as usize;
-        match mcap::parse_record(summary[pos], &summary[pos + 9..pos + 9 + len]).unwrap() {
-            Record::Schema { header, .. } => {
-                schemas.insert(header.id, header.name);
-            }
-            Record::Channel(c) => match schemas.get(&c.schema_id).map(String::as_str) {
-                Some("sensor_msgs/msg/LaserScan") => scans.push(c.id),
-                Some("nav_msgs/msg/Odometry") => odom.push(c.id),
-                _ => {}
-            },
-            _ => {}
-        }
-        pos += 9 + len;
-    }
+    let peek = posefix::io::source::peek_summary(path, "").expect("the log has a summary");
+    let name = |id: u16| {
+        peek.schemas
+            .iter()
+            .find(|s| s.id == id)
+            .map(|s| s.name.as_str())
+    };
+    let of = |ty: &str| -> Vec<u16> {
+        let ids = peek
+            .channels
+            .iter()
+            .filter(|c| name(c.schema_id) == Some(ty));
+        ids.map(|c| c.id).collect()
+    };
+    let (scans, odom) = (of("sensor_msgs/msg/LaserScan"), of("nav_msgs/msg/Odometry"));
     assert!(!scans.is_empty() && !odom.is_empty());
     (scans, odom)
 }
