@@ -86,7 +86,8 @@ fn read_decode(input: &Path) {
     assert!(scans > 0 && beams > 0);
 }
 
-/// The ids of a log's scan and odometry channels, from its summary section ([`peek_summary`](posefix::io::source::peek_summary)).
+/// The ids of a log's scan and odometry channels, from its summary section
+/// ([`peek_summary`](posefix::io::source::peek_summary)).
 fn scan_and_odom_channels(path: &Path) -> (Vec<u16>, Vec<u16>) {
     let peek = posefix::io::source::peek_summary(path, "").expect("the log has a summary");
     let name = |id: u16| {

@@ -335,3 +335,49 @@ fn eval_and_plot_read_every_family() {
         assert_eq!(e["truth_type"], "foxglove.PoseInFrame");
     }
 }
+
+/// A channel eval does not read may have a schema posefix cannot decode: eval goes on.
+#[test]
+fn eval_ignores_an_undecodable_schema_it_does_not_need() {
+    let dir = scratch("undecodable");
+    let (log, out, odd) = (
+        dir.join("in.mcap"),
+        dir.join("out.mcap"),
+        dir.join("odd.mcap"),
+    );
+    let sim = [
+        "simulate",
+        "-o",
+        s(&log),
+        "--scans",
+        "50",
+        "--family",
+        "foxglove-protobuf",
+    ];
+    assert_eq!(posefix(&sim).status.code(), Some(0));
+    let o = posefix(&["run", s(&log), "-o", s(&out), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // the output, and a second scan channel whose schema data is no FileDescriptorSet
+    let bytes = std::fs::read(&out).unwrap();
+    let file = std::io::BufWriter::new(std::fs::File::create(&odd).unwrap());
+    let mut w = mcap::WriteOptions::new().profile("").create(file).unwrap();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        w.write(&m.unwrap()).unwrap();
+    }
+    let schema = w
+        .add_schema("foxglove.LaserScan", "protobuf", b"not a descriptor")
+        .unwrap();
+    let channel = w
+        .add_channel(schema, "/scan_other", "protobuf", &Default::default())
+        .unwrap();
+    let header = mcap::records::MessageHeader {
+        channel_id: channel,
+        sequence: 1,
+        log_time: 1,
+        publish_time: 1,
+    };
+    w.write_to_known_channel(&header, b"").unwrap();
+    w.finish().unwrap();
+    let (a, b) = (eval_json(&[s(&out)]), eval_json(&[s(&odd)]));
+    assert_eq!(a["corrected"], b["corrected"]);
+}

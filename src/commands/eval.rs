@@ -252,10 +252,12 @@ impl Reader<'_> {
             self.alignment.insert(c.id, decoder);
             roles.push(Role::FoxAlignment);
         }
+        let read = [self.pose_topic, self.truth_topic, "/tf"].contains(&c.topic.as_str());
         let codec = match Codec::of_schema(schema, encoding, data) {
             Some(Ok(codec)) => Some(codec),
-            Some(Err(r)) => bail!("{name}: channel {}: {}", c.topic, r.reason),
-            None => None,
+            // a channel eval does not read may have a schema posefix cannot decode
+            Some(Err(r)) if read => bail!("{name}: channel {}: {}", c.topic, r.reason),
+            _ => None,
         };
         let pose_kind = codec.as_ref().is_some_and(|k| {
             matches!(k.kind, MessageKind::PoseInFrame | MessageKind::PosesInFrame)
