@@ -613,28 +613,28 @@ impl<'a> Run<'a> {
         config: &'a RunConfig,
         pool: &'a rayon::ThreadPool,
         output: &'a Path,
-        mut peek: Option<SummaryPeek>,
+        peek: Option<SummaryPeek>,
         input: &str,
     ) -> Self {
         let (mut catalog, mut summary_channels) = (Catalog::default(), HashMap::new());
-        if let Some(p) = peek.as_mut() {
-            let mut schemas: HashMap<u16, SchemaRecord> = HashMap::new();
-            for s in p.schemas.drain(..) {
+        if let Some(p) = &peek {
+            let mut schemas: HashMap<u16, &SchemaRecord> = HashMap::new();
+            for s in &p.schemas {
                 schemas.entry(s.id).or_insert(s);
             }
             let codecs = schemas
                 .iter()
                 .map(|(&id, s)| (id, Catalog::schema_codec(s)))
                 .collect();
-            for c in p.channels.drain(..) {
+            for c in &p.channels {
                 if summary_channels.contains_key(&c.id) {
                     continue; // the first record of an id counts, as in the data section
                 }
-                if let Some(codec) = catalog.channel_codec(&codecs, &c) {
+                if let Some(codec) = catalog.channel_codec(&codecs, c) {
                     catalog.from_summary.insert(c.id, codec);
                 }
-                let schema = schemas.get(&c.schema_id).cloned();
-                summary_channels.insert(c.id, (c, schema));
+                let schema = schemas.get(&c.schema_id).map(|s| (*s).clone());
+                summary_channels.insert(c.id, (c.clone(), schema));
             }
         }
         let stream = Stream::new(StreamParams {
@@ -743,7 +743,8 @@ impl<'a> Run<'a> {
                 self.profile = h.profile.clone();
                 let mut sink = Sink::create(self.output, &h.profile)?;
                 if let Some(p) = &self.peek {
-                    sink.reserve_ids(p.max_schema_id, p.max_channel_id);
+                    let (schema, channel) = p.max_ids();
+                    sink.reserve_ids(schema, channel);
                 }
                 self.sink = Some(sink);
                 return Ok(());

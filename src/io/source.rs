@@ -229,14 +229,23 @@ impl Source {
 /// What the summary section of a file says up front, read by seeking to its end.
 #[derive(Debug, Default)]
 pub struct SummaryPeek {
-    pub max_schema_id: u16,
-    pub max_channel_id: u16,
     /// The summary's schema records: what the data section should declare again, before use.
     pub schemas: Vec<SchemaRecord>,
     /// The summary's channel records, likewise.
     pub channels: Vec<mcap::records::Channel>,
     /// The bytes of the attachment of this name, if the summary indexes one.
     pub attachment: Option<Vec<u8>>,
+}
+
+impl SummaryPeek {
+    /// The largest schema and channel ids the summary declares (0 for none).
+    pub fn max_ids(&self) -> (u16, u16) {
+        let schema = self.schemas.iter().map(|s| s.id).max().unwrap_or(0);
+        (
+            schema,
+            self.channels.iter().map(|c| c.id).max().unwrap_or(0),
+        )
+    }
 }
 
 /// Reads the footer and summary of an MCAP file, if it has them (`None` otherwise: a pipe, a
@@ -271,7 +280,6 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
     for (opcode, body) in records_in(&summary) {
         match parse_record(opcode, body) {
             Ok(Record::Schema { header, data }) => {
-                peek.max_schema_id = peek.max_schema_id.max(header.id);
                 peek.schemas.push(SchemaRecord {
                     id: header.id,
                     name: header.name,
@@ -280,7 +288,6 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
                 });
             }
             Ok(Record::Channel(c)) => {
-                peek.max_channel_id = peek.max_channel_id.max(c.id);
                 peek.channels.push(c);
             }
             Ok(Record::AttachmentIndex(a)) if a.name == attachment && wanted.is_none() => {
