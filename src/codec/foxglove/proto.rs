@@ -165,7 +165,10 @@ impl ProtoDecoder {
         self.schema_name
     }
 
-    /// Decodes a message of this decoder's schema.
+    /// Decodes a message of this decoder's schema: LaserScan and PoseInFrame straight from the
+    /// wire when the schema is laid out as posefix's own ([`super::wire`]), anything else (and
+    /// the typed `decode_*` methods below, always) through a dynamic message, with the same
+    /// result.
     pub fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
         if self.wire {
             let read = match self.layout {
