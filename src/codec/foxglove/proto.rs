@@ -166,7 +166,7 @@ impl ProtoDecoder {
     }
 
     /// Decodes a message of this decoder's schema: LaserScan and PoseInFrame straight from the
-    /// wire when the schema is laid out as posefix's own ([`super::wire`]), anything else (and
+    /// wire when the schema is laid out as posefix's own (the `wire` module), anything else (and
     /// the typed `decode_*` methods below, always) through a dynamic message, with the same
     /// result.
     pub fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
