@@ -123,7 +123,7 @@ fn decode_detect(input: &Path) {
                 s.spawn(|| {
                     let (mut content, mut found) = (Vec::new(), 0usize);
                     let mut zstd = zstd::bulk::Decompressor::new().unwrap();
-                    let params = posefix::detect::DetectParams::default();
+                    let params = posefix::core::detect::DetectParams::default();
                     loop {
                         let Ok(body) = receive.lock().unwrap().recv() else {
                             return found;
@@ -142,7 +142,7 @@ fn decode_detect(input: &Path) {
                             if scan_channels.contains(&header.channel_id) {
                                 let scan = posefix::family::ros2::decode_scan(&data).unwrap();
                                 found +=
-                                    posefix::detect::detect(&scan.ranges, &scan.beams, &params)
+                                    posefix::core::detect::detect(&scan.ranges, &scan.beams, &params)
                                         .len();
                             } else if odom_channels.contains(&header.channel_id) {
                                 posefix::family::ros2::decode_odometry(&data).unwrap();

@@ -4,10 +4,10 @@
 //! Every key is in SI units (metres, radians, seconds). The keys are the long flag names with
 //! `_` for `-`.
 
-use crate::correct::AlignParams;
-use crate::detect::DetectParams;
+use crate::core::correct::AlignParams;
+use crate::core::detect::DetectParams;
 use crate::error::ParseError;
-use crate::odometry::DiffDrive;
+use crate::core::odometry::DiffDrive;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -87,7 +87,7 @@ pub struct RunConfig {
 
 impl Default for RunConfig {
     fn default() -> Self {
-        let robot = DiffDrive::LECTURE;
+        let robot = crate::lego::ROBOT;
         let detect = DetectParams::default();
         let align = AlignParams::default();
         RunConfig {
@@ -176,7 +176,7 @@ impl RunConfig {
             ("odom_frame", &self.odom_frame),
             ("base_frame", &self.base_frame),
         ] {
-            if crate::tf::normalize_frame(frame).is_empty() {
+            if crate::core::tf::normalize_frame(frame).is_empty() {
                 return Err(format!("{key} must name a frame, found {frame:?}"));
             }
         }
@@ -219,17 +219,17 @@ impl RunConfig {
 
     /// `map_frame` without a leading `/`.
     pub fn map_frame(&self) -> &str {
-        crate::tf::normalize_frame(&self.map_frame)
+        crate::core::tf::normalize_frame(&self.map_frame)
     }
 
     /// `odom_frame` without a leading `/`.
     pub fn odom_frame(&self) -> &str {
-        crate::tf::normalize_frame(&self.odom_frame)
+        crate::core::tf::normalize_frame(&self.odom_frame)
     }
 
     /// `base_frame` without a leading `/`.
     pub fn base_frame(&self) -> &str {
-        crate::tf::normalize_frame(&self.base_frame)
+        crate::core::tf::normalize_frame(&self.base_frame)
     }
 
     /// `max_odom_gap` in nanoseconds.

@@ -23,8 +23,8 @@
 //! first transform undone, or the pose itself when it was not corrected) times the inverse of
 //! its odometry pose; the odometry's map pose is that initial map→odom times the odometry pose.
 
-use crate::estimate::Similarity;
-use crate::geometry::{pose, wrap_angle, yaw, Point, Pose2};
+use crate::core::estimate::Similarity;
+use crate::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
 use crate::landmarks::LandmarkMap;
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -23,7 +23,7 @@ use crate::codec::ros2::{
     self, Header, JointState, LaserScan, Message, Point, PointStamped, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, Time,
 };
-use crate::geometry::quaternion_from_yaw;
+use crate::core::geometry::quaternion_from_yaw;
 use crate::io::sink::Sink;
 use crate::lego::{self, LegoLog};
 
@@ -598,8 +598,8 @@ mod tests {
             (1.850, 1.897, 0.0)
         );
         let q = pose.orientation;
-        let yaw = crate::geometry::yaw_from_quaternion(q.x, q.y, q.z, q.w);
-        assert!((crate::geometry::wrap_angle(yaw - lego::START_POSE.2)).abs() < 1e-12);
+        let yaw = crate::core::geometry::yaw_from_quaternion(q.x, q.y, q.z, q.w);
+        assert!((crate::core::geometry::wrap_angle(yaw - lego::START_POSE.2)).abs() < 1e-12);
         assert_eq!((q.x, q.y), (0.0, 0.0));
         assert!(p.pose.covariance.iter().all(|&c| c == 0.0));
         assert_eq!(msgs.iter().filter(|m| m.topic == "/initialpose").count(), 1);

@@ -49,6 +49,14 @@ pub const WHEEL_BASE: f64 = 0.150;
 /// mm). The pose the lecture tracks is the scanner's.
 pub const SCANNER_OFFSET: f64 = 0.030;
 
+/// The lecture's LEGO robot: 0.349 mm of travel per encoder degree, 150 mm wheel base, scanner
+/// 30 mm ahead of the axle.
+pub const ROBOT: crate::core::odometry::DiffDrive = crate::core::odometry::DiffDrive {
+    wheel_radius: WHEEL_RADIUS,
+    wheel_base: WHEEL_BASE,
+    scanner_offset: SCANNER_OFFSET,
+};
+
 /// The scanner's start pose `(x, y, heading)` in the map frame, m, m, rad (lecture:
 /// `(1850.0, 1897.0, 213.0 / 180.0 * pi)` with lengths in mm; 213° = 3.717551306747922 rad).
 pub const START_POSE: (f64, f64, f64) = (1.850, 1.897, 3.717551306747922);

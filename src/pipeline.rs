@@ -19,12 +19,12 @@
 //! not grow with the log.
 
 use crate::config::{Mode, RunConfig};
-use crate::correct::{correct_scan, Corrected, ScanInput, Tracker};
-use crate::detect::{detect, Cylinder, DetectParams};
+use crate::core::correct::{correct_scan, Corrected, ScanInput, Tracker};
+use crate::core::detect::{detect, Cylinder, DetectParams};
 use crate::family::foxglove as fox;
 use crate::family::ros2 as fam;
 use crate::family::{Codec, Decoded, Family, MessageKind, Rejected};
-use crate::geometry::{Point, Pose2};
+use crate::core::geometry::{Point, Pose2};
 use crate::io::chunk;
 use crate::io::mcap_writer::{
     BuiltChunk, ChunkBuilder, ChunkMessageIndex, Compression, SchemaRecord,
@@ -32,11 +32,11 @@ use crate::io::mcap_writer::{
 use crate::io::sink::Sink;
 use crate::io::source::{Source, SummaryPeek};
 use crate::landmarks::LandmarkMap;
-use crate::model::{Observation, ScanOutcome, ScanResult};
-use crate::odometry::OdomMiss;
-use crate::stream::{OdomSource, Ready, Stream, StreamParams};
+use crate::core::model::{Observation, ScanOutcome, ScanResult};
+use crate::core::odometry::OdomMiss;
+use crate::core::stream::{OdomSource, Ready, Stream, StreamParams};
 use crate::summary::{seconds, Counter, Summary, TrackedPosition, TruthErrors};
-use crate::tf::{normalize_frame, TfTree};
+use crate::core::tf::{normalize_frame, TfTree};
 use anyhow::{bail, Context, Result};
 use mcap::records::{op, Channel, ChunkHeader, MessageHeader, Record};
 use rayon::prelude::*;
@@ -1038,7 +1038,7 @@ impl<'a> Run<'a> {
                     .pose_channel
                     .get_or_insert_with(|| (id, self.topics.get(&id).cloned().unwrap_or_default()));
                 if *used == id {
-                    self.stream.push_odometry(crate::odometry::OdomSample {
+                    self.stream.push_odometry(crate::core::odometry::OdomSample {
                         stamp: p.stamp,
                         odom_from_child: p.pose,
                     });
@@ -1060,7 +1060,7 @@ impl<'a> Run<'a> {
                             if self.tf_odom_topic.is_none() {
                                 self.tf_odom_topic = self.topics.get(&h.channel_id).cloned();
                             }
-                            self.stream.push_tf_odometry(crate::odometry::OdomSample {
+                            self.stream.push_tf_odometry(crate::core::odometry::OdomSample {
                                 stamp: t.stamp,
                                 odom_from_child: t.parent_from_child,
                             });
@@ -1086,12 +1086,12 @@ impl<'a> Run<'a> {
                         ));
                     }
                 } else if role == Role::Truth {
-                    self.stream.push_truth(crate::model::TruthSample {
+                    self.stream.push_truth(crate::core::model::TruthSample {
                         stamp: p.stamp,
                         position: p.pose.translation.vector.into(),
                     });
                 } else {
-                    let p = crate::model::StampedPose {
+                    let p = crate::core::model::StampedPose {
                         stamp: p.stamp,
                         pose: p.pose,
                     };
@@ -1102,7 +1102,7 @@ impl<'a> Run<'a> {
         }
     }
 
-    fn initial_pose(&mut self, p: crate::model::StampedPose, log_time: u64) {
+    fn initial_pose(&mut self, p: crate::core::model::StampedPose, log_time: u64) {
         if self.tracker.is_some() && self.stream.initial_pose().is_none() {
             self.summary.warn(format!(
                 "initial pose at log time {} came after the first scans were aligned: not used",
@@ -1142,7 +1142,7 @@ impl<'a> Run<'a> {
     fn start_tracker(&mut self) {
         let initial = self.stream.initial_pose();
         let (map_from_child, odom_from_child) = match (self.config.initial_pose, initial) {
-            (Some([x, y, yaw]), _) => (crate::geometry::pose(x, y, yaw), self.stream.first_odom()),
+            (Some([x, y, yaw]), _) => (crate::core::geometry::pose(x, y, yaw), self.stream.first_odom()),
             (None, Some(p)) => (p.pose, self.stream.odom_at_initial_pose()),
             (None, None) => (Pose2::identity(), None),
         };
@@ -1190,7 +1190,7 @@ impl<'a> Run<'a> {
         let start = self.initial_map_from_odom;
         let mounts: Vec<Pose2> = ready.iter().map(|r| self.mount(&r.observation)).collect();
         let ready: Vec<(Ready, Pose2)> = ready.into_iter().zip(mounts).collect();
-        let cylinders = |r: &Ready| -> crate::correct::Points {
+        let cylinders = |r: &Ready| -> crate::core::correct::Points {
             r.observation
                 .cylinders
                 .iter()

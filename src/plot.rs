@@ -658,7 +658,7 @@ pub fn png_from_svg(svg: &str) -> Result<Vec<u8>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{pose, Point};
+    use crate::core::geometry::{pose, Point};
 
     #[test]
     fn nice_steps_and_ticks() {

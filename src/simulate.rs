@@ -16,7 +16,7 @@
 //! two cylinders at least 0.6 m apart. Positions and diameters are rounded to the millimetre and
 //! the rounded values are both the simulated world and the published map.
 //!
-//! **Default diameter.** The detector (`crate::detect`) averages the readings strictly inside a
+//! **Default diameter.** The detector (`crate::core::detect`) averages the readings strictly inside a
 //! cylinder's two edges and puts the centre `cylinder_offset` (default 0.09 m) behind that mean
 //! depth. Seen from 1–4 m, the mean of those readings lies about `0.92 r` in front of the centre
 //! of a cylinder of radius `r`, so the default diameters 0.18–0.21 m (r ≈ 0.098 m) make 0.09 m
@@ -84,7 +84,7 @@ use crate::codec::ros2::{
     PoseWithCovarianceStamped, Quaternion, Time, Twist, TwistWithCovariance, Vector3,
 };
 use crate::family::Family;
-use crate::geometry::quaternion_from_yaw;
+use crate::core::geometry::quaternion_from_yaw;
 use crate::io::sink::{Sink, Written};
 use crate::landmarks::{self, Landmark, LandmarkMap};
 
@@ -166,7 +166,7 @@ impl Default for OdomDrift {
 /// What a dropped laser reading is written as.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Dropout {
-    /// +inf, REP-117's "no return" (the default). Note that `crate::detect` takes +inf as "far"
+    /// +inf, REP-117's "no return" (the default). Note that `crate::core::detect` takes +inf as "far"
     /// for its edges, so an isolated dropout in front of a wall makes a falling edge; at the
     /// default 1 % this yields about 1.3 spurious detections per scan (vs 0.02 without dropouts).
     #[default]
@@ -1321,8 +1321,8 @@ fn initial_pose(s: State, stamp: u64) -> PoseWithCovarianceStamped {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::{detect, BeamGeometry, DetectParams};
-    use crate::geometry::yaw_from_quaternion;
+    use crate::core::detect::{detect, BeamGeometry, DetectParams};
+    use crate::core::geometry::yaw_from_quaternion;
 
     fn small(scans: usize) -> SimulateOptions {
         SimulateOptions {

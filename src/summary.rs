@@ -2,10 +2,10 @@
 //! the position error against the ground truth when the log has one. Printed on stderr at the
 //! end, and written as JSON with `--summary`.
 
-use crate::correct::Corrected;
-use crate::geometry::Point;
-use crate::model::TruthSample;
-use crate::odometry::{bracket, Bracket};
+use crate::core::correct::Corrected;
+use crate::core::geometry::Point;
+use crate::core::model::TruthSample;
+use crate::core::odometry::{bracket, Bracket};
 use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt::Write as _;
@@ -328,7 +328,7 @@ pub fn seconds(ns: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::odometry::{OdomSample, OdomTrack};
+    use crate::core::odometry::{OdomSample, OdomTrack};
 
     /// The comparison as it was made at the end of a run, over every position and truth sample.
     fn at_the_end(
@@ -341,7 +341,7 @@ mod tests {
                 .iter()
                 .map(|t| OdomSample {
                     stamp: t.stamp,
-                    odom_from_child: crate::geometry::pose(t.position.x, t.position.y, 0.0),
+                    odom_from_child: crate::core::geometry::pose(t.position.x, t.position.y, 0.0),
                 })
                 .collect(),
         );

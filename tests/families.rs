@@ -16,7 +16,7 @@ use posefix::codec::ros2::{
     self, Header, LaserScan, Message, Odometry, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform, TransformStamped, Vector3,
 };
-use posefix::geometry::{pose, yaw, yaw_from_quaternion, Point, Pose2};
+use posefix::core::geometry::{pose, yaw, yaw_from_quaternion, Point, Pose2};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -419,7 +419,7 @@ fn hdr(stamp: u64, frame: &str) -> Header {
 }
 
 fn ros_pose(p: &Pose2) -> Pose {
-    let [x, y, z, w] = posefix::geometry::quaternion_from_yaw(yaw(p));
+    let [x, y, z, w] = posefix::core::geometry::quaternion_from_yaw(yaw(p));
     Pose {
         position: ros2::Point {
             x: p.translation.x,
@@ -558,13 +558,13 @@ fn write_mount_log(path: &Path, scans: usize, odom: Odom, mount: bool) {
 /// The largest error of the detector's centre estimates over the log, with the true laser
 /// poses: the bound of what any pose fit from these detections can reach.
 fn detection_error(scans: usize, offset: f64) -> f64 {
-    let params = posefix::detect::DetectParams {
+    let params = posefix::core::detect::DetectParams {
         depth_jump: 0.1,
         cylinder_offset: offset,
         min_range: 0.05,
     };
     let inc = (2.0 * std::f64::consts::PI / BEAMS as f64) as f32;
-    let beams = posefix::detect::BeamGeometry {
+    let beams = posefix::core::detect::BeamGeometry {
         angle_min: f64::from(beam(0) as f32),
         angle_increment: f64::from(inc),
         range_min: 0.05,
@@ -573,7 +573,7 @@ fn detection_error(scans: usize, offset: f64) -> f64 {
     let mut worst = 0.0f64;
     for i in 0..scans {
         let map_from_laser = truth(i) * base_from_mount() * mount_from_laser();
-        for c in posefix::detect::detect(&ray_cast(&map_from_laser), &beams, &params) {
+        for c in posefix::core::detect::detect(&ray_cast(&map_from_laser), &beams, &params) {
             let p = map_from_laser * c.cyl_laser;
             let nearest = FIELD
                 .iter()

@@ -4,7 +4,7 @@
 //! differ.
 
 use posefix::codec::ros2::{Alignment, Message, PoseWithCovarianceStamped, TfMessage};
-use posefix::geometry::yaw_from_quaternion;
+use posefix::core::geometry::yaw_from_quaternion;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -15,7 +15,7 @@ use posefix::codec::ros2::{
     Alignment, Header, JointState, Message, Odometry, Point, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, TwistWithCovariance,
 };
-use posefix::geometry::{quaternion_from_yaw, yaw_from_quaternion};
+use posefix::core::geometry::{quaternion_from_yaw, yaw_from_quaternion};
 use serde_json::Value;
 
 /// Exit codes of `posefix run` that mean "finished" (0 ok, 3 with warnings).

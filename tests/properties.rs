@@ -1,10 +1,10 @@
 //! Property tests of the pure stages: the closed-form estimator, the track-mode correction and
 //! the pairing, on random inputs (proptest; a failing case is shrunk and printed).
 
-use posefix::correct::{AlignParams, ScanInput, Tracker};
-use posefix::estimate::{estimate, NoTransform, Similarity};
-use posefix::geometry::{pose, wrap_angle, yaw, Point, Pose2};
-use posefix::pair::pair;
+use posefix::core::correct::{AlignParams, ScanInput, Tracker};
+use posefix::core::estimate::{estimate, NoTransform, Similarity};
+use posefix::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
+use posefix::core::pair::pair;
 use proptest::prelude::*;
 use std::f64::consts::PI;
 

@@ -96,10 +96,10 @@ fn decode(selector: u8, payload: &[u8]) {
                 assert!(b.angle_increment != 0.0);
                 assert!(b.range_min >= 0.0 && b.range_max >= b.range_min);
                 // the detector accepts whatever decode_scan accepts
-                let _ = posefix::detect::detect(
+                let _ = posefix::core::detect::detect(
                     &scan.ranges,
                     &scan.beams,
-                    &posefix::detect::DetectParams::default(),
+                    &posefix::core::detect::DetectParams::default(),
                 );
             }
         }

@@ -8,10 +8,10 @@ use crate::codec::ros2::{
     self as msg, Alignment, Header, Message, Odometry, PointStamped, Pose, PoseStamped,
     PoseWithCovarianceStamped, TfMessage,
 };
-use crate::estimate::Similarity;
+use crate::core::estimate::Similarity;
 use crate::eval::{AlignmentRecord, EvalParams, RunLog, TimedPose, TruthPose};
 use crate::family::{Codec, Decoded, Family, MessageKind};
-use crate::geometry::{pose, yaw_from_quaternion, Point, Pose2};
+use crate::core::geometry::{pose, yaw_from_quaternion, Point, Pose2};
 use crate::io::source::Source;
 use anyhow::{bail, Context, Result};
 use mcap::records::Record;

@@ -1,5 +1,5 @@
 //! The Foxglove family: foxglove.LaserScan, PoseInFrame, PosesInFrame, FrameTransform(s) in
-//! JSON or protobuf, decoded into [`crate::model`] values, and posefix's results encoded as
+//! JSON or protobuf, decoded into [`crate::core::model`] values, and posefix's results encoded as
 //! foxglove.PoseInFrame (`/posefix/pose`), foxglove.FrameTransform map→odom (`/tf`) and
 //! posefix.Alignment (`/posefix/alignment`), in the encoding of the input.
 //!
@@ -8,12 +8,12 @@
 
 use super::{Decoded, Family, MessageKind, OutputChannel};
 use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
-use crate::correct::Corrected;
-use crate::detect::BeamGeometry;
-use crate::estimate::NoTransform;
-use crate::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
-use crate::model::{PoseInFrame, Scan, StampedTransform};
-use crate::tf::normalize_frame;
+use crate::core::correct::Corrected;
+use crate::core::detect::BeamGeometry;
+use crate::core::estimate::NoTransform;
+use crate::core::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
+use crate::core::model::{PoseInFrame, Scan, StampedTransform};
+use crate::core::tf::normalize_frame;
 
 /// The kind of a Foxglove schema name (exact spelling); `None` for others, posefix.Alignment
 /// included (posefix writes it, never reads it).
@@ -240,7 +240,7 @@ pub fn encode_alignment(family: Family, stamp: u64, frame_id: &str, c: &Correcte
         Err(NoTransform::TooFewPairs) => (fx::Alignment::STATUS_TOO_FEW_PAIRS, None),
         Err(NoTransform::Degenerate) => (fx::Alignment::STATUS_DEGENERATE, None),
     };
-    let v = |f: fn(&crate::estimate::Similarity) -> f64| t.as_ref().map_or(0.0, |t| finite(f(t)));
+    let v = |f: fn(&crate::core::estimate::Similarity) -> f64| t.as_ref().map_or(0.0, |t| finite(f(t)));
     let m = fx::Alignment {
         timestamp: fx::Timestamp::from_nanos(stamp),
         frame_id: frame_id.into(),
@@ -326,19 +326,19 @@ mod tests {
     #[test]
     fn json_outputs_are_finite() {
         let c = Corrected {
-            alignment: crate::correct::Alignment {
+            alignment: crate::core::correct::Alignment {
                 detections: 1,
                 pairs: 0,
                 transform: Err(NoTransform::TooFewPairs),
                 residual_rms: f64::NAN,
                 spread_sq: 0.0,
-                landmark_centroid: crate::geometry::Point::origin(),
+                landmark_centroid: crate::core::geometry::Point::origin(),
                 paired: vec![false],
             },
             predicted: Pose2::identity(),
             map_from_child: Pose2::identity(),
             map_from_odom: Pose2::identity(),
-            detections_map: vec![crate::geometry::Point::origin()],
+            detections_map: vec![crate::core::geometry::Point::origin()],
         };
         let text = String::from_utf8(encode_alignment(Family::FoxgloveJson, 0, "map", &c)).unwrap();
         assert!(!text.contains("NaN"), "{text}");

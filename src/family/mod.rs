@@ -1,4 +1,4 @@
-//! Message families: how the values of [`crate::model`] are found in, decoded from and encoded
+//! Message families: how the values of [`crate::core::model`] are found in, decoded from and encoded
 //! into the channels of one family of robot logs.
 //!
 //! ```text
@@ -21,8 +21,8 @@ pub struct OutputChannel {
 
 use crate::codec::foxglove as fx;
 use crate::codec::foxglove::proto::ProtoDecoder;
-use crate::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
-use crate::odometry::{OdomSample, WheelSample};
+use crate::core::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
+use crate::core::odometry::{OdomSample, WheelSample};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 

@@ -1,4 +1,4 @@
-//! The ROS 2 family: which schemas mean what, decoding them into [`crate::model`] values and
+//! The ROS 2 family: which schemas mean what, decoding them into [`crate::core::model`] values and
 //! encoding posefix's results as ROS 2 messages (REP-105 frames, `cdr`).
 
 use super::{MessageKind, OutputChannel};
@@ -6,13 +6,13 @@ use crate::codec::ros2::{
     self as msg, Alignment, Header, JointState, Message, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform, TransformStamped, Vector3,
 };
-use crate::correct::Corrected;
-use crate::detect::BeamGeometry;
-use crate::estimate::NoTransform;
-use crate::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
-use crate::model::{Scan, StampedPose, StampedTransform, TruthSample};
-use crate::odometry::{OdomSample, WheelSample};
-use crate::tf::normalize_frame;
+use crate::core::correct::Corrected;
+use crate::core::detect::BeamGeometry;
+use crate::core::estimate::NoTransform;
+use crate::core::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
+use crate::core::model::{Scan, StampedPose, StampedTransform, TruthSample};
+use crate::core::odometry::{OdomSample, WheelSample};
+use crate::core::tf::normalize_frame;
 
 /// The kind of a channel, by its schema name (`pkg/msg/Type` or `pkg/Type`) and encodings.
 pub fn kind_of(
@@ -374,7 +374,7 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment
         Err(NoTransform::TooFewPairs) => (Alignment::STATUS_TOO_FEW_PAIRS, None),
         Err(NoTransform::Degenerate) => (Alignment::STATUS_DEGENERATE, None),
     };
-    let t0 = t.unwrap_or(crate::estimate::Similarity {
+    let t0 = t.unwrap_or(crate::core::estimate::Similarity {
         scale: 0.0,
         cos: 0.0,
         sin: 0.0,

@@ -6,7 +6,7 @@
 //! chain of frames (base → mount → laser) is found as well as a direct one. Frame names are
 //! compared without a leading `/` (`/base_link` is `base_link`). Pure: no time, no I/O.
 
-use crate::geometry::Pose2;
+use crate::core::geometry::Pose2;
 use std::collections::HashMap;
 
 /// A frame id without its leading `/` (tf2 ignores it, old bags write it).
@@ -120,7 +120,7 @@ impl TfTree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{pose, yaw, Point};
+    use crate::core::geometry::{pose, yaw, Point};
 
     fn close(a: &Pose2, b: &Pose2) -> bool {
         (a.translation.vector - b.translation.vector).norm() < 1e-12

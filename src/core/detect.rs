@@ -5,7 +5,7 @@
 //! beam index and depth. The cylinder's centre lies `cylinder_offset` behind its front surface
 //! along the mean beam.
 
-use crate::geometry::Point;
+use crate::core::geometry::Point;
 
 /// Tunable parameters of the detector (metres).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,7 +1,7 @@
 //! Pairing detections with the landmark map: each detection goes with its closest landmark when
 //! that is nearer than a maximum distance.
 
-use crate::geometry::Point;
+use crate::core::geometry::Point;
 
 /// A detection paired with a landmark, by index into the two lists.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

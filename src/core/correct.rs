@@ -2,9 +2,9 @@
 //! them with the map, estimate the transform, correct the pose, and carry the correction as
 //! `map_from_odom` (REP-105) into the next scan in track mode.
 
-use crate::estimate::{estimate, NoTransform, Similarity};
-use crate::geometry::{Point, Pose2};
-use crate::pair::pair;
+use crate::core::estimate::{estimate, NoTransform, Similarity};
+use crate::core::geometry::{Point, Pose2};
+use crate::core::pair::pair;
 
 /// Parameters of pairing and estimation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -207,7 +207,7 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{pose, yaw};
+    use crate::core::geometry::{pose, yaw};
 
     fn landmarks() -> Vec<Point> {
         vec![

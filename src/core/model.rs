@@ -2,9 +2,9 @@
 //! reads from a log and what it writes back. Times are nanoseconds since the Unix epoch; lengths
 //! metres; angles radians (REP-103).
 
-use crate::correct::Corrected;
-use crate::detect::{BeamGeometry, Cylinder};
-use crate::geometry::{Point, Pose2};
+use crate::core::correct::Corrected;
+use crate::core::detect::{BeamGeometry, Cylinder};
+use crate::core::geometry::{Point, Pose2};
 
 /// A decoded laser scan.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,7 +79,7 @@ pub enum ScanOutcome {
         odometry: Pose2,
     },
     /// No odometry around the scan's stamp: skipped, nothing written.
-    NoOdometry(crate::odometry::OdomMiss),
+    NoOdometry(crate::core::odometry::OdomMiss),
 }
 
 /// One scan's result, in the order the output is written.

@@ -1,7 +1,7 @@
 //! Odometry: the lecture's differential-drive motion model from wheel encoders, and the
 //! odometry track that gives the odom-frame pose at any scan stamp by interpolation.
 
-use crate::geometry::{pose, wrap_angle, Pose2};
+use crate::core::geometry::{pose, wrap_angle, Pose2};
 
 /// A differential-drive robot, SI units. The tracked pose is the scanner's, `scanner_offset`
 /// ahead of the axle centre, as in the lecture.
@@ -16,14 +16,6 @@ pub struct DiffDrive {
 }
 
 impl DiffDrive {
-    /// The lecture's LEGO robot: 0.349 mm of travel per encoder degree, 150 mm wheel base,
-    /// scanner 30 mm ahead of the axle.
-    pub const LECTURE: DiffDrive = DiffDrive {
-        wheel_radius: crate::lego::WHEEL_RADIUS,
-        wheel_base: crate::lego::WHEEL_BASE,
-        scanner_offset: crate::lego::SCANNER_OFFSET,
-    };
-
     /// The motion of the tracked frame, in its own frame, for wheel rotations `left` and
     /// `right` (radians): back to the axle, along the arc, forward to the scanner.
     pub fn increment(&self, left: f64, right: f64) -> Pose2 {
@@ -196,7 +188,7 @@ impl OdomTrack {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::yaw;
+    use crate::core::geometry::yaw;
 
     fn robot() -> DiffDrive {
         DiffDrive {

@@ -7,9 +7,9 @@
 //! odometry reaches past its stamp, or when the log has moved more than `window + max_gap`
 //! past it (then nothing can close the gap: it is skipped), or at the end of the input.
 
-use crate::geometry::Pose2;
-use crate::model::{Observation, StampedPose, TruthSample};
-use crate::odometry::{pose_at, DiffDrive, OdomMiss, OdomSample, OdomTrack, WheelSample};
+use crate::core::geometry::Pose2;
+use crate::core::model::{Observation, StampedPose, TruthSample};
+use crate::core::odometry::{pose_at, DiffDrive, OdomMiss, OdomSample, OdomTrack, WheelSample};
 use std::collections::{BTreeMap, VecDeque};
 
 /// Samples waiting for the window to pass, then final, in stamp order.
@@ -322,15 +322,21 @@ impl Stream {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::pose;
+    use crate::core::geometry::pose;
 
     const MS: u64 = 1_000_000;
+    /// A differential drive with the lecture's dimensions.
+    const ROBOT: DiffDrive = DiffDrive {
+        wheel_radius: 0.02,
+        wheel_base: 0.15,
+        scanner_offset: 0.03,
+    };
 
     fn stream() -> Stream {
         Stream::new(StreamParams {
             window: 100 * MS,
             max_gap: 500 * MS,
-            robot: DiffDrive::LECTURE,
+            robot: ROBOT,
         })
     }
 
@@ -483,6 +489,6 @@ mod tests {
         s.push_scan(obs(0, 100 * MS));
         let r = s.release(true);
         let x = r[0].odom_from_child.unwrap().translation.x;
-        assert!((x - 10.0 * DiffDrive::LECTURE.wheel_radius).abs() < 1e-12);
+        assert!((x - 10.0 * ROBOT.wheel_radius).abs() < 1e-12);
     }
 }

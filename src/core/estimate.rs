@@ -4,7 +4,7 @@
 //! lengths, the rotation from the normalised cos/sin sums, and the translation from the
 //! centroids. With the scale fixed to 1 it is the least-squares rigid motion.
 
-use crate::geometry::{Point, Pose2};
+use crate::core::geometry::{Point, Pose2};
 use nalgebra::Vector2;
 
 /// `p ↦ scale · R(cos, sin) · p + (tx, ty)`: maps detections (as placed by the predicted pose)
@@ -56,7 +56,7 @@ impl Similarity {
     pub fn correct(&self, map_from_sensor: &Pose2) -> Pose2 {
         let p = self.apply(&Point::from(map_from_sensor.translation.vector));
         let heading = map_from_sensor.rotation.angle() + self.angle();
-        crate::geometry::pose(p.x, p.y, heading)
+        crate::core::geometry::pose(p.x, p.y, heading)
     }
 
     /// Root mean square of `|T(left_i) - right_i|`.
@@ -191,7 +191,7 @@ mod tests {
             tx: 1.0,
             ty: 0.0,
         };
-        let corrected = t.correct(&crate::geometry::pose(1.0, 0.0, 0.25));
+        let corrected = t.correct(&crate::core::geometry::pose(1.0, 0.0, 0.25));
         assert!((corrected.translation.x - 1.0).abs() < 1e-12);
         assert!((corrected.translation.y - 1.0).abs() < 1e-12);
         assert!((corrected.rotation.angle() - (0.25 + std::f64::consts::FRAC_PI_2)).abs() < 1e-12);

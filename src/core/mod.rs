@@ -1,0 +1,21 @@
+//! The pure core: every stage takes values and returns values, touches no bytes, files or
+//! threads, and depends on nothing outside this module.
+//!
+//! ```text
+//! geometry  model            poses, points; the values that flow between the stages
+//! detect                     scan → cylinders (derivative edges, averaged rays)
+//! odometry  tf  stream       odometry samples and interpolation, the frame tree, lining scans
+//!                            up with odometry in a bounded out-of-order window
+//! pair  estimate  correct    detections ↔ landmarks, the closed-form transform, the corrected
+//!                            pose and the track-mode fold (Tracker)
+//! ```
+
+pub mod correct;
+pub mod detect;
+pub mod estimate;
+pub mod geometry;
+pub mod model;
+pub mod odometry;
+pub mod pair;
+pub mod stream;
+pub mod tf;
