@@ -35,9 +35,10 @@ enum Target {
 /// to the file in one write, not through the buffer.
 const OUT_BUFFER: usize = 64 << 10;
 
-/// The output log.
-pub struct Sink {
-    writer: Option<McapWriter<Box<dyn Write + Send>>>,
+/// The output log, written into `W`: a file or stdout ([`Sink::create`]), or any writer such
+/// as a `Vec<u8>` ([`Sink::new`]).
+pub struct Sink<W: Write = Box<dyn Write + Send>> {
+    writer: Option<McapWriter<W>>,
     target: Target,
     /// Ids posefix's own schemas and channels start after (the input's largest, when known
     /// before any of ours is added).
@@ -94,7 +95,6 @@ impl Sink {
                 },
             )
         };
-        let library = concat!("posefix ", env!("CARGO_PKG_VERSION"));
         // from here on, dropping the sink removes the temporary file
         let mut sink = Sink {
             writer: None,
@@ -102,11 +102,32 @@ impl Sink {
             reserved_schema_id: 0,
             reserved_channel_id: 0,
         };
-        sink.writer = Some(McapWriter::new(out, profile, library)?);
+        sink.writer = Some(McapWriter::new(out, profile, LIBRARY)?);
         Ok(sink)
     }
 
-    fn w(&mut self) -> &mut McapWriter<Box<dyn Write + Send>> {
+    /// Writes the summary and footer, then renames the file into place.
+    pub fn finish(self) -> Result<Written> {
+        Ok(self.finish_into()?.0)
+    }
+}
+
+/// The `library` field of the header record.
+const LIBRARY: &str = concat!("posefix ", env!("CARGO_PKG_VERSION"));
+
+impl<W: Write> Sink<W> {
+    /// Starts an output into `out` with the given MCAP profile: every byte goes to `out` as it
+    /// is written, and [`Sink::finish_into`] gives it back.
+    pub fn new(out: W, profile: &str) -> Result<Sink<W>> {
+        Ok(Sink {
+            writer: Some(McapWriter::new(out, profile, LIBRARY)?),
+            target: Target::Stream,
+            reserved_schema_id: 0,
+            reserved_channel_id: 0,
+        })
+    }
+
+    fn w(&mut self) -> &mut McapWriter<W> {
         self.writer.as_mut().expect("sink used after finish")
     }
 
@@ -218,26 +239,26 @@ impl Sink {
             .attach(a.log_time, a.create_time, &a.name, &a.media_type, &a.data)
     }
 
-    /// Writes the summary and footer, then renames the file into place.
-    pub fn finish(mut self) -> Result<Written> {
+    /// Writes the summary and footer, renames a file into place, and gives the writer back.
+    pub fn finish_into(mut self) -> Result<(Written, W)> {
         let writer = self.writer.take().expect("finish called twice");
         let (mut out, stats) = writer.finish().context("cannot finish the output MCAP")?;
         out.flush().context("cannot flush the output")?;
-        drop(out);
         if let Target::File { tmp, dest } = &self.target {
             std::fs::rename(tmp, dest)
                 .with_context(|| format!("cannot move {} to {}", tmp.display(), dest.display()))?;
         }
-        Ok(Written {
+        let written = Written {
             messages: stats.message_count,
             chunks: stats.chunk_count,
             attachments: stats.attachment_count,
             metadata: stats.metadata_count,
-        })
+        };
+        Ok((written, out))
     }
 }
 
-impl Drop for Sink {
+impl<W: Write> Drop for Sink<W> {
     /// An unfinished output leaves nothing behind.
     fn drop(&mut self) {
         if self.writer.take().is_some() {

@@ -1,0 +1,213 @@
+//! Message intake: every decoded message of a channel posefix reads goes, by the channel's
+//! role, into the stream (scans, odometry, truth, the initial pose) or the static frame tree
+//! (the laser mount). Bad messages are counted and named, never fatal.
+
+use super::catalog::Role;
+use super::worker::Detected;
+use crate::config::RunConfig;
+use crate::core::geometry::Pose2;
+use crate::core::model::{Observation, StampedPose, TruthSample};
+use crate::core::odometry::OdomSample;
+use crate::core::stream::{OdomSource, Stream};
+use crate::core::tf::TfTree;
+use crate::family::Decoded;
+use crate::summary::{seconds, Counter, Summary};
+use mcap::records::MessageHeader;
+use std::collections::HashSet;
+
+/// The intake's state: the stream the scans line up in, and the static frame tree.
+pub(super) struct Ingest {
+    pub stream: Stream,
+    /// The static frame tree (laser mount).
+    tree: TfTree,
+    mount_warned: bool,
+    /// The Foxglove pose channel used as odometry (the first with a pose in the odom frame).
+    pub pose_channel: Option<(u16, String)>,
+    /// The first topic with an odom→base transform.
+    pub tf_odom_topic: Option<String>,
+    /// The Foxglove truth and initial-pose channels warned of a pose outside the map frame.
+    off_map_warned: HashSet<u16>,
+}
+
+impl Ingest {
+    pub(super) fn new(stream: Stream) -> Ingest {
+        Ingest {
+            stream,
+            tree: TfTree::new(),
+            mount_warned: false,
+            pose_channel: None,
+            tf_odom_topic: None,
+            off_map_warned: HashSet::new(),
+        }
+    }
+
+    /// A scan, counted whether or not it decoded.
+    pub(super) fn push_scan(
+        &mut self,
+        h: &MessageHeader,
+        detected: Result<Detected, String>,
+        summary: &mut Summary,
+    ) {
+        let ordinal = summary.scans;
+        summary.scans += 1;
+        match detected {
+            Ok(d) => self.stream.push_scan(Observation {
+                ordinal,
+                log_time: h.log_time,
+                publish_time: h.publish_time,
+                stamp: d.stamp,
+                frame_id: d.frame_id,
+                frame_from_laser: d.frame_from_laser,
+                cylinders: d.cylinders,
+            }),
+            Err(e) => summary.skip_record(
+                Counter::BadScan,
+                format!("scan {ordinal} at log time {}: {e}", seconds(h.log_time)),
+            ),
+        }
+    }
+
+    /// Feeds one decoded message of a channel posefix reads into the run, by the channel's role.
+    /// `topic` is the channel's; `tracking` whether scans have been aligned already.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn push_decoded(
+        &mut self,
+        role: Role,
+        h: &MessageHeader,
+        topic: &str,
+        decoded: Result<Decoded, String>,
+        tracking: bool,
+        config: &RunConfig,
+        summary: &mut Summary,
+    ) {
+        let at = || seconds(h.log_time);
+        let decoded = match decoded {
+            Ok(d) => d,
+            Err(e) => {
+                let (counter, what) = match role {
+                    Role::Odometry | Role::PoseOdometry => (Counter::BadOdometry, "odometry"),
+                    Role::Wheels => (Counter::BadOdometry, "joint state"),
+                    Role::Transforms { .. } => (Counter::BadOther, "transforms"),
+                    Role::InitialPose => (Counter::BadOther, "initial pose"),
+                    _ => (Counter::BadOther, "ground truth"),
+                };
+                summary.skip_record(counter, format!("{what} at log time {}: {e}", at()));
+                return;
+            }
+        };
+        match (role, decoded) {
+            (Role::Odometry, Decoded::Odometry(o)) => self.stream.push_odometry(o),
+            (Role::PoseOdometry, Decoded::Pose(p)) => {
+                if p.frame_id != config.odom_frame() {
+                    return; // a pose in another frame is not odometry
+                }
+                let id = h.channel_id;
+                let (used, _) = self
+                    .pose_channel
+                    .get_or_insert_with(|| (id, topic.to_owned()));
+                if *used == id {
+                    self.stream.push_odometry(OdomSample {
+                        stamp: p.stamp,
+                        odom_from_child: p.pose,
+                    });
+                }
+            }
+            (Role::Wheels, Decoded::Wheels(w)) => self.stream.push_wheels(w),
+            (
+                Role::Transforms {
+                    static_topic,
+                    odometry,
+                },
+                Decoded::Transforms(ts),
+            ) => {
+                let (map, odom, base) =
+                    (config.map_frame(), config.odom_frame(), config.base_frame());
+                for t in ts {
+                    if !static_topic && t.parent == odom && t.child == base {
+                        if odometry {
+                            if self.tf_odom_topic.is_none() {
+                                self.tf_odom_topic = Some(topic.to_owned());
+                            }
+                            self.stream.push_tf_odometry(OdomSample {
+                                stamp: t.stamp,
+                                odom_from_child: t.parent_from_child,
+                            });
+                        }
+                    } else if static_topic
+                        || ![map, odom].iter().any(|f| *f == t.parent || *f == t.child)
+                    {
+                        self.tree.insert(&t.parent, &t.child, t.parent_from_child);
+                    }
+                }
+            }
+            (Role::InitialPose, Decoded::InitialPose(p)) => {
+                self.initial_pose(p, h.log_time, tracking, summary)
+            }
+            (Role::Truth, Decoded::Truth(t)) => self.stream.push_truth(t),
+            (Role::InitialPose | Role::Truth, Decoded::Pose(p)) => {
+                if p.frame_id != config.map_frame() {
+                    if self.off_map_warned.insert(h.channel_id) {
+                        summary.warn(format!(
+                            "{topic}: a pose in frame `{}`, not in the map frame `{}`, at log time {}: its poses in other frames are not used",
+                            p.frame_id,
+                            config.map_frame(),
+                            at()
+                        ));
+                    }
+                } else if role == Role::Truth {
+                    self.stream.push_truth(TruthSample {
+                        stamp: p.stamp,
+                        position: p.pose.translation.vector.into(),
+                    });
+                } else {
+                    let p = StampedPose {
+                        stamp: p.stamp,
+                        pose: p.pose,
+                    };
+                    self.initial_pose(p, h.log_time, tracking, summary);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn initial_pose(&mut self, p: StampedPose, log_time: u64, tracking: bool, summary: &mut Summary) {
+        if tracking && self.stream.initial_pose().is_none() {
+            summary.warn(format!(
+                "initial pose at log time {} came after the first scans were aligned: not used",
+                seconds(log_time)
+            ));
+        }
+        self.stream.push_initial_pose(p);
+    }
+
+    /// Pose of the scan's origin in the odometry's child frame: the static mount from the frame
+    /// tree (base frame → the scan's frame), then the scan's own origin in its frame. With wheel
+    /// odometry the tracked frame is the scanner itself, as in the lecture.
+    pub(super) fn mount(
+        &mut self,
+        o: &Observation,
+        config: &RunConfig,
+        summary: &mut Summary,
+    ) -> Pose2 {
+        if matches!(self.stream.odom_source(), Some(OdomSource::Wheels) | None)
+            || o.frame_id.is_empty()
+        {
+            return o.frame_from_laser;
+        }
+        match self.tree.lookup(config.base_frame(), &o.frame_id) {
+            Ok(base_from_frame) => base_from_frame * o.frame_from_laser,
+            Err(e) => {
+                if !self.tree.is_empty() && !self.mount_warned {
+                    self.mount_warned = true;
+                    summary.warn(format!(
+                        "laser frame `{}`: {e} (base frame `{}`); the laser is taken to sit at the base frame",
+                        o.frame_id,
+                        config.base_frame()
+                    ));
+                }
+                o.frame_from_laser
+            }
+        }
+    }
+}
