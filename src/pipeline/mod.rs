@@ -670,3 +670,65 @@ impl<'a, W: Write> Run<'a, W> {
         Ok((summary, Some(out)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::source::peek_summary;
+
+    fn sample() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/sample.mcap")
+    }
+
+    /// The sample log in memory, corrected into memory.
+    fn in_memory(config: &RunConfig) -> (Summary, Vec<u8>) {
+        let bytes = std::fs::read(sample()).unwrap();
+        let len = Some(bytes.len() as u64);
+        let mut source =
+            Source::from_reader("sample".into(), Box::new(std::io::Cursor::new(bytes)), len)
+                .unwrap();
+        let peek = peek_summary(&sample(), LANDMARKS_ATTACHMENT);
+        run_into(config, None, peek, &mut source, Vec::new()).unwrap()
+    }
+
+    #[test]
+    fn a_run_into_memory_writes_the_bytes_a_run_into_a_file_does() {
+        let config = RunConfig {
+            threads: 2,
+            ..RunConfig::default()
+        };
+        let dir = std::env::temp_dir().join(format!("posefix-run-into-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("out.mcap");
+        let mut source = Source::open(&sample()).unwrap();
+        let peek = peek_summary(&sample(), LANDMARKS_ATTACHMENT);
+        let on_disk = run_with(&config, None, peek, &mut source, &file).unwrap();
+        let written = std::fs::read(&file).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+
+        let (summary, bytes) = in_memory(&config);
+        assert_eq!(bytes, written);
+        assert_eq!(summary.scans, 300);
+        assert_eq!(summary.scans, on_disk.scans);
+        assert_eq!(summary.messages_written, on_disk.messages_written);
+        assert!(summary.messages_written > 5 * 300, "posefix's messages are there");
+        assert_eq!(summary.output, "<writer>");
+    }
+
+    #[test]
+    fn the_bytes_are_the_same_for_every_thread_count_and_differ_by_mode() {
+        let run = |threads, mode| {
+            in_memory(&RunConfig {
+                threads,
+                mode,
+                ..RunConfig::default()
+            })
+            .1
+        };
+        let one = run(1, crate::config::Mode::Track);
+        assert_eq!(one, run(3, crate::config::Mode::Track));
+        let estimate = run(1, crate::config::Mode::Estimate);
+        assert_eq!(estimate, run(2, crate::config::Mode::Estimate));
+        assert_ne!(one, estimate, "the mode changes the corrections");
+    }
+}
