@@ -1,9 +1,9 @@
 //! The command line, as clap structs only. [`crate::commands`] turns them into validated
-//! configs; the engine never sees these types.
+//! configs; the library never sees these types.
 
-use crate::config::Mode;
-use crate::import::Sync;
-use crate::io::mcap_writer::Compression;
+use posefix::config::{Choice, Mode};
+use posefix::import::Sync;
+use posefix::io::mcap_writer::Compression;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -45,25 +45,25 @@ pub struct SimulateArgs {
     /// Output MCAP file.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Number of scans, at 10 Hz [600].
+    /// Number of scans, at 10 Hz.
     #[arg(long, default_value_t = 600)]
     pub scans: usize,
-    /// Seed of every random choice: the same seed gives the same bytes [1].
+    /// Seed of every random choice: the same seed gives the same bytes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Laser beams per scan [360].
+    /// Laser beams per scan (default 360).
     #[arg(long)]
     pub beams: Option<usize>,
-    /// Field of view, degrees [360].
+    /// Field of view, degrees (default 360).
     #[arg(long)]
     pub fov_deg: Option<f64>,
-    /// Standard deviation of the range noise, metres [0.01].
+    /// Standard deviation of the range noise, metres (default 0.01).
     #[arg(long)]
     pub range_noise: Option<f64>,
-    /// Probability that a reading is dropped (written as +inf, no return) [0.01].
+    /// Probability that a reading is dropped (written as +inf, no return) (default 0.01).
     #[arg(long)]
     pub dropout: Option<f64>,
-    /// Number of cylinder landmarks [8].
+    /// Number of cylinder landmarks (default 8).
     #[arg(long)]
     pub landmarks: Option<usize>,
     /// Also write the landmark map as JSON to this file.
@@ -71,9 +71,9 @@ pub struct SimulateArgs {
     pub landmarks_out: Option<PathBuf>,
     /// Family of the log: ROS 2, or the same values in Foxglove schemas (scans as
     /// foxglove.LaserScan; odometry, ground truth and initial pose as foxglove.PoseInFrame)
-    /// [ros2].
+    /// (default ros2).
     #[arg(long, value_enum, default_value = "ros2", hide_default_value = true)]
-    pub family: crate::family::Family,
+    pub family: posefix::family::Family,
 }
 
 #[derive(Debug, Subcommand)]
@@ -108,7 +108,7 @@ pub struct RunArgs {
     #[arg(required = true, num_args = 1..)]
     pub inputs: Vec<PathBuf>,
     /// Output MCAP file (written under a temporary name, renamed when complete); for a batch,
-    /// the output folder: DIR/<input file name>, DIR/<stem>.summary.json, DIR/posefix-batch.json.
+    /// the output folder: `DIR/<input file name>`, `DIR/<stem>.summary.json`, DIR/posefix-batch.json.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Batch: redo every log, also those whose output and summary are already complete.
@@ -118,7 +118,7 @@ pub struct RunArgs {
     /// shared out, each log getting max(1, threads / jobs).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub jobs: Option<u32>,
-    /// Landmark map: JSON, CSV (header x,y[,id][,diameter]) in metres, or the lecture's
+    /// Landmark map: JSON, CSV (header `x,y[,id][,diameter]`) in metres, or the lecture's
     /// `L C x y d` text in mm. Default: the input's landmarks.json attachment.
     #[arg(long)]
     pub landmarks: Option<PathBuf>,
@@ -139,12 +139,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub only_new: bool,
     /// Compression of the chunks of the new channels (the input's chunks are copied as they
-    /// are) [zstd].
-    #[arg(long, value_enum)]
+    /// are) (default zstd).
+    #[arg(long, value_parser = choice::<Compression>())]
     pub compression: Option<Compression>,
 
     /// track: corrections feed the next scan (default); estimate: every scan on its own.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = choice::<Mode>())]
     pub mode: Option<Mode>,
     /// Estimate the scale too (similarity transform) instead of a rigid motion.
     #[arg(long)]
@@ -166,48 +166,48 @@ pub struct RunArgs {
     /// /initialpose message, else odom = map).
     #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
     pub initial_pose: Option<[f64; 3]>,
-    /// Scan derivative, metres per beam, that counts as a cylinder edge [0.1].
+    /// Scan derivative, metres per beam, that counts as a cylinder edge (default 0.1).
     #[arg(long)]
     pub depth_jump: Option<f64>,
-    /// From a cylinder's surface to its centre, metres [0.09].
+    /// From a cylinder's surface to its centre, metres (default 0.09).
     #[arg(long)]
     pub cylinder_offset: Option<f64>,
-    /// Readings below this are invalid, on top of the scan's range_min, metres [0].
+    /// Readings below this are invalid, on top of the scan's range_min, metres (default 0).
     #[arg(long)]
     pub min_range: Option<f64>,
-    /// Pair a detection with the closest landmark only within this distance, metres [0.4].
+    /// Pair a detection with the closest landmark only within this distance, metres (default 0.4).
     #[arg(long)]
     pub max_pair_distance: Option<f64>,
-    /// Wheel odometry: travel per radian of wheel rotation, metres [0.019996: the lecture's 0.349 mm per degree].
+    /// Wheel odometry: travel per radian of wheel rotation, metres (default 0.019996: the lecture's 0.349 mm per degree).
     #[arg(long)]
     pub wheel_radius: Option<f64>,
-    /// Wheel odometry: distance between the wheels, metres [0.15].
+    /// Wheel odometry: distance between the wheels, metres (default 0.15).
     #[arg(long)]
     pub wheel_base: Option<f64>,
-    /// Wheel odometry: the scanner sits this far ahead of the axle, metres [0.03].
+    /// Wheel odometry: the scanner sits this far ahead of the axle, metres (default 0.03).
     #[arg(long)]
     pub scanner_offset: Option<f64>,
-    /// JointState name of the left wheel [wheel_left_joint].
+    /// JointState name of the left wheel (default wheel_left_joint).
     #[arg(long)]
     pub left_joint: Option<String>,
-    /// JointState name of the right wheel [wheel_right_joint].
+    /// JointState name of the right wheel (default wheel_right_joint).
     #[arg(long)]
     pub right_joint: Option<String>,
-    /// Skip a scan inside an odometry gap longer than this, seconds [0.5].
+    /// Skip a scan inside an odometry gap longer than this, seconds (default 0.5).
     #[arg(long)]
     pub max_odom_gap: Option<f64>,
-    /// Frame of the map and the corrected poses [map].
+    /// Frame of the map and the corrected poses (default map).
     #[arg(long)]
     pub map_frame: Option<String>,
-    /// Frame of the odometry [odom].
+    /// Frame of the odometry (default odom).
     #[arg(long)]
     pub odom_frame: Option<String>,
-    /// Frame of the robot: child of odom in /tf odometry, parent of the laser mount [base_link].
+    /// Frame of the robot: child of odom in /tf odometry, parent of the laser mount (default base_link).
     #[arg(long)]
     pub base_frame: Option<String>,
     /// Family of the output channels (default: the family of the scans).
     #[arg(long, value_enum)]
-    pub output_family: Option<crate::family::Family>,
+    pub output_family: Option<posefix::family::Family>,
 }
 
 /// Flags of `posefix eval`.
@@ -272,24 +272,15 @@ fn parse_pose(s: &str) -> Result<[f64; 3], String> {
     Ok(out)
 }
 
-/// `--compression`'s values and their help, here so that `io` does not depend on clap.
-impl clap::ValueEnum for Compression {
-    fn value_variants<'a>() -> &'a [Self] {
-        &[Compression::Zstd, Compression::Lz4, Compression::None]
-    }
-
-    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
-        use clap::builder::PossibleValue;
-        Some(match self {
-            Compression::Zstd => PossibleValue::new("zstd")
-                .help("zstd at a fast level: small and quick to write and to read"),
-            Compression::Lz4 => PossibleValue::new("lz4").help(
-                "LZ4 frames: quicker to read than zstd, about 15 % larger, and no quicker to write",
-            ),
-            Compression::None => PossibleValue::new("none")
-                .help("Uncompressed: the fastest to write and to read, the largest"),
-        })
-    }
+/// The values of a [`Choice`] parameter, with their help, as clap offers them.
+fn choice<T: Choice + Clone>() -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        T::CHOICES
+            .iter()
+            .map(|(_, name, help)| PossibleValue::new(*name).help(*help)),
+    )
+    .map(|name| T::from_name(&name).expect("clap offers only the choices"))
 }
 
 #[cfg(test)]

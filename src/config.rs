@@ -1,5 +1,5 @@
 //! Validated run parameters: defaults, the TOML config file, and flag overrides, in that order.
-//! The engine sees only [`RunConfig`], never clap types.
+//! The engine sees only [`RunConfig`]; the command line (in the binary) is made from it.
 //!
 //! Every key is in SI units (metres, radians, seconds). The keys are the long flag names with
 //! `_` for `-`.
@@ -11,8 +11,61 @@ use crate::core::odometry::DiffDrive;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// A parameter with a fixed set of values: each with its name (as in the config file and on
+/// the command line) and a line of help. The command line offers exactly these.
+pub trait Choice: Sized + Copy + PartialEq + Send + Sync + 'static {
+    /// Every value, with its name and help.
+    const CHOICES: &'static [(Self, &'static str, &'static str)];
+
+    /// The value of a name.
+    fn from_name(name: &str) -> Option<Self> {
+        Self::CHOICES
+            .iter()
+            .find(|(_, n, _)| *n == name)
+            .map(|(v, _, _)| *v)
+    }
+}
+
+impl Choice for Mode {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Mode::Track,
+            "track",
+            "The lecture's 04_d: each correction is carried into the next scan as map→odom",
+        ),
+        (
+            Mode::Estimate,
+            "estimate",
+            "The lecture's 04_c: every scan is aligned from its odometry pose alone",
+        ),
+    ];
+}
+
+impl Choice for crate::io::mcap_writer::Compression {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = {
+        use crate::io::mcap_writer::Compression as C;
+        &[
+            (
+                C::Zstd,
+                "zstd",
+                "zstd at a fast level: small and quick to write and to read",
+            ),
+            (
+                C::Lz4,
+                "lz4",
+                "LZ4 frames: quicker to read than zstd, about 15 % larger, and no quicker to write",
+            ),
+            (
+                C::None,
+                "none",
+                "Uncompressed: the fastest to write and to read, the largest",
+            ),
+        ]
+    };
+}
+
 /// Whether corrections feed the next scan.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// The lecture's 04_d: each correction is carried into the next scan as map→odom.
@@ -249,6 +302,22 @@ pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The names the command line offers are the config file's.
+    fn names_are_serdes<T: Choice + Serialize + std::fmt::Debug>() {
+        for (value, name, help) in T::CHOICES {
+            assert_eq!(serde_json::to_value(value).unwrap(), *name);
+            assert_eq!(T::from_name(name), Some(*value));
+            assert!(!help.is_empty());
+        }
+        assert_eq!(T::from_name("no such value"), None);
+    }
+
+    #[test]
+    fn choices_are_named_as_in_the_config_file() {
+        names_are_serdes::<Mode>();
+        names_are_serdes::<crate::io::mcap_writer::Compression>();
+    }
 
     #[test]
     fn defaults_are_the_lectures() {

@@ -10,9 +10,7 @@
 //! bytes and files, and only [`pipeline`] uses threads.
 
 pub mod batch;
-pub mod cli;
 pub mod codec;
-pub mod commands;
 pub mod config;
 pub mod core;
 pub mod error;

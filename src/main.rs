@@ -2,9 +2,12 @@
 //!
 //! Exit codes: 0 ok, 1 error, 2 usage, 3 finished with warnings.
 
+mod cli;
+mod commands;
+
 use clap::Parser;
-use posefix::cli::Cli;
-use posefix::commands::{dispatch, Outcome};
+use cli::Cli;
+use commands::{dispatch, Outcome, UsageError};
 use std::process::ExitCode;
 
 /// mimalloc: 7–10 % less CPU than glibc's malloc on every kind of run (why: Cargo.toml).
@@ -22,9 +25,19 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(Outcome::Ok) => ExitCode::SUCCESS,
         Ok(Outcome::Warnings) => ExitCode::from(3),
-        Err(e) => {
-            eprintln!("posefix: error: {e:#}");
-            ExitCode::from(1)
-        }
+        Err(e) => match e.downcast_ref::<UsageError>() {
+            Some(UsageError(message)) => {
+                let _ = clap::Error::raw(
+                    clap::error::ErrorKind::ArgumentConflict,
+                    format!("{message}\n"),
+                )
+                .print();
+                ExitCode::from(2)
+            }
+            None => {
+                eprintln!("posefix: error: {e:#}");
+                ExitCode::from(1)
+            }
+        },
     }
 }

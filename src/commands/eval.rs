@@ -1,18 +1,18 @@
 //! `posefix eval`: read a posefix output back ([`read_run`], shared with `posefix plot`), then
-//! [`crate::eval::evaluate`], printed as text or JSON.
+//! [`posefix::eval::evaluate`], printed as text or JSON.
 
 use super::Outcome;
 use crate::cli::EvalArgs;
-use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
-use crate::codec::ros2::{
+use posefix::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
+use posefix::codec::ros2::{
     self as msg, Alignment, Header, Message, Odometry, PointStamped, Pose, PoseStamped,
     PoseWithCovarianceStamped, TfMessage,
 };
-use crate::core::estimate::Similarity;
-use crate::eval::{AlignmentRecord, EvalParams, RunLog, TimedPose, TruthPose};
-use crate::family::{Codec, Decoded, Family, MessageKind};
-use crate::core::geometry::{pose, yaw_from_quaternion, Point, Pose2};
-use crate::io::source::Source;
+use posefix::core::estimate::Similarity;
+use posefix::eval::{AlignmentRecord, EvalParams, RunLog, TimedPose, TruthPose};
+use posefix::family::{Codec, Decoded, Family, MessageKind};
+use posefix::core::geometry::{pose, yaw_from_quaternion, Point, Pose2};
+use posefix::io::source::Source;
 use anyhow::{bail, Context, Result};
 use mcap::records::Record;
 use std::collections::HashMap;
@@ -31,7 +31,7 @@ pub fn eval(args: EvalArgs) -> Result<Outcome> {
             log.truth_topic
         );
     }
-    let evaluation = crate::eval::evaluate(&log, &params);
+    let evaluation = posefix::eval::evaluate(&log, &params);
     if evaluation.corrected.matched == 0 {
         bail!(
             "{}: no pose of {} has a ground-truth stamp on {} within {} s; allow more with --max-dt SECONDS",
@@ -427,18 +427,18 @@ pub(super) fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Resu
                             "{}: message on {} at log time {}",
                             r.log.name,
                             r.topic(role),
-                            crate::summary::seconds(header.log_time)
+                            posefix::summary::seconds(header.log_time)
                         )
                     })?;
                 }
             }
             Record::Attachment { header, data, .. }
-                if header.name == crate::pipeline::LANDMARKS_ATTACHMENT =>
+                if header.name == posefix::pipeline::LANDMARKS_ATTACHMENT =>
             {
                 let source = format!("<attachment {}>", header.name);
                 let text = std::str::from_utf8(&data)
                     .with_context(|| format!("{}: {source} is not UTF-8", r.log.name))?;
-                r.log.landmarks = Some(crate::landmarks::parse_json(text, &source)?);
+                r.log.landmarks = Some(posefix::landmarks::parse_json(text, &source)?);
             }
             _ => {}
         }

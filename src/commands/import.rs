@@ -2,7 +2,7 @@
 
 use super::Outcome;
 use crate::cli::ImportLegoArgs;
-use crate::import::{import_lego, ImportOptions};
+use posefix::import::{import_lego, ImportOptions};
 use anyhow::Result;
 
 pub fn lego(args: ImportLegoArgs) -> Result<Outcome> {

@@ -4,14 +4,14 @@
 use super::eval::{eval_params, read_run};
 use super::Outcome;
 use crate::cli::PlotArgs;
-use crate::plot::{png_from_svg, render_svg, subtitle, PlotData};
+use posefix::plot::{png_from_svg, render_svg, subtitle, PlotData};
 use anyhow::{Context, Result};
 
 pub fn plot(args: PlotArgs) -> Result<Outcome> {
     let params = eval_params(args.max_dt, 1.0)?;
     let log = read_run(&args.input, &args.pose, &args.truth)?;
-    let evaluation = crate::eval::evaluate(&log, &params);
-    let odometry = crate::eval::odometry_of(&log);
+    let evaluation = posefix::eval::evaluate(&log, &params);
+    let odometry = posefix::eval::odometry_of(&log);
     let mut truth = log.truth.clone();
     truth.sort_by_key(|t| t.stamp);
     let file = args

@@ -1,9 +1,9 @@
 //! `posefix run`: flags over config file over defaults, then the pipeline.
 
 use super::Outcome;
-use crate::batch;
+use posefix::batch;
 use crate::cli::RunArgs;
-use crate::config::RunConfig;
+use posefix::config::RunConfig;
 use anyhow::{bail, Context, Result};
 use std::io::IsTerminal;
 use std::path::Path;
@@ -75,7 +75,7 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
     let mut config = config_from_args(&args)?;
     config.progress = !args.quiet && std::io::stderr().is_terminal();
     let landmarks = match &config.landmarks {
-        Some(path) => Some(crate::landmarks::from_path(path)?),
+        Some(path) => Some(posefix::landmarks::from_path(path)?),
         None => None,
     };
     let summary = batch::correct_log(&config, landmarks, input, &args.output)?;
@@ -98,17 +98,19 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
 /// before anything runs), then every log; the exit code is the worst of the logs'.
 fn run_many(args: RunArgs) -> Result<Outcome> {
     if args.summary.is_some() {
-        usage_error(
+        return Err(usage_error(
             "--summary is for one log; a batch writes DIR/<name>.summary.json per log and the total DIR/posefix-batch.json",
-        );
+        ));
     }
     if args.output == Path::new("-") {
-        usage_error("a batch writes into a folder: give -o DIR, not -o -");
+        return Err(usage_error(
+            "a batch writes into a folder: give -o DIR, not -o -",
+        ));
     }
-    let jobs = batch::plan(&args.inputs, &args.output).unwrap_or_else(|e| usage_error(&e.0));
+    let jobs = batch::plan(&args.inputs, &args.output).map_err(|e| usage_error(&e.0))?;
     let config = config_from_args(&args)?;
     let landmarks = match &config.landmarks {
-        Some(path) => Some(crate::landmarks::from_path(path)?),
+        Some(path) => Some(posefix::landmarks::from_path(path)?),
         None => None,
     };
     let options = batch::BatchOptions::new(
@@ -136,11 +138,7 @@ fn run_many(args: RunArgs) -> Result<Outcome> {
     }
 }
 
-/// Prints a usage error the way clap does and exits with code 2.
-fn usage_error(message: &str) -> ! {
-    clap::Error::raw(
-        clap::error::ErrorKind::ArgumentConflict,
-        format!("{message}\n"),
-    )
-    .exit()
+/// A usage error (exit code 2), printed by `main` the way clap prints its own.
+fn usage_error(message: &str) -> anyhow::Error {
+    super::UsageError(message.to_owned()).into()
 }

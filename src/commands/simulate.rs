@@ -2,7 +2,7 @@
 
 use super::Outcome;
 use crate::cli::SimulateArgs;
-use crate::simulate::{write_simulation, SimulateOptions};
+use posefix::simulate::{write_simulation, SimulateOptions};
 use anyhow::{Context, Result};
 
 pub fn simulate(args: SimulateArgs) -> Result<Outcome> {
@@ -30,7 +30,7 @@ pub fn simulate(args: SimulateArgs) -> Result<Outcome> {
     o.validate()?;
     let report = write_simulation(&o, &args.output)?;
     if let Some(path) = &args.landmarks_out {
-        std::fs::write(path, crate::landmarks::to_json(&report.landmarks))
+        std::fs::write(path, posefix::landmarks::to_json(&report.landmarks))
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     let s = &report.stats;

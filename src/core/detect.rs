@@ -70,7 +70,7 @@ fn classify(r: f32, min: f64, max: f64) -> f64 {
 /// Detects the cylinders in one scan, in two steps: find the edges, then average the readings
 /// between each falling edge and a rising edge right after it. No allocation but the result.
 ///
-/// The edges are found a tile of [`TILE`] beams at a time: classify the tile's readings, take
+/// The edges are found a tile of `TILE` beams at a time: classify the tile's readings, take
 /// their derivative and set a bit per edge, all without a branch, so the compiler can use
 /// vector instructions; then visit only the set bits. The readings on a cylinder are summed in
 /// beam order, so the means are exactly those of a single pass over the scan. Compiled for

@@ -219,7 +219,7 @@ impl<W: Write> Sink<W> {
         Ok(id)
     }
 
-    /// Writes a chunk of posefix's own messages built elsewhere (see [`ChunkBuilder`]).
+    /// Writes a chunk of posefix's own messages built elsewhere (see [`super::mcap_writer::ChunkBuilder`]).
     pub fn write_built_chunk(&mut self, chunk: &BuiltChunk) -> Result<()> {
         self.w().write_built_chunk(chunk)
     }
