@@ -12,6 +12,8 @@
 
 #[path = "support/mcap_json.rs"]
 mod mcap_json;
+#[path = "support/shared.rs"]
+mod shared;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -20,9 +22,10 @@ use std::time::{Duration, Instant};
 
 use mcap_json::{compare, content_from_json_file, content_from_mcap_file};
 
-const SUITE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/mcap-conformance");
 const LANDMARKS_JSON: &str =
     r#"{"frame_id":"map","landmarks":[{"id":0,"x":1.0,"y":2.0,"diameter":0.05}]}"#;
+/// Files in the conformance suite, as README.md states.
+const CONFORMANCE_FILES: usize = 416;
 /// Exit code of `posefix run` when it finished with warnings (here: "no scans").
 const EXIT_WARNINGS: i32 = 3;
 /// A single conformance file is tiny; anything slower than this is a hang.
@@ -35,14 +38,9 @@ struct Failure {
     detail: String,
 }
 
-fn suite_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(SUITE_DIR);
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!("skipping: ../shared/mcap-conformance not found");
-        None
-    }
+/// The suite (`../shared/mcap-conformance`, see `support/shared.rs`), or None when `test` skips.
+fn suite_dir(test: &str) -> Option<PathBuf> {
+    shared::conformance(test)
 }
 
 fn collect_mcaps(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -156,7 +154,9 @@ fn compare_with_json(mcap_to_read: &Path, json: &Path) -> Result<(), (String, St
 
 #[test]
 fn conformance_json_parser_self_check() {
-    let Some(root) = suite_dir() else { return };
+    let Some(root) = suite_dir("conformance_json_parser_self_check") else {
+        return;
+    };
     let mut files = Vec::new();
     collect_mcaps(&root, &mut files);
     assert!(!files.is_empty(), "no .mcap files under {}", root.display());
@@ -239,10 +239,19 @@ fn run_posefix(
 
 #[test]
 fn conformance_posefix_passthrough() {
-    let Some(root) = suite_dir() else { return };
+    let Some(root) = suite_dir("conformance_posefix_passthrough") else {
+        return;
+    };
     let mut files = Vec::new();
     collect_mcaps(&root, &mut files);
     assert!(!files.is_empty(), "no .mcap files under {}", root.display());
+    // README.md: "All 416 files of the MCAP conformance suite pass through without loss"
+    assert_eq!(
+        files.len(),
+        CONFORMANCE_FILES,
+        "the suite under {} holds another number of files than README.md names",
+        root.display()
+    );
 
     let tmp = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("conformance-{}", std::process::id()));
@@ -285,7 +294,9 @@ fn conformance_posefix_passthrough() {
 /// The comparison must notice a change in any compared field (guards against a vacuous check).
 #[test]
 fn conformance_comparison_detects_differences() {
-    let Some(root) = suite_dir() else { return };
+    let Some(root) = suite_dir("conformance_comparison_detects_differences") else {
+        return;
+    };
     let pick = |rel: &str| {
         let mcap = root.join(rel);
         let expected = content_from_json_file(&json_for(&mcap)).expect("parse json");

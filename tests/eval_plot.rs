@@ -3,6 +3,8 @@
 //! JSON parses, the odometry is worse than the correction, the plot is a well-formed SVG or PNG
 //! and the same input gives the same bytes; a file that is not a posefix output is an error.
 
+#[path = "support/shared.rs"]
+mod shared;
 #[path = "support/cli.rs"]
 mod support;
 #[path = "support/synth.rs"]
@@ -245,11 +247,9 @@ fn a_file_without_posefix_poses_is_an_error() {
 
 #[test]
 fn lego_log_figures() {
-    let lego = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/lego");
-    if !lego.join("robot4_motors.txt").exists() {
-        eprintln!("skipping lego_log_figures: ../shared/lego not found");
+    let Some(lego) = shared::lego("lego_log_figures") else {
         return;
-    }
+    };
     let dir = scratch("lego");
     let (input, output) = (dir.join("lego.mcap"), dir.join("out.mcap"));
     let o = posefix(&["import", "lego", s(&lego), "-o", s(&input)]);

@@ -140,17 +140,16 @@ fn python_available(test: &str) -> bool {
     ok
 }
 
+/// `../shared/lego` (see `support/shared.rs`); missing, it fails the test when
+/// POSEFIX_REQUIRE_SHARED or POSEFIX_REQUIRE_PYTHON is set, else the test skips.
 fn lego_dir(test: &str) -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/lego");
-    if d.join("robot4_scan.txt").exists() {
-        return Some(d);
-    }
+    let d = common::shared::lego(test);
     assert!(
-        std::env::var_os("POSEFIX_REQUIRE_PYTHON").is_none(),
-        "POSEFIX_REQUIRE_PYTHON is set but ../shared/lego is missing"
+        d.is_some() || std::env::var_os("POSEFIX_REQUIRE_PYTHON").is_none(),
+        "POSEFIX_REQUIRE_PYTHON is set but {} is missing",
+        common::shared::root().join("lego").display()
     );
-    eprintln!("skipping {test}: ../shared/lego not found");
-    None
+    d
 }
 
 /// Writes the LEGO log in every family with the Python writers.

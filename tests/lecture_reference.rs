@@ -5,17 +5,16 @@ mod common;
 
 use common::lecture::*;
 
-fn dir_or_skip() -> Option<std::path::PathBuf> {
-    let d = lego_dir();
-    if d.is_none() {
-        eprintln!("skipping: ../shared/lego not found");
-    }
-    d
+/// `../shared/lego` (see `support/shared.rs`), or None when `test` skips.
+fn dir_or_skip(test: &str) -> Option<std::path::PathBuf> {
+    common::shared::lego(test)
 }
 
 #[test]
 fn figures_match_readme() {
-    let Some(dir) = dir_or_skip() else { return };
+    let Some(dir) = dir_or_skip("figures_match_readme") else {
+        return;
+    };
     let track = run(&dir, Mode::Track, true);
     let est = run(&dir, Mode::Estimate, true);
     assert_eq!(track.len(), 278);
@@ -54,7 +53,9 @@ fn figures_match_readme() {
 
 #[test]
 fn first_scan_is_start_pose() {
-    let Some(dir) = dir_or_skip() else { return };
+    let Some(dir) = dir_or_skip("first_scan_is_start_pose") else {
+        return;
+    };
     let est = run(&dir, Mode::Estimate, true);
     assert_eq!(est.len(), 278);
     assert_eq!(est[0].odometry_pose, START_POSE);

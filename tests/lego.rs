@@ -2,7 +2,8 @@
 //! (`../shared/lego`), against the independent lecture reference in `tests/common/lecture.rs`
 //! (millimetres, integer ranges, no code shared with the library).
 //!
-//! Every test prints a line and returns when the log is not there.
+//! Every test prints a line and returns when the log is not there, or fails when
+//! POSEFIX_REQUIRE_SHARED is set (`.ci/run`; see `support/shared.rs`).
 
 mod common;
 
@@ -33,12 +34,9 @@ const REF_SCANS_WITH_TRANSFORM: u64 = 268;
 /// Tolerance of the summary figures, mm.
 const SUMMARY_TOL_MM: f64 = 0.5;
 
+/// `../shared/lego` (see `support/shared.rs`), or None when `test` skips.
 fn dir_or_skip(test: &str) -> Option<PathBuf> {
-    let d = lecture::lego_dir();
-    if d.is_none() {
-        eprintln!("skipping {test}: ../shared/lego not found");
-    }
-    d
+    common::shared::lego(test)
 }
 
 fn ns_of_ms(ms: i64) -> u64 {

@@ -2,6 +2,9 @@
 //! Each test runs the input the way its fuzz target did and checks that it now ends in an
 //! error (or a result) without a panic and without an allocation out of proportion to it.
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use posefix::config::RunConfig;
 use posefix::io::source::Source;
 use posefix::landmarks::{parse_lecture, LandmarkMap};
@@ -235,11 +238,9 @@ fn parse_record_attachment_without_room_for_its_crc() {
 /// Valid records of every type with strings still parse (the check walks them as mcap does).
 #[test]
 fn parse_record_accepts_the_conformance_files() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/mcap-conformance");
-    if !dir.is_dir() {
-        eprintln!("no {}; skipped", dir.display());
+    let Some(dir) = shared::conformance("parse_record_accepts_the_conformance_files") else {
         return;
-    }
+    };
     let mut files = 0;
     let mut stack = vec![dir];
     while let Some(d) = stack.pop() {

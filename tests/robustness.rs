@@ -4,6 +4,8 @@
 
 #[path = "support/rechunk.rs"]
 mod rechunk;
+#[path = "support/shared.rs"]
+mod shared;
 #[path = "support/cli.rs"]
 mod support;
 #[path = "support/synth.rs"]
@@ -713,8 +715,8 @@ fn hostile_messages_are_counted_never_a_panic() {
 // ---------------------------------------------------------------------------------------------
 // 4. every valid MCAP from a pipe
 
-fn conformance_files() -> Option<Vec<PathBuf>> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/mcap-conformance");
+fn conformance_files(test: &str) -> Option<Vec<PathBuf>> {
+    let root = shared::conformance(test)?;
     let mut files = Vec::new();
     let mut dirs = vec![root];
     while let Some(d) = dirs.pop() {
@@ -731,7 +733,8 @@ fn conformance_files() -> Option<Vec<PathBuf>> {
         }
     }
     files.sort();
-    (!files.is_empty()).then_some(files)
+    assert!(!files.is_empty(), "no .mcap files in the conformance suite");
+    Some(files)
 }
 
 /// The variant flags of a conformance file name (`TenMessages-ch-pad-st` → ch, pad, st).
@@ -766,8 +769,9 @@ fn contents(bytes: &[u8]) -> (Vec<Msg>, Vec<String>, Vec<String>) {
 
 #[test]
 fn every_kind_of_valid_mcap_reads_from_a_pipe_as_from_the_file() {
-    let Some(files) = conformance_files() else {
-        eprintln!("skipped: ../shared/mcap-conformance is missing");
+    let Some(files) =
+        conformance_files("every_kind_of_valid_mcap_reads_from_a_pipe_as_from_the_file")
+    else {
         return;
     };
     let dir = scratch("pipe");

@@ -95,18 +95,6 @@ pub enum Mode {
 
 // ---------------------------------------------------------------- file reading
 
-pub fn lego_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join("shared")
-        .join("lego");
-    if d.is_dir() {
-        Some(d)
-    } else {
-        None
-    }
-}
-
 fn read_lines(path: &Path) -> Vec<Vec<String>> {
     let text =
         fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
