@@ -278,4 +278,69 @@ mod tests {
         assert_eq!(track.at(1000, 1), Ok(pose(9.0, 0.0, 0.0)));
         assert_eq!(track.at_clamped(0), Some(pose(0.0, 0.0, 3.0)));
     }
+
+    /// A quarter of the way from sample A to sample B is A + (B - A) / 4, in position and in
+    /// heading: the fraction counts from the earlier sample (the midpoint of
+    /// `interpolation_and_misses` is the same from either end).
+    #[test]
+    fn interpolation_at_a_quarter_counts_from_the_earlier_sample() {
+        let track = OdomTrack::new(vec![
+            OdomSample {
+                stamp: 1_000,
+                odom_from_child: pose(1.0, 2.0, 0.2),
+            },
+            OdomSample {
+                stamp: 1_400,
+                odom_from_child: pose(3.0, -2.0, 1.0),
+            },
+        ]);
+        let q = track.at(1_100, 1_000).unwrap();
+        assert!((q.translation.x - 1.5).abs() < 1e-12, "{q}");
+        assert!((q.translation.y - 1.0).abs() < 1e-12, "{q}");
+        assert!((yaw(&q) - 0.4).abs() < 1e-12, "{}", yaw(&q));
+        // three quarters: the other end
+        let q = track.at(1_300, 1_000).unwrap();
+        assert!((q.translation.x - 2.5).abs() < 1e-12, "{q}");
+        assert!((q.translation.y - -1.0).abs() < 1e-12, "{q}");
+        assert!((yaw(&q) - 0.8).abs() < 1e-12, "{}", yaw(&q));
+    }
+
+    /// Across ±π the heading turns the short way (0.4 rad from 3.0 to -2.883...), a quarter of
+    /// it from the earlier sample; the long way round (or the fraction counted from the later
+    /// sample) gives another heading.
+    #[test]
+    fn interpolated_heading_takes_the_short_arc_across_pi_at_a_quarter() {
+        use std::f64::consts::PI;
+        let (from, turn) = (3.0, 0.4);
+        let to = wrap_angle(from + turn); // -2.883...: past pi
+        assert!(to < 0.0);
+        let track = OdomTrack::new(vec![
+            OdomSample {
+                stamp: 0,
+                odom_from_child: pose(0.0, 0.0, from),
+            },
+            OdomSample {
+                stamp: 8,
+                odom_from_child: pose(-4.0, 8.0, to),
+            },
+        ]);
+        let q = track.at(2, 100).unwrap();
+        let expected = from + turn / 4.0; // 3.1, still below pi
+        assert!(expected < PI);
+        assert!(
+            wrap_angle(yaw(&q) - expected).abs() < 1e-9,
+            "heading {} expected {expected}",
+            yaw(&q)
+        );
+        assert!((q.translation.x - -1.0).abs() < 1e-12, "{q}");
+        assert!((q.translation.y - 2.0).abs() < 1e-12, "{q}");
+        // three quarters: past pi, so negative
+        let q = track.at(6, 100).unwrap();
+        let expected = wrap_angle(from + 3.0 * turn / 4.0); // 3.3 - 2 pi
+        assert!(
+            wrap_angle(yaw(&q) - expected).abs() < 1e-9,
+            "heading {} expected {expected}",
+            yaw(&q)
+        );
+    }
 }
