@@ -11,7 +11,7 @@ mod support;
 #[path = "support/synth.rs"]
 mod synth;
 
-use rechunk::rechunk;
+use rechunk::{rechunk, rechunk_uncompressed};
 use support::{posefix, s, stderr};
 
 use posefix::codec::ros2::{self, Header, JointState, LaserScan, Message, Time};
@@ -367,6 +367,140 @@ fn check_cut(
         format!("{poses} poses for {scans} scans of which {skipped_scans} skipped"),
     )?;
     Ok(())
+}
+
+/// Where each message record of an uncompressed MCAP file ends, read from the bytes with no
+/// MCAP library: `(chunk start, chunk end, ends of its message records)` for every chunk, in
+/// file order.
+fn message_record_ends(bytes: &[u8]) -> Vec<(u64, u64, Vec<u64>)> {
+    let u64_at = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap());
+    let u32_at = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
+    let mut chunks = Vec::new();
+    let mut pos = 8; // after the magic
+    while pos + 9 <= bytes.len() {
+        let (opcode, len) = (bytes[pos], u64_at(pos + 1) as usize);
+        let end = pos + 9 + len;
+        if opcode == 0x06 {
+            // chunk: start time, end time, uncompressed size, crc, compression, records length
+            let name_len = u32_at(pos + 9 + 28) as usize;
+            assert_eq!(name_len, 0, "chunk at byte {pos} is compressed");
+            let records_len = u64_at(pos + 9 + 32) as usize;
+            let mut at = pos + 9 + 40;
+            assert_eq!(at + records_len, end, "chunk at byte {pos}: records length");
+            let mut ends = Vec::new();
+            while at < end {
+                let (op, len) = (bytes[at], u64_at(at + 1) as usize);
+                if op == 0x05 {
+                    ends.push((at + 9 + len) as u64);
+                }
+                at += 9 + len;
+            }
+            assert_eq!(at, end, "chunk at byte {pos}: records overrun it");
+            chunks.push((pos as u64, end as u64, ends));
+        }
+        if opcode == 0x02 {
+            break; // footer
+        }
+        pos = end;
+    }
+    chunks
+}
+
+/// A cut inside a chunk: the chunk's messages whose records end before the cut are in the
+/// output (README: "the complete records at the start of a chunk cut short included"), with
+/// the corrections of their scans, and not one message more. The log is `posefix simulate`'s,
+/// rewritten in small uncompressed chunks so that where each record ends is known from the
+/// file's bytes (read here without posefix or the mcap crate); the output is read with the mcap
+/// crate.
+#[test]
+fn a_cut_inside_a_chunk_keeps_the_messages_that_end_before_the_cut() {
+    let dir = scratch("salvage");
+    let (sim, landmarks) = simulate(&dir, 40, 11);
+    let log = dir.join("uncompressed.mcap");
+    rechunk_uncompressed(&sim, &log, 16 << 10);
+    let full = std::fs::read(&log).unwrap();
+    let input_all = messages(&full);
+    let chunks = message_record_ends(&full);
+    assert!(chunks.len() >= 4, "{} chunks", chunks.len());
+    assert_eq!(
+        chunks.iter().map(|c| c.2.len()).sum::<usize>(),
+        input_all.len(),
+        "every message is in a chunk"
+    );
+    let with_msgs: Vec<(u64, u64, Vec<Msg>)> = {
+        let mut next = 0;
+        chunks
+            .iter()
+            .map(|(start, end, ends)| {
+                let m = input_all[next..next + ends.len()].to_vec();
+                next += ends.len();
+                (*start, *end, m)
+            })
+            .collect()
+    };
+    // cuts inside every chunk: in its header, at its first record, around the ends of its
+    // first, middle and last message records, and its last byte
+    let mut cuts = Vec::new();
+    for (start, end, ends) in &chunks {
+        cuts.extend([start + 20, start + 49]);
+        for e in [ends[0], ends[ends.len() / 2], ends[ends.len() - 1]] {
+            cuts.extend([e - 1, e, e + 1]);
+        }
+        cuts.push(end - 1);
+    }
+    cuts.retain(|c| chunks.iter().any(|(s, e, _)| s < c && c < e));
+    cuts.sort();
+    cuts.dedup();
+    let salvaging = AtomicUsize::new(0);
+    let failures = parallel(&cuts, |&cut| {
+        // the messages before the cut: whole chunks, then the complete records of the cut one
+        let expected = chunks
+            .iter()
+            .flat_map(|c| &c.2)
+            .filter(|&&e| e <= cut)
+            .count();
+        let in_cut_chunk = chunks
+            .iter()
+            .filter(|(s, e, _)| *s < cut && cut < *e)
+            .flat_map(|c| &c.2)
+            .filter(|&&e| e <= cut)
+            .count();
+        if in_cut_chunk > 0 {
+            salvaging.fetch_add(1, Ordering::Relaxed);
+        }
+        run_cut(&dir, &full, cut, &landmarks, |o, err, output, summary| {
+            check_cut(cut, o, err, output, summary, &with_msgs, &input_all)?;
+            let out = messages(&std::fs::read(output).unwrap());
+            let kept = input_channel_messages(&out);
+            if kept[..] != input_all[..expected] {
+                return Err(format!(
+                    "{} input messages in the output, {expected} end before the cut ({in_cut_chunk} of them in the chunk it cuts)",
+                    kept.len()
+                ));
+            }
+            Ok(())
+        })
+        .map_err(|e| format!("cut at {cut}: {e}"))
+    });
+    assert!(
+        failures.is_empty(),
+        "{} of {} cuts failed:\n{}",
+        failures.len(),
+        cuts.len(),
+        failures.join("\n")
+    );
+    // not vacuous: most cuts fall after a complete record of their chunk
+    let salvaging = salvaging.into_inner();
+    eprintln!(
+        "salvage: {} cuts inside {} uncompressed chunks, {salvaging} after complete records of the chunk cut",
+        cuts.len(),
+        chunks.len()
+    );
+    assert!(
+        salvaging * 2 > cuts.len(),
+        "only {salvaging} of {} cuts have complete records in the chunk cut short",
+        cuts.len()
+    );
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -8,14 +8,27 @@ use std::path::Path;
 
 /// Rewrites `input` into `output` in chunks of about `chunk_size` bytes.
 pub fn rechunk(input: &Path, output: &Path, chunk_size: u64) {
+    rechunk_with(
+        input,
+        output,
+        mcap::WriteOptions::new().chunk_size(Some(chunk_size)),
+    );
+}
+
+/// Rewrites `input` into `output` in chunks of about `chunk_size` bytes, uncompressed: each
+/// record of a chunk is then at a known byte of the file.
+pub fn rechunk_uncompressed(input: &Path, output: &Path, chunk_size: u64) {
+    let options = mcap::WriteOptions::new()
+        .chunk_size(Some(chunk_size))
+        .compression(None);
+    rechunk_with(input, output, options);
+}
+
+fn rechunk_with(input: &Path, output: &Path, options: mcap::WriteOptions) {
     let bytes = std::fs::read(input).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let out = std::io::BufWriter::new(std::fs::File::create(output).unwrap());
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .chunk_size(Some(chunk_size))
-        .create(out)
-        .unwrap();
+    let mut w = options.profile("ros2").create(out).unwrap();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         w.write(&m.unwrap()).unwrap();
     }
