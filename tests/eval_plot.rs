@@ -381,3 +381,63 @@ fn eval_ignores_an_undecodable_schema_it_does_not_need() {
     let (a, b) = (eval_json(&[s(&out)]), eval_json(&[s(&odd)]));
     assert_eq!(a["corrected"], b["corrected"]);
 }
+
+/// README.md, `posefix simulate`: on its logs `posefix run` gets the position "to about 5 mm
+/// mean (35 mm max) against the ground truth, from odometry drifting by metres (`simulate -o
+/// sim.mcap --scans 2000 && run sim.mcap -o out.mcap`: corrected mean 5.1 mm, odometry alone
+/// 2.9 m)". That command, here, with the summary's figures and eval's reading of the output.
+/// Simulation and run are deterministic for the (default) seed, so the printed figures must
+/// round to the README's: ±0.05 mm on the mean, ±0.05 m on the odometry; "about 35 mm" is
+/// taken as 35 to the nearest 5 mm (±2.5 mm; it is 33.9). A correction that loses a landmark,
+/// pairs wrongly or feeds back badly is off by far more, as the odometry alone shows.
+#[test]
+fn the_readme_figures_of_the_simulated_drive() {
+    let dir = scratch("readme-sim");
+    let (log, out, summary) = (
+        dir.join("sim.mcap"),
+        dir.join("out.mcap"),
+        dir.join("s.json"),
+    );
+    let o = posefix(&["simulate", "-o", s(&log), "--scans", "2000"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = posefix(&["run", s(&log), "-o", s(&out), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let j = json(&std::fs::read_to_string(&summary).unwrap());
+    let within = |what: &str, got: f64, want: f64, tol: f64| {
+        assert!(
+            (got - want).abs() <= tol + 1e-9,
+            "{what}: {got:.4}, README.md says {want} (tolerance {tol})"
+        );
+    };
+    assert_eq!(j["scans"], 2000, "{j}");
+    assert_eq!(j["scans_corrected"], 2000, "{j}");
+    assert_eq!(j["error_corrected"]["matched"], 2000, "{j}");
+    let mean_mm = f(&j["error_corrected"]["mean"]) * 1e3;
+    let max_mm = f(&j["error_corrected"]["max"]) * 1e3;
+    within("corrected mean, mm", mean_mm, 5.1, 0.05);
+    within("corrected max, mm", max_mm, 35.0, 2.5);
+    within(
+        "odometry alone mean, m",
+        f(&j["error_odometry"]["mean"]),
+        2.9,
+        0.05,
+    );
+    // the line the run prints
+    assert!(
+        stderr(&o).contains("error vs ground truth, corrected: mean 5.1 mm"),
+        "{}",
+        stderr(&o)
+    );
+    // posefix eval reads the same from the output
+    let e = eval_json(&[s(&out)]);
+    let c = &e["corrected"]["ape"]["translation_m"];
+    assert_eq!(c["n"], 2000);
+    within("eval: corrected mean, mm", f(&c["mean"]) * 1e3, 5.1, 0.05);
+    within("eval: corrected max, mm", f(&c["max"]) * 1e3, 35.0, 2.5);
+    within(
+        "eval: odometry mean, m",
+        f(&e["odometry"]["ape"]["translation_m"]["mean"]),
+        2.9,
+        0.05,
+    );
+}

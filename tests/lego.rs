@@ -34,6 +34,19 @@ const REF_SCANS_WITH_TRANSFORM: u64 = 268;
 /// Tolerance of the summary figures, mm.
 const SUMMARY_TOL_MM: f64 = 0.5;
 
+/// Asserts that `got` is the figure README.md prints, `readme` with `decimals` decimals. The run
+/// is deterministic (same input, same bytes on every thread count), so the tolerance is half
+/// the last printed digit: the figure must round to what the README says. A method that pairs,
+/// fits or feeds back differently moves these figures by far more (the reference's own
+/// rounding of its ranges moves the mean by 0.0x mm only where edges flip).
+fn assert_readme_figure(what: &str, got: f64, readme: f64, decimals: i32) {
+    let tol = 0.5 * 10f64.powi(-decimals) + 1e-9;
+    assert!(
+        (got - readme).abs() <= tol,
+        "{what}: {got:.4}, README.md says {readme} (tolerance {tol:.3})"
+    );
+}
+
 /// `../shared/lego` (see `support/shared.rs`), or None when `test` skips.
 fn dir_or_skip(test: &str) -> Option<PathBuf> {
     common::shared::lego(test)
@@ -516,6 +529,55 @@ fn track_mode_reproduces_the_lecture() {
         (odom_mean - REF_ODOM_MEAN_MM).abs() <= SUMMARY_TOL_MM,
         "error_odometry.mean {odom_mean:.3} mm, expected {REF_ODOM_MEAN_MM}"
     );
+
+    // The rms against the truth: the reference's, computed here from its poses, and the
+    // README's (its "Results on the LEGO log" block, printed to 0.1 mm).
+    let rms = summary_mm(s, "error_corrected", "rms");
+    let ref_rms = (reference
+        .iter()
+        .map(|r| (r.pose.0 - r.reference_mm.0).powi(2) + (r.pose.1 - r.reference_mm.1).powi(2))
+        .sum::<f64>()
+        / reference.len() as f64)
+        .sqrt();
+    assert!(
+        (rms - ref_rms).abs() <= SUMMARY_TOL_MM,
+        "error_corrected.rms {rms:.3} mm, the reference's {ref_rms:.3} mm"
+    );
+    assert_readme_figure("error_corrected.rms, mm", rms, 91.3, 1);
+    assert_readme_figure("error_corrected.mean, mm", mean, 81.7, 1);
+    assert_readme_figure("error_corrected.max, mm", max, 235.0, 1);
+    assert_readme_figure("error_odometry.mean, mm", odom_mean, 542.7, 1);
+    assert_readme_figure(
+        "error_odometry.rms, mm",
+        summary_mm(s, "error_odometry", "rms"),
+        731.5,
+        1,
+    );
+    assert_readme_figure("error_odometry.max, mm", odom_max, 1463.9, 1);
+    // the mean rms residual of the fits (README: "mean residual: 23.1 mm")
+    let residual = s["mean_residual"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("summary has no mean_residual: {s}"))
+        * 1000.0;
+    assert_readme_figure("mean_residual, mm", residual, 23.1, 1);
+    // README: "pairs per scan: 0:1 1:9 2:72 3:99 4:59 5:19 6:19"
+    let hist: Vec<u64> = s["pairs_histogram"]
+        .as_array()
+        .unwrap_or_else(|| panic!("summary has no pairs_histogram: {s}"))
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(hist, [1, 9, 72, 99, 59, 19, 19], "pairs_histogram");
+    // the lecture's algorithm on the stored numbers (the lecture itself differs where an edge
+    // flips, see above)
+    let ref_hist: Vec<u64> = lecture::pairs_histogram(&stored)
+        .into_iter()
+        .map(|n| n as u64)
+        .collect();
+    assert_eq!(
+        hist, ref_hist,
+        "pairs_histogram vs the stored-number variant"
+    );
 }
 
 // ---------------------------------------------------------------- 2. estimate mode
@@ -954,6 +1016,55 @@ fn sync_timestamps_variant() {
     assert!(
         n_ts + 10 >= index.poses.len(),
         "timestamps sync keeps nearly every scan: {n_ts}"
+    );
+
+    // README.md, "Damaged and hostile input": `--sync index` 81.7 mm (max 235.0 mm, 278
+    // matched), `--sync timestamps` 81.0 mm (max 222.4 mm, 276 matched: the last scan comes
+    // after the last motor record and is skipped), odometry alone 542.7 vs 546.6 mm; printed to
+    // 0.1 mm, so the figures must round to them (see assert_readme_figure).
+    for (name, r, mean, max, matched, odom_mean) in [
+        ("index", &index, 81.7, 235.0, 278, 542.7),
+        ("timestamps", &ts, 81.0, 222.4, 276, 546.6),
+    ] {
+        let s = &r.summary;
+        let fig = |key, field| summary_mm(s, key, field);
+        assert_readme_figure(
+            &format!("sync {name}: error_corrected.mean, mm"),
+            fig("error_corrected", "mean"),
+            mean,
+            1,
+        );
+        assert_readme_figure(
+            &format!("sync {name}: error_corrected.max, mm"),
+            fig("error_corrected", "max"),
+            max,
+            1,
+        );
+        assert_readme_figure(
+            &format!("sync {name}: error_odometry.mean, mm"),
+            fig("error_odometry", "mean"),
+            odom_mean,
+            1,
+        );
+        assert_eq!(
+            (
+                s["error_corrected"]["matched"].as_u64(),
+                s["error_odometry"]["matched"].as_u64()
+            ),
+            (Some(matched), Some(matched)),
+            "sync {name}: poses matched with the truth"
+        );
+    }
+    assert_eq!(
+        ts.summary["skipped"]["no_odometry_around"].as_u64(),
+        Some(1),
+        "sync timestamps: the last scan, after the last motor record, is skipped: {}",
+        ts.summary
+    );
+    assert_eq!(
+        ts.summary["scans"].as_u64(),
+        Some(278),
+        "sync timestamps: scans"
     );
 }
 
