@@ -3,7 +3,9 @@
 //! test --test golden` rewrites them; otherwise any difference fails with the first lines that
 //! differ.
 
-use posefix::codec::ros2::{Alignment, Message, PoseWithCovarianceStamped, TfMessage};
+use posefix::codec::ros2::{
+    Alignment, Header, Marker, MarkerArray, Message, PoseWithCovarianceStamped, TfMessage,
+};
 use posefix::core::geometry::yaw_from_quaternion;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -59,8 +61,56 @@ fn messages(path: &Path) -> Vec<(String, u64, u32, Vec<u8>)> {
         .collect()
 }
 
-/// posefix's channels of an output as stable text: one line per message, metres and radians
-/// to 6 decimals (micrometres), nanosecond times.
+/// The topics posefix writes, each in the goldens (`every_channel_posefix_writes_is_in_the_goldens`).
+const POSEFIX_TOPICS: [&str; 6] = [
+    "/posefix/pose",
+    "/tf",
+    "/posefix/alignment",
+    "/posefix/landmarks",
+    "/posefix/detections",
+    "/posefix/path",
+];
+
+fn stamp(h: &Header) -> String {
+    format!("{}.{:09}", h.stamp.sec, h.stamp.nanosec)
+}
+
+/// One marker as stable text: every field of `visualization_msgs/msg/Marker`, metres and
+/// radians to 6 decimals, colours to 3.
+fn marker_text(m: &Marker) -> String {
+    let p = &m.pose;
+    let q = p.orientation;
+    let xyz = |x: f64, y: f64, z: f64| format!("({x:.6},{y:.6},{z:.6})");
+    let rgba = |c: &posefix::codec::ros2::ColorRgba| {
+        format!("({:.3},{:.3},{:.3},{:.3})", c.r, c.g, c.b, c.a)
+    };
+    let points: Vec<String> = m.points.iter().map(|p| xyz(p.x, p.y, p.z)).collect();
+    let colors: Vec<String> = m.colors.iter().map(rgba).collect();
+    format!(
+        "{}/{} type={} action={} stamp={} frame={} pos={} yaw={:.6} scale={} color={} lifetime={}.{:09} locked={} points={} colors={} text={:?} mesh={:?}/{}",
+        m.ns,
+        m.id,
+        m.r#type,
+        m.action,
+        stamp(&m.header),
+        m.header.frame_id,
+        xyz(p.position.x, p.position.y, p.position.z),
+        yaw_from_quaternion(q.x, q.y, q.z, q.w),
+        xyz(m.scale.x, m.scale.y, m.scale.z),
+        rgba(&m.color),
+        m.lifetime.sec,
+        m.lifetime.nanosec,
+        m.frame_locked,
+        points.join(";"),
+        colors.join(";"),
+        m.text,
+        m.mesh_resource,
+        m.mesh_use_embedded_materials
+    )
+}
+
+/// posefix's channels of an output as stable text: one line per message (per marker of a
+/// MarkerArray), metres and radians to 6 decimals (micrometres), nanosecond times.
 fn golden_text(output: &Path) -> String {
     let mut s = String::new();
     for (topic, log_time, seq, data) in messages(output) {
@@ -109,6 +159,23 @@ fn golden_text(output: &Path) -> String {
                     a.residual_rms
                 )
             }
+            "/posefix/landmarks" | "/posefix/detections" | "/posefix/path" => {
+                // a line per marker of the array (the landmark map has two per landmark)
+                let a = MarkerArray::decode(&data).unwrap();
+                let n = a.markers.len();
+                if n == 0 {
+                    let _ = writeln!(s, "{topic} log_time={log_time} seq={seq} markers=0");
+                }
+                for (i, m) in a.markers.iter().enumerate() {
+                    let _ = writeln!(
+                        s,
+                        "{topic} log_time={log_time} seq={seq} marker={}/{n} {}",
+                        i + 1,
+                        marker_text(m)
+                    );
+                }
+                continue;
+            }
             _ => continue,
         };
         let _ = writeln!(s, "{topic} log_time={log_time} seq={seq} {line}");
@@ -156,7 +223,9 @@ fn fresh_sample() -> &'static Path {
         let mut args = vec!["simulate", "-o", fresh.to_str().unwrap()];
         args.extend(SIMULATE);
         posefix(&args);
-        if update() {
+        // rewritten only when its records differ: the same records compressed by another
+        // zstd build are not a change worth a new binary in the repository
+        if update() && messages(&fresh) != messages(&testdata("sample.mcap")) {
             std::fs::copy(&fresh, testdata("sample.mcap")).unwrap();
         }
         fresh
@@ -214,4 +283,37 @@ fn every_input_message_is_in_the_output_unchanged() {
         .filter(|m| !m.0.starts_with("/posefix") && m.0 != "/tf")
         .collect();
     assert_eq!(input, output);
+}
+
+/// The goldens hold a line for every channel posefix writes, and only for those: a channel
+/// added to the output without its golden, or one that stops being written, fails here.
+#[test]
+fn every_channel_posefix_writes_is_in_the_goldens() {
+    let dir = scratch("channels");
+    let out = dir.join("out.mcap");
+    posefix(&["run", &sample(), "-o", out.to_str().unwrap(), "-q"]);
+    let input: std::collections::BTreeSet<String> = messages(Path::new(&sample()))
+        .into_iter()
+        .map(|m| m.0)
+        .collect();
+    let written: std::collections::BTreeSet<String> = messages(&out)
+        .into_iter()
+        .map(|m| m.0)
+        .filter(|t| !input.contains(t))
+        .collect();
+    let expected: std::collections::BTreeSet<String> =
+        POSEFIX_TOPICS.iter().map(|t| t.to_string()).collect();
+    assert_eq!(written, expected, "the channels posefix writes");
+    if update() {
+        return; // the goldens are being rewritten by the other tests
+    }
+    for name in ["sample.track.golden.txt", "sample.estimate.golden.txt"] {
+        let golden = std::fs::read_to_string(testdata(name)).unwrap();
+        for topic in POSEFIX_TOPICS {
+            assert!(
+                golden.lines().any(|l| l.starts_with(&format!("{topic} "))),
+                "{name} has no {topic} line"
+            );
+        }
+    }
 }
