@@ -2,13 +2,12 @@
 //! summary per log plus the total, a failed log among good ones, resuming (checked, not
 //! assumed), `--force`, and name conflicts refused before anything runs.
 
-#[path = "support/cli.rs"]
 mod support;
-#[path = "support/synth.rs"]
-mod synth;
+
+use support::synth;
 
 use std::path::{Path, PathBuf};
-use support::{posefix, s, stderr};
+use support::{json_file, posefix, s, stderr};
 
 fn scratch(name: &str) -> PathBuf {
     support::scratch("batch", name)
@@ -16,11 +15,6 @@ fn scratch(name: &str) -> PathBuf {
 use std::time::SystemTime;
 
 const SCANS: usize = 8;
-
-fn json(path: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
-}
 
 /// Six logs: four in `logs/`, two in `logs/sub/`.
 fn six_logs(dir: &Path) -> (PathBuf, Vec<String>) {
@@ -68,7 +62,7 @@ fn expected_listing(names: &[String]) -> Vec<String> {
 
 fn assert_complete_batch(out: &Path, names: &[String]) {
     assert_eq!(listing(out), expected_listing(names), "{}", out.display());
-    let total = json(&out.join("posefix-batch.json"));
+    let total = json_file(&out.join("posefix-batch.json"));
     assert_eq!(total["logs"], 6, "{total:#}");
     assert_eq!(total["done"], 6, "{total:#}");
     assert_eq!(total["failed"], 0);
@@ -76,7 +70,7 @@ fn assert_complete_batch(out: &Path, names: &[String]) {
     assert_eq!(total["exit_code"], 0);
     let mut corrected = 0;
     for n in names {
-        let summary = json(&out.join(format!("{n}.summary.json")));
+        let summary = json_file(&out.join(format!("{n}.summary.json")));
         assert!(
             summary["input"]
                 .as_str()
@@ -126,7 +120,7 @@ fn a_folder_or_patterns_give_one_output_and_summary_per_log_and_a_total() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(o.stderr.is_empty(), "{}", stderr(&o));
     assert_complete_batch(&out, &names);
-    assert_eq!(json(&out.join("posefix-batch.json"))["jobs"], 3);
+    assert_eq!(json_file(&out.join("posefix-batch.json"))["jobs"], 3);
 
     // the bytes do not depend on how many logs run at once
     for n in &names {
@@ -166,7 +160,7 @@ fn a_corrupt_log_fails_alone_and_the_total_names_it() {
     assert!(e.contains("1 of 7 logs failed"), "{e}");
     // the six good ones are done, nothing is written for the broken one
     assert_eq!(listing(&out), expected_listing(&names));
-    let total = json(&out.join("posefix-batch.json"));
+    let total = json_file(&out.join("posefix-batch.json"));
     assert_eq!(
         (
             total["logs"].as_u64(),
@@ -198,7 +192,7 @@ fn a_corrupt_log_fails_alone_and_the_total_names_it() {
     // a rerun skips the six and tries the broken one again
     let o = posefix(&["run", s(&logs), "-o", s(&out), "-q"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    let total = json(&out.join("posefix-batch.json"));
+    let total = json_file(&out.join("posefix-batch.json"));
     assert_eq!(
         (total["skipped"].as_u64(), total["failed"].as_u64()),
         (Some(6), Some(1))
@@ -222,7 +216,7 @@ fn a_rerun_skips_complete_logs_and_force_redoes_them() {
         })
         .collect();
     let before: Vec<SystemTime> = files.iter().map(|f| mtime(f)).collect();
-    let first_total = json(&out.join("posefix-batch.json"));
+    let first_total = json_file(&out.join("posefix-batch.json"));
     std::thread::sleep(std::time::Duration::from_millis(20));
 
     let o = posefix(&["run", s(&logs), "-o", s(&out)]);
@@ -232,7 +226,7 @@ fn a_rerun_skips_complete_logs_and_force_redoes_them() {
         "{}",
         stderr(&o)
     );
-    let total = json(&out.join("posefix-batch.json"));
+    let total = json_file(&out.join("posefix-batch.json"));
     assert_eq!(
         (total["skipped"].as_u64(), total["done"].as_u64()),
         (Some(6), Some(0)),
@@ -248,7 +242,7 @@ fn a_rerun_skips_complete_logs_and_force_redoes_them() {
 
     let o = posefix(&["run", s(&logs), "-o", s(&out), "--force", "-q"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let total = json(&out.join("posefix-batch.json"));
+    let total = json_file(&out.join("posefix-batch.json"));
     assert_eq!(
         (total["skipped"].as_u64(), total["done"].as_u64()),
         (Some(0), Some(6)),
@@ -279,20 +273,20 @@ fn a_truncated_output_or_a_summary_of_another_file_is_redone() {
     f.set_len(good.len() as u64 / 2).unwrap();
     drop(f);
     let path = out.join("run_01.summary.json");
-    let mut summary = json(&path);
+    let mut summary = json_file(&path);
     summary["input"] = serde_json::Value::String(s(&logs.join("run_05.mcap")).to_string());
     std::fs::write(&path, serde_json::to_string_pretty(&summary).unwrap()).unwrap();
     std::fs::remove_file(out.join("run_02.summary.json")).unwrap();
     std::fs::write(out.join("run_03.summary.json"), "{\"input\": ").unwrap();
     let path = out.join("run_04.summary.json");
-    let mut summary = json(&path);
+    let mut summary = json_file(&path);
     summary["messages_written"] =
         serde_json::json!(summary["messages_written"].as_u64().unwrap() + 1);
     std::fs::write(&path, serde_json::to_string_pretty(&summary).unwrap()).unwrap();
 
     let o = posefix(&["run", s(&logs), "-o", s(&out), "-q"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let total = json(&out.join("posefix-batch.json"));
+    let total = json_file(&out.join("posefix-batch.json"));
     assert_eq!(
         (total["done"].as_u64(), total["skipped"].as_u64()),
         (Some(5), Some(1)),
@@ -356,7 +350,7 @@ fn assert_complete_batch_after_resume(out: &Path, names: &[String]) {
     let logs_dir = out.parent().unwrap().join("logs");
     let o = posefix(&["run", s(&logs_dir), "-o", s(out), "-q"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert_eq!(json(&out.join("posefix-batch.json"))["skipped"], 6);
+    assert_eq!(json_file(&out.join("posefix-batch.json"))["skipped"], 6);
 }
 
 #[test]

@@ -1,21 +1,16 @@
 //! Process-boundary tests of the `posefix` binary: exit codes, error messages a user can act
 //! on, flags over config file over defaults, and that a failed run leaves no output.
 
-#[path = "support/cli.rs"]
 mod support;
-#[path = "support/synth.rs"]
-mod synth;
 
-use std::path::{Path, PathBuf};
+use support::synth;
+
+use std::path::PathBuf;
 use std::process::Command;
-use support::{posefix, s, stderr};
+use support::{json_file, posefix, s, stderr};
 
 fn scratch(name: &str) -> PathBuf {
     support::scratch("cli", name)
-}
-
-fn summary_json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]
@@ -29,7 +24,7 @@ fn corrects_a_synthetic_log_and_exits_0() {
     synth::write_log(&input, 20);
     let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", s(&summary)]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let j = summary_json(&summary);
+    let j = json_file(&summary);
     assert_eq!(j["scans"], 20);
     assert_eq!(j["scans_corrected"], 20, "{j}");
     // the odometry is 5 % short (up to 9.5 cm at the end); the correction removes most of it
@@ -137,7 +132,7 @@ fn flags_override_the_config_file() {
         s(&summary),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert_eq!(summary_json(&summary)["scans_corrected"], 0);
+    assert_eq!(json_file(&summary)["scans_corrected"], 0);
     let o = posefix(&[
         "run",
         s(&input),
@@ -151,7 +146,7 @@ fn flags_override_the_config_file() {
         s(&summary),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert_eq!(summary_json(&summary)["scans_corrected"], 5);
+    assert_eq!(json_file(&summary)["scans_corrected"], 5);
 }
 
 #[test]
@@ -225,7 +220,7 @@ fn scans_without_odometry_are_skipped_and_counted() {
         s(&summary),
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    let j = summary_json(&summary);
+    let j = json_file(&summary);
     assert_eq!(j["skipped"]["bad_odometry"], 4, "{j}");
     assert_eq!(j["scans_corrected"], 0);
     assert!(output.exists(), "the copy is still written");

@@ -10,17 +10,15 @@
 //!
 //! Both collect every failing file and report them all, grouped by kind, before failing.
 
-#[path = "support/mcap_json.rs"]
-mod mcap_json;
-#[path = "support/shared.rs"]
-mod shared;
+mod support;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use mcap_json::{compare, content_from_json_file, content_from_mcap_file};
+use support::mcap_json::{compare, content_from_json_file, content_from_mcap_file};
+use support::{mcap_json, shared};
 
 const LANDMARKS_JSON: &str =
     r#"{"frame_id":"map","landmarks":[{"id":0,"x":1.0,"y":2.0,"diameter":0.05}]}"#;

@@ -3,12 +3,9 @@
 //! JSON parses, the odometry is worse than the correction, the plot is a well-formed SVG or PNG
 //! and the same input gives the same bytes; a file that is not a posefix output is an error.
 
-#[path = "support/shared.rs"]
-mod shared;
-#[path = "support/cli.rs"]
 mod support;
-#[path = "support/synth.rs"]
-mod synth;
+
+use support::{shared, synth};
 
 use std::path::{Path, PathBuf};
 use support::{posefix, s, stderr, stdout};

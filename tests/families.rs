@@ -8,9 +8,8 @@
 //! The Python parts skip when ../shared/lego or the Python packages are missing, unless
 //! POSEFIX_REQUIRE_PYTHON is set.
 
-mod common;
+mod support;
 
-use common::mcap_out::{posefix_ok, TempDir};
 use posefix::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use posefix::codec::ros2::{
     self, Header, LaserScan, Message, Odometry, Pose, PoseWithCovariance,
@@ -20,6 +19,7 @@ use posefix::core::geometry::{pose, yaw, yaw_from_quaternion, Point, Pose2};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use support::{angle_diff, posefix_exits, TempDir};
 
 const FINISHED: &[i32] = &[0, 3];
 const START: &str = "1.85,1.897,3.717551306747922";
@@ -100,15 +100,6 @@ fn read_out(path: &Path) -> Out {
     out
 }
 
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(std::f64::consts::TAU);
-    if d > std::f64::consts::PI {
-        d - std::f64::consts::TAU
-    } else {
-        d
-    }
-}
-
 /// Largest position and heading difference between two pose lists of the same stamps.
 fn max_diff(a: &[Stamped], b: &[Stamped]) -> (f64, f64) {
     assert_eq!(a.len(), b.len());
@@ -143,11 +134,11 @@ fn python_available(test: &str) -> bool {
 /// `../shared/lego` (see `support/shared.rs`); missing, it fails the test when
 /// POSEFIX_REQUIRE_SHARED or POSEFIX_REQUIRE_PYTHON is set, else the test skips.
 fn lego_dir(test: &str) -> Option<PathBuf> {
-    let d = common::shared::lego(test);
+    let d = support::shared::lego(test);
     assert!(
         d.is_some() || std::env::var_os("POSEFIX_REQUIRE_PYTHON").is_none(),
         "POSEFIX_REQUIRE_PYTHON is set but {} is missing",
-        common::shared::root().join("lego").display()
+        support::shared::root().join("lego").display()
     );
     d
 }
@@ -181,7 +172,7 @@ fn run(input: &Path, output: &Path, extra: &[&str]) {
     ];
     args.extend(["--min-range".into(), "0.02".into()]);
     args.extend(extra.iter().map(|s| s.to_string()));
-    posefix_ok(&args, FINISHED);
+    posefix_exits(&args, FINISHED);
 }
 
 #[test]
@@ -609,7 +600,7 @@ fn a_laser_on_a_chain_of_static_frames_is_corrected_to_the_truth_with_odometry_o
     for odom in [Odom::Topic, Odom::Tf] {
         let (input, output) = (dir.join("mount.mcap"), dir.join("mount.out.mcap"));
         write_mount_log(&input, scans, odom, true);
-        posefix_ok(
+        posefix_exits(
             &[
                 "run",
                 input.to_str().unwrap(),
@@ -657,7 +648,7 @@ fn a_laser_on_a_chain_of_static_frames_is_corrected_to_the_truth_with_odometry_o
     // control: without /tf_static the laser is taken to sit at the base, and the poses are off
     let (input, output) = (dir.join("nomount.mcap"), dir.join("nomount.out.mcap"));
     write_mount_log(&input, scans, Odom::Topic, false);
-    posefix_ok(
+    posefix_exits(
         &[
             "run",
             input.to_str().unwrap(),
@@ -765,7 +756,7 @@ fn a_foxglove_scan_pose_is_its_origin_in_its_frame() {
     let output = dir.join("fox.out.mcap");
     let t0 = truth(0);
     let initial = format!("{},{},{}", t0.translation.x, t0.translation.y, yaw(&t0));
-    posefix_ok(
+    posefix_exits(
         &[
             "run",
             input.to_str().unwrap(),
@@ -807,12 +798,12 @@ fn a_simulated_log_in_every_family_gives_the_same_correction() {
             dir.join(&format!("out-{family}.json")),
         );
         let sim = ["simulate", "-o", log.to_str().unwrap(), "--scans", "300"];
-        posefix_ok(
+        posefix_exits(
             &[&sim[..], &["--seed", "4", "--family", family]].concat(),
             &[0],
         );
         let (o, j) = (out.to_str().unwrap(), json.to_str().unwrap());
-        posefix_ok(
+        posefix_exits(
             &["run", log.to_str().unwrap(), "-o", o, "-q", "--summary", j],
             &[0],
         );
@@ -859,7 +850,7 @@ fn a_foxglove_truth_outside_the_map_frame_is_named_not_used() {
         dir.join("out.mcap"),
     );
     let args = ["simulate", "-o", sim.to_str().unwrap(), "--scans", "50"];
-    posefix_ok(&[&args[..], &["--family", "foxglove-json"]].concat(), &[0]);
+    posefix_exits(&[&args[..], &["--family", "foxglove-json"]].concat(), &[0]);
     // the same log, its truth said to be in `odom`
     let bytes = std::fs::read(&sim).unwrap();
     let file = std::io::BufWriter::new(std::fs::File::create(&log).unwrap());
@@ -884,7 +875,7 @@ fn a_foxglove_truth_outside_the_map_frame_is_named_not_used() {
     let landmarks = dir.join("landmarks.json");
     std::fs::write(&landmarks, attachment(&bytes, "landmarks.json")).unwrap();
     let run = ["run", l, "-o", o, "-q", "--summary", j, "--landmarks"];
-    posefix_ok(&[&run[..], &[landmarks.to_str().unwrap()]].concat(), &[3]);
+    posefix_exits(&[&run[..], &[landmarks.to_str().unwrap()]].concat(), &[3]);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let warnings: Vec<&str> = s["warnings"]

@@ -3,13 +3,15 @@
 //! test --test golden` rewrites them; otherwise any difference fails with the first lines that
 //! differ.
 
+mod support;
+
 use posefix::codec::ros2::{
     Alignment, Header, Marker, MarkerArray, Message, PoseWithCovarianceStamped, TfMessage,
 };
 use posefix::core::geometry::yaw_from_quaternion;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use support::mcap_out;
 
 /// How `testdata/sample.mcap` is made (also in testdata/README.md).
 const SIMULATE: [&str; 4] = ["--scans", "300", "--seed", "7"];
@@ -24,40 +26,20 @@ fn update() -> bool {
     std::env::var_os("UPDATE_GOLDEN").is_some_and(|v| v == "1")
 }
 
-fn posefix(args: &[&str]) -> std::process::Output {
-    let o = Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        matches!(o.status.code(), Some(0 | 3)),
-        "posefix {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
+/// Runs the binary; it must finish, with or without warnings.
+fn posefix(args: &[&str]) {
+    support::posefix_exits(args, &[0, 3]);
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("golden-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    support::scratch("golden", name)
 }
 
 /// The messages of a log as `(topic, log time, sequence, data)`, in file order.
 fn messages(path: &Path) -> Vec<(String, u64, u32, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (
-                m.channel.topic.clone(),
-                m.log_time,
-                m.sequence,
-                m.data.into_owned(),
-            )
-        })
+    mcap_out::messages(&mcap_out::read_bytes(path))
+        .into_iter()
+        .map(|m| (m.topic, m.log_time, m.sequence, m.data))
         .collect()
 }
 

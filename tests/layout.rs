@@ -2,10 +2,9 @@
 //! layout shows is in an output (or its input), every plotted or inspected field is a field of
 //! the message, and the pose layer's settings are the ones Foxglove's 3D panel knows.
 
-#[path = "support/cli.rs"]
 mod support;
-#[path = "support/synth.rs"]
-mod synth;
+
+use support::synth;
 
 use serde_json::Value;
 use std::collections::BTreeSet;

@@ -1,13 +1,13 @@
-//! Tests of the independent lecture reference (tests/common/lecture.rs) itself, against the
+//! Tests of the independent lecture reference (tests/support/lecture.rs) itself, against the
 //! figures published in ../shared/lego/README.md.
 
-mod common;
+mod support;
 
-use common::lecture::*;
+use support::lecture::*;
 
 /// `../shared/lego` (see `support/shared.rs`), or None when `test` skips.
 fn dir_or_skip(test: &str) -> Option<std::path::PathBuf> {
-    common::shared::lego(test)
+    support::shared::lego(test)
 }
 
 #[test]

@@ -1,23 +1,24 @@
 //! End-to-end tests of `posefix import lego` + `posefix run` on the lecture's LEGO log
-//! (`../shared/lego`), against the independent lecture reference in `tests/common/lecture.rs`
+//! (`../shared/lego`), against the independent lecture reference in `tests/support/lecture.rs`
 //! (millimetres, integer ranges, no code shared with the library).
 //!
 //! Every test prints a line and returns when the log is not there, or fails when
 //! POSEFIX_REQUIRE_SHARED is set (`.ci/run`; see `support/shared.rs`).
 
-mod common;
+mod support;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::lecture::{self, LectureScan, Mode};
-use common::mcap_out::{self, decode_topic, posefix_ok, TempDir};
 use posefix::codec::ros2::{
     Alignment, Header, JointState, Message, Odometry, Point, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, TwistWithCovariance,
 };
 use posefix::core::geometry::{quaternion_from_yaw, yaw_from_quaternion};
 use serde_json::Value;
+use support::lecture::{self, LectureScan, Mode};
+use support::mcap_out::{self, decode_topic};
+use support::{angle_diff, posefix_exits, TempDir};
 
 /// Exit codes of `posefix run` that mean "finished" (0 ok, 3 with warnings).
 const FINISHED: &[i32] = &[0, 3];
@@ -49,7 +50,7 @@ fn assert_readme_figure(what: &str, got: f64, readme: f64, decimals: i32) {
 
 /// `../shared/lego` (see `support/shared.rs`), or None when `test` skips.
 fn dir_or_skip(test: &str) -> Option<PathBuf> {
-    common::shared::lego(test)
+    support::shared::lego(test)
 }
 
 fn ns_of_ms(ms: i64) -> u64 {
@@ -58,16 +59,6 @@ fn ns_of_ms(ms: i64) -> u64 {
 
 fn stamp_ns(h: &Header) -> u64 {
     h.stamp.to_nanos().expect("stamp after the epoch")
-}
-
-/// Angle difference wrapped into [-pi, pi].
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(2.0 * std::f64::consts::PI);
-    if d > std::f64::consts::PI {
-        d - 2.0 * std::f64::consts::PI
-    } else {
-        d
-    }
 }
 
 // ---------------------------------------------------------------- running the binary
@@ -84,7 +75,7 @@ fn import(dir: &Path, out: &Path, sync: Option<&str>) {
         args.push("--sync".into());
         args.push(s.into());
     }
-    posefix_ok(&args, &[0]);
+    posefix_exits(&args, &[0]);
 }
 
 /// What a run gives: the output's bytes, the corrected poses (stamp, x, y, yaw; sorted by
@@ -109,7 +100,7 @@ fn run(input: &Path, out: &Path, extra: &[&str]) -> RunOut {
         summary_path.display().to_string(),
     ];
     args.extend(extra.iter().map(|s| s.to_string()));
-    let o = posefix_ok(&args, FINISHED);
+    let o = posefix_exits(&args, FINISHED);
     let bytes = mcap_out::read_bytes(out);
     let summary: Value =
         serde_json::from_slice(&mcap_out::read_bytes(&summary_path)).expect("summary is JSON");

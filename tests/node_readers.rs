@@ -5,8 +5,9 @@
 //! (`npm ci --prefix tests/node`) and sets POSEFIX_REQUIRE_NODE=1; elsewhere the test skips
 //! when `node` or `tests/node/node_modules` is missing.
 
-#[path = "support/synth.rs"]
-mod synth;
+mod support;
+
+use support::synth;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -48,10 +49,7 @@ fn node_available() -> bool {
 
 /// A fresh scratch folder under cargo's target tmp dir.
 fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    support::scratch("node", name)
 }
 
 fn run_posefix(input: &Path, output: &Path, family: Option<&str>) {

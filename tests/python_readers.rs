@@ -3,8 +3,9 @@
 //! `.ci/run` installs them and sets POSEFIX_REQUIRE_PYTHON=1; elsewhere the test skips when they
 //! are missing.
 
-#[path = "support/synth.rs"]
-mod synth;
+mod support;
+
+use support::synth;
 
 use posefix::codec::ros2::{Alignment, Message, PoseWithCovarianceStamped};
 use std::path::PathBuf;

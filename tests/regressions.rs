@@ -2,14 +2,14 @@
 //! Each test runs the input the way its fuzz target did and checks that it now ends in an
 //! error (or a result) without a panic and without an allocation out of proportion to it.
 
-#[path = "support/shared.rs"]
-mod shared;
+mod support;
 
 use posefix::config::RunConfig;
 use posefix::io::source::Source;
 use posefix::landmarks::{parse_lecture, LandmarkMap};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use support::shared;
 
 // ---------------------------------------------------------------------------------------------
 // Peak heap use of the current thread (tests run in parallel threads, so per thread).

@@ -2,17 +2,11 @@
 //! input: truncated logs, a damaged chunk, hostile messages, every kind of valid MCAP from a
 //! pipe, files that stay safe when a run fails or is killed, and inputs that are not MCAP.
 
-#[path = "support/rechunk.rs"]
-mod rechunk;
-#[path = "support/shared.rs"]
-mod shared;
-#[path = "support/cli.rs"]
 mod support;
-#[path = "support/synth.rs"]
-mod synth;
 
-use rechunk::{rechunk, rechunk_uncompressed};
-use support::{posefix, s, stderr};
+use support::rechunk::{rechunk, rechunk_uncompressed};
+use support::{json_file, posefix, s, stderr};
+use support::{shared, synth};
 
 use posefix::codec::ros2::{self, Header, JointState, LaserScan, Message, Time};
 use std::collections::BTreeMap;
@@ -27,10 +21,6 @@ const BIN: &str = env!("CARGO_BIN_EXE_posefix");
 /// A fresh folder for one test.
 fn scratch(name: &str) -> PathBuf {
     support::scratch("robustness", name)
-}
-
-fn summary_json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 fn skipped(j: &serde_json::Value, counter: &str) -> u64 {
@@ -350,7 +340,7 @@ fn check_cut(
     if kept.len() > complete {
         SALVAGED.fetch_add(1, Ordering::Relaxed);
     }
-    let j = summary_json(summary);
+    let j = json_file(summary);
     let scans = count(&kept, "/scan");
     ensure(
         j["scans"].as_u64() == Some(scans as u64),
@@ -538,7 +528,7 @@ fn a_damaged_chunk_is_skipped_and_counted_the_rest_kept() {
         err.contains(&format!("{lost} messages lost")),
         "stderr does not give the {lost} messages: {err}"
     );
-    let j = summary_json(&summary);
+    let j = json_file(&summary);
     assert_eq!(skipped(&j, "bad_chunk"), 1, "{j}");
     let out_all = valid_output(&std::fs::read(&output).unwrap(), "output");
     let expected: Vec<Msg> = chunks
@@ -813,7 +803,7 @@ fn hostile_messages_are_counted_never_a_panic() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    let j = summary_json(&summary);
+    let j = json_file(&summary);
     assert_eq!(skipped(&j, "bad_scan"), bad as u64, "{j}");
     assert_eq!(j["scans"].as_u64(), Some(scans as u64), "{j}");
     assert_eq!(j["scan_topic"], "/scan", "{j}");

@@ -4,13 +4,10 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use support::rechunk::rechunk;
 use support::{posefix_ok as posefix, s};
 
-#[path = "support/rechunk.rs"]
-mod rechunk;
-#[path = "support/cli.rs"]
 mod support;
-use rechunk::rechunk;
 
 /// Messages per topic.
 fn topics(path: &Path) -> BTreeMap<String, usize> {

@@ -8,8 +8,6 @@
 //! them. Schemas and channels are deduplicated by id (a file may repeat them in its summary);
 //! a repeated id whose content differs from the first occurrence is reported as a conflict.
 
-#![allow(dead_code)]
-
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;

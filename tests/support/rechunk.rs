@@ -2,8 +2,6 @@
 //! times, sequence numbers), channels, schemas and attachments, so that tests can put many
 //! chunks in flight or a damaged chunk in the middle.
 
-#![allow(dead_code)]
-
 use std::path::Path;
 
 /// Rewrites `input` into `output` in chunks of about `chunk_size` bytes.

@@ -4,8 +4,6 @@
 //! skips, unless `POSEFIX_REQUIRE_SHARED` is set (`.ci/run` sets it): then it fails, naming the
 //! path it looked for, so that a CI run without the data cannot pass as "ok".
 
-#![allow(dead_code)]
-
 use std::path::{Path, PathBuf};
 
 /// The env var that names another folder than `../shared`.

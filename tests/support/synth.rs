@@ -2,8 +2,6 @@
 //! mcap crate's writer: a laser at known poses among three cylinders inside a round wall,
 //! wheel odometry, ground truth, and the landmark map as an attachment.
 
-#![allow(dead_code)]
-
 use posefix::codec::ros2::{
     self, Header, JointState, LaserScan, Message, Point, PointStamped, Time,
 };

@@ -1,9 +1,6 @@
-//! Small helpers for the integration tests: read an output MCAP (messages per topic, decoded
-//! messages, attachments), run the `posefix` binary, and unique temporary directories.
+//! Reading an output MCAP: its messages (all, per topic, decoded), attachments and profile.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
 
 use posefix::codec::ros2::Message;
 
@@ -100,78 +97,4 @@ pub fn profile(bytes: &[u8]) -> Option<String> {
         }
     }
     None
-}
-
-// ---------------------------------------------------------------- running posefix
-
-pub struct Outcome {
-    pub code: i32,
-    pub stdout: String,
-    pub stderr: String,
-}
-
-/// Runs the binary with `args`; panics if it cannot be started or was killed by a signal.
-pub fn posefix<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Outcome {
-    let out = Command::new(env!("CARGO_BIN_EXE_posefix"))
-        .args(args)
-        .output()
-        .expect("posefix starts");
-    Outcome {
-        code: out.status.code().expect("posefix exits normally"),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-/// Runs the binary and asserts the exit code is one of `ok_codes`.
-pub fn posefix_ok<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(
-    args: &[S],
-    ok_codes: &[i32],
-) -> Outcome {
-    let o = posefix(args);
-    assert!(
-        ok_codes.contains(&o.code),
-        "posefix {args:?} exited with {} (expected one of {ok_codes:?})\nstdout:\n{}\nstderr:\n{}",
-        o.code,
-        o.stdout,
-        o.stderr
-    );
-    o
-}
-
-// ---------------------------------------------------------------- temporary directories
-
-/// A fresh directory under the system temp dir, removed on drop.
-pub struct TempDir(PathBuf);
-
-impl TempDir {
-    pub fn new(label: &str) -> Self {
-        static COUNTER: AtomicUsize = AtomicUsize::new(0);
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!(
-            "posefix-test-{label}-{}-{nanos}-{n}",
-            std::process::id()
-        ));
-        std::fs::create_dir_all(&dir)
-            .unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
-        Self(dir)
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.0
-    }
-
-    pub fn join(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }

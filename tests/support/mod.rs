@@ -1,0 +1,38 @@
+//! What the integration tests share, one module included by each test file as `mod support;`:
+//!
+//! * [`cli`]: running the `posefix` binary, scratch folders (its items are re-exported here);
+//! * [`mcap_out`]: reading an output MCAP (messages, decoded topics, attachments);
+//! * [`synth`]: a tiny synthetic ROS 2 log written with posefix's codec;
+//! * [`rechunk`]: a log rewritten by the mcap crate in other chunks;
+//! * [`mcap_json`]: the conformance suite's records from `.json` and from `.mcap`;
+//! * [`lecture`]: the independent reference implementation of the lecture's algorithm;
+//! * [`shared`]: finding `../shared` (the LEGO log, the conformance suite), skipping or failing.
+//!
+//! Each test file uses only some of it.
+
+#![allow(dead_code)]
+
+pub mod cli;
+pub mod lecture;
+pub mod mcap_json;
+pub mod mcap_out;
+pub mod rechunk;
+pub mod shared;
+pub mod synth;
+
+/// The difference `a - b` of two headings, wrapped into [-pi, pi].
+pub fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    if d > std::f64::consts::PI {
+        d - std::f64::consts::TAU
+    } else {
+        d
+    }
+}
+
+// each test file uses a few of them
+#[allow(unused_imports)]
+pub use cli::{
+    json_file, posefix, posefix_exits, posefix_ok, posefix_outcome, s, scratch, stderr, stdout,
+    Outcome, TempDir,
+};
