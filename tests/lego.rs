@@ -1,22 +1,24 @@
 //! End-to-end tests of `posefix import lego` + `posefix run` on the lecture's LEGO log
-//! (`../shared/lego`), against the independent lecture reference in `tests/common/lecture.rs`
+//! (`../shared/lego`), against the independent lecture reference in `tests/support/lecture.rs`
 //! (millimetres, integer ranges, no code shared with the library).
 //!
-//! Every test prints a line and returns when the log is not there.
+//! Every test prints a line and returns when the log is not there, or fails when
+//! POSEFIX_REQUIRE_SHARED is set (`.ci/run`; see `support/shared.rs`).
 
-mod common;
+mod support;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::lecture::{self, LectureScan, Mode};
-use common::mcap_out::{self, decode_topic, posefix_ok, TempDir};
 use posefix::codec::ros2::{
     Alignment, Header, JointState, Message, Odometry, Point, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, TwistWithCovariance,
 };
 use posefix::core::geometry::{quaternion_from_yaw, yaw_from_quaternion};
 use serde_json::Value;
+use support::lecture::{self, LectureScan, Mode};
+use support::mcap_out::{self, decode_topic};
+use support::{angle_diff, posefix_exits, TempDir};
 
 /// Exit codes of `posefix run` that mean "finished" (0 ok, 3 with warnings).
 const FINISHED: &[i32] = &[0, 3];
@@ -33,12 +35,22 @@ const REF_SCANS_WITH_TRANSFORM: u64 = 268;
 /// Tolerance of the summary figures, mm.
 const SUMMARY_TOL_MM: f64 = 0.5;
 
+/// Asserts that `got` is the figure README.md prints, `readme` with `decimals` decimals. The run
+/// is deterministic (same input, same bytes on every thread count), so the tolerance is half
+/// the last printed digit: the figure must round to what the README says. A method that pairs,
+/// fits or feeds back differently moves these figures by far more (the reference's own
+/// rounding of its ranges moves the mean by 0.0x mm only where edges flip).
+fn assert_readme_figure(what: &str, got: f64, readme: f64, decimals: i32) {
+    let tol = 0.5 * 10f64.powi(-decimals) + 1e-9;
+    assert!(
+        (got - readme).abs() <= tol,
+        "{what}: {got:.4}, README.md says {readme} (tolerance {tol:.3})"
+    );
+}
+
+/// `../shared/lego` (see `support/shared.rs`), or None when `test` skips.
 fn dir_or_skip(test: &str) -> Option<PathBuf> {
-    let d = lecture::lego_dir();
-    if d.is_none() {
-        eprintln!("skipping {test}: ../shared/lego not found");
-    }
-    d
+    support::shared::lego(test)
 }
 
 fn ns_of_ms(ms: i64) -> u64 {
@@ -47,16 +59,6 @@ fn ns_of_ms(ms: i64) -> u64 {
 
 fn stamp_ns(h: &Header) -> u64 {
     h.stamp.to_nanos().expect("stamp after the epoch")
-}
-
-/// Angle difference wrapped into [-pi, pi].
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(2.0 * std::f64::consts::PI);
-    if d > std::f64::consts::PI {
-        d - 2.0 * std::f64::consts::PI
-    } else {
-        d
-    }
 }
 
 // ---------------------------------------------------------------- running the binary
@@ -73,7 +75,7 @@ fn import(dir: &Path, out: &Path, sync: Option<&str>) {
         args.push("--sync".into());
         args.push(s.into());
     }
-    posefix_ok(&args, &[0]);
+    posefix_exits(&args, &[0]);
 }
 
 /// What a run gives: the output's bytes, the corrected poses (stamp, x, y, yaw; sorted by
@@ -98,7 +100,7 @@ fn run(input: &Path, out: &Path, extra: &[&str]) -> RunOut {
         summary_path.display().to_string(),
     ];
     args.extend(extra.iter().map(|s| s.to_string()));
-    let o = posefix_ok(&args, FINISHED);
+    let o = posefix_exits(&args, FINISHED);
     let bytes = mcap_out::read_bytes(out);
     let summary: Value =
         serde_json::from_slice(&mcap_out::read_bytes(&summary_path)).expect("summary is JSON");
@@ -517,6 +519,55 @@ fn track_mode_reproduces_the_lecture() {
     assert!(
         (odom_mean - REF_ODOM_MEAN_MM).abs() <= SUMMARY_TOL_MM,
         "error_odometry.mean {odom_mean:.3} mm, expected {REF_ODOM_MEAN_MM}"
+    );
+
+    // The rms against the truth: the reference's, computed here from its poses, and the
+    // README's (its "Results on the LEGO log" block, printed to 0.1 mm).
+    let rms = summary_mm(s, "error_corrected", "rms");
+    let ref_rms = (reference
+        .iter()
+        .map(|r| (r.pose.0 - r.reference_mm.0).powi(2) + (r.pose.1 - r.reference_mm.1).powi(2))
+        .sum::<f64>()
+        / reference.len() as f64)
+        .sqrt();
+    assert!(
+        (rms - ref_rms).abs() <= SUMMARY_TOL_MM,
+        "error_corrected.rms {rms:.3} mm, the reference's {ref_rms:.3} mm"
+    );
+    assert_readme_figure("error_corrected.rms, mm", rms, 91.3, 1);
+    assert_readme_figure("error_corrected.mean, mm", mean, 81.7, 1);
+    assert_readme_figure("error_corrected.max, mm", max, 235.0, 1);
+    assert_readme_figure("error_odometry.mean, mm", odom_mean, 542.7, 1);
+    assert_readme_figure(
+        "error_odometry.rms, mm",
+        summary_mm(s, "error_odometry", "rms"),
+        731.5,
+        1,
+    );
+    assert_readme_figure("error_odometry.max, mm", odom_max, 1463.9, 1);
+    // the mean rms residual of the fits (README: "mean residual: 23.1 mm")
+    let residual = s["mean_residual"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("summary has no mean_residual: {s}"))
+        * 1000.0;
+    assert_readme_figure("mean_residual, mm", residual, 23.1, 1);
+    // README: "pairs per scan: 0:1 1:9 2:72 3:99 4:59 5:19 6:19"
+    let hist: Vec<u64> = s["pairs_histogram"]
+        .as_array()
+        .unwrap_or_else(|| panic!("summary has no pairs_histogram: {s}"))
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(hist, [1, 9, 72, 99, 59, 19, 19], "pairs_histogram");
+    // the lecture's algorithm on the stored numbers (the lecture itself differs where an edge
+    // flips, see above)
+    let ref_hist: Vec<u64> = lecture::pairs_histogram(&stored)
+        .into_iter()
+        .map(|n| n as u64)
+        .collect();
+    assert_eq!(
+        hist, ref_hist,
+        "pairs_histogram vs the stored-number variant"
     );
 }
 
@@ -956,6 +1007,55 @@ fn sync_timestamps_variant() {
     assert!(
         n_ts + 10 >= index.poses.len(),
         "timestamps sync keeps nearly every scan: {n_ts}"
+    );
+
+    // README.md, "Damaged and hostile input": `--sync index` 81.7 mm (max 235.0 mm, 278
+    // matched), `--sync timestamps` 81.0 mm (max 222.4 mm, 276 matched: the last scan comes
+    // after the last motor record and is skipped), odometry alone 542.7 vs 546.6 mm; printed to
+    // 0.1 mm, so the figures must round to them (see assert_readme_figure).
+    for (name, r, mean, max, matched, odom_mean) in [
+        ("index", &index, 81.7, 235.0, 278, 542.7),
+        ("timestamps", &ts, 81.0, 222.4, 276, 546.6),
+    ] {
+        let s = &r.summary;
+        let fig = |key, field| summary_mm(s, key, field);
+        assert_readme_figure(
+            &format!("sync {name}: error_corrected.mean, mm"),
+            fig("error_corrected", "mean"),
+            mean,
+            1,
+        );
+        assert_readme_figure(
+            &format!("sync {name}: error_corrected.max, mm"),
+            fig("error_corrected", "max"),
+            max,
+            1,
+        );
+        assert_readme_figure(
+            &format!("sync {name}: error_odometry.mean, mm"),
+            fig("error_odometry", "mean"),
+            odom_mean,
+            1,
+        );
+        assert_eq!(
+            (
+                s["error_corrected"]["matched"].as_u64(),
+                s["error_odometry"]["matched"].as_u64()
+            ),
+            (Some(matched), Some(matched)),
+            "sync {name}: poses matched with the truth"
+        );
+    }
+    assert_eq!(
+        ts.summary["skipped"]["no_odometry_around"].as_u64(),
+        Some(1),
+        "sync timestamps: the last scan, after the last motor record, is skipped: {}",
+        ts.summary
+    );
+    assert_eq!(
+        ts.summary["scans"].as_u64(),
+        Some(278),
+        "sync timestamps: scans"
     );
 }
 

@@ -2,15 +2,11 @@
 //! input: truncated logs, a damaged chunk, hostile messages, every kind of valid MCAP from a
 //! pipe, files that stay safe when a run fails or is killed, and inputs that are not MCAP.
 
-#[path = "support/rechunk.rs"]
-mod rechunk;
-#[path = "support/cli.rs"]
 mod support;
-#[path = "support/synth.rs"]
-mod synth;
 
-use rechunk::rechunk;
-use support::{posefix, s, stderr};
+use support::rechunk::{rechunk, rechunk_uncompressed};
+use support::{json_file, posefix, s, stderr};
+use support::{shared, synth};
 
 use posefix::codec::ros2::{self, Header, JointState, LaserScan, Message, Time};
 use std::collections::BTreeMap;
@@ -25,10 +21,6 @@ const BIN: &str = env!("CARGO_BIN_EXE_posefix");
 /// A fresh folder for one test.
 fn scratch(name: &str) -> PathBuf {
     support::scratch("robustness", name)
-}
-
-fn summary_json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 fn skipped(j: &serde_json::Value, counter: &str) -> u64 {
@@ -348,7 +340,7 @@ fn check_cut(
     if kept.len() > complete {
         SALVAGED.fetch_add(1, Ordering::Relaxed);
     }
-    let j = summary_json(summary);
+    let j = json_file(summary);
     let scans = count(&kept, "/scan");
     ensure(
         j["scans"].as_u64() == Some(scans as u64),
@@ -365,6 +357,140 @@ fn check_cut(
         format!("{poses} poses for {scans} scans of which {skipped_scans} skipped"),
     )?;
     Ok(())
+}
+
+/// Where each message record of an uncompressed MCAP file ends, read from the bytes with no
+/// MCAP library: `(chunk start, chunk end, ends of its message records)` for every chunk, in
+/// file order.
+fn message_record_ends(bytes: &[u8]) -> Vec<(u64, u64, Vec<u64>)> {
+    let u64_at = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap());
+    let u32_at = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
+    let mut chunks = Vec::new();
+    let mut pos = 8; // after the magic
+    while pos + 9 <= bytes.len() {
+        let (opcode, len) = (bytes[pos], u64_at(pos + 1) as usize);
+        let end = pos + 9 + len;
+        if opcode == 0x06 {
+            // chunk: start time, end time, uncompressed size, crc, compression, records length
+            let name_len = u32_at(pos + 9 + 28) as usize;
+            assert_eq!(name_len, 0, "chunk at byte {pos} is compressed");
+            let records_len = u64_at(pos + 9 + 32) as usize;
+            let mut at = pos + 9 + 40;
+            assert_eq!(at + records_len, end, "chunk at byte {pos}: records length");
+            let mut ends = Vec::new();
+            while at < end {
+                let (op, len) = (bytes[at], u64_at(at + 1) as usize);
+                if op == 0x05 {
+                    ends.push((at + 9 + len) as u64);
+                }
+                at += 9 + len;
+            }
+            assert_eq!(at, end, "chunk at byte {pos}: records overrun it");
+            chunks.push((pos as u64, end as u64, ends));
+        }
+        if opcode == 0x02 {
+            break; // footer
+        }
+        pos = end;
+    }
+    chunks
+}
+
+/// A cut inside a chunk: the chunk's messages whose records end before the cut are in the
+/// output (README: "the complete records at the start of a chunk cut short included"), with
+/// the corrections of their scans, and not one message more. The log is `posefix simulate`'s,
+/// rewritten in small uncompressed chunks so that where each record ends is known from the
+/// file's bytes (read here without posefix or the mcap crate); the output is read with the mcap
+/// crate.
+#[test]
+fn a_cut_inside_a_chunk_keeps_the_messages_that_end_before_the_cut() {
+    let dir = scratch("salvage");
+    let (sim, landmarks) = simulate(&dir, 40, 11);
+    let log = dir.join("uncompressed.mcap");
+    rechunk_uncompressed(&sim, &log, 16 << 10);
+    let full = std::fs::read(&log).unwrap();
+    let input_all = messages(&full);
+    let chunks = message_record_ends(&full);
+    assert!(chunks.len() >= 4, "{} chunks", chunks.len());
+    assert_eq!(
+        chunks.iter().map(|c| c.2.len()).sum::<usize>(),
+        input_all.len(),
+        "every message is in a chunk"
+    );
+    let with_msgs: Vec<(u64, u64, Vec<Msg>)> = {
+        let mut next = 0;
+        chunks
+            .iter()
+            .map(|(start, end, ends)| {
+                let m = input_all[next..next + ends.len()].to_vec();
+                next += ends.len();
+                (*start, *end, m)
+            })
+            .collect()
+    };
+    // cuts inside every chunk: in its header, at its first record, around the ends of its
+    // first, middle and last message records, and its last byte
+    let mut cuts = Vec::new();
+    for (start, end, ends) in &chunks {
+        cuts.extend([start + 20, start + 49]);
+        for e in [ends[0], ends[ends.len() / 2], ends[ends.len() - 1]] {
+            cuts.extend([e - 1, e, e + 1]);
+        }
+        cuts.push(end - 1);
+    }
+    cuts.retain(|c| chunks.iter().any(|(s, e, _)| s < c && c < e));
+    cuts.sort();
+    cuts.dedup();
+    let salvaging = AtomicUsize::new(0);
+    let failures = parallel(&cuts, |&cut| {
+        // the messages before the cut: whole chunks, then the complete records of the cut one
+        let expected = chunks
+            .iter()
+            .flat_map(|c| &c.2)
+            .filter(|&&e| e <= cut)
+            .count();
+        let in_cut_chunk = chunks
+            .iter()
+            .filter(|(s, e, _)| *s < cut && cut < *e)
+            .flat_map(|c| &c.2)
+            .filter(|&&e| e <= cut)
+            .count();
+        if in_cut_chunk > 0 {
+            salvaging.fetch_add(1, Ordering::Relaxed);
+        }
+        run_cut(&dir, &full, cut, &landmarks, |o, err, output, summary| {
+            check_cut(cut, o, err, output, summary, &with_msgs, &input_all)?;
+            let out = messages(&std::fs::read(output).unwrap());
+            let kept = input_channel_messages(&out);
+            if kept[..] != input_all[..expected] {
+                return Err(format!(
+                    "{} input messages in the output, {expected} end before the cut ({in_cut_chunk} of them in the chunk it cuts)",
+                    kept.len()
+                ));
+            }
+            Ok(())
+        })
+        .map_err(|e| format!("cut at {cut}: {e}"))
+    });
+    assert!(
+        failures.is_empty(),
+        "{} of {} cuts failed:\n{}",
+        failures.len(),
+        cuts.len(),
+        failures.join("\n")
+    );
+    // not vacuous: most cuts fall after a complete record of their chunk
+    let salvaging = salvaging.into_inner();
+    eprintln!(
+        "salvage: {} cuts inside {} uncompressed chunks, {salvaging} after complete records of the chunk cut",
+        cuts.len(),
+        chunks.len()
+    );
+    assert!(
+        salvaging * 2 > cuts.len(),
+        "only {salvaging} of {} cuts have complete records in the chunk cut short",
+        cuts.len()
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -402,7 +528,7 @@ fn a_damaged_chunk_is_skipped_and_counted_the_rest_kept() {
         err.contains(&format!("{lost} messages lost")),
         "stderr does not give the {lost} messages: {err}"
     );
-    let j = summary_json(&summary);
+    let j = json_file(&summary);
     assert_eq!(skipped(&j, "bad_chunk"), 1, "{j}");
     let out_all = valid_output(&std::fs::read(&output).unwrap(), "output");
     let expected: Vec<Msg> = chunks
@@ -677,7 +803,7 @@ fn hostile_messages_are_counted_never_a_panic() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    let j = summary_json(&summary);
+    let j = json_file(&summary);
     assert_eq!(skipped(&j, "bad_scan"), bad as u64, "{j}");
     assert_eq!(j["scans"].as_u64(), Some(scans as u64), "{j}");
     assert_eq!(j["scan_topic"], "/scan", "{j}");
@@ -713,8 +839,8 @@ fn hostile_messages_are_counted_never_a_panic() {
 // ---------------------------------------------------------------------------------------------
 // 4. every valid MCAP from a pipe
 
-fn conformance_files() -> Option<Vec<PathBuf>> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/mcap-conformance");
+fn conformance_files(test: &str) -> Option<Vec<PathBuf>> {
+    let root = shared::conformance(test)?;
     let mut files = Vec::new();
     let mut dirs = vec![root];
     while let Some(d) = dirs.pop() {
@@ -731,7 +857,8 @@ fn conformance_files() -> Option<Vec<PathBuf>> {
         }
     }
     files.sort();
-    (!files.is_empty()).then_some(files)
+    assert!(!files.is_empty(), "no .mcap files in the conformance suite");
+    Some(files)
 }
 
 /// The variant flags of a conformance file name (`TenMessages-ch-pad-st` → ch, pad, st).
@@ -766,8 +893,9 @@ fn contents(bytes: &[u8]) -> (Vec<Msg>, Vec<String>, Vec<String>) {
 
 #[test]
 fn every_kind_of_valid_mcap_reads_from_a_pipe_as_from_the_file() {
-    let Some(files) = conformance_files() else {
-        eprintln!("skipped: ../shared/mcap-conformance is missing");
+    let Some(files) =
+        conformance_files("every_kind_of_valid_mcap_reads_from_a_pipe_as_from_the_file")
+    else {
         return;
     };
     let dir = scratch("pipe");

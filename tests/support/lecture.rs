@@ -8,7 +8,7 @@
 
 use std::f64::consts::PI;
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 // ---------------------------------------------------------------- constants (lecture units)
 
@@ -94,18 +94,6 @@ pub enum Mode {
 }
 
 // ---------------------------------------------------------------- file reading
-
-pub fn lego_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join("shared")
-        .join("lego");
-    if d.is_dir() {
-        Some(d)
-    } else {
-        None
-    }
-}
 
 fn read_lines(path: &Path) -> Vec<Vec<String>> {
     let text =

@@ -1,3 +1,0 @@
-#![allow(dead_code)]
-pub mod lecture;
-pub mod mcap_out;
