@@ -18,8 +18,7 @@ use mcap::records::{
 use std::collections::BTreeMap;
 use std::io::{Cursor, Write};
 
-/// The MCAP magic that starts and ends every file.
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+use super::MAGIC;
 
 /// Uncompressed size at which posefix's own chunks are closed.
 const OWN_CHUNK_SIZE: usize = 1 << 20;

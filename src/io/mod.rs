@@ -1,7 +1,12 @@
-//! The only code that touches bytes and files: [`source`] reads MCAP records, [`chunk`] opens
-//! chunks, [`mcap_writer`] and [`sink`] write the output.
+//! The only code that touches bytes and files: [`source`] reads MCAP records,
+//! [`summary_reader`] reads a file's footer and summary section by seeking to its end,
+//! [`chunk`] opens chunks, [`mcap_writer`] and [`sink`] write the output.
 
 pub mod chunk;
 pub mod mcap_writer;
 pub mod sink;
 pub mod source;
+pub mod summary_reader;
+
+/// The MCAP magic that starts and ends every file (the bytes of `mcap::MAGIC`).
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";

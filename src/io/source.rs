@@ -13,9 +13,8 @@ use std::io::{self, BufReader, Read};
 use std::path::Path;
 
 use super::mcap_writer::SchemaRecord;
-
-/// The MCAP magic that starts and ends every file.
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+use super::summary_reader::{records_in, SummarySection};
+use super::MAGIC;
 
 /// Upper bound on a record or decompressed chunk, so a corrupt length cannot make us allocate
 /// without limit (1 GiB).
@@ -249,35 +248,13 @@ impl SummaryPeek {
 }
 
 /// Reads the footer and summary of an MCAP file, if it has them (`None` otherwise: a pipe, a
-/// summary-less or truncated file). `attachment` names an attachment to fetch.
+/// summary-less or truncated file), through [`SummarySection`]. `attachment` names an
+/// attachment to fetch.
 pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
-    use std::io::{Seek, SeekFrom};
-    const FOOTER: u64 = 1 + 8 + 20;
-    let mut file = File::open(path).ok()?;
-    let len = file.metadata().ok()?.len();
-    if len < 8 + FOOTER + 8 {
-        return None;
-    }
-    let mut tail = [0u8; (FOOTER + 8) as usize];
-    file.seek(SeekFrom::Start(len - FOOTER - 8)).ok()?;
-    file.read_exact(&mut tail).ok()?;
-    if &tail[FOOTER as usize..] != MAGIC || tail[0] != mcap::records::op::FOOTER {
-        return None;
-    }
-    let summary_start = u64::from_le_bytes(tail[9..17].try_into().ok()?);
-    let footer_start = len - FOOTER - 8;
-    if summary_start == 0
-        || summary_start >= footer_start
-        || footer_start - summary_start > 256 << 20
-    {
-        return None;
-    }
-    let mut summary = vec![0u8; (footer_start - summary_start) as usize];
-    file.seek(SeekFrom::Start(summary_start)).ok()?;
-    file.read_exact(&mut summary).ok()?;
+    let mut section = SummarySection::read(path).ok()?;
     let mut peek = SummaryPeek::default();
     let mut wanted = None;
-    for (opcode, body) in records_in(&summary) {
+    for (opcode, body) in section.records() {
         match parse_record(opcode, body) {
             Ok(Record::Schema { header, data }) => {
                 peek.schemas.push(SchemaRecord {
@@ -297,10 +274,8 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
         }
     }
     if let Some(a) = wanted {
-        if a.length < 1 << 28 && a.offset + a.length <= footer_start {
-            let mut record = vec![0u8; a.length as usize];
-            if file.seek(SeekFrom::Start(a.offset)).is_ok() && file.read_exact(&mut record).is_ok()
-            {
+        if a.length < 1 << 28 && a.offset.saturating_add(a.length) <= section.footer_start {
+            if let Ok(record) = section.read_at(a.offset, a.length as usize) {
                 if let Some((opcode, body)) = records_in(&record).next() {
                     if let Ok(Record::Attachment { data, .. }) = parse_record(opcode, body) {
                         peek.attachment = Some(data.into_owned());
@@ -310,25 +285,6 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
         }
     }
     Some(peek)
-}
-
-/// Splits a buffer of whole records into `(opcode, body)`, stopping at the first that does not
-/// fit.
-fn records_in(buf: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
-    let mut pos = 0usize;
-    std::iter::from_fn(move || {
-        if buf.len().saturating_sub(pos) < 9 {
-            return None;
-        }
-        let opcode = buf[pos];
-        let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().ok()?);
-        let start = pos + 9;
-        if len > (buf.len() - start) as u64 {
-            return None;
-        }
-        pos = start + len as usize;
-        Some((opcode, &buf[start..pos]))
-    })
 }
 
 /// Input buffer size. Record headers and small records are read through it; the body of a
