@@ -1,0 +1,64 @@
+//! One log: [`correct_log`] opens the input, reads what its summary says up front (ids in use,
+//! the landmark attachment) and runs the pipeline into the output. The call `posefix run IN -o
+//! OUT` makes ([`crate::commands::run`]), and the one [`crate::batch`] makes for each log.
+
+use crate::config::RunConfig;
+use crate::io::source::{peek_summary, Source};
+use crate::landmarks::LandmarkMap;
+use crate::summary::Summary;
+use anyhow::{bail, Result};
+use std::path::Path;
+
+/// Corrects one log: `input` (a file, or `-` for stdin) into `output` (a file, or `-`).
+pub fn correct_log(
+    config: &RunConfig,
+    landmarks: Option<LandmarkMap>,
+    input: &Path,
+    output: &Path,
+) -> Result<Summary> {
+    refuse_overwriting_input(input, output)?;
+    let mut source = Source::open(input)?;
+    let peek = if input == Path::new("-") {
+        None
+    } else {
+        peek_summary(input, crate::pipeline::LANDMARKS_ATTACHMENT)
+    };
+    crate::pipeline::run_with(config, landmarks, peek, &mut source, output)
+}
+
+/// The output must not be the input: not the same path, nor a link to the same file.
+pub fn refuse_overwriting_input(input: &Path, output: &Path) -> Result<()> {
+    if input == Path::new("-") || !output.exists() {
+        return Ok(());
+    }
+    if same_file(input, output) {
+        bail!(
+            "refusing to write the output over the input {} (same file as {})",
+            input.display(),
+            output.display()
+        );
+    }
+    Ok(())
+}
+
+/// Whether two existing paths are the same file (same canonical path, or same device and inode).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y || same_inode(&x, &y),
+        _ => false,
+    }
+}
+
+#[cfg(unix)]
+fn same_inode(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn same_inode(_: &Path, _: &Path) -> bool {
+    false
+}
