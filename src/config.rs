@@ -87,7 +87,7 @@ pub struct RunConfig {
 
 impl Default for RunConfig {
     fn default() -> Self {
-        let robot = crate::lego::ROBOT;
+        let robot = crate::import::lego::ROBOT;
         let detect = DetectParams::default();
         let align = AlignParams::default();
         RunConfig {

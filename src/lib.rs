@@ -21,7 +21,6 @@ pub mod family;
 pub mod import;
 pub mod io;
 pub mod landmarks;
-pub mod lego;
 pub mod parallel;
 pub mod pipeline;
 pub mod plot;
@@ -30,3 +29,6 @@ pub mod run;
 pub mod simulate;
 pub mod summary;
 pub mod viz;
+
+/// The lecture robot's log format and constants, [`import::lego`], also at the crate root.
+pub use import::lego;

@@ -1,6 +1,6 @@
-//! `posefix import lego`: turns the lecture's LEGO robot log folder (see `shared/lego/README.md`)
-//! into a ROS 2 MCAP the way rosbag2 writes one, so that the rest of posefix (and any ROS 2 tool)
-//! can read it.
+//! The LEGO log as a ROS 2 MCAP: the records of [`super::lego`] become ROS 2 messages on four
+//! topics, written the way rosbag2 writes a file, so that the rest of posefix (and any ROS 2
+//! tool) can read it.
 //!
 //! ```text
 //! /initialpose   geometry_msgs/msg/PoseWithCovarianceStamped  map    START_POSE, once, latched
@@ -25,7 +25,7 @@ use crate::codec::ros2::{
 };
 use crate::core::geometry::quaternion_from_yaw;
 use crate::io::sink::Sink;
-use crate::lego::{self, LegoLog};
+use super::lego::{self, LegoLog};
 
 /// How the records of the three logs get their stamps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Default)]
@@ -407,7 +407,7 @@ pub fn import_lego(dir: &Path, output: &Path, options: &ImportOptions) -> Result
 mod tests {
     use super::*;
     use crate::landmarks::{Landmark, LandmarkMap};
-    use crate::lego::{MotorRecord, ReferenceRecord, ScanRecord};
+    use crate::import::lego::{MotorRecord, ReferenceRecord, ScanRecord};
 
     /// Two steps; the motor record of each step is older than its scan, the reference younger.
     fn tiny() -> LegoLog {
