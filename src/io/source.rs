@@ -3,7 +3,8 @@
 //! [`Source::for_each_raw`] frames the top-level records itself (opcode, length, body), so that
 //! where a file is cut or damaged it knows exactly what came before: a chunk cut short gives up
 //! the complete records at its start. [`Source::for_each_record`] is the mcap crate's sans-I/O
-//! linear reader, chunks decompressed, for the tools that only read.
+//! linear reader, chunks decompressed, for the tools that only read. [`peek_summary`] is what
+//! the summary section says up front (read through [`super::summary_reader`]).
 
 use anyhow::{bail, Context, Result};
 use mcap::records::Record;
@@ -204,7 +205,7 @@ impl Source {
             match event {
                 LinearReadEvent::ReadRequest(need) => {
                     // at most 1 MiB at a time: the reader zero-fills what it is asked to insert,
-                    // so a record claiming 1 GiB in a 40-byte file would touch 1 GiB (fuzz/)
+                    // so a record claiming far more than the file holds would touch all of it
                     let buf = reader.insert(need.min(1 << 20));
                     let n = if !head.is_empty() {
                         let n = head.len().min(buf.len());
@@ -333,7 +334,7 @@ fn read_some(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
 /// reserves a string's claimed length before reading it (a 40-byte Channel record claiming a
 /// 0x1fffffff-byte topic allocates that much), and slices an Attachment with fewer than 4 bytes
 /// after its data length with a panic. Such records fail here, with the error mcap gives for a
-/// string past the end, before anything is allocated. Found by `fuzz/` (`mcap_read`).
+/// string past the end, before anything is allocated (the `mcap_read` fuzz target holds it).
 pub fn parse_record(opcode: u8, body: &[u8]) -> mcap::McapResult<Record<'_>> {
     // the record nearly every chunk is made of: a fixed header and the data, read directly
     if opcode == mcap::records::op::MESSAGE && body.len() >= 22 {

@@ -141,3 +141,116 @@ pub fn records_in(buf: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
         Some((opcode, &buf[start..pos]))
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::mcap_writer::{McapWriter, SchemaRecord};
+    use mcap::records::{op, Channel, MessageHeader};
+
+    /// A small file from posefix's writer: one schema, one channel, three messages, an
+    /// attachment.
+    fn file() -> Vec<u8> {
+        let mut out = McapWriter::new(Vec::new(), "ros2", "test").unwrap();
+        out.schema(SchemaRecord {
+            id: 1,
+            name: "T".into(),
+            encoding: "ros2msg".into(),
+            data: b"uint8 b".to_vec(),
+        })
+        .unwrap();
+        out.channel(Channel {
+            id: 1,
+            schema_id: 1,
+            topic: "/t".into(),
+            message_encoding: "cdr".into(),
+            metadata: Default::default(),
+        })
+        .unwrap();
+        for i in 0..3u64 {
+            let h = MessageHeader {
+                channel_id: 1,
+                sequence: i as u32,
+                log_time: i,
+                publish_time: i,
+            };
+            out.message(&h, &[i as u8]).unwrap();
+        }
+        out.attach(0, 0, "a.json", "application/json", b"{}")
+            .unwrap();
+        out.finish().unwrap().0
+    }
+
+    fn read(name: &str, bytes: &[u8]) -> Result<SummarySection, SummaryError> {
+        let path = std::env::temp_dir().join(format!(
+            "posefix-summary-reader-{}-{name}.mcap",
+            std::process::id()
+        ));
+        std::fs::write(&path, bytes).unwrap();
+        let section = SummarySection::read(&path);
+        std::fs::remove_file(&path).unwrap();
+        section
+    }
+
+    #[test]
+    fn reads_the_summary_of_a_whole_file() {
+        let bytes = file();
+        let mut s = read("whole", &bytes).unwrap();
+        assert_ne!(s.summary_crc, 0);
+        assert!(s.crc_matches());
+        assert_eq!(s.footer_start, bytes.len() as u64 - 29 - 8);
+        let opcodes: Vec<u8> = s.records().map(|(op, _)| op).collect();
+        for wanted in [
+            op::SCHEMA,
+            op::CHANNEL,
+            op::STATISTICS,
+            op::ATTACHMENT_INDEX,
+        ] {
+            assert!(opcodes.contains(&wanted), "{opcodes:?}");
+        }
+        // an indexed record reads back from its offset
+        let (_, body) = s
+            .records()
+            .find(|(op, _)| *op == op::ATTACHMENT_INDEX)
+            .unwrap();
+        let Ok(mcap::records::Record::AttachmentIndex(a)) =
+            crate::io::source::parse_record(op::ATTACHMENT_INDEX, body)
+        else {
+            panic!("attachment index");
+        };
+        let record = s.read_at(a.offset, a.length as usize).unwrap();
+        assert_eq!(record[0], op::ATTACHMENT);
+    }
+
+    #[test]
+    fn says_why_a_file_has_no_summary() {
+        let bytes = file();
+        let n = bytes.len();
+        let e = read("short", &bytes[..40]).unwrap_err();
+        assert!(matches!(e, SummaryError::Truncated { len: 40 }), "{e}");
+        assert!(matches!(
+            read("cut", &bytes[..n - 1]).unwrap_err(),
+            SummaryError::NoFooter
+        ));
+        let mut head = bytes.clone();
+        head[0] = 0;
+        assert!(matches!(
+            read("head", &head).unwrap_err(),
+            SummaryError::NoFooter
+        ));
+        let mut start = bytes.clone();
+        start[n - 37 + 9..n - 37 + 17].copy_from_slice(&3u64.to_le_bytes());
+        assert!(matches!(
+            read("start", &start).unwrap_err(),
+            SummaryError::NoSummary
+        ));
+        let mut crc = bytes.clone();
+        crc[n - 9] ^= 0xff;
+        assert!(!read("crc", &crc).unwrap().crc_matches());
+        let mut none = bytes;
+        none[n - 12..n - 8].copy_from_slice(&[0; 4]);
+        assert!(read("none", &none).unwrap().crc_matches());
+        let e = SummarySection::read(Path::new("/nonexistent/x.mcap")).unwrap_err();
+        assert!(matches!(e, SummaryError::Open(_)), "{e}");
+    }
+}
