@@ -68,7 +68,10 @@ mod tests {
             running.fetch_sub(1, Ordering::SeqCst);
             (i, job * 2)
         });
-        assert_eq!(out, (0..20).map(|j| (j as usize, j * 2)).collect::<Vec<_>>());
+        assert_eq!(
+            out,
+            (0..20).map(|j| (j as usize, j * 2)).collect::<Vec<_>>()
+        );
         assert!(most.load(Ordering::SeqCst) <= 3);
     }
 

@@ -27,7 +27,6 @@
 //! flight (see [`crate::pipeline`]), so the batch holds at most `jobs × (2 · threads_per_log + 2)`
 //! chunks (and their decoded scans) plus two 1 MiB file buffers per log.
 
-
 mod glob;
 mod plan;
 mod report;
@@ -234,7 +233,6 @@ fn classify_failure(input: &Path) -> &'static str {
         Ok(_) => "processing",
     }
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -134,7 +134,6 @@ fn severity(code: u8) -> u8 {
     }
 }
 
-
 /// Writes `value` as pretty JSON under a temporary name next to `path`, then renames it into
 /// place: a reader sees the old file, or the whole new one.
 pub fn write_json_atomically<T: Serialize>(path: &Path, value: &T) -> Result<()> {

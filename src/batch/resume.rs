@@ -100,9 +100,9 @@ pub fn check_mcap_complete(path: &Path, messages: u64) -> Result<(), String> {
         SummaryError::Truncated { len } => {
             format!("the output {name} is truncated ({len} bytes)")
         }
-        SummaryError::NoFooter => format!(
-            "the output {name} is truncated or not MCAP (no footer and magic at its end)"
-        ),
+        SummaryError::NoFooter => {
+            format!("the output {name} is truncated or not MCAP (no footer and magic at its end)")
+        }
         SummaryError::NoSummary => format!("the output {name} has no summary section"),
     })?;
     if !section.crc_matches() {

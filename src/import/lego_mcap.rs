@@ -19,13 +19,13 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
+use super::lego::{self, LegoLog};
 use crate::codec::ros2::{
     self, Header, JointState, LaserScan, Message, Point, PointStamped, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, Time,
 };
 use crate::core::geometry::quaternion_from_yaw;
 use crate::io::sink::Sink;
-use super::lego::{self, LegoLog};
 
 /// How the records of the three logs get their stamps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Default)]
@@ -406,8 +406,8 @@ pub fn import_lego(dir: &Path, output: &Path, options: &ImportOptions) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::landmarks::{Landmark, LandmarkMap};
     use crate::import::lego::{MotorRecord, ReferenceRecord, ScanRecord};
+    use crate::landmarks::{Landmark, LandmarkMap};
 
     /// Two steps; the motor record of each step is older than its scan, the reference younger.
     fn tiny() -> LegoLog {

@@ -55,7 +55,8 @@ fn lecture_errors() {
 
 #[test]
 fn json_with_defaults() {
-    let text = r#"{"landmarks": [{"x": 1, "y": 2}, {"id": 7, "x": -0.5, "y": 3.25, "diameter": 0.1}]}"#;
+    let text =
+        r#"{"landmarks": [{"x": 1, "y": 2}, {"id": 7, "x": -0.5, "y": 3.25, "diameter": 0.1}]}"#;
     let m = parse_json(text, "lm.json").unwrap();
     assert_eq!(m.frame_id, "map");
     assert_eq!(
@@ -191,8 +192,7 @@ fn to_json_round_trips_and_is_stable() {
 
 #[test]
 fn from_path_picks_by_extension_and_names_the_path() {
-    let dir =
-        std::env::temp_dir().join(format!("posefix-landmarks-test-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("posefix-landmarks-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("map.csv");
     std::fs::write(&csv, "x,y\n1,2\n").unwrap();
