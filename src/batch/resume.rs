@@ -123,3 +123,51 @@ pub fn check_mcap_complete(path: &Path, messages: u64) -> Result<(), String> {
         None => Err(format!("the output {name} has no Statistics record")),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::mcap_writer::McapWriter;
+
+    #[test]
+    fn an_output_is_complete_with_its_footer_crc_and_message_count() {
+        let bytes = McapWriter::new(Vec::new(), "ros2", "test")
+            .unwrap()
+            .finish()
+            .unwrap()
+            .0;
+        let path = std::env::temp_dir().join(format!("posefix-resume-{}.mcap", std::process::id()));
+        let check = |bytes: &[u8], messages| {
+            std::fs::write(&path, bytes).unwrap();
+            check_mcap_complete(&path, messages)
+        };
+        let name = path.display();
+        assert_eq!(check(&bytes, 0), Ok(()));
+        assert_eq!(
+            check(&bytes, 2),
+            Err(format!(
+                "the output {name} holds 0 messages, its summary says 2"
+            ))
+        );
+        assert_eq!(
+            check(&bytes[..bytes.len() - 1], 0),
+            Err(format!(
+                "the output {name} is truncated or not MCAP (no footer and magic at its end)"
+            ))
+        );
+        assert_eq!(
+            check(&bytes[..20], 0),
+            Err(format!("the output {name} is truncated (20 bytes)"))
+        );
+        let mut crc = bytes.clone();
+        let n = crc.len();
+        crc[n - 9] ^= 0xff;
+        assert_eq!(
+            check(&crc, 0),
+            Err(format!(
+                "the output {name}: the summary section fails its CRC"
+            ))
+        );
+        std::fs::remove_file(&path).unwrap();
+    }
+}
