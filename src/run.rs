@@ -1,6 +1,6 @@
 //! One log: [`correct_log`] opens the input, reads what its summary says up front (ids in use,
 //! the landmark attachment) and runs the pipeline into the output. The call `posefix run IN -o
-//! OUT` makes ([`crate::commands::run`]), and the one [`crate::batch`] makes for each log.
+//! OUT` makes (`commands/run.rs`), and the one [`crate::batch`] makes for each log.
 
 use crate::config::RunConfig;
 use crate::io::source::{peek_summary, Source};
