@@ -3,7 +3,8 @@
 //! [`Source::for_each_raw`] frames the top-level records itself (opcode, length, body), so that
 //! where a file is cut or damaged it knows exactly what came before: a chunk cut short gives up
 //! the complete records at its start. [`Source::for_each_record`] is the mcap crate's sans-I/O
-//! linear reader, chunks decompressed, for the tools that only read.
+//! linear reader, chunks decompressed, for the tools that only read. [`peek_summary`] is what
+//! the summary section says up front (read through [`super::summary_reader`]).
 
 use anyhow::{bail, Context, Result};
 use mcap::records::Record;
@@ -13,9 +14,8 @@ use std::io::{self, BufReader, Read};
 use std::path::Path;
 
 use super::mcap_writer::SchemaRecord;
-
-/// The MCAP magic that starts and ends every file.
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+use super::summary_reader::{records_in, SummarySection};
+use super::MAGIC;
 
 /// Upper bound on a record or decompressed chunk, so a corrupt length cannot make us allocate
 /// without limit (1 GiB).
@@ -205,7 +205,7 @@ impl Source {
             match event {
                 LinearReadEvent::ReadRequest(need) => {
                     // at most 1 MiB at a time: the reader zero-fills what it is asked to insert,
-                    // so a record claiming 1 GiB in a 40-byte file would touch 1 GiB (fuzz/)
+                    // so a record claiming far more than the file holds would touch all of it
                     let buf = reader.insert(need.min(1 << 20));
                     let n = if !head.is_empty() {
                         let n = head.len().min(buf.len());
@@ -249,35 +249,13 @@ impl SummaryPeek {
 }
 
 /// Reads the footer and summary of an MCAP file, if it has them (`None` otherwise: a pipe, a
-/// summary-less or truncated file). `attachment` names an attachment to fetch.
+/// summary-less or truncated file), through [`SummarySection`]. `attachment` names an
+/// attachment to fetch.
 pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
-    use std::io::{Seek, SeekFrom};
-    const FOOTER: u64 = 1 + 8 + 20;
-    let mut file = File::open(path).ok()?;
-    let len = file.metadata().ok()?.len();
-    if len < 8 + FOOTER + 8 {
-        return None;
-    }
-    let mut tail = [0u8; (FOOTER + 8) as usize];
-    file.seek(SeekFrom::Start(len - FOOTER - 8)).ok()?;
-    file.read_exact(&mut tail).ok()?;
-    if &tail[FOOTER as usize..] != MAGIC || tail[0] != mcap::records::op::FOOTER {
-        return None;
-    }
-    let summary_start = u64::from_le_bytes(tail[9..17].try_into().ok()?);
-    let footer_start = len - FOOTER - 8;
-    if summary_start == 0
-        || summary_start >= footer_start
-        || footer_start - summary_start > 256 << 20
-    {
-        return None;
-    }
-    let mut summary = vec![0u8; (footer_start - summary_start) as usize];
-    file.seek(SeekFrom::Start(summary_start)).ok()?;
-    file.read_exact(&mut summary).ok()?;
+    let mut section = SummarySection::read(path).ok()?;
     let mut peek = SummaryPeek::default();
     let mut wanted = None;
-    for (opcode, body) in records_in(&summary) {
+    for (opcode, body) in section.records() {
         match parse_record(opcode, body) {
             Ok(Record::Schema { header, data }) => {
                 peek.schemas.push(SchemaRecord {
@@ -297,10 +275,8 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
         }
     }
     if let Some(a) = wanted {
-        if a.length < 1 << 28 && a.offset + a.length <= footer_start {
-            let mut record = vec![0u8; a.length as usize];
-            if file.seek(SeekFrom::Start(a.offset)).is_ok() && file.read_exact(&mut record).is_ok()
-            {
+        if a.length < 1 << 28 && a.offset.saturating_add(a.length) <= section.footer_start {
+            if let Ok(record) = section.read_at(a.offset, a.length as usize) {
                 if let Some((opcode, body)) = records_in(&record).next() {
                     if let Ok(Record::Attachment { data, .. }) = parse_record(opcode, body) {
                         peek.attachment = Some(data.into_owned());
@@ -310,25 +286,6 @@ pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
         }
     }
     Some(peek)
-}
-
-/// Splits a buffer of whole records into `(opcode, body)`, stopping at the first that does not
-/// fit.
-fn records_in(buf: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
-    let mut pos = 0usize;
-    std::iter::from_fn(move || {
-        if buf.len().saturating_sub(pos) < 9 {
-            return None;
-        }
-        let opcode = buf[pos];
-        let len = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().ok()?);
-        let start = pos + 9;
-        if len > (buf.len() - start) as u64 {
-            return None;
-        }
-        pos = start + len as usize;
-        Some((opcode, &buf[start..pos]))
-    })
 }
 
 /// Input buffer size. Record headers and small records are read through it; the body of a
@@ -377,7 +334,7 @@ fn read_some(r: &mut dyn Read, buf: &mut [u8]) -> io::Result<usize> {
 /// reserves a string's claimed length before reading it (a 40-byte Channel record claiming a
 /// 0x1fffffff-byte topic allocates that much), and slices an Attachment with fewer than 4 bytes
 /// after its data length with a panic. Such records fail here, with the error mcap gives for a
-/// string past the end, before anything is allocated. Found by `fuzz/` (`mcap_read`).
+/// string past the end, before anything is allocated (the `mcap_read` fuzz target holds it).
 pub fn parse_record(opcode: u8, body: &[u8]) -> mcap::McapResult<Record<'_>> {
     // the record nearly every chunk is made of: a fixed header and the data, read directly
     if opcode == mcap::records::op::MESSAGE && body.len() >= 22 {
