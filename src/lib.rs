@@ -1,13 +1,34 @@
-//! posefix: landmark-based pose correction of robot logs.
+//! posefix: landmark-based pose correction of robot logs (MCAP).
 //!
 //! ```text
-//! source ─▶ decode ─▶ detect ─▶ pair ─▶ estimate ─▶ correct ─▶ encode ─▶ sink
-//! (io)      (codec)   (parallel per scan)  (fold in track mode)   (codec)  (io)
-//!   └──────────── every input record is copied through ─────────────────┘
+//! io::source ─▶ pipeline::worker ─▶ core::stream ─▶ core::{pair, estimate, correct} ─▶ family ─▶ io::sink
+//! (records)     (decode, detect,     (scans lined     (the fold in track mode,          (encode)   (chunks)
+//!                on the pool)         up with odom)    parallel in estimate mode)
+//!    └──────────────────── every input record is copied through as it is ─────────────────────┘
 //! ```
 //!
-//! The stages in the middle are pure: they take values and return values. Only [`io`] touches
-//! bytes and files, and only [`pipeline`] uses threads.
+//! The stages of [`core`] are pure: they take values and return values. Only [`io`] touches
+//! bytes and files, and only [`parallel`] starts threads.
+//!
+//! # The library
+//!
+//! [`run`] corrects one log file into another, as `posefix run IN -o OUT` does; [`run_bytes`]
+//! does the same in memory. Both take a [`RunConfig`] (the defaults, a TOML file through
+//! [`RunConfig::from_path`], or fields set in code) and return the run's [`Summary`].
+//!
+//! ```no_run
+//! let config = posefix::RunConfig {
+//!     max_pair_distance: 0.3,
+//!     ..posefix::RunConfig::default()
+//! };
+//! let summary = posefix::run("drive.mcap".as_ref(), "drive.corrected.mcap".as_ref(), &config)?;
+//! println!("{} of {} scans corrected", summary.scans_corrected, summary.scans);
+//! # Ok::<(), anyhow::Error>(())
+//! ```
+//!
+//! The values that flow between the stages are in [`core::model`] and [`core::geometry`]; the
+//! landmark map is a [`LandmarkMap`] ([`landmarks::from_path`] reads JSON, CSV and the lecture's
+//! text). The other modules are the parts the command line is built from.
 
 pub mod batch;
 pub mod codec;
@@ -22,11 +43,45 @@ pub mod landmarks;
 pub mod parallel;
 pub mod pipeline;
 pub mod plot;
+pub mod one_log;
 pub mod progress;
-pub mod run;
 pub mod simulate;
 pub mod summary;
 pub mod viz;
 
 /// The lecture robot's log format and constants, [`import::lego`], also at the crate root.
 pub use import::lego;
+
+pub use config::{Mode, RunConfig};
+pub use core::geometry::{Point, Pose2};
+pub use family::Family;
+pub use landmarks::{Landmark, LandmarkMap};
+pub use summary::Summary;
+
+use std::path::Path;
+
+/// Corrects the log `input` (a file, or `-` for stdin) into `output` (a file, or `-` for
+/// stdout), as `posefix run INPUT -o OUTPUT` does: the landmark map comes from
+/// `config.landmarks`, else from the input's `landmarks.json` attachment.
+pub fn run(input: &Path, output: &Path, config: &RunConfig) -> anyhow::Result<Summary> {
+    let landmarks = config
+        .landmarks
+        .as_deref()
+        .map(landmarks::from_path)
+        .transpose()?;
+    one_log::correct_log(config, landmarks, input, output)
+}
+
+/// Corrects a log held in memory and returns the output's bytes with the summary: the same
+/// bytes [`run`] writes into a file.
+pub fn run_bytes(input: &[u8], config: &RunConfig) -> anyhow::Result<(Summary, Vec<u8>)> {
+    let landmarks = config
+        .landmarks
+        .as_deref()
+        .map(landmarks::from_path)
+        .transpose()?;
+    let peek = io::source::peek_summary_bytes(input, pipeline::LANDMARKS_ATTACHMENT);
+    let reader = Box::new(std::io::Cursor::new(input.to_vec()));
+    let mut source = io::source::Source::from_reader("<memory>".into(), reader, Some(input.len() as u64))?;
+    pipeline::run_into(config, landmarks, peek, &mut source, Vec::new())
+}

@@ -5,7 +5,7 @@
 //! output and summary path under the output folder, and finds conflicts before anything runs.
 //! The runner (here: [`run_batch`]) skips the logs found complete (`resume.rs`:
 //! [`check_complete`]), corrects the others through [`crate::parallel::for_each_job`], each with
-//! [`crate::run::correct_log`] (the call the single-log `posefix run` makes), and writes one
+//! [`crate::one_log::correct_log`] (the call the single-log `posefix run` makes), and writes one
 //! summary JSON per log and the total [`BATCH_SUMMARY`] (`report.rs`).
 //!
 //! **Naming.** A log `…/NAME.mcap` gives `DIR/NAME.mcap` (the input's file name) and
@@ -40,7 +40,7 @@ pub use resume::{check_complete, check_mcap_complete, Previous};
 use crate::config::RunConfig;
 use crate::io::MAGIC;
 use crate::landmarks::LandmarkMap;
-use crate::run::correct_log;
+use crate::one_log::correct_log;
 use anyhow::{Context, Result};
 use std::collections::BTreeMap;
 use std::io::Read;

@@ -226,7 +226,7 @@ pub fn plan(inputs: &[PathBuf], dir: &Path) -> Result<Vec<Job>, PlanError> {
     let files = expand(inputs, Some(&dir))?;
     let jobs = assign(&files, &dir)?;
     for job in &jobs {
-        if job.output.exists() && crate::run::same_file(&job.input, &job.output) {
+        if job.output.exists() && crate::one_log::same_file(&job.input, &job.output) {
             return Err(PlanError(format!(
                 "refusing to write the output over the input {}: choose an output folder other than the input's",
                 job.input.display()

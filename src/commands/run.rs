@@ -78,7 +78,7 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
         Some(path) => Some(posefix::landmarks::from_path(path)?),
         None => None,
     };
-    let summary = crate::run::correct_log(&config, landmarks, input, &args.output)?;
+    let summary = posefix::one_log::correct_log(&config, landmarks, input, &args.output)?;
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)? + "\n";
         std::fs::write(path, json)

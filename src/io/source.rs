@@ -252,7 +252,19 @@ impl SummaryPeek {
 /// summary-less or truncated file), through [`SummarySection`]. `attachment` names an
 /// attachment to fetch.
 pub fn peek_summary(path: &Path, attachment: &str) -> Option<SummaryPeek> {
-    let mut section = SummarySection::read(path).ok()?;
+    peek_section(SummarySection::read(path).ok()?, attachment)
+}
+
+/// [`peek_summary`] of a log held in memory.
+pub fn peek_summary_bytes(log: &[u8], attachment: &str) -> Option<SummaryPeek> {
+    let section = SummarySection::read_from(std::io::Cursor::new(log), log.len() as u64).ok()?;
+    peek_section(section, attachment)
+}
+
+fn peek_section<R: Read + std::io::Seek>(
+    mut section: SummarySection<R>,
+    attachment: &str,
+) -> Option<SummaryPeek> {
     let mut peek = SummaryPeek::default();
     let mut wanted = None;
     for (opcode, body) in section.records() {

@@ -35,10 +35,11 @@ pub enum SummaryError {
     NoSummary,
 }
 
-/// The summary section of an MCAP file, with the footer that points at it.
+/// The summary section of an MCAP file (or of any seekable bytes, `R`), with the footer that
+/// points at it.
 #[derive(Debug)]
-pub struct SummarySection {
-    file: File,
+pub struct SummarySection<R = File> {
+    file: R,
     /// Offset of the footer record (the summary section ends there).
     pub footer_start: u64,
     /// Offset of the summary section.
@@ -55,11 +56,20 @@ impl SummarySection {
     /// Reads the footer and summary section of the file at `path`, checking the magic at both
     /// ends.
     pub fn read(path: &Path) -> Result<SummarySection, SummaryError> {
-        let mut file = File::open(path).map_err(SummaryError::Open)?;
+        let file = File::open(path).map_err(SummaryError::Open)?;
         let len = file.metadata().map_err(SummaryError::Read)?.len();
+        SummarySection::read_from(file, len)
+    }
+}
+
+impl<R: Read + Seek> SummarySection<R> {
+    /// Reads the footer and summary section of the `len` bytes of `file`, checking the magic at
+    /// both ends.
+    pub fn read_from(mut file: R, len: u64) -> Result<SummarySection<R>, SummaryError> {
         if len < 8 + FOOTER_LEN + 8 {
             return Err(SummaryError::Truncated { len });
         }
+        file.seek(SeekFrom::Start(0)).map_err(SummaryError::Read)?;
         let mut head = [0u8; 8];
         file.read_exact(&mut head).map_err(SummaryError::Read)?;
         let mut footer = [0u8; (FOOTER_LEN + 8) as usize];

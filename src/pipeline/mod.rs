@@ -1,4 +1,4 @@
-//! The run: one streaming pass over the input. The only place with threads.
+//! The run: one streaming pass over the input, on the worker pool of [`crate::parallel`].
 //!
 //! ```text
 //! reader ──chunk──▶ workers (worker.rs): decompress, parse, decode scans, detect cylinders
@@ -108,10 +108,7 @@ fn drive<'a, W: Write>(
     open: Open<'a, W>,
 ) -> Result<(Summary, Option<W>)> {
     let started = std::time::Instant::now();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(config.threads)
-        .build()
-        .context("cannot start worker threads")?;
+    let pool = crate::parallel::pool(config.threads)?;
     let max_in_flight = 2 * pool.current_num_threads() + 2;
     // one thread: chunks are processed where they are read, in order
     let inline = pool.current_num_threads() == 1;
