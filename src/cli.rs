@@ -1,9 +1,8 @@
 //! The command line, as clap structs only. [`crate::commands`] turns them into validated
 //! configs; the library never sees these types.
 
-use posefix::config::{Choice, Mode};
+use posefix::config::{Parameter, PARAMETERS};
 use posefix::import::Sync;
-use posefix::io::mcap_writer::Compression;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -118,10 +117,6 @@ pub struct RunArgs {
     /// shared out, each log getting max(1, threads / jobs).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub jobs: Option<u32>,
-    /// Landmark map: JSON, CSV (header `x,y[,id][,diameter]`) in metres, or the lecture's
-    /// `L C x y d` text in mm. Default: the input's landmarks.json attachment.
-    #[arg(long)]
-    pub landmarks: Option<PathBuf>,
     /// TOML file with any of the parameters below.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -131,83 +126,66 @@ pub struct RunArgs {
     /// Print nothing on stderr but errors.
     #[arg(short, long)]
     pub quiet: bool,
-    /// A chunk that does not decompress or fails its CRC is an error (default: skipped,
-    /// reported, exit code 3).
-    #[arg(long)]
-    pub strict: bool,
-    /// Write only the new channels: a side file that Foxglove opens next to the input.
-    #[arg(long)]
-    pub only_new: bool,
-    /// Compression of the chunks of the new channels (the input's chunks are copied as they
-    /// are) (default zstd).
-    #[arg(long, value_parser = choice::<Compression>())]
-    pub compression: Option<Compression>,
+    /// The parameters, one flag each (from `posefix::config::PARAMETERS`).
+    #[command(flatten, next_help_heading = "Parameters (each overrides the config file's key)")]
+    pub parameters: Parameters,
+}
 
-    /// track: corrections feed the next scan (default); estimate: every scan on its own.
-    #[arg(long, value_parser = choice::<Mode>())]
-    pub mode: Option<Mode>,
-    /// Estimate the scale too (similarity transform) instead of a rigid motion.
-    #[arg(long)]
-    pub similarity: bool,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Topic of the laser scans (default: the first sensor_msgs/msg/LaserScan channel).
-    #[arg(long)]
-    pub scan_topic: Option<String>,
-    /// Topic of the odometry, Odometry or JointState (default: the first Odometry channel, else
-    /// the first JointState channel).
-    #[arg(long)]
-    pub odom_topic: Option<String>,
-    /// Topic of the ground truth, PointStamped or PoseStamped (default: /ground_truth).
-    #[arg(long)]
-    pub truth_topic: Option<String>,
-    /// Initial map pose of the odometry's child frame, metres and radians (default: the first
-    /// /initialpose message, else odom = map).
-    #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
-    pub initial_pose: Option<[f64; 3]>,
-    /// Scan derivative, metres per beam, that counts as a cylinder edge (default 0.1).
-    #[arg(long)]
-    pub depth_jump: Option<f64>,
-    /// From a cylinder's surface to its centre, metres (default 0.09).
-    #[arg(long)]
-    pub cylinder_offset: Option<f64>,
-    /// Readings below this are invalid, on top of the scan's range_min, metres (default 0).
-    #[arg(long)]
-    pub min_range: Option<f64>,
-    /// Pair a detection with the closest landmark only within this distance, metres (default 0.4).
-    #[arg(long)]
-    pub max_pair_distance: Option<f64>,
-    /// Wheel odometry: travel per radian of wheel rotation, metres (default 0.019996: the lecture's 0.349 mm per degree).
-    #[arg(long)]
-    pub wheel_radius: Option<f64>,
-    /// Wheel odometry: distance between the wheels, metres (default 0.15).
-    #[arg(long)]
-    pub wheel_base: Option<f64>,
-    /// Wheel odometry: the scanner sits this far ahead of the axle, metres (default 0.03).
-    #[arg(long)]
-    pub scanner_offset: Option<f64>,
-    /// JointState name of the left wheel (default wheel_left_joint).
-    #[arg(long)]
-    pub left_joint: Option<String>,
-    /// JointState name of the right wheel (default wheel_right_joint).
-    #[arg(long)]
-    pub right_joint: Option<String>,
-    /// Skip a scan inside an odometry gap longer than this, seconds (default 0.5).
-    #[arg(long)]
-    pub max_odom_gap: Option<f64>,
-    /// Frame of the map and the corrected poses (default map).
-    #[arg(long)]
-    pub map_frame: Option<String>,
-    /// Frame of the odometry (default odom).
-    #[arg(long)]
-    pub odom_frame: Option<String>,
-    /// Frame of the robot: child of odom in /tf odometry, parent of the laser mount (default base_link).
-    #[arg(long)]
-    pub base_frame: Option<String>,
-    /// Family of the output channels (default: the family of the scans).
-    #[arg(long, value_enum)]
-    pub output_family: Option<posefix::family::Family>,
+/// The parameter flags given, as `(config key, text)`: one flag per entry of
+/// [`PARAMETERS`], with its doc as help, so that a parameter is declared in one place.
+#[derive(Debug, Clone, Default)]
+pub struct Parameters(pub Vec<(&'static str, String)>);
+
+impl clap::FromArgMatches for Parameters {
+    fn from_arg_matches(matches: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        let mut given = Vec::new();
+        for p in PARAMETERS {
+            if p.value_name.is_none() {
+                if matches.get_flag(p.key) {
+                    given.push((p.key, "true".to_owned()));
+                }
+            } else if let Some(text) = matches.get_one::<String>(p.key) {
+                given.push((p.key, text.clone()));
+            }
+        }
+        Ok(Parameters(given))
+    }
+
+    fn update_from_arg_matches(&mut self, matches: &clap::ArgMatches) -> Result<(), clap::Error> {
+        *self = Self::from_arg_matches(matches)?;
+        Ok(())
+    }
+}
+
+impl clap::Args for Parameters {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        PARAMETERS.iter().fold(cmd, |cmd, p| cmd.arg(flag(p)))
+    }
+
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
+}
+
+/// The flag of a parameter: a switch, one of its choices, or a value its type parses.
+fn flag(p: &Parameter) -> clap::Arg {
+    use clap::builder::{PossibleValue, PossibleValuesParser};
+    use clap::{Arg, ArgAction};
+    let arg = Arg::new(p.key).long(p.flag()).help(p.help());
+    let Some(value_name) = p.value_name else {
+        return arg.action(ArgAction::SetTrue);
+    };
+    let arg = arg.value_name(value_name).allow_hyphen_values(true);
+    if p.choices.is_empty() {
+        let check = p.check;
+        arg.value_parser(move |text: &str| check(text).map(|()| text.to_owned()))
+    } else {
+        arg.value_parser(PossibleValuesParser::new(
+            p.choices
+                .iter()
+                .map(|(name, help)| PossibleValue::new(*name).help(*help)),
+        ))
+    }
 }
 
 /// Flags of `posefix eval`.
@@ -252,46 +230,43 @@ pub struct PlotArgs {
     pub max_dt: f64,
 }
 
-fn parse_pose(s: &str) -> Result<[f64; 3], String> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
-        return Err(format!(
-            "expected X,Y,YAW (three numbers), found {} value(s) in `{s}`",
-            parts.len()
-        ));
-    }
-    let mut out = [0.0f64; 3];
-    for (o, p) in out.iter_mut().zip(&parts) {
-        *o = p
-            .parse()
-            .map_err(|_| format!("expected a number, found `{p}`"))?;
-        if !o.is_finite() {
-            return Err(format!("expected a finite number, found `{p}`"));
-        }
-    }
-    Ok(out)
-}
-
-/// The values of a [`Choice`] parameter, with their help, as clap offers them.
-fn choice<T: Choice + Clone>() -> impl clap::builder::TypedValueParser<Value = T> {
-    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
-    PossibleValuesParser::new(
-        T::CHOICES
-            .iter()
-            .map(|(_, name, help)| PossibleValue::new(*name).help(*help)),
-    )
-    .map(|name| T::from_name(&name).expect("clap offers only the choices"))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn pose_flag() {
-        assert_eq!(parse_pose("1.5,-2,0.25"), Ok([1.5, -2.0, 0.25]));
-        assert!(parse_pose("1,2").is_err());
-        assert!(parse_pose("1,x,3").unwrap_err().contains("`x`"));
+    fn every_parameter_is_a_flag_and_sets_its_key() {
+        use clap::Parser;
+        let cli = Cli::try_parse_from([
+            "posefix", "run", "in.mcap", "-o", "out.mcap", "--depth-jump", "0.2",
+            "--initial-pose", "1.5,-2,0.25", "--similarity", "--mode", "estimate",
+            "--output-family", "foxglove-json",
+        ])
+        .unwrap();
+        let Command::Run(args) = cli.command else {
+            panic!("a run");
+        };
+        let mut config = posefix::RunConfig::default();
+        for (key, text) in &args.parameters.0 {
+            config.set(key, text).unwrap();
+        }
+        assert_eq!(config.depth_jump, 0.2);
+        assert_eq!(config.initial_pose, Some([1.5, -2.0, 0.25]));
+        assert!(config.similarity);
+        assert_eq!(config.mode, posefix::Mode::Estimate);
+        assert_eq!(config.output_family, Some(posefix::Family::FoxgloveJson));
+        assert_eq!(args.parameters.0.len(), 5);
+        for p in PARAMETERS {
+            let cmd = <Cli as clap::CommandFactory>::command();
+            let run = cmd.find_subcommand("run").unwrap();
+            assert!(
+                run.get_arguments().any(|a| a.get_long() == Some(p.flag().as_str())),
+                "--{} is a flag",
+                p.flag()
+            );
+        }
+        let bad = Cli::try_parse_from(["posefix", "run", "i", "-o", "o", "--initial-pose", "1,x,3"]);
+        assert!(bad.unwrap_err().to_string().contains("expected a number, found `x`"));
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! Validated run parameters: defaults, the TOML config file, and flag overrides, in that order.
-//! The engine sees only [`RunConfig`]; the command line (in the binary) is made from it.
+//! Each parameter is declared once, in [`parameters!`]'s list: the field of [`RunConfig`], its
+//! default, its config key and its flag (with the field's doc as help). The engine sees only
+//! [`RunConfig`]; the command line (in the binary) is made from [`PARAMETERS`].
 //!
 //! Every key is in SI units (metres, radians, seconds). The keys are the long flag names with
 //! `_` for `-`.
@@ -75,103 +77,322 @@ pub enum Mode {
     Estimate,
 }
 
-/// Everything `posefix run` can be told, as read from a config file. Missing keys take the
-/// defaults; unknown keys are errors.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RunConfig {
-    pub mode: Mode,
-    /// Estimate the scale too (similarity transform); rigid otherwise.
-    pub similarity: bool,
-    /// Worker threads; 0 means all cores.
-    pub threads: usize,
-    /// Topic of the laser scans; by default the first sensor_msgs/msg/LaserScan channel.
-    pub scan_topic: Option<String>,
-    /// Topic of the odometry; by default the first nav_msgs/msg/Odometry channel, else the first
-    /// sensor_msgs/msg/JointState channel.
-    pub odom_topic: Option<String>,
-    /// Topic of the ground truth (geometry_msgs PointStamped or PoseStamped); by default
-    /// `/ground_truth` if present, else none.
-    pub truth_topic: Option<String>,
-    /// Landmark map file (JSON, CSV or the lecture's text); by default the input's
-    /// `landmarks.json` attachment. Relative paths in a config file are relative to it.
-    pub landmarks: Option<PathBuf>,
-    /// Initial map pose `[x, y, yaw]` of the odometry's child frame; by default the first
-    /// `/initialpose` message, else odom coincides with map.
-    pub initial_pose: Option<[f64; 3]>,
-    /// Minimum derivative, metres per beam, that counts as a cylinder edge.
-    pub depth_jump: f64,
-    /// Distance from a cylinder's surface to its centre, metres.
-    pub cylinder_offset: f64,
-    /// Readings below this (metres) are invalid, on top of the scan's `range_min`.
-    pub min_range: f64,
-    /// A detection pairs with the closest landmark only within this distance, metres.
-    pub max_pair_distance: f64,
-    /// Wheel encoder odometry: travel per radian of wheel rotation, metres.
-    pub wheel_radius: f64,
-    /// Wheel encoder odometry: distance between the wheels, metres.
-    pub wheel_base: f64,
-    /// Wheel encoder odometry: the tracked frame (the scanner) is this far ahead of the axle.
-    pub scanner_offset: f64,
-    /// JointState name of the left wheel.
-    pub left_joint: String,
-    /// JointState name of the right wheel.
-    pub right_joint: String,
-    /// A scan between two odometry messages further apart than this (seconds) is skipped.
-    pub max_odom_gap: f64,
-    /// Frame of the landmark map and the corrected poses.
-    pub map_frame: String,
-    /// Frame of the odometry.
-    pub odom_frame: String,
-    /// Frame of the robot: the child of odom in `/tf` odometry, the parent of the laser mount.
-    pub base_frame: String,
-    /// Family of posefix's output channels; by default the family of the scans.
-    pub output_family: Option<crate::family::Family>,
-    /// Treat a damaged chunk as an error instead of skipping it.
-    pub strict: bool,
-    /// Write only posefix's own channels (a side file to open next to the input).
-    pub only_new: bool,
-    /// Compression of the chunks posefix writes (the input's are copied as they are).
-    pub compression: crate::io::mcap_writer::Compression,
-    /// Show a progress bar on stderr (set by the command when stderr is a terminal).
-    #[serde(skip)]
-    pub progress: bool,
+/// Declares every parameter of `posefix run` once: its config key (the flag is the key with `-`
+/// for `_`), type, default and doc, which is also the flag's help. Makes [`RunConfig`], its
+/// `Default`, [`PARAMETERS`] (what the command line offers) and [`RunConfig::set`].
+macro_rules! parameters {
+    ($( $(#[doc = $doc:literal])+ $key:ident: $ty:ty = $default:expr, )*) => {
+        /// Everything `posefix run` can be told, as read from a config file. Missing keys take
+        /// the defaults; unknown keys are errors.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct RunConfig {
+            $( $(#[doc = $doc])+ pub $key: $ty, )*
+            /// Show a progress bar on stderr (set by the command when stderr is a terminal).
+            #[serde(skip)]
+            pub progress: bool,
+        }
+
+        impl Default for RunConfig {
+            fn default() -> Self {
+                RunConfig {
+                    $( $key: $default, )*
+                    progress: false,
+                }
+            }
+        }
+
+        /// Every parameter of [`RunConfig`], in the order of its fields.
+        pub const PARAMETERS: &[Parameter] = &[$(
+            Parameter {
+                key: stringify!($key),
+                doc: &[$($doc),+],
+                value_name: <$ty as Value>::VALUE_NAME,
+                choices: <$ty as Value>::CHOICES,
+                check: check::<$ty>,
+                default: |c| c.$key.show(),
+            },
+        )*];
+
+        impl RunConfig {
+            /// Sets the parameter `key` from the text of its flag; errors say what was expected.
+            pub fn set(&mut self, key: &str, text: &str) -> Result<(), String> {
+                match key {
+                    $( stringify!($key) => self.$key = Value::parse_flag(text)?, )*
+                    _ => return Err(format!("no parameter `{key}`")),
+                }
+                Ok(())
+            }
+        }
+    };
 }
 
-impl Default for RunConfig {
-    fn default() -> Self {
-        let robot = crate::import::lego::ROBOT;
-        let detect = DetectParams::default();
-        let align = AlignParams::default();
-        RunConfig {
-            mode: Mode::Track,
-            similarity: align.similarity,
-            threads: 0,
-            scan_topic: None,
-            odom_topic: None,
-            truth_topic: None,
-            landmarks: None,
-            initial_pose: None,
-            depth_jump: detect.depth_jump,
-            cylinder_offset: detect.cylinder_offset,
-            min_range: detect.min_range,
-            max_pair_distance: align.max_pair_distance,
-            wheel_radius: robot.wheel_radius,
-            wheel_base: robot.wheel_base,
-            scanner_offset: robot.scanner_offset,
-            left_joint: "wheel_left_joint".into(),
-            right_joint: "wheel_right_joint".into(),
-            max_odom_gap: 0.5,
-            map_frame: "map".into(),
-            odom_frame: "odom".into(),
-            base_frame: "base_link".into(),
-            output_family: None,
-            strict: false,
-            only_new: false,
-            compression: crate::io::mcap_writer::Compression::Zstd,
-            progress: false,
+parameters! {
+    /// track: corrections feed the next scan; estimate: every scan on its own.
+    mode: Mode = Mode::Track,
+    /// Estimate the scale too (similarity transform) instead of a rigid motion.
+    similarity: bool = false,
+    /// Worker threads; 0 means all cores.
+    threads: usize = 0,
+    /// Topic of the laser scans (default: the first sensor_msgs/msg/LaserScan or
+    /// foxglove.LaserScan channel).
+    scan_topic: Option<String> = None,
+    /// Topic of the odometry: Odometry, PoseInFrame(s), TFMessage / FrameTransform(s) or
+    /// JointState (default: the first Odometry channel, else PoseInFrame(s) in the odom frame,
+    /// an odom→base transform, or the first JointState channel).
+    odom_topic: Option<String> = None,
+    /// Topic of the ground truth: PointStamped or PoseStamped, or foxglove.PoseInFrame in the
+    /// map frame (default: /ground_truth if present).
+    truth_topic: Option<String> = None,
+    /// Landmark map file: JSON, CSV (header `x,y[,id][,diameter]`) in metres, or the lecture's
+    /// `L C x y d` text in mm (default: the input's landmarks.json attachment). A relative path
+    /// in a config file is relative to that file.
+    landmarks: Option<PathBuf> = None,
+    /// Initial map pose of the odometry's child frame, metres and radians (default: the first
+    /// /initialpose message, else odom coincides with map).
+    initial_pose: Option<[f64; 3]> = None,
+    /// Scan derivative, metres per beam, that counts as a cylinder edge.
+    depth_jump: f64 = DetectParams::default().depth_jump,
+    /// From a cylinder's front surface to its centre, metres.
+    cylinder_offset: f64 = DetectParams::default().cylinder_offset,
+    /// Readings below this are invalid, on top of the scan's range_min, metres.
+    min_range: f64 = DetectParams::default().min_range,
+    /// Pair a detection with the closest landmark only within this distance, metres.
+    max_pair_distance: f64 = AlignParams::default().max_pair_distance,
+    /// Wheel odometry: travel per radian of wheel rotation, metres (the lecture's 0.349 mm per
+    /// degree).
+    wheel_radius: f64 = crate::lego::ROBOT.wheel_radius,
+    /// Wheel odometry: distance between the wheels, metres.
+    wheel_base: f64 = crate::lego::ROBOT.wheel_base,
+    /// Wheel odometry: the scanner sits this far ahead of the axle, metres; the tracked pose is
+    /// the scanner's.
+    scanner_offset: f64 = crate::lego::ROBOT.scanner_offset,
+    /// JointState name of the left wheel.
+    left_joint: String = "wheel_left_joint".into(),
+    /// JointState name of the right wheel.
+    right_joint: String = "wheel_right_joint".into(),
+    /// Skip a scan inside an odometry gap longer than this, seconds.
+    max_odom_gap: f64 = 0.5,
+    /// Frame of the landmark map and the corrected poses.
+    map_frame: String = "map".into(),
+    /// Frame of the odometry.
+    odom_frame: String = "odom".into(),
+    /// Frame of the robot: the child of odom in /tf odometry, the parent of the laser mount.
+    base_frame: String = "base_link".into(),
+    /// Family of posefix's output channels (default: the family of the scans).
+    output_family: Option<crate::family::Family> = None,
+    /// A chunk that does not decompress or fails its CRC is an error (default: skipped,
+    /// reported, exit code 3).
+    strict: bool = false,
+    /// Write only posefix's own channels: a side file to open in Foxglove next to the input.
+    only_new: bool = false,
+    /// Compression of the chunks of posefix's own channels (the input's chunks are copied as
+    /// they are).
+    compression: crate::io::mcap_writer::Compression = crate::io::mcap_writer::Compression::Zstd,
+}
+
+/// One parameter of [`RunConfig`], as the command line offers it.
+#[derive(Clone, Copy)]
+pub struct Parameter {
+    /// The config file's key; the flag is `--` and the key with `-` for `_`.
+    pub key: &'static str,
+    /// The doc of the field, a line each: the flag's help.
+    pub doc: &'static [&'static str],
+    /// What the value looks like (`None`: a switch, given without a value).
+    pub value_name: Option<&'static str>,
+    /// The values a choice can take, with their help (empty: not a choice).
+    pub choices: &'static [(&'static str, &'static str)],
+    /// Whether a flag's text parses as the parameter's type.
+    pub check: fn(&str) -> Result<(), String>,
+    /// The default as `--help` shows it (`None`: none to show).
+    pub default: fn(&RunConfig) -> Option<String>,
+}
+
+impl Parameter {
+    /// The flag's name, without the leading `--`.
+    pub fn flag(&self) -> String {
+        self.key.replace('_', "-")
+    }
+
+    /// The doc as one paragraph, with the default when there is one to show.
+    pub fn help(&self) -> String {
+        let text = self
+            .doc
+            .iter()
+            .map(|l| l.trim())
+            .collect::<Vec<_>>()
+            .join(" ");
+        let text = text.trim_end_matches('.');
+        match (self.default)(&RunConfig::default()) {
+            Some(d) => format!("{text} [default: {d}]"),
+            None => text.to_owned(),
         }
     }
+}
+
+fn check<T: Value>(text: &str) -> Result<(), String> {
+    T::parse_flag(text).map(|_| ())
+}
+
+/// How a parameter's type is given on the command line and shown as a default.
+pub trait Value: Sized {
+    /// What a flag's value looks like in `--help` (`None`: a switch).
+    const VALUE_NAME: Option<&'static str> = Some("VALUE");
+    /// The names and help of a choice's values.
+    const CHOICES: &'static [(&'static str, &'static str)] = &[];
+    /// Parses the text of a flag.
+    fn parse_flag(text: &str) -> Result<Self, String>;
+    /// The value as a default in `--help`.
+    fn show(&self) -> Option<String>;
+}
+
+impl Value for bool {
+    const VALUE_NAME: Option<&'static str> = None;
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        text.parse()
+            .map_err(|_| format!("expected true or false, found `{text}`"))
+    }
+    fn show(&self) -> Option<String> {
+        None
+    }
+}
+
+impl Value for usize {
+    const VALUE_NAME: Option<&'static str> = Some("N");
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        text.parse()
+            .map_err(|_| format!("expected a whole number >= 0, found `{text}`"))
+    }
+    fn show(&self) -> Option<String> {
+        Some(self.to_string())
+    }
+}
+
+impl Value for f64 {
+    const VALUE_NAME: Option<&'static str> = Some("X");
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        text.trim()
+            .parse()
+            .map_err(|_| format!("expected a number, found `{text}`"))
+    }
+    fn show(&self) -> Option<String> {
+        let short = self.to_string();
+        Some(if short.len() <= 8 {
+            short
+        } else {
+            format!("{self:.6}")
+        })
+    }
+}
+
+impl Value for String {
+    const VALUE_NAME: Option<&'static str> = Some("NAME");
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        Ok(text.to_owned())
+    }
+    fn show(&self) -> Option<String> {
+        Some(self.clone())
+    }
+}
+
+impl Value for PathBuf {
+    const VALUE_NAME: Option<&'static str> = Some("FILE");
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        Ok(PathBuf::from(text))
+    }
+    fn show(&self) -> Option<String> {
+        Some(self.display().to_string())
+    }
+}
+
+/// `X,Y,YAW`: a pose in the plane, metres and radians.
+impl Value for [f64; 3] {
+    const VALUE_NAME: Option<&'static str> = Some("X,Y,YAW");
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+        if parts.len() != 3 {
+            return Err(format!(
+                "expected X,Y,YAW (three numbers), found {} value(s) in `{text}`",
+                parts.len()
+            ));
+        }
+        let mut out = [0.0f64; 3];
+        for (o, p) in out.iter_mut().zip(&parts) {
+            *o = p
+                .parse()
+                .map_err(|_| format!("expected a number, found `{p}`"))?;
+            if !o.is_finite() {
+                return Err(format!("expected a finite number, found `{p}`"));
+            }
+        }
+        Ok(out)
+    }
+    fn show(&self) -> Option<String> {
+        Some(format!("{},{},{}", self[0], self[1], self[2]))
+    }
+}
+
+impl<T: Value> Value for Option<T> {
+    const VALUE_NAME: Option<&'static str> = T::VALUE_NAME;
+    const CHOICES: &'static [(&'static str, &'static str)] = T::CHOICES;
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        T::parse_flag(text).map(Some)
+    }
+    fn show(&self) -> Option<String> {
+        self.as_ref().and_then(Value::show)
+    }
+}
+
+/// The [`Value`] of [`Choice`] types: one of their names.
+macro_rules! choice_values {
+    ($($t:ty),*) => {$(
+        impl Value for $t {
+            const VALUE_NAME: Option<&'static str> = Some("NAME");
+            const CHOICES: &'static [(&'static str, &'static str)] = &{
+                const N: usize = <$t as Choice>::CHOICES.len();
+                let mut out = [("", ""); N];
+                let mut i = 0;
+                while i < N {
+                    out[i] = (<$t as Choice>::CHOICES[i].1, <$t as Choice>::CHOICES[i].2);
+                    i += 1;
+                }
+                out
+            };
+            fn parse_flag(text: &str) -> Result<Self, String> {
+                <$t as Choice>::from_name(text).ok_or_else(|| {
+                    let names: Vec<&str> = <$t as Value>::CHOICES.iter().map(|c| c.0).collect();
+                    format!("expected one of {}, found `{text}`", names.join(", "))
+                })
+            }
+            fn show(&self) -> Option<String> {
+                <$t as Choice>::CHOICES
+                    .iter()
+                    .find(|c| c.0 == *self)
+                    .map(|c| c.1.to_owned())
+            }
+        }
+    )*};
+}
+
+choice_values!(Mode, crate::io::mcap_writer::Compression, crate::family::Family);
+
+impl Choice for crate::family::Family {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = {
+        use crate::family::Family as F;
+        &[
+            (F::Ros2, "ros2", "ROS 2: `cdr` messages with `ros2msg` schemas"),
+            (
+                F::FoxgloveJson,
+                "foxglove-json",
+                "Foxglove schemas, `json` messages with `jsonschema` schemas",
+            ),
+            (
+                F::FoxgloveProtobuf,
+                "foxglove-protobuf",
+                "Foxglove schemas, `protobuf` messages with FileDescriptorSet schemas",
+            ),
+        ]
+    };
 }
 
 impl RunConfig {

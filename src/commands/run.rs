@@ -14,48 +14,9 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
         Some(path) => RunConfig::from_path(path)?,
         None => RunConfig::default(),
     };
-    macro_rules! set {
-        ($($field:ident),*) => {$( if let Some(v) = &args.$field { c.$field = v.clone(); } )*};
-    }
-    set!(
-        mode,
-        threads,
-        depth_jump,
-        cylinder_offset,
-        min_range,
-        max_pair_distance,
-        wheel_radius,
-        wheel_base,
-        scanner_offset,
-        left_joint,
-        right_joint,
-        max_odom_gap,
-        map_frame,
-        odom_frame,
-        base_frame
-    );
-    macro_rules! set_opt {
-        ($($field:ident),*) => {$( if args.$field.is_some() { c.$field = args.$field.clone(); } )*};
-    }
-    set_opt!(
-        scan_topic,
-        odom_topic,
-        truth_topic,
-        initial_pose,
-        landmarks,
-        output_family
-    );
-    if let Some(c2) = args.compression {
-        c.compression = c2;
-    }
-    if args.similarity {
-        c.similarity = true;
-    }
-    if args.strict {
-        c.strict = true;
-    }
-    if args.only_new {
-        c.only_new = true;
+    for (key, text) in &args.parameters.0 {
+        c.set(key, text)
+            .map_err(|e| anyhow::anyhow!("--{}: {e}", key.replace('_', "-")))?;
     }
     let origin = args
         .config
