@@ -1,7 +1,7 @@
 //! The command line, as clap structs only. [`crate::commands`] turns them into validated
 //! configs; the library never sees these types.
 
-use posefix::config::{Parameter, PARAMETERS};
+use posefix::config::{Choice, Parameter, PARAMETERS};
 use posefix::import::Sync;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -71,7 +71,7 @@ pub struct SimulateArgs {
     /// Family of the log: ROS 2, or the same values in Foxglove schemas (scans as
     /// foxglove.LaserScan; odometry, ground truth and initial pose as foxglove.PoseInFrame)
     /// (default ros2).
-    #[arg(long, value_enum, default_value = "ros2", hide_default_value = true)]
+    #[arg(long, value_parser = choice::<posefix::Family>(), default_value = "ros2", hide_default_value = true)]
     pub family: posefix::family::Family,
 }
 
@@ -91,7 +91,7 @@ pub struct ImportLegoArgs {
     pub output: PathBuf,
     /// Stamps of the motor and reference records: `index` gives record i scan i's stamp (as the
     /// lecture pairs them), `timestamps` keeps their own times.
-    #[arg(long, value_enum, default_value_t = Sync::Index)]
+    #[arg(long, value_parser = choice::<Sync>(), default_value = "index")]
     pub sync: Sync,
     /// Seconds since the Unix epoch at which the files' millisecond clock starts.
     #[arg(long, default_value_t = 0)]
@@ -228,6 +228,18 @@ pub struct PlotArgs {
     /// Match a pose with the truth sample of the nearest stamp only within this, seconds.
     #[arg(long, default_value_t = 0.01)]
     pub max_dt: f64,
+}
+
+/// The values of a [`Choice`] (an engine type with named values), with their help, for a flag
+/// outside the run's parameters.
+fn choice<T: Choice + Clone>() -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        T::CHOICES
+            .iter()
+            .map(|(_, name, help)| PossibleValue::new(*name).help(*help)),
+    )
+    .map(|name| T::from_name(&name).expect("clap offers only the choices"))
 }
 
 #[cfg(test)]

@@ -28,7 +28,7 @@ use crate::core::geometry::quaternion_from_yaw;
 use crate::io::sink::Sink;
 
 /// How the records of the three logs get their stamps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Sync {
     /// Motor record `i` and reference record `i` get scan `i`'s stamp: the lecture pairs the
     /// files by index, and this makes each step's three messages share one time.
@@ -36,6 +36,21 @@ pub enum Sync {
     Index,
     /// Every record keeps its own time from its file.
     Timestamps,
+}
+
+impl crate::config::Choice for Sync {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Sync::Index,
+            "index",
+            "Motor record `i` and reference record `i` get scan `i`'s stamp: the lecture pairs the files by index, and this makes each step's three messages share one time",
+        ),
+        (
+            Sync::Timestamps,
+            "timestamps",
+            "Every record keeps its own time from its file",
+        ),
+    ];
 }
 
 /// Options of the LEGO import.
