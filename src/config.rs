@@ -55,7 +55,7 @@ impl Choice for crate::io::mcap_writer::Compression {
             (
                 C::Lz4,
                 "lz4",
-                "LZ4 frames: quicker to read than zstd, about 15 % larger, and no quicker to write",
+                "LZ4 frames: quicker to read than zstd, larger, and no quicker to write",
             ),
             (
                 C::None,

@@ -10,7 +10,8 @@ use cli::Cli;
 use commands::{dispatch, Outcome, UsageError};
 use std::process::ExitCode;
 
-/// mimalloc: 7–10 % less CPU than glibc's malloc on every kind of run (why: Cargo.toml).
+/// mimalloc: many small allocations per scan, many freed on another thread than the one that
+/// made them (the README's performance section has the figures).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 

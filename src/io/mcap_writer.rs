@@ -23,8 +23,7 @@ use super::MAGIC;
 /// Uncompressed size at which posefix's own chunks are closed.
 const OWN_CHUNK_SIZE: usize = 1 << 20;
 /// zstd level of posefix's own chunks: a fast level (negative levels trade a little size for
-/// speed; on posefix's messages -3 writes about 1.5 times as fast as level 1 for 9 % more
-/// bytes).
+/// speed; the README's performance section has the figures).
 const ZSTD_LEVEL: i32 = -3;
 
 /// How posefix compresses the chunks it writes (input chunks are copied as they are).
@@ -34,7 +33,7 @@ pub enum Compression {
     /// zstd at a fast level: small and quick to write and to read.
     #[default]
     Zstd,
-    /// LZ4 frames: quicker to read than zstd, about 15 % larger, and no quicker to write.
+    /// LZ4 frames: quicker to read than zstd, larger, and no quicker to write.
     Lz4,
     /// Uncompressed: the fastest to write and to read, the largest.
     None,
