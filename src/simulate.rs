@@ -495,8 +495,8 @@ pub fn write_simulation(options: &SimulateOptions, output: &Path) -> Result<SimR
             )?
         } else {
             let name = channel.foxglove_type_name();
-            let (encoding, data) = crate::family::foxglove::schema(family, name);
-            sink.add_schema(name, encoding, data)?
+            let schema = family.encoder().schema(name);
+            sink.add_schema(name, schema.encoding, &schema.data)?
         };
         let metadata = if ros {
             ros2::ros2_channel_metadata_with(channel.transient_local())
@@ -529,7 +529,11 @@ pub fn write_simulation(options: &SimulateOptions, output: &Path) -> Result<SimR
             sink.write(&header, &m.data)?;
         } else {
             let m = foxglove_message(&m)?;
-            sink.write(&header, &crate::family::foxglove::encode(family, &m))?;
+            let encoding = match family {
+                Family::FoxgloveProtobuf => crate::family::foxglove::Encoding::Protobuf,
+                _ => crate::family::foxglove::Encoding::Json,
+            };
+            sink.write(&header, &crate::family::foxglove::encode(encoding, &m))?;
         }
     }
     let written = sink.finish()?;

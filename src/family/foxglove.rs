@@ -1,17 +1,20 @@
 //! The Foxglove family: foxglove.LaserScan, PoseInFrame, PosesInFrame, FrameTransform(s) in
-//! JSON or protobuf, decoded into [`crate::core::model`] values, and posefix's results encoded as
-//! foxglove.PoseInFrame (`/posefix/pose`), foxglove.FrameTransform map→odom (`/tf`) and
-//! posefix.Alignment (`/posefix/alignment`), in the encoding of the input.
+//! JSON or protobuf, decoded into [`crate::core::model`] values; the messages of a Foxglove
+//! family's [`super::Encoder`]: posefix's results as foxglove.PoseInFrame (`/posefix/pose`),
+//! foxglove.FrameTransform map→odom (`/tf`), posefix.Alignment (`/posefix/alignment`) and
+//! foxglove.SceneUpdate, and the scans and poses `posefix simulate` writes.
 //!
 //! Schema names are exact (`foxglove.LaserScan`). Only finite numbers are written, so that the
 //! JSON messages validate against their JSON Schemas (`schemas/foxglove/*.json`).
 
-use super::{Decoded, Family, MessageKind, OutputChannel};
+use super::encode::{Frames, PlanarPose, ScanValues};
+use super::{AlignmentRecord, DecodeError, Decoded, MessageKind};
+use crate::codec::foxglove::scene::{self, SceneUpdate};
 use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
-use crate::core::estimate::NoTransform;
-use crate::core::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
+use crate::core::estimate::{NoTransform, Similarity};
+use crate::core::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Pose2};
 use crate::core::model::{PoseInFrame, Scan, StampedTransform};
 use crate::core::tf::normalize_frame;
 
@@ -36,21 +39,27 @@ pub enum Decoder<'a> {
     Protobuf(&'a ProtoDecoder),
 }
 
+/// The Foxglove schema name of a kind; `None` for a ROS 2 kind.
+pub fn type_name(kind: MessageKind) -> Option<&'static str> {
+    Some(match kind {
+        MessageKind::LaserScan => fx::LASER_SCAN,
+        MessageKind::PoseInFrame => fx::POSE_IN_FRAME,
+        MessageKind::PosesInFrame => fx::POSES_IN_FRAME,
+        MessageKind::FrameTransform => fx::FRAME_TRANSFORM,
+        MessageKind::FrameTransforms => fx::FRAME_TRANSFORMS,
+        MessageKind::Alignment => fx::ALIGNMENT,
+        _ => return None,
+    })
+}
+
 impl Decoder<'_> {
-    fn decode(&self, kind: MessageKind, data: &[u8]) -> Result<fx::Message, String> {
-        let name = match kind {
-            MessageKind::LaserScan => fx::LASER_SCAN,
-            MessageKind::PoseInFrame => fx::POSE_IN_FRAME,
-            MessageKind::PosesInFrame => fx::POSES_IN_FRAME,
-            MessageKind::FrameTransform => fx::FRAME_TRANSFORM,
-            MessageKind::FrameTransforms => fx::FRAME_TRANSFORMS,
-            other => return Err(format!("{other:?} is not a Foxglove type")),
-        };
-        match self {
+    fn decode(&self, kind: MessageKind, data: &[u8]) -> Result<fx::Message, DecodeError> {
+        let name =
+            type_name(kind).ok_or_else(|| DecodeError::wrong_kind(kind, "a Foxglove type"))?;
+        Ok(match self {
             Decoder::Json => json::decode(name, data),
             Decoder::Protobuf(d) => d.decode(data),
-        }
-        .map_err(|e| e.to_string())
+        }?)
     }
 }
 
@@ -66,9 +75,11 @@ fn pose2(p: &fx::Pose) -> Pose2 {
 /// Decodes a foxglove.LaserScan. The beams are `ranges.len()` equal steps from `start_angle` to
 /// `end_angle` (both included): angle_increment = (end − start) / (n − 1). Foxglove has no
 /// range limits: range_min 0, range_max +inf (use `--min-range` for a sensor's minimum).
-pub fn decode_scan(decoder: Decoder<'_>, data: &[u8]) -> Result<Scan, String> {
+pub fn decode_scan(decoder: Decoder<'_>, data: &[u8]) -> Result<Scan, DecodeError> {
     let fx::Message::LaserScan(s) = decoder.decode(MessageKind::LaserScan, data)? else {
-        return Err("not a foxglove.LaserScan".into());
+        return Err(DecodeError::NotA {
+            expected: fx::LASER_SCAN,
+        });
     };
     let n = s.ranges.len();
     let increment = if n >= 2 {
@@ -77,14 +88,17 @@ pub fn decode_scan(decoder: Decoder<'_>, data: &[u8]) -> Result<Scan, String> {
         0.0
     };
     if !(s.start_angle.is_finite() && s.end_angle.is_finite()) || (n >= 2 && increment == 0.0) {
-        return Err(format!(
-            "foxglove.LaserScan: angles do not make a scan (start_angle {}, end_angle {}, {n} ranges)",
-            s.start_angle, s.end_angle
-        ));
+        return Err(DecodeError::ScanAngles {
+            what: fx::LASER_SCAN,
+            found: format!(
+                "start_angle {}, end_angle {}, {n} ranges",
+                s.start_angle, s.end_angle
+            ),
+        });
     }
     let origin = pose2(&s.pose);
     if !(origin.translation.vector.iter().all(|v| v.is_finite()) && yaw(&origin).is_finite()) {
-        return Err("foxglove.LaserScan: its pose is not finite".into());
+        return Err(DecodeError::ScanPose);
     }
     Ok(Scan {
         stamp: s.timestamp.to_nanos(),
@@ -115,7 +129,11 @@ fn transform_of(t: &fx::FrameTransform) -> StampedTransform {
 }
 
 /// Decodes a PoseInFrame, PosesInFrame (its last pose) or FrameTransform(s).
-pub fn decode(decoder: Decoder<'_>, kind: MessageKind, data: &[u8]) -> Result<Decoded, String> {
+pub fn decode(
+    decoder: Decoder<'_>,
+    kind: MessageKind,
+    data: &[u8],
+) -> Result<Decoded, DecodeError> {
     Ok(match decoder.decode(kind, data)? {
         fx::Message::PoseInFrame(p) => Decoded::Pose(PoseInFrame {
             stamp: p.timestamp.to_nanos(),
@@ -123,10 +141,7 @@ pub fn decode(decoder: Decoder<'_>, kind: MessageKind, data: &[u8]) -> Result<De
             pose: pose2(&p.pose),
         }),
         fx::Message::PosesInFrame(p) => {
-            let last = p
-                .poses
-                .last()
-                .ok_or("foxglove.PosesInFrame without poses")?;
+            let last = p.poses.last().ok_or(DecodeError::NoPoses)?;
             Decoded::Pose(PoseInFrame {
                 stamp: p.timestamp.to_nanos(),
                 frame_id: normalize_frame(&p.frame_id).to_owned(),
@@ -137,36 +152,60 @@ pub fn decode(decoder: Decoder<'_>, kind: MessageKind, data: &[u8]) -> Result<De
         fx::Message::FrameTransforms(t) => {
             Decoded::Transforms(t.transforms.iter().map(transform_of).collect())
         }
-        other => return Err(format!("{} is not decoded here", other.schema_name())),
+        other => {
+            return Err(DecodeError::WrongType {
+                expected: "decoded here",
+                found: other.schema_name().to_owned(),
+            })
+        }
+    })
+}
+
+/// Decodes posefix's posefix.Alignment.
+pub fn decode_alignment(decoder: Decoder<'_>, data: &[u8]) -> Result<AlignmentRecord, DecodeError> {
+    let fx::Message::Alignment(a) = decoder.decode(MessageKind::Alignment, data)? else {
+        return Err(DecodeError::NotA {
+            expected: fx::ALIGNMENT,
+        });
+    };
+    Ok(AlignmentRecord {
+        stamp: a.timestamp.to_nanos(),
+        detections: a.detections,
+        pairs: a.pairs,
+        transform: a.has_transform.then_some(Similarity {
+            scale: a.scale,
+            cos: a.cos,
+            sin: a.sin,
+            tx: a.tx,
+            ty: a.ty,
+        }),
+        residual_rms: a.residual_rms,
     })
 }
 
 // ---------------------------------------------------------------------------------------------
-// Outputs
+// Encoding
 // ---------------------------------------------------------------------------------------------
 
-pub const POSE_CHANNEL: OutputChannel = OutputChannel {
-    topic: "/posefix/pose",
-    schema_name: fx::POSE_IN_FRAME,
-};
-pub const TF_CHANNEL: OutputChannel = OutputChannel {
-    topic: "/tf",
-    schema_name: fx::FRAME_TRANSFORM,
-};
-pub const ALIGNMENT_CHANNEL: OutputChannel = OutputChannel {
-    topic: "/posefix/alignment",
-    schema_name: fx::ALIGNMENT,
-};
+/// The two encodings of the Foxglove schemas.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Encoding {
+    Json,
+    Protobuf,
+}
 
 /// Schema encoding and data of a schema posefix writes in a Foxglove family: the JSON Schema
 /// from `schemas/foxglove/`, or the FileDescriptorSet compiled from its `.proto` files.
-pub fn schema(family: Family, name: &str) -> (&'static str, &'static [u8]) {
-    match family {
-        Family::FoxgloveProtobuf => (
+pub fn schema(encoding: Encoding, name: &str) -> (&'static str, &'static [u8]) {
+    match encoding {
+        Encoding::Protobuf => (
             fx::PROTO_SCHEMA_ENCODING,
             fx::proto::schema_data(name).expect("posefix's own .proto files are embedded"),
         ),
-        _ => (
+        Encoding::Json if name == scene::SCENE_UPDATE => {
+            (fx::JSON_SCHEMA_ENCODING, scene::json_schema().as_bytes())
+        }
+        Encoding::Json => (
             fx::JSON_SCHEMA_ENCODING,
             json::schema(name)
                 .expect("posefix's own JSON Schemas are embedded")
@@ -175,11 +214,19 @@ pub fn schema(family: Family, name: &str) -> (&'static str, &'static [u8]) {
     }
 }
 
-/// A Foxglove message in the encoding of `family` (JSON unless protobuf).
-pub fn encode(family: Family, m: &fx::Message) -> Vec<u8> {
-    match family {
-        Family::FoxgloveProtobuf => fx::proto::encode(m),
-        _ => json::encode(m),
+/// A Foxglove message in `encoding`.
+pub fn encode(encoding: Encoding, m: &fx::Message) -> Vec<u8> {
+    match encoding {
+        Encoding::Protobuf => fx::proto::encode(m),
+        Encoding::Json => json::encode(m),
+    }
+}
+
+/// A SceneUpdate in `encoding`.
+pub fn encode_scene(encoding: Encoding, update: &SceneUpdate) -> Vec<u8> {
+    match encoding {
+        Encoding::Protobuf => scene::encode_proto(update),
+        Encoding::Json => scene::encode_json(update),
     }
 }
 
@@ -204,43 +251,38 @@ fn fox_pose(p: &Pose2) -> fx::Pose {
 }
 
 /// `/posefix/pose`: the corrected map pose of the odometry's child frame.
-pub fn encode_pose(family: Family, stamp: u64, c: &Corrected, map_frame: &str) -> Vec<u8> {
+pub fn encode_pose(encoding: Encoding, stamp: u64, c: &Corrected, map_frame: &str) -> Vec<u8> {
     let m = fx::PoseInFrame {
         timestamp: fx::Timestamp::from_nanos(stamp),
         frame_id: map_frame.into(),
         pose: fox_pose(&c.map_from_child),
     };
-    encode(family, &fx::Message::PoseInFrame(m))
+    encode(encoding, &fx::Message::PoseInFrame(m))
 }
 
 /// `/tf`: map→odom after the scan.
-pub fn encode_tf(
-    family: Family,
-    stamp: u64,
-    c: &Corrected,
-    map_frame: &str,
-    odom_frame: &str,
-) -> Vec<u8> {
+pub fn encode_tf(encoding: Encoding, stamp: u64, c: &Corrected, frames: &Frames<'_>) -> Vec<u8> {
     let p = fox_pose(&c.map_from_odom);
     let m = fx::FrameTransform {
         timestamp: fx::Timestamp::from_nanos(stamp),
-        parent_frame_id: map_frame.into(),
-        child_frame_id: odom_frame.into(),
+        parent_frame_id: frames.map.into(),
+        child_frame_id: frames.odom.into(),
         translation: p.position,
         rotation: p.orientation,
     };
-    encode(family, &fx::Message::FrameTransform(m))
+    encode(encoding, &fx::Message::FrameTransform(m))
 }
 
 /// `/posefix/alignment`: the per-scan diagnostics.
-pub fn encode_alignment(family: Family, stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
+pub fn encode_alignment(encoding: Encoding, stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
     let a = &c.alignment;
     let (status, t) = match a.transform {
         Ok(t) => (fx::Alignment::STATUS_CORRECTED, Some(t)),
         Err(NoTransform::TooFewPairs) => (fx::Alignment::STATUS_TOO_FEW_PAIRS, None),
         Err(NoTransform::Degenerate) => (fx::Alignment::STATUS_DEGENERATE, None),
     };
-    let v = |f: fn(&crate::core::estimate::Similarity) -> f64| t.as_ref().map_or(0.0, |t| finite(f(t)));
+    let v =
+        |f: fn(&crate::core::estimate::Similarity) -> f64| t.as_ref().map_or(0.0, |t| finite(f(t)));
     let m = fx::Alignment {
         timestamp: fx::Timestamp::from_nanos(stamp),
         frame_id: frame_id.into(),
@@ -255,7 +297,39 @@ pub fn encode_alignment(family: Family, stamp: u64, frame_id: &str, c: &Correcte
         ty: v(|t| t.ty),
         residual_rms: finite(a.residual_rms),
     };
-    encode(family, &fx::Message::Alignment(m))
+    encode(encoding, &fx::Message::Alignment(m))
+}
+
+/// A foxglove.LaserScan with the identity pose, from `angle_min` to `angle_max`.
+pub fn laser_scan(encoding: Encoding, s: &ScanValues<'_>) -> Vec<u8> {
+    let m = fx::LaserScan {
+        timestamp: fx::Timestamp::from_nanos(s.stamp),
+        frame_id: s.frame_id.into(),
+        pose: fx::Pose::default(),
+        start_angle: f64::from(s.angle_min),
+        end_angle: f64::from(s.angle_max),
+        ranges: s.ranges.iter().map(|&r| f64::from(r)).collect(),
+        intensities: Vec::new(),
+    };
+    encode(encoding, &fx::Message::LaserScan(m))
+}
+
+/// A foxglove.PoseInFrame of a planar pose (the orientation of [`quaternion_from_yaw`]).
+pub fn pose_in_frame(encoding: Encoding, p: &PlanarPose<'_>) -> Vec<u8> {
+    let [x, y, z, w] = quaternion_from_yaw(p.yaw);
+    let m = fx::PoseInFrame {
+        timestamp: fx::Timestamp::from_nanos(p.stamp),
+        frame_id: p.frame_id.into(),
+        pose: fx::Pose {
+            position: fx::Vector3 {
+                x: p.x,
+                y: p.y,
+                z: 0.0,
+            },
+            orientation: fx::Quaternion { x, y, z, w },
+        },
+    };
+    encode(encoding, &fx::Message::PoseInFrame(m))
 }
 
 #[cfg(test)]
@@ -340,7 +414,7 @@ mod tests {
             map_from_odom: Pose2::identity(),
             detections_map: vec![crate::core::geometry::Point::origin()],
         };
-        let text = String::from_utf8(encode_alignment(Family::FoxgloveJson, 0, "map", &c)).unwrap();
+        let text = String::from_utf8(encode_alignment(Encoding::Json, 0, "map", &c)).unwrap();
         assert!(!text.contains("NaN"), "{text}");
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(v["residual_rms"], 0.0);

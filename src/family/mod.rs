@@ -8,19 +8,20 @@
 //! ```
 //!
 //! A channel's meaning is decided by its schema encoding and exact schema name ([`Codec`]); a
-//! log may mix families (scans in one, odometry in another).
+//! log may mix families (scans in one, odometry in another). Everything posefix writes goes
+//! through the family's [`Encoder`] ([`encode`]), which declares the output channels once.
 
+pub mod encode;
+mod error;
 pub mod foxglove;
 pub mod ros2;
 
-/// One output channel of posefix in a family: its topic and schema name.
-pub struct OutputChannel {
-    pub topic: &'static str,
-    pub schema_name: &'static str,
-}
+pub use encode::{Encoder, Output, OutputChannel, OUTPUT_CHANNELS};
+pub use error::DecodeError;
 
 use crate::codec::foxglove as fx;
 use crate::codec::foxglove::proto::ProtoDecoder;
+use crate::core::estimate::Similarity;
 use crate::core::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
 use crate::core::odometry::{OdomSample, WheelSample};
 use serde::{Deserialize, Serialize};
@@ -48,6 +49,22 @@ impl Family {
         }
     }
 
+    /// The family of a schema encoding.
+    pub fn of_schema_encoding(schema_encoding: &str) -> Option<Family> {
+        Some(match schema_encoding {
+            crate::codec::ros2::SCHEMA_ENCODING => Family::Ros2,
+            fx::JSON_SCHEMA_ENCODING => Family::FoxgloveJson,
+            fx::PROTO_SCHEMA_ENCODING => Family::FoxgloveProtobuf,
+            _ => return None,
+        })
+    }
+
+    /// The family whose channels have this schema encoding and message encoding.
+    pub fn of_encodings(schema_encoding: &str, message_encoding: &str) -> Option<Family> {
+        Family::of_schema_encoding(schema_encoding)
+            .filter(|f| f.message_encoding() == message_encoding)
+    }
+
     /// The name used on the command line and in the config file.
     pub fn name(self) -> &'static str {
         match self {
@@ -72,6 +89,9 @@ pub enum MessageKind {
     PosesInFrame,
     FrameTransform,
     FrameTransforms,
+    /// posefix's own diagnostics (posefix_msgs/msg/Alignment, posefix.Alignment), read back
+    /// only ([`Codec::of_alignment_schema`]).
+    Alignment,
 }
 
 impl MessageKind {
@@ -106,6 +126,17 @@ pub enum Decoded {
     Truth(TruthSample),
 }
 
+/// One `/posefix/alignment` message as read back, in any family.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlignmentRecord {
+    pub stamp: u64,
+    pub detections: u32,
+    pub pairs: u32,
+    /// The transform, when the scan was corrected.
+    pub transform: Option<Similarity>,
+    pub residual_rms: f64,
+}
+
 /// A schema of a type posefix reads whose definition it cannot decode.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Rejected {
@@ -127,10 +158,10 @@ impl Codec {
                     kind,
                     proto: None,
                 }),
-                Err(reason) => Err(Rejected {
+                Err(e) => Err(Rejected {
                     family,
                     kind,
-                    reason,
+                    reason: e.to_string(),
                 }),
             });
         }
@@ -171,6 +202,53 @@ impl Codec {
         message_encoding == self.family.message_encoding()
     }
 
+    /// The codec of a `/posefix/alignment` Schema record (kept apart from [`Codec::of_schema`]:
+    /// a run does not read posefix's own diagnostics): `None` for another type.
+    pub fn of_alignment_schema(
+        name: &str,
+        encoding: &str,
+        data: &[u8],
+    ) -> Option<Result<Codec, Rejected>> {
+        let family = Family::of_schema_encoding(encoding)?;
+        let kind = MessageKind::Alignment;
+        let codec = |proto| Codec {
+            family,
+            kind,
+            proto,
+        };
+        let rejected = |reason| Rejected {
+            family,
+            kind,
+            reason,
+        };
+        Some(match family {
+            Family::Ros2 => {
+                if crate::codec::ros2::normalize_type_name(name) != crate::codec::ros2::ALIGNMENT {
+                    return None;
+                }
+                ros2::check_definition(kind, data)
+                    .map(|()| codec(None))
+                    .map_err(|e| rejected(e.to_string()))
+            }
+            Family::FoxgloveJson if name == fx::ALIGNMENT => Ok(codec(None)),
+            Family::FoxgloveProtobuf if name.strip_prefix('.').unwrap_or(name) == fx::ALIGNMENT => {
+                ProtoDecoder::new(fx::ALIGNMENT, data)
+                    .map(|d| codec(Some(Arc::new(d))))
+                    .map_err(|e| rejected(e.to_string()))
+            }
+            _ => return None,
+        })
+    }
+
+    /// The exact schema name of the codec's type (`pkg/msg/Type` in ROS 2).
+    pub fn type_name(&self) -> &'static str {
+        match self.family {
+            Family::Ros2 => ros2::type_name(self.kind),
+            _ => foxglove::type_name(self.kind),
+        }
+        .expect("a codec's kind belongs to its family")
+    }
+
     fn fox(&self) -> foxglove::Decoder<'_> {
         match &self.proto {
             Some(p) => foxglove::Decoder::Protobuf(p),
@@ -179,15 +257,36 @@ impl Codec {
     }
 
     /// Decodes a laser scan of either family.
-    pub fn decode_scan(&self, data: &[u8]) -> Result<Scan, String> {
+    pub fn decode_scan(&self, data: &[u8]) -> Result<Scan, DecodeError> {
         match self.family {
             Family::Ros2 => ros2::decode_scan(data),
             _ => foxglove::decode_scan(self.fox(), data),
         }
     }
 
+    /// Decodes a stamped pose of any type that carries one: ROS 2 PoseWithCovarianceStamped,
+    /// PoseStamped, Odometry and PointStamped (heading 0), Foxglove PoseInFrame and
+    /// PosesInFrame (the last pose).
+    pub fn decode_pose(&self, data: &[u8]) -> Result<PoseInFrame, DecodeError> {
+        match self.family {
+            Family::Ros2 => ros2::decode_pose_in_frame(self.kind, data),
+            _ => match foxglove::decode(self.fox(), self.kind, data)? {
+                Decoded::Pose(p) => Ok(p),
+                _ => Err(DecodeError::wrong_kind(self.kind, "a pose")),
+            },
+        }
+    }
+
+    /// Decodes posefix's per-scan diagnostics (a codec of [`Codec::of_alignment_schema`]).
+    pub fn decode_alignment(&self, data: &[u8]) -> Result<AlignmentRecord, DecodeError> {
+        match self.family {
+            Family::Ros2 => ros2::decode_alignment(data),
+            _ => foxglove::decode_alignment(self.fox(), data),
+        }
+    }
+
     /// Decodes any other message posefix reads; `wheels` names the JointState joints.
-    pub fn decode(&self, data: &[u8], wheels: (&str, &str)) -> Result<Decoded, String> {
+    pub fn decode(&self, data: &[u8], wheels: (&str, &str)) -> Result<Decoded, DecodeError> {
         use MessageKind as K;
         if self.family != Family::Ros2 {
             return foxglove::decode(self.fox(), self.kind, data);
@@ -202,7 +301,7 @@ impl Codec {
                 Decoded::Truth(ros2::decode_truth(self.kind, data)?)
             }
             K::TfMessage => Decoded::Transforms(ros2::decode_tf(data)?),
-            other => return Err(format!("{other:?} is not decoded here")),
+            other => return Err(DecodeError::wrong_kind(other, "decoded here")),
         })
     }
 }

@@ -1,16 +1,19 @@
-//! The ROS 2 family: which schemas mean what, decoding them into [`crate::core::model`] values and
-//! encoding posefix's results as ROS 2 messages (REP-105 frames, `cdr`).
+//! The ROS 2 family: which schemas mean what, decoding them into [`crate::core::model`] values,
+//! and the messages of the ROS 2 [`super::Encoder`]: posefix's results (REP-105 frames, `cdr`)
+//! and the scans and poses `posefix simulate` writes.
 
-use super::{MessageKind, OutputChannel};
+use super::encode::{Frames, OdometryValues, PlanarPose, ScanValues};
+use super::{AlignmentRecord, DecodeError, MessageKind};
 use crate::codec::ros2::{
-    self as msg, Alignment, Header, JointState, Message, Pose, PoseWithCovariance,
-    PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform, TransformStamped, Vector3,
+    self as msg, Alignment, Header, JointState, LaserScan, Message, Odometry, Pose, PoseStamped,
+    PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, TfMessage, Time, Transform,
+    TransformStamped, Twist, TwistWithCovariance, Vector3,
 };
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
-use crate::core::estimate::NoTransform;
+use crate::core::estimate::{NoTransform, Similarity};
 use crate::core::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
-use crate::core::model::{Scan, StampedPose, StampedTransform, TruthSample};
+use crate::core::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
 use crate::core::odometry::{OdomSample, WheelSample};
 use crate::core::tf::normalize_frame;
 
@@ -36,10 +39,9 @@ pub fn kind_of(
     Some(kind)
 }
 
-/// Checks that an input's definition of a type we decode is the standard one, so that a
-/// changed definition is rejected rather than misread.
-pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), String> {
-    let name = match kind {
+/// The ROS 2 type name (`pkg/msg/Type`) of a kind; `None` for a Foxglove kind.
+pub fn type_name(kind: MessageKind) -> Option<&'static str> {
+    Some(match kind {
         MessageKind::LaserScan => msg::LASER_SCAN,
         MessageKind::Odometry => msg::ODOMETRY,
         MessageKind::JointState => msg::JOINT_STATE,
@@ -47,19 +49,25 @@ pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), Str
         MessageKind::PointStamped => msg::POINT_STAMPED,
         MessageKind::PoseStamped => msg::POSE_STAMPED,
         MessageKind::TfMessage => msg::TF_MESSAGE,
-        other => return Err(format!("{other:?} is not a ROS 2 type")),
-    };
-    let text = std::str::from_utf8(schema_data)
-        .map_err(|e| format!("{name}: schema text is not UTF-8: {e}"))?;
-    msg::check_standard(name, text)
+        MessageKind::Alignment => msg::ALIGNMENT,
+        _ => return None,
+    })
 }
 
-fn stamp_of(stamp: &Time, what: &str) -> Result<u64, String> {
-    stamp.to_nanos().ok_or_else(|| {
-        format!(
-            "{what}: header stamp {}.{:09} s is before the epoch",
-            stamp.sec, stamp.nanosec
-        )
+/// Checks that an input's definition of a type we decode is the standard one, so that a
+/// changed definition is rejected rather than misread.
+pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), DecodeError> {
+    let name = type_name(kind).ok_or_else(|| DecodeError::wrong_kind(kind, "a ROS 2 type"))?;
+    let text = std::str::from_utf8(schema_data)
+        .map_err(|e| DecodeError::Definition(format!("{name}: schema text is not UTF-8: {e}")))?;
+    msg::check_standard(name, text).map_err(DecodeError::Definition)
+}
+
+fn stamp_of(stamp: &Time, what: &'static str) -> Result<u64, DecodeError> {
+    stamp.to_nanos().ok_or(DecodeError::BeforeEpoch {
+        what,
+        sec: stamp.sec,
+        nanosec: stamp.nanosec,
     })
 }
 
@@ -81,14 +89,11 @@ fn header_in_place<'a>(r: &mut msg::CdrReader<'a>) -> Result<(Time, &'a str), ms
 
 /// Decodes a LaserScan, checking its beam geometry. Reads the fields in place: the frame id
 /// borrowed, the intensities checked for length but not read (posefix does not use them).
-pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
-    let err = |e: msg::DecodeError| e.to_string();
-    let mut r = msg::CdrReader::new(data, "LaserScan").map_err(err)?;
-    let (stamp, frame_id) = r
-        .field("header", |r| {
-            Ok((r.value::<Time>("stamp")?, r.field("frame_id", |r| r.str())?))
-        })
-        .map_err(err)?;
+pub fn decode_scan(data: &[u8]) -> Result<Scan, DecodeError> {
+    let mut r = msg::CdrReader::new(data, "LaserScan")?;
+    let (stamp, frame_id) = r.field("header", |r| {
+        Ok((r.value::<Time>("stamp")?, r.field("frame_id", |r| r.str())?))
+    })?;
     let mut f32s = [0f32; 7];
     for (v, name) in f32s.iter_mut().zip([
         "angle_min",
@@ -99,11 +104,11 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
         "range_min",
         "range_max",
     ]) {
-        *v = r.field(name, |r| r.f32()).map_err(err)?;
+        *v = r.field(name, |r| r.f32())?;
     }
     let [angle_min, angle_max, angle_increment, _, _, range_min, range_max] = f32s;
-    let ranges = r.field("ranges", |r| r.seq_f32()).map_err(err)?;
-    r.field("intensities", |r| r.skip_seq_f32()).map_err(err)?;
+    let ranges = r.field("ranges", |r| r.seq_f32())?;
+    r.field("intensities", |r| r.skip_seq_f32())?;
     let stamp = stamp_of(&stamp, "LaserScan")?;
     let (amin, amax, inc) = (
         f64::from(angle_min),
@@ -114,14 +119,16 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
         || inc == 0.0
         || (amax - amin) * inc < 0.0
     {
-        return Err(format!(
-            "LaserScan: angles do not make a scan (angle_min {amin}, angle_max {amax}, angle_increment {inc})"
-        ));
+        return Err(DecodeError::ScanAngles {
+            what: "LaserScan",
+            found: format!("angle_min {amin}, angle_max {amax}, angle_increment {inc}"),
+        });
     }
     if !(range_min >= 0.0 && range_max >= range_min) {
-        return Err(format!(
-            "LaserScan: range_min {range_min} and range_max {range_max} are not a range"
-        ));
+        return Err(DecodeError::ScanRange {
+            range_min,
+            range_max,
+        });
     }
     let beams = BeamGeometry {
         angle_min: amin,
@@ -139,14 +146,14 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, String> {
 }
 
 /// Decodes an Odometry message into the odom-frame pose of its child frame.
-pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, String> {
+pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, DecodeError> {
     match odometry_in_place(data) {
         Some(fields) => odom_sample(fields),
         None => odom_sample(odometry_by_reader(data)?),
     }
 }
 
-fn odom_sample((stamp, pose): (Time, Pose)) -> Result<OdomSample, String> {
+fn odom_sample((stamp, pose): (Time, Pose)) -> Result<OdomSample, DecodeError> {
     Ok(OdomSample {
         stamp: stamp_of(&stamp, "Odometry")?,
         odom_from_child: pose_of(&pose),
@@ -198,18 +205,17 @@ fn odometry_in_place(data: &[u8]) -> Option<(Time, Pose)> {
 
 /// The leading fields posefix uses, by the general reader: header, child frame, pose (not its
 /// covariance, not the twist).
-fn odometry_by_reader(data: &[u8]) -> Result<(Time, Pose), String> {
-    let err = |e: msg::DecodeError| e.to_string();
-    let mut r = msg::CdrReader::new(data, "Odometry").map_err(err)?;
-    let (stamp, _) = header_in_place(&mut r).map_err(err)?;
-    r.field("child_frame_id", |r| r.str()).map_err(err)?;
-    let pose: Pose = r.field("pose", |r| r.value("pose")).map_err(err)?;
+fn odometry_by_reader(data: &[u8]) -> Result<(Time, Pose), DecodeError> {
+    let mut r = msg::CdrReader::new(data, "Odometry")?;
+    let (stamp, _) = header_in_place(&mut r)?;
+    r.field("child_frame_id", |r| r.str())?;
+    let pose: Pose = r.field("pose", |r| r.value("pose"))?;
     Ok((stamp, pose))
 }
 
 /// Decodes a TFMessage into its transforms (frame ids without a leading `/`).
-pub fn decode_tf(data: &[u8]) -> Result<Vec<StampedTransform>, String> {
-    let m = TfMessage::decode(data).map_err(|e| e.to_string())?;
+pub fn decode_tf(data: &[u8]) -> Result<Vec<StampedTransform>, DecodeError> {
+    let m = TfMessage::decode(data)?;
     m.transforms
         .iter()
         .map(|t| {
@@ -230,23 +236,23 @@ pub fn decode_tf(data: &[u8]) -> Result<Vec<StampedTransform>, String> {
 
 /// Decodes a JointState into the two wheel angles, found by joint name (or, without names, as
 /// the first two positions).
-pub fn decode_wheels(data: &[u8], left: &str, right: &str) -> Result<WheelSample, String> {
-    let j = JointState::decode(data).map_err(|e| e.to_string())?;
+pub fn decode_wheels(data: &[u8], left: &str, right: &str) -> Result<WheelSample, DecodeError> {
+    let j = JointState::decode(data)?;
     let stamp = stamp_of(&j.header.stamp, "JointState")?;
-    let position = |joint: &str, fallback: usize| -> Result<f64, String> {
+    let position = |joint: &str, fallback: usize| -> Result<f64, DecodeError> {
         let index = if j.name.is_empty() {
             Some(fallback)
         } else {
             j.name.iter().position(|n| n == joint)
         };
         let found = index.and_then(|i| j.position.get(i)).copied();
-        found.filter(|v| v.is_finite()).ok_or_else(|| {
-            format!(
-                "JointState: no finite position for joint `{joint}` (names {:?}, {} positions)",
-                j.name,
-                j.position.len()
-            )
-        })
+        found
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| DecodeError::NoJoint {
+                joint: joint.to_owned(),
+                names: j.name.clone(),
+                positions: j.position.len(),
+            })
     };
     Ok(WheelSample {
         stamp,
@@ -256,26 +262,76 @@ pub fn decode_wheels(data: &[u8], left: &str, right: &str) -> Result<WheelSample
 }
 
 /// Decodes a PoseWithCovarianceStamped (an `/initialpose`).
-pub fn decode_pose_with_covariance(data: &[u8]) -> Result<StampedPose, String> {
-    let p = PoseWithCovarianceStamped::decode(data).map_err(|e| e.to_string())?;
+pub fn decode_pose_with_covariance(data: &[u8]) -> Result<StampedPose, DecodeError> {
+    let p = PoseWithCovarianceStamped::decode(data)?;
     Ok(StampedPose {
         stamp: stamp_of(&p.header.stamp, "PoseWithCovarianceStamped")?,
         pose: pose_of(&p.pose.pose),
     })
 }
 
+/// Decodes the stamped pose of a PoseWithCovarianceStamped, PoseStamped, Odometry or
+/// PointStamped (heading 0), whole, with its frame.
+pub fn decode_pose_in_frame(kind: MessageKind, data: &[u8]) -> Result<PoseInFrame, DecodeError> {
+    let (header, p) = match kind {
+        MessageKind::PoseWithCovarianceStamped => {
+            let m = PoseWithCovarianceStamped::decode(data)?;
+            (m.header, m.pose.pose)
+        }
+        MessageKind::PoseStamped => {
+            let m = PoseStamped::decode(data)?;
+            (m.header, m.pose)
+        }
+        MessageKind::Odometry => {
+            let m = Odometry::decode(data)?;
+            (m.header, m.pose.pose)
+        }
+        MessageKind::PointStamped => {
+            let m = msg::PointStamped::decode(data)?;
+            let p = Pose {
+                position: m.point,
+                ..Pose::default()
+            };
+            (m.header, p)
+        }
+        other => return Err(DecodeError::wrong_kind(other, "a pose")),
+    };
+    Ok(PoseInFrame {
+        stamp: stamp_of(&header.stamp, type_name(kind).unwrap_or_default())?,
+        frame_id: normalize_frame(&header.frame_id).to_owned(),
+        pose: pose_of(&p),
+    })
+}
+
+/// Decodes posefix's posefix_msgs/msg/Alignment.
+pub fn decode_alignment(data: &[u8]) -> Result<AlignmentRecord, DecodeError> {
+    let a = Alignment::decode(data)?;
+    Ok(AlignmentRecord {
+        stamp: stamp_of(&a.header.stamp, "Alignment")?,
+        detections: a.detections,
+        pairs: a.pairs,
+        transform: a.has_transform.then_some(Similarity {
+            scale: a.scale,
+            cos: a.cos,
+            sin: a.sin,
+            tx: a.tx,
+            ty: a.ty,
+        }),
+        residual_rms: a.residual_rms,
+    })
+}
+
 /// Decodes a ground-truth position from a PointStamped or PoseStamped.
-pub fn decode_truth(kind: MessageKind, data: &[u8]) -> Result<TruthSample, String> {
+pub fn decode_truth(kind: MessageKind, data: &[u8]) -> Result<TruthSample, DecodeError> {
     // in place: the header's stamp and the position (PointStamped's point, PoseStamped's
     // pose.position, both a Point right after the header)
     let (root, field) = match kind {
         MessageKind::PointStamped => ("PointStamped", "point"),
         MessageKind::PoseStamped => ("PoseStamped", "pose"),
-        other => return Err(format!("{other:?} is not a ground-truth type")),
+        other => return Err(DecodeError::wrong_kind(other, "a ground-truth type")),
     };
-    let err = |e: msg::DecodeError| e.to_string();
-    let mut r = msg::CdrReader::new(data, root).map_err(err)?;
-    let (stamp, _) = header_in_place(&mut r).map_err(err)?;
+    let mut r = msg::CdrReader::new(data, root)?;
+    let (stamp, _) = header_in_place(&mut r)?;
     let p: msg::Point = match kind {
         MessageKind::PointStamped => r.value(field),
         // the orientation too: the whole message must be there, as a full decode requires
@@ -284,8 +340,7 @@ pub fn decode_truth(kind: MessageKind, data: &[u8]) -> Result<TruthSample, Strin
             r.value::<Quaternion>("orientation")?;
             Ok(position)
         }),
-    }
-    .map_err(err)?;
+    }?;
     Ok(TruthSample {
         stamp: stamp_of(&stamp, "ground truth")?,
         position: Point::new(p.x, p.y),
@@ -311,24 +366,8 @@ fn ros_pose(p: &Pose2) -> Pose {
     }
 }
 
-pub const POSE_CHANNEL: OutputChannel = OutputChannel {
-    topic: "/posefix/pose",
-    schema_name: msg::POSE_WITH_COVARIANCE_STAMPED,
-};
-pub const TF_CHANNEL: OutputChannel = OutputChannel {
-    topic: "/tf",
-    schema_name: msg::TF_MESSAGE,
-};
-pub const ALIGNMENT_CHANNEL: OutputChannel = OutputChannel {
-    topic: "/posefix/alignment",
-    schema_name: msg::ALIGNMENT,
-};
-
-/// The frames the outputs are written in.
-pub struct Frames<'a> {
-    pub map: &'a str,
-    pub odom: &'a str,
-}
+/// `/tf`, posefix's map→odom channel (read by the catalog too).
+pub use super::encode::TF_CHANNEL;
 
 /// `/posefix/pose`: the corrected map pose of the odometry's child frame, with the covariance
 /// of the fit.
@@ -394,6 +433,93 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment
         ty: t0.ty,
         residual_rms: a.residual_rms,
     }
+}
+
+/// A std_msgs/Header of an input-side message (stamps checked by the caller).
+fn input_header(stamp: u64, frame_id: &str) -> Header {
+    Header {
+        stamp: Time::from_nanos(stamp).expect("a stamp within ROS 2's range"),
+        frame_id: frame_id.into(),
+    }
+}
+
+fn planar_pose(p: &PlanarPose<'_>) -> Pose {
+    let [x, y, z, w] = quaternion_from_yaw(p.yaw);
+    Pose {
+        position: msg::Point {
+            x: p.x,
+            y: p.y,
+            z: 0.0,
+        },
+        orientation: Quaternion { x, y, z, w },
+    }
+}
+
+/// A sensor_msgs/LaserScan without intensities.
+pub fn laser_scan(s: &ScanValues<'_>) -> Vec<u8> {
+    LaserScan {
+        header: input_header(s.stamp, s.frame_id),
+        angle_min: s.angle_min,
+        angle_max: s.angle_max,
+        angle_increment: s.angle_increment,
+        time_increment: s.time_increment,
+        scan_time: s.scan_time,
+        range_min: s.range_min,
+        range_max: s.range_max,
+        ranges: s.ranges.to_vec(),
+        intensities: Vec::new(),
+    }
+    .encode()
+}
+
+/// A geometry_msgs/PoseStamped.
+pub fn pose_stamped(p: &PlanarPose<'_>) -> Vec<u8> {
+    PoseStamped {
+        header: input_header(p.stamp, p.frame_id),
+        pose: planar_pose(p),
+    }
+    .encode()
+}
+
+/// A geometry_msgs/PoseWithCovarianceStamped.
+pub fn pose_with_covariance_stamped(p: &PlanarPose<'_>, covariance: [f64; 36]) -> Vec<u8> {
+    PoseWithCovarianceStamped {
+        header: input_header(p.stamp, p.frame_id),
+        pose: PoseWithCovariance {
+            pose: planar_pose(p),
+            covariance,
+        },
+    }
+    .encode()
+}
+
+/// A nav_msgs/Odometry: the pose and the planar twist, both with the covariance.
+pub fn odometry(o: &OdometryValues<'_>) -> Vec<u8> {
+    let (v, w) = o.velocity;
+    Odometry {
+        header: input_header(o.pose.stamp, o.pose.frame_id),
+        child_frame_id: o.child_frame_id.into(),
+        pose: PoseWithCovariance {
+            pose: planar_pose(&o.pose),
+            covariance: o.covariance,
+        },
+        twist: TwistWithCovariance {
+            twist: Twist {
+                linear: Vector3 {
+                    x: v,
+                    y: 0.0,
+                    z: 0.0,
+                },
+                angular: Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: w,
+                },
+            },
+            covariance: o.covariance,
+        },
+    }
+    .encode()
 }
 
 #[cfg(test)]

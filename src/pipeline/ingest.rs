@@ -10,7 +10,7 @@ use crate::core::model::{Observation, StampedPose, TruthSample};
 use crate::core::odometry::OdomSample;
 use crate::core::stream::{OdomSource, Stream};
 use crate::core::tf::TfTree;
-use crate::family::Decoded;
+use crate::family::{DecodeError, Decoded};
 use crate::summary::{seconds, Counter, Summary};
 use mcap::records::MessageHeader;
 use std::collections::HashSet;
@@ -45,7 +45,7 @@ impl Ingest {
     pub(super) fn push_scan(
         &mut self,
         h: &MessageHeader,
-        detected: Result<Detected, String>,
+        detected: Result<Detected, DecodeError>,
         summary: &mut Summary,
     ) {
         let ordinal = summary.scans;
@@ -75,7 +75,7 @@ impl Ingest {
         role: Role,
         h: &MessageHeader,
         topic: &str,
-        decoded: Result<Decoded, String>,
+        decoded: Result<Decoded, DecodeError>,
         tracking: bool,
         config: &RunConfig,
         summary: &mut Summary,

@@ -5,7 +5,7 @@
 use super::catalog::Codecs;
 use crate::core::detect::{detect, Cylinder, DetectParams};
 use crate::core::geometry::Pose2;
-use crate::family::{Codec, Decoded, MessageKind};
+use crate::family::{Codec, DecodeError, Decoded, MessageKind};
 use crate::io::chunk;
 use crate::io::mcap_writer::{ChunkMessageIndex, SchemaRecord};
 use anyhow::Result;
@@ -24,7 +24,7 @@ pub(super) fn detect_scan(
     codec: &Codec,
     data: &[u8],
     params: &DetectParams,
-) -> Result<Detected, String> {
+) -> Result<Detected, DecodeError> {
     let scan = codec.decode_scan(data)?;
     let cylinders = detect(&scan.ranges, &scan.beams, params);
     Ok(Detected {
@@ -38,9 +38,9 @@ pub(super) fn detect_scan(
 /// A message of a channel posefix reads, decoded by a worker.
 pub(super) enum Decoding {
     /// A LaserScan, decoded and its cylinders detected.
-    Scan(Result<Detected, String>),
+    Scan(Result<Detected, DecodeError>),
     /// A message of another kind posefix reads.
-    Other(Result<Decoded, String>),
+    Other(Result<Decoded, DecodeError>),
 }
 
 /// What workers need to decode: the detector's parameters and the wheel joint names.

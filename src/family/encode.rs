@@ -1,0 +1,420 @@
+//! Encoding in a family: the one [`Encoder`] that `posefix run` (pipeline/output.rs) and
+//! `posefix simulate` write every family through.
+//!
+//! ```text
+//! OUTPUT_CHANNELS   posefix's channels, once: topic, what they carry, latched
+//! Encoder           per family: schema, channel metadata and message encoding of a channel;
+//!                   the landmark map; the log messages simulate writes (scan, poses)
+//! ScanEncoder       one batch of aligned scans into a chunk: pose, map→odom, alignment,
+//!                   detections, path segment per scan
+//! ```
+//!
+//! ROS 2 messages are written as CDR straight into the chunk, and its two markers are made once
+//! per batch and set per scan; Foxglove messages are encoded into bytes and copied in.
+
+use super::{foxglove, ros2, Family};
+use crate::codec::foxglove as fx;
+use crate::codec::ros2 as msg;
+use crate::core::correct::Corrected;
+use crate::io::mcap_writer::ChunkBuilder;
+use crate::landmarks::LandmarkMap;
+use crate::viz::{self, Detection, PathSegment};
+use mcap::records::MessageHeader;
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+
+/// What an output channel of posefix carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Output {
+    /// The corrected pose of the odometry's child frame.
+    Pose,
+    /// map→odom after each scan.
+    Tf,
+    /// The per-scan diagnostics.
+    Alignment,
+    /// The landmark map, once.
+    Landmarks,
+    /// Each scan's detections after the correction.
+    Detections,
+    /// The corrected path, a segment per scan.
+    Path,
+}
+
+/// One output channel of posefix, the same in every family.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OutputChannel {
+    pub output: Output,
+    pub topic: &'static str,
+    /// Latched (ROS 2 QoS durability transient_local): a late subscriber gets the last one.
+    pub latched: bool,
+}
+
+const fn channel(output: Output, topic: &'static str, latched: bool) -> OutputChannel {
+    OutputChannel {
+        output,
+        topic,
+        latched,
+    }
+}
+
+pub const POSE_CHANNEL: OutputChannel = channel(Output::Pose, "/posefix/pose", false);
+pub const TF_CHANNEL: OutputChannel = channel(Output::Tf, "/tf", false);
+pub const ALIGNMENT_CHANNEL: OutputChannel =
+    channel(Output::Alignment, "/posefix/alignment", false);
+pub const LANDMARKS_CHANNEL: OutputChannel = channel(Output::Landmarks, viz::LANDMARKS_TOPIC, true);
+pub const DETECTIONS_CHANNEL: OutputChannel =
+    channel(Output::Detections, viz::DETECTIONS_TOPIC, false);
+pub const PATH_CHANNEL: OutputChannel = channel(Output::Path, viz::PATH_TOPIC, false);
+
+/// posefix's output channels, in the order they are added to an output.
+pub const OUTPUT_CHANNELS: [OutputChannel; 6] = [
+    POSE_CHANNEL,
+    TF_CHANNEL,
+    ALIGNMENT_CHANNEL,
+    LANDMARKS_CHANNEL,
+    DETECTIONS_CHANNEL,
+    PATH_CHANNEL,
+];
+
+/// The channel ids of [`OUTPUT_CHANNELS`] in one output, in that order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ChannelIds(pub [u16; 6]);
+
+impl ChannelIds {
+    pub fn of(&self, output: Output) -> u16 {
+        self.0[output as usize]
+    }
+}
+
+/// A Schema record's name, encoding and data.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Schema {
+    pub name: &'static str,
+    pub encoding: &'static str,
+    pub data: Cow<'static, [u8]>,
+}
+
+/// The frames posefix's outputs are written in.
+#[derive(Debug, Clone, Copy)]
+pub struct Frames<'a> {
+    pub map: &'a str,
+    pub odom: &'a str,
+}
+
+/// The messages a log of the input side carries, as `posefix simulate` writes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Input {
+    LaserScan,
+    /// The wheel odometry (ROS 2 nav_msgs/Odometry; Foxglove PoseInFrame in the odom frame).
+    Odometry,
+    /// The ground truth (ROS 2 PoseStamped; Foxglove PoseInFrame in the map frame).
+    Truth,
+    /// The start pose (ROS 2 PoseWithCovarianceStamped; Foxglove PoseInFrame).
+    InitialPose,
+}
+
+/// A laser scan's values, in the ROS 2 LaserScan's types (Foxglove carries the angles from
+/// `angle_min` to `angle_max` and the ranges, widened to f64).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanValues<'a> {
+    pub stamp: u64,
+    pub frame_id: &'a str,
+    pub angle_min: f32,
+    pub angle_max: f32,
+    pub angle_increment: f32,
+    pub time_increment: f32,
+    pub scan_time: f32,
+    pub range_min: f32,
+    pub range_max: f32,
+    pub ranges: &'a [f32],
+}
+
+/// A planar pose in a frame at a stamp: position and heading (not wrapped).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarPose<'a> {
+    pub stamp: u64,
+    pub frame_id: &'a str,
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+}
+
+/// An odometry message's values: the pose of `child_frame_id`, the velocity over the period
+/// that ends at the stamp and one covariance for both (ROS 2 only: Foxglove carries the pose).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OdometryValues<'a> {
+    pub pose: PlanarPose<'a>,
+    pub child_frame_id: &'a str,
+    /// Forward speed (m/s) and turn rate (rad/s).
+    pub velocity: (f64, f64),
+    pub covariance: [f64; 36],
+}
+
+/// How a family writes: schemas, channel metadata and messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Encoder {
+    Ros2,
+    FoxgloveJson,
+    FoxgloveProtobuf,
+}
+
+impl From<Family> for Encoder {
+    fn from(family: Family) -> Self {
+        match family {
+            Family::Ros2 => Encoder::Ros2,
+            Family::FoxgloveJson => Encoder::FoxgloveJson,
+            Family::FoxgloveProtobuf => Encoder::FoxgloveProtobuf,
+        }
+    }
+}
+
+impl Family {
+    /// The encoder of the family.
+    pub fn encoder(self) -> Encoder {
+        Encoder::from(self)
+    }
+}
+
+impl Encoder {
+    pub fn family(self) -> Family {
+        match self {
+            Encoder::Ros2 => Family::Ros2,
+            Encoder::FoxgloveJson => Family::FoxgloveJson,
+            Encoder::FoxgloveProtobuf => Family::FoxgloveProtobuf,
+        }
+    }
+
+    /// The Foxglove encoding; `None` for ROS 2.
+    fn fox(self) -> Option<foxglove::Encoding> {
+        match self {
+            Encoder::Ros2 => None,
+            Encoder::FoxgloveJson => Some(foxglove::Encoding::Json),
+            Encoder::FoxgloveProtobuf => Some(foxglove::Encoding::Protobuf),
+        }
+    }
+
+    /// The MCAP profile of a log of this family only (`ros2`, or none).
+    pub fn profile(self) -> &'static str {
+        match self {
+            Encoder::Ros2 => "ros2",
+            _ => "",
+        }
+    }
+
+    /// The channels' `message_encoding`.
+    pub fn message_encoding(self) -> &'static str {
+        self.family().message_encoding()
+    }
+
+    /// The schema name of an output channel.
+    pub fn output_type(self, output: Output) -> &'static str {
+        use Output as O;
+        match (self, output) {
+            (Encoder::Ros2, O::Pose) => msg::POSE_WITH_COVARIANCE_STAMPED,
+            (Encoder::Ros2, O::Tf) => msg::TF_MESSAGE,
+            (Encoder::Ros2, O::Alignment) => msg::ALIGNMENT,
+            (Encoder::Ros2, O::Landmarks | O::Detections | O::Path) => msg::MARKER_ARRAY,
+            (_, O::Pose) => fx::POSE_IN_FRAME,
+            (_, O::Tf) => fx::FRAME_TRANSFORM,
+            (_, O::Alignment) => fx::ALIGNMENT,
+            (_, O::Landmarks | O::Detections | O::Path) => fx::scene::SCENE_UPDATE,
+        }
+    }
+
+    /// The schema name of an input-side message.
+    pub fn input_type(self, input: Input) -> &'static str {
+        match (self, input) {
+            (Encoder::Ros2, Input::LaserScan) => msg::LASER_SCAN,
+            (Encoder::Ros2, Input::Odometry) => msg::ODOMETRY,
+            (Encoder::Ros2, Input::Truth) => msg::POSE_STAMPED,
+            (Encoder::Ros2, Input::InitialPose) => msg::POSE_WITH_COVARIANCE_STAMPED,
+            (_, Input::LaserScan) => fx::LASER_SCAN,
+            (_, _) => fx::POSE_IN_FRAME,
+        }
+    }
+
+    /// The Schema record of a type this family writes (`name` one of [`Encoder::output_type`]
+    /// or [`Encoder::input_type`]): the full `ros2msg` definition, the JSON Schema or the
+    /// FileDescriptorSet, all embedded.
+    pub fn schema(self, name: &'static str) -> Schema {
+        match self.fox() {
+            None => Schema {
+                name,
+                encoding: msg::SCHEMA_ENCODING,
+                data: Cow::Owned(
+                    msg::definition(name)
+                        .expect("posefix's own schemas are embedded")
+                        .into_bytes(),
+                ),
+            },
+            Some(encoding) => {
+                let (encoding, data) = foxglove::schema(encoding, name);
+                Schema {
+                    name,
+                    encoding,
+                    data: Cow::Borrowed(data),
+                }
+            }
+        }
+    }
+
+    /// Channel metadata: ROS 2's `offered_qos_profiles` (transient_local when latched), none
+    /// for Foxglove.
+    pub fn channel_metadata(self, latched: bool) -> BTreeMap<String, String> {
+        match self {
+            Encoder::Ros2 => msg::ros2_channel_metadata_with(latched),
+            _ => BTreeMap::new(),
+        }
+    }
+
+    /// `/posefix/landmarks`: the landmark map, drawn in `frame_id`.
+    pub fn landmarks(self, map: &LandmarkMap, frame_id: &str, stamp: u64) -> Vec<u8> {
+        match self.fox() {
+            None => viz::landmarks_ros2(map, frame_id, stamp),
+            Some(e) => foxglove::encode_scene(e, &viz::landmarks_scene(map, frame_id, stamp)),
+        }
+    }
+
+    /// A laser scan (Foxglove: foxglove.LaserScan with the identity pose).
+    pub fn laser_scan(self, s: &ScanValues<'_>) -> Vec<u8> {
+        match self.fox() {
+            None => ros2::laser_scan(s),
+            Some(e) => foxglove::laser_scan(e, s),
+        }
+    }
+
+    /// A ground-truth pose (ROS 2 PoseStamped).
+    pub fn truth(self, p: &PlanarPose<'_>) -> Vec<u8> {
+        match self.fox() {
+            None => ros2::pose_stamped(p),
+            Some(e) => foxglove::pose_in_frame(e, p),
+        }
+    }
+
+    /// An initial pose (ROS 2 PoseWithCovarianceStamped with `covariance`).
+    pub fn initial_pose(self, p: &PlanarPose<'_>, covariance: [f64; 36]) -> Vec<u8> {
+        match self.fox() {
+            None => ros2::pose_with_covariance_stamped(p, covariance),
+            Some(e) => foxglove::pose_in_frame(e, p),
+        }
+    }
+
+    /// An odometry message (Foxglove: its pose as a PoseInFrame in the odom frame).
+    pub fn odometry(self, o: &OdometryValues<'_>) -> Vec<u8> {
+        match self.fox() {
+            None => ros2::odometry(o),
+            Some(e) => foxglove::pose_in_frame(e, &o.pose),
+        }
+    }
+}
+
+/// One aligned scan's place and result, to be encoded.
+pub struct ScanMessages<'a> {
+    pub log_time: u64,
+    /// The scan's header stamp.
+    pub stamp: u64,
+    /// Number of the scan among the aligned ones, from 1.
+    pub sequence: u32,
+    pub corrected: &'a Corrected,
+    /// From the second aligned scan on: the path from the previous corrected position.
+    pub segment: Option<&'a PathSegment>,
+}
+
+/// Encodes the messages of aligned scans into chunks, one batch at a time; keeps what it can
+/// reuse from scan to scan (the ROS 2 markers, the list of detections).
+pub struct ScanEncoder<'a> {
+    encoder: Encoder,
+    frames: Frames<'a>,
+    similarity: bool,
+    ids: ChannelIds,
+    detections: Vec<Detection>,
+    /// ROS 2: the detections and path markers, set per scan.
+    markers: Option<(viz::DetectionsMarker, viz::PathMarker)>,
+}
+
+impl<'a> ScanEncoder<'a> {
+    /// `similarity`: the covariance of the pose is that of a similarity fit.
+    pub fn new(encoder: Encoder, frames: Frames<'a>, similarity: bool, ids: ChannelIds) -> Self {
+        let markers = (encoder == Encoder::Ros2).then(|| {
+            (
+                viz::DetectionsMarker::new(frames.map),
+                viz::PathMarker::new(frames.map),
+            )
+        });
+        ScanEncoder {
+            encoder,
+            frames,
+            similarity,
+            ids,
+            detections: Vec::new(),
+            markers,
+        }
+    }
+
+    /// Appends a scan's messages to `chunk`, in this order: pose, map→odom, alignment,
+    /// detections, path segment (when there is one, with the sequence before the scan's).
+    pub fn push(&mut self, chunk: &mut ChunkBuilder, s: &ScanMessages<'_>) {
+        let (c, stamp, frames, ids) = (s.corrected, s.stamp, self.frames, self.ids);
+        let header = |output, sequence| MessageHeader {
+            channel_id: ids.of(output),
+            sequence,
+            log_time: s.log_time,
+            publish_time: s.log_time,
+        };
+        let h = |output| header(output, s.sequence);
+        self.detections.clear();
+        self.detections
+            .extend(
+                c.detections_map
+                    .iter()
+                    .zip(&c.alignment.paired)
+                    .map(|(p, &paired)| Detection {
+                        x: p.x,
+                        y: p.y,
+                        paired,
+                    }),
+            );
+        let path = || header(Output::Path, s.sequence - 1);
+        match (self.encoder.fox(), &mut self.markers) {
+            // CDR straight into the chunk
+            (None, Some((detections, path_marker))) => {
+                use msg::Message as _;
+                let pose = ros2::pose_message(stamp, c, self.similarity, &frames);
+                chunk.push_with(&h(Output::Pose), |out| pose.encode_into(out));
+                let tf = ros2::tf_message(stamp, c, &frames);
+                chunk.push_with(&h(Output::Tf), |out| tf.encode_into(out));
+                let alignment = ros2::alignment_message(stamp, frames.map, c);
+                chunk.push_with(&h(Output::Alignment), |out| alignment.encode_into(out));
+                detections.set(stamp, &self.detections);
+                chunk.push_with(&h(Output::Detections), |out| detections.0.encode_into(out));
+                if let Some(seg) = s.segment {
+                    path_marker.set(stamp, seg);
+                    chunk.push_with(&path(), |out| path_marker.0.encode_into(out));
+                }
+            }
+            (Some(e), _) => {
+                let scene = |update| foxglove::encode_scene(e, &update);
+                let messages = [
+                    (Output::Pose, foxglove::encode_pose(e, stamp, c, frames.map)),
+                    (Output::Tf, foxglove::encode_tf(e, stamp, c, &frames)),
+                    (
+                        Output::Alignment,
+                        foxglove::encode_alignment(e, stamp, frames.map, c),
+                    ),
+                    (
+                        Output::Detections,
+                        scene(viz::detections_scene(frames.map, stamp, &self.detections)),
+                    ),
+                ];
+                for (output, data) in &messages {
+                    chunk.push(&h(*output), data);
+                }
+                if let Some(seg) = s.segment {
+                    let data = scene(viz::path_scene(frames.map, stamp, seg));
+                    chunk.push(&path(), &data);
+                }
+            }
+            (None, None) => unreachable!("a ROS 2 scan encoder has its markers"),
+        }
+    }
+}
