@@ -45,16 +45,7 @@ pub struct TruthPose {
     pub yaw: Option<f64>,
 }
 
-/// One `/posefix/alignment` message, as read back.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AlignmentRecord {
-    pub stamp: u64,
-    pub detections: u32,
-    pub pairs: u32,
-    /// The transform, when the scan was corrected.
-    pub transform: Option<Similarity>,
-    pub residual_rms: f64,
-}
+pub use crate::family::AlignmentRecord;
 
 /// What eval and plot read from a posefix output.
 #[derive(Debug, Clone, Default)]

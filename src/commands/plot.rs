@@ -1,9 +1,10 @@
 //! `posefix plot`: read a posefix output back, evaluate it, and draw it as SVG (or PNG by the
 //! output's extension).
 
-use super::eval::{eval_params, read_run};
+use super::eval::eval_params;
 use super::Outcome;
 use crate::cli::PlotArgs;
+use crate::io::readback::read_run;
 use crate::plot::{png_from_svg, render_svg, subtitle, PlotData};
 use anyhow::{Context, Result};
 

@@ -3,5 +3,6 @@
 
 pub mod chunk;
 pub mod mcap_writer;
+pub mod readback;
 pub mod sink;
 pub mod source;

@@ -1,0 +1,261 @@
+//! Reading a posefix output back, for `posefix eval` and `posefix plot`: one pass over the file
+//! that decodes the corrected poses, the ground truth, the map→odom transforms of `/tf` and the
+//! `/posefix/alignment` diagnostics of any family through the family [`Codec`]s, and the
+//! landmark map attachment, into a [`RunLog`].
+
+use crate::core::geometry::{pose, yaw, Point};
+use crate::core::model::PoseInFrame;
+use crate::eval::{RunLog, TimedPose, TruthPose};
+use crate::family::{encode, Codec, Family, MessageKind};
+use crate::io::source::Source;
+use anyhow::{bail, Context, Result};
+use mcap::records::Record;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// What a channel's messages are read for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// The corrected poses (`--pose`).
+    Pose,
+    /// The ground truth (`--truth`).
+    Truth,
+    /// `/posefix/alignment`.
+    Alignment,
+    /// `/tf`, for its map→odom transforms.
+    Tf,
+}
+
+/// The types a pose channel may have, by family, for messages naming them.
+fn pose_types(family: Family) -> &'static str {
+    match family {
+        Family::Ros2 => "PoseWithCovarianceStamped, PoseStamped or Odometry",
+        _ => "foxglove.PoseInFrame or PosesInFrame",
+    }
+}
+
+/// The types a ground-truth channel may have, by family.
+fn truth_types(family: Family) -> &'static str {
+    match family {
+        Family::Ros2 => "PointStamped, PoseStamped, PoseWithCovarianceStamped or Odometry",
+        _ => "foxglove.PoseInFrame or PosesInFrame",
+    }
+}
+
+fn carries_pose(kind: MessageKind) -> bool {
+    use MessageKind as K;
+    matches!(
+        kind,
+        K::PoseWithCovarianceStamped
+            | K::PoseStamped
+            | K::Odometry
+            | K::PoseInFrame
+            | K::PosesInFrame
+    )
+}
+
+/// The pass over the file: the [`RunLog`] so far and what each channel is read for.
+struct Reader<'a> {
+    pose_topic: &'a str,
+    truth_topic: &'a str,
+    log: RunLog,
+    /// Name, encoding and data of every schema.
+    schemas: HashMap<u16, (String, String, Vec<u8>)>,
+    /// Per channel id: its roles, each with the codec that decodes it.
+    roles: HashMap<u16, Vec<(Role, Codec)>>,
+    pose_channel: bool,
+    pose_frame: Option<String>,
+    transforms: Vec<(u64, String, crate::core::geometry::Pose2)>,
+}
+
+impl Reader<'_> {
+    /// Decides once per channel id what its messages are used for.
+    fn channel(&mut self, c: &mcap::records::Channel) -> Result<()> {
+        let name = &self.log.name;
+        let mut roles = Vec::new();
+        let schema = self.schemas.get(&c.schema_id);
+        let family =
+            schema.and_then(|(_, encoding, _)| Family::of_encodings(encoding, &c.message_encoding));
+        let (Some((schema, encoding, data)), Some(family)) = (schema, family) else {
+            self.roles.insert(c.id, roles);
+            return Ok(());
+        };
+        let topic = c.topic.as_str();
+        if topic == encode::ALIGNMENT_CHANNEL.topic {
+            match Codec::of_alignment_schema(schema, encoding, data) {
+                Some(Ok(codec)) => roles.push((Role::Alignment, codec)),
+                Some(Err(r)) => bail!("{name}: channel {topic}: {}", r.reason),
+                None => {}
+            }
+        }
+        let read = [self.pose_topic, self.truth_topic, encode::TF_CHANNEL.topic].contains(&topic);
+        let codec = match Codec::of_schema(schema, encoding, data) {
+            Some(Ok(codec)) => Some(codec),
+            // a channel eval does not read may have a schema posefix cannot decode
+            Some(Err(r)) if read => bail!("{name}: channel {topic}: {}", r.reason),
+            _ => None,
+        };
+        let kind = codec.as_ref().map(|c| c.kind);
+        if topic == self.pose_topic {
+            let Some(codec) = codec.as_ref().filter(|_| kind.is_some_and(carries_pose)) else {
+                bail!(
+                    "{name}: channel {topic} is {schema}, not a pose ({})",
+                    pose_types(family)
+                );
+            };
+            self.pose_channel = true;
+            roles.push((Role::Pose, codec.clone()));
+        }
+        if topic == self.truth_topic {
+            let truth = kind.is_some_and(|k| carries_pose(k) || k == MessageKind::PointStamped);
+            let Some(codec) = codec.as_ref().filter(|_| truth) else {
+                bail!(
+                    "{name}: channel {topic} is {schema}, not a ground truth ({})",
+                    truth_types(family)
+                );
+            };
+            self.log.truth_type = Some(codec.type_name().to_owned());
+            roles.push((Role::Truth, codec.clone()));
+        }
+        if let Some(codec) =
+            codec.filter(|c| topic == encode::TF_CHANNEL.topic && c.kind.is_transforms())
+        {
+            roles.push((Role::Tf, codec));
+        }
+        self.roles.insert(c.id, roles);
+        Ok(())
+    }
+
+    /// Decodes one message of a channel of interest.
+    fn message(&mut self, role: Role, codec: &Codec, data: &[u8]) -> Result<()> {
+        match role {
+            Role::Pose => {
+                let p = codec.decode_pose(data)?;
+                self.log.poses.push(TimedPose {
+                    stamp: p.stamp,
+                    pose: read_back_pose(codec, &p),
+                });
+                self.pose_frame.get_or_insert(p.frame_id);
+            }
+            Role::Truth => {
+                let p = codec.decode_pose(data)?;
+                self.log.truth.push(TruthPose {
+                    stamp: p.stamp,
+                    position: Point::from(p.pose.translation.vector),
+                    yaw: (codec.kind != MessageKind::PointStamped).then(|| yaw(&p.pose)),
+                });
+            }
+            Role::Tf => {
+                let crate::family::Decoded::Transforms(ts) = codec.decode(data, ("", ""))? else {
+                    bail!("not transforms");
+                };
+                for t in ts {
+                    self.transforms
+                        .push((t.stamp, t.parent, t.parent_from_child));
+                }
+            }
+            Role::Alignment => {
+                let a = codec.decode_alignment(data)?;
+                self.log.alignments.push(a);
+            }
+        }
+        Ok(())
+    }
+
+    fn topic(&self, role: Role) -> &str {
+        match role {
+            Role::Pose => self.pose_topic,
+            Role::Truth => self.truth_topic,
+            Role::Alignment => encode::ALIGNMENT_CHANNEL.topic,
+            Role::Tf => encode::TF_CHANNEL.topic,
+        }
+    }
+}
+
+/// A corrected pose as eval and plot take it. A ROS 2 pose is taken as its position and heading
+/// (the heading rounded through the rotation once more), as it always has been, so that the
+/// figures stay what they were; a Foxglove pose as it is decoded.
+fn read_back_pose(codec: &Codec, p: &PoseInFrame) -> crate::core::geometry::Pose2 {
+    match codec.family {
+        Family::Ros2 => pose(p.pose.translation.x, p.pose.translation.y, yaw(&p.pose)),
+        _ => p.pose,
+    }
+}
+
+/// Reads what eval and plot need from a posefix output, in one pass: the poses of
+/// `pose_topic`, the truth of `truth_topic`, `/posefix/alignment`, the map→odom transforms of
+/// `/tf` (those whose parent is the poses' frame) and the `landmarks.json` attachment. Fails
+/// when the log has no pose channel or no poses.
+pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunLog> {
+    let mut source = Source::open(path)?;
+    let mut r = Reader {
+        pose_topic,
+        truth_topic,
+        log: RunLog {
+            name: source.name().to_string(),
+            pose_topic: pose_topic.into(),
+            truth_topic: truth_topic.into(),
+            ..RunLog::default()
+        },
+        schemas: HashMap::new(),
+        roles: HashMap::new(),
+        pose_channel: false,
+        pose_frame: None,
+        transforms: Vec::new(),
+    };
+    source.for_each_record(|record| {
+        match record {
+            Record::Schema { header, data } => {
+                let schema = (
+                    header.name.clone(),
+                    header.encoding.clone(),
+                    data.into_owned(),
+                );
+                r.schemas.insert(header.id, schema);
+            }
+            // a channel may be repeated in the summary section: decide once
+            Record::Channel(c) if !r.roles.contains_key(&c.id) => r.channel(&c)?,
+            Record::Message { header, data } => {
+                let roles = r.roles.get(&header.channel_id).cloned().unwrap_or_default();
+                for (role, codec) in roles {
+                    r.message(role, &codec, &data).with_context(|| {
+                        format!(
+                            "{}: message on {} at log time {}",
+                            r.log.name,
+                            r.topic(role),
+                            crate::summary::seconds(header.log_time)
+                        )
+                    })?;
+                }
+            }
+            Record::Attachment { header, data, .. }
+                if header.name == crate::pipeline::LANDMARKS_ATTACHMENT =>
+            {
+                let source = format!("<attachment {}>", header.name);
+                let text = std::str::from_utf8(&data)
+                    .with_context(|| format!("{}: {source} is not UTF-8", r.log.name))?;
+                r.log.landmarks = Some(crate::landmarks::parse_json(text, &source)?);
+            }
+            _ => {}
+        }
+        Ok(())
+    })?;
+    let mut log = r.log;
+    if !r.pose_channel {
+        bail!(
+            "{} has no {pose_topic} channel (geometry_msgs/msg/PoseWithCovarianceStamped or foxglove.PoseInFrame, as `posefix run` writes): is it an output of posefix run? Name another pose topic with --pose TOPIC",
+            log.name
+        );
+    }
+    if log.poses.is_empty() {
+        bail!("{}: no messages on {pose_topic}", log.name);
+    }
+    let map = r.pose_frame.unwrap_or_else(|| "map".into());
+    log.map_from_odom = r
+        .transforms
+        .into_iter()
+        .filter(|(_, parent, _)| *parent == map)
+        .map(|(stamp, _, pose)| TimedPose { stamp, pose })
+        .collect();
+    Ok(log)
+}
