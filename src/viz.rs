@@ -1,7 +1,7 @@
 //! Visualisation channels: the landmark map (`/posefix/landmarks`), each scan's detected
 //! cylinders after correction (`/posefix/detections`) and the corrected path
-//! (`/posefix/path`), as Foxglove's 3D panel and RViz draw them. Pure: values in, messages (or
-//! their bytes) out.
+//! (`/posefix/path`), as Foxglove's 3D panel and RViz draw them. Pure: values in, messages out
+//! (the family's [`crate::family::Encoder`] encodes them).
 //!
 //! | family | type | landmarks | detections | path |
 //! |---|---|---|---|---|
@@ -17,12 +17,12 @@
 //! DELETEALL and a CYLINDER marker per detection.
 
 use crate::codec::foxglove::scene::{
-    self, Color, CylinderPrimitive, Duration, KeyValuePair, LinePrimitive, LineType, SceneEntity,
+    Color, CylinderPrimitive, Duration, KeyValuePair, LinePrimitive, LineType, SceneEntity,
     SceneUpdate, SpherePrimitive, TextPrimitive,
 };
 use crate::codec::foxglove::{self as fox, Timestamp};
 use crate::codec::ros2::{
-    self, ColorRgba, Header, Marker, MarkerArray, Message as _, Point, Pose, Quaternion, Time,
+    self, ColorRgba, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
 };
 use crate::landmarks::LandmarkMap;
 
@@ -197,11 +197,6 @@ pub fn landmarks_marker_array(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) 
         markers.push(m);
     }
     MarkerArray { markers }
-}
-
-/// CDR payload of [`landmarks_marker_array`].
-pub fn landmarks_ros2(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) -> Vec<u8> {
-    landmarks_marker_array(map, frame_id, stamp_ns).encode()
 }
 
 /// One scan's detections as a MarkerArray of one SPHERE_LIST (ns `detections`, id 0, which
@@ -426,20 +421,11 @@ pub fn path_scene(frame_id: &str, stamp_ns: u64, segment: &PathSegment) -> Scene
     }
 }
 
-/// `json` message bytes of a SceneUpdate (schema: [`scene::json_schema`]).
-pub fn scene_json(update: &SceneUpdate) -> Vec<u8> {
-    scene::encode_json(update)
-}
-
-/// `protobuf` message bytes of a SceneUpdate (schema data:
-/// `codec::foxglove::proto::schema_data(scene::SCENE_UPDATE)`).
-pub fn scene_proto(update: &SceneUpdate) -> Vec<u8> {
-    scene::encode_proto(update)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::codec::foxglove::scene;
+    use crate::codec::ros2::Message as _;
     use crate::landmarks::Landmark;
 
     fn map() -> LandmarkMap {
@@ -486,7 +472,7 @@ mod tests {
 
     #[test]
     fn landmarks_markers() {
-        let bytes = landmarks_ros2(&map(), "map", STAMP);
+        let bytes = landmarks_marker_array(&map(), "map", STAMP).encode();
         let a = MarkerArray::decode(&bytes).unwrap();
         assert_eq!(a, landmarks_marker_array(&map(), "map", STAMP));
         assert_eq!(a.markers.len(), 4);
@@ -603,8 +589,8 @@ mod tests {
         assert_eq!(e.lines.len(), 1);
         assert_eq!(e.lines[0].r#type, LineType::LineStrip);
         assert_eq!(e.lines[0].points[1].x, 0.5);
-        assert_eq!(scene::decode_json(&scene_json(&s)).unwrap(), s);
-        assert_eq!(scene::decode_proto(&scene_proto(&s)).unwrap(), s);
+        assert_eq!(scene::decode_json(&scene::encode_json(&s)).unwrap(), s);
+        assert_eq!(scene::decode_proto(&scene::encode_proto(&s)).unwrap(), s);
         // every segment its own entity, so that none replaces another
         assert_ne!(
             path_scene("map", STAMP, &seg(8, [0.5, 1.25], [1.0, 1.0])).entities[0].id,
@@ -624,8 +610,8 @@ mod tests {
         assert_eq!(e.texts[1].text, "11");
         assert_eq!(e.cylinders[0].color, color(LANDMARK_COLOR));
         assert_eq!(e.timestamp, Timestamp::from_nanos(STAMP));
-        assert_eq!(scene::decode_json(&scene_json(&s)).unwrap(), s);
-        assert_eq!(scene::decode_proto(&scene_proto(&s)).unwrap(), s);
+        assert_eq!(scene::decode_json(&scene::encode_json(&s)).unwrap(), s);
+        assert_eq!(scene::decode_proto(&scene::encode_proto(&s)).unwrap(), s);
     }
 
     #[test]
@@ -645,7 +631,7 @@ mod tests {
         );
         assert!(e.spheres.iter().all(|c| c.pose.position.y.is_finite()));
         assert_eq!(e.metadata[1].value, "2");
-        assert_eq!(scene::decode_json(&scene_json(&s)).unwrap(), s);
-        assert_eq!(scene::decode_proto(&scene_proto(&s)).unwrap(), s);
+        assert_eq!(scene::decode_json(&scene::encode_json(&s)).unwrap(), s);
+        assert_eq!(scene::decode_proto(&scene::encode_proto(&s)).unwrap(), s);
     }
 }

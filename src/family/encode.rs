@@ -115,10 +115,8 @@ pub enum Input {
 
 /// A laser scan's values, in the ROS 2 LaserScan's types (Foxglove carries the angles from
 /// `angle_min` to `angle_max` and the ranges, widened to f64).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ScanValues<'a> {
-    pub stamp: u64,
-    pub frame_id: &'a str,
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanValues {
     pub angle_min: f32,
     pub angle_max: f32,
     pub angle_increment: f32,
@@ -126,7 +124,7 @@ pub struct ScanValues<'a> {
     pub scan_time: f32,
     pub range_min: f32,
     pub range_max: f32,
-    pub ranges: &'a [f32],
+    pub ranges: Vec<f32>,
 }
 
 /// A planar pose in a frame at a stamp: position and heading (not wrapped).
@@ -270,16 +268,16 @@ impl Encoder {
     /// `/posefix/landmarks`: the landmark map, drawn in `frame_id`.
     pub fn landmarks(self, map: &LandmarkMap, frame_id: &str, stamp: u64) -> Vec<u8> {
         match self.fox() {
-            None => viz::landmarks_ros2(map, frame_id, stamp),
+            None => msg::Message::encode(&viz::landmarks_marker_array(map, frame_id, stamp)),
             Some(e) => foxglove::encode_scene(e, &viz::landmarks_scene(map, frame_id, stamp)),
         }
     }
 
     /// A laser scan (Foxglove: foxglove.LaserScan with the identity pose).
-    pub fn laser_scan(self, s: &ScanValues<'_>) -> Vec<u8> {
+    pub fn laser_scan(self, stamp: u64, frame_id: &str, s: &ScanValues) -> Vec<u8> {
         match self.fox() {
-            None => ros2::laser_scan(s),
-            Some(e) => foxglove::laser_scan(e, s),
+            None => ros2::laser_scan(stamp, frame_id, s),
+            Some(e) => foxglove::laser_scan(e, stamp, frame_id, s),
         }
     }
 

@@ -13,8 +13,8 @@ use crate::codec::foxglove::scene::{self, SceneUpdate};
 use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
-use crate::core::estimate::{NoTransform, Similarity};
-use crate::core::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Pose2};
+use crate::core::estimate::NoTransform;
+use crate::core::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
 use crate::core::model::{PoseInFrame, Scan, StampedTransform};
 use crate::core::tf::normalize_frame;
 
@@ -168,19 +168,13 @@ pub fn decode_alignment(decoder: Decoder<'_>, data: &[u8]) -> Result<AlignmentRe
             expected: fx::ALIGNMENT,
         });
     };
-    Ok(AlignmentRecord {
-        stamp: a.timestamp.to_nanos(),
-        detections: a.detections,
-        pairs: a.pairs,
-        transform: a.has_transform.then_some(Similarity {
-            scale: a.scale,
-            cos: a.cos,
-            sin: a.sin,
-            tx: a.tx,
-            ty: a.ty,
-        }),
-        residual_rms: a.residual_rms,
-    })
+    let transform = [a.scale, a.cos, a.sin, a.tx, a.ty];
+    Ok(AlignmentRecord::of(
+        a.timestamp.to_nanos(),
+        (a.detections, a.pairs),
+        a.has_transform.then_some(transform),
+        a.residual_rms,
+    ))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -301,10 +295,10 @@ pub fn encode_alignment(encoding: Encoding, stamp: u64, frame_id: &str, c: &Corr
 }
 
 /// A foxglove.LaserScan with the identity pose, from `angle_min` to `angle_max`.
-pub fn laser_scan(encoding: Encoding, s: &ScanValues<'_>) -> Vec<u8> {
+pub fn laser_scan(encoding: Encoding, stamp: u64, frame_id: &str, s: &ScanValues) -> Vec<u8> {
     let m = fx::LaserScan {
-        timestamp: fx::Timestamp::from_nanos(s.stamp),
-        frame_id: s.frame_id.into(),
+        timestamp: fx::Timestamp::from_nanos(stamp),
+        frame_id: frame_id.into(),
         pose: fx::Pose::default(),
         start_angle: f64::from(s.angle_min),
         end_angle: f64::from(s.angle_max),
@@ -314,9 +308,8 @@ pub fn laser_scan(encoding: Encoding, s: &ScanValues<'_>) -> Vec<u8> {
     encode(encoding, &fx::Message::LaserScan(m))
 }
 
-/// A foxglove.PoseInFrame of a planar pose (the orientation of [`quaternion_from_yaw`]).
+/// A foxglove.PoseInFrame of a planar pose.
 pub fn pose_in_frame(encoding: Encoding, p: &PlanarPose<'_>) -> Vec<u8> {
-    let [x, y, z, w] = quaternion_from_yaw(p.yaw);
     let m = fx::PoseInFrame {
         timestamp: fx::Timestamp::from_nanos(p.stamp),
         frame_id: p.frame_id.into(),
@@ -326,7 +319,7 @@ pub fn pose_in_frame(encoding: Encoding, p: &PlanarPose<'_>) -> Vec<u8> {
                 y: p.y,
                 z: 0.0,
             },
-            orientation: fx::Quaternion { x, y, z, w },
+            orientation: fx::Quaternion::from_yaw(p.yaw),
         },
     };
     encode(encoding, &fx::Message::PoseInFrame(m))

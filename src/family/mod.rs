@@ -137,6 +137,26 @@ pub struct AlignmentRecord {
     pub residual_rms: f64,
 }
 
+impl AlignmentRecord {
+    /// From the fields both families' Alignment messages have: the counts (detections,
+    /// pairs), the transform (scale, cos, sin, tx, ty) when there is one, the residual.
+    fn of(stamp: u64, counts: (u32, u32), transform: Option<[f64; 5]>, residual_rms: f64) -> Self {
+        AlignmentRecord {
+            stamp,
+            detections: counts.0,
+            pairs: counts.1,
+            transform: transform.map(|[scale, cos, sin, tx, ty]| Similarity {
+                scale,
+                cos,
+                sin,
+                tx,
+                ty,
+            }),
+            residual_rms,
+        }
+    }
+}
+
 /// A schema of a type posefix reads whose definition it cannot decode.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Rejected {

@@ -11,7 +11,7 @@ use crate::codec::ros2::{
 };
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
-use crate::core::estimate::{NoTransform, Similarity};
+use crate::core::estimate::NoTransform;
 use crate::core::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
 use crate::core::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
 use crate::core::odometry::{OdomSample, WheelSample};
@@ -306,19 +306,13 @@ pub fn decode_pose_in_frame(kind: MessageKind, data: &[u8]) -> Result<PoseInFram
 /// Decodes posefix's posefix_msgs/msg/Alignment.
 pub fn decode_alignment(data: &[u8]) -> Result<AlignmentRecord, DecodeError> {
     let a = Alignment::decode(data)?;
-    Ok(AlignmentRecord {
-        stamp: stamp_of(&a.header.stamp, "Alignment")?,
-        detections: a.detections,
-        pairs: a.pairs,
-        transform: a.has_transform.then_some(Similarity {
-            scale: a.scale,
-            cos: a.cos,
-            sin: a.sin,
-            tx: a.tx,
-            ty: a.ty,
-        }),
-        residual_rms: a.residual_rms,
-    })
+    let transform = [a.scale, a.cos, a.sin, a.tx, a.ty];
+    Ok(AlignmentRecord::of(
+        stamp_of(&a.header.stamp, "Alignment")?,
+        (a.detections, a.pairs),
+        a.has_transform.then_some(transform),
+        a.residual_rms,
+    ))
 }
 
 /// Decodes a ground-truth position from a PointStamped or PoseStamped.
@@ -354,16 +348,22 @@ fn header(stamp: u64, frame_id: &str) -> Header {
     }
 }
 
-fn ros_pose(p: &Pose2) -> Pose {
-    let [x, y, z, w] = quaternion_from_yaw(yaw(p));
+/// A geometry_msgs/Pose on the ground: at (x, y), turned by `yaw` about +z.
+fn ground_pose(x: f64, y: f64, yaw: f64) -> Pose {
+    let [qx, qy, qz, qw] = quaternion_from_yaw(yaw);
     Pose {
-        position: msg::Point {
-            x: p.translation.x,
-            y: p.translation.y,
-            z: 0.0,
+        position: msg::Point { x, y, z: 0.0 },
+        orientation: Quaternion {
+            x: qx,
+            y: qy,
+            z: qz,
+            w: qw,
         },
-        orientation: Quaternion { x, y, z, w },
     }
+}
+
+fn ros_pose(p: &Pose2) -> Pose {
+    ground_pose(p.translation.x, p.translation.y, yaw(p))
 }
 
 /// `/tf`, posefix's map→odom channel (read by the catalog too).
@@ -435,30 +435,14 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment
     }
 }
 
-/// A std_msgs/Header of an input-side message (stamps checked by the caller).
-fn input_header(stamp: u64, frame_id: &str) -> Header {
-    Header {
-        stamp: Time::from_nanos(stamp).expect("a stamp within ROS 2's range"),
-        frame_id: frame_id.into(),
-    }
-}
-
 fn planar_pose(p: &PlanarPose<'_>) -> Pose {
-    let [x, y, z, w] = quaternion_from_yaw(p.yaw);
-    Pose {
-        position: msg::Point {
-            x: p.x,
-            y: p.y,
-            z: 0.0,
-        },
-        orientation: Quaternion { x, y, z, w },
-    }
+    ground_pose(p.x, p.y, p.yaw)
 }
 
 /// A sensor_msgs/LaserScan without intensities.
-pub fn laser_scan(s: &ScanValues<'_>) -> Vec<u8> {
+pub fn laser_scan(stamp: u64, frame_id: &str, s: &ScanValues) -> Vec<u8> {
     LaserScan {
-        header: input_header(s.stamp, s.frame_id),
+        header: header(stamp, frame_id),
         angle_min: s.angle_min,
         angle_max: s.angle_max,
         angle_increment: s.angle_increment,
@@ -466,7 +450,7 @@ pub fn laser_scan(s: &ScanValues<'_>) -> Vec<u8> {
         scan_time: s.scan_time,
         range_min: s.range_min,
         range_max: s.range_max,
-        ranges: s.ranges.to_vec(),
+        ranges: s.ranges.clone(),
         intensities: Vec::new(),
     }
     .encode()
@@ -475,7 +459,7 @@ pub fn laser_scan(s: &ScanValues<'_>) -> Vec<u8> {
 /// A geometry_msgs/PoseStamped.
 pub fn pose_stamped(p: &PlanarPose<'_>) -> Vec<u8> {
     PoseStamped {
-        header: input_header(p.stamp, p.frame_id),
+        header: header(p.stamp, p.frame_id),
         pose: planar_pose(p),
     }
     .encode()
@@ -484,7 +468,7 @@ pub fn pose_stamped(p: &PlanarPose<'_>) -> Vec<u8> {
 /// A geometry_msgs/PoseWithCovarianceStamped.
 pub fn pose_with_covariance_stamped(p: &PlanarPose<'_>, covariance: [f64; 36]) -> Vec<u8> {
     PoseWithCovarianceStamped {
-        header: input_header(p.stamp, p.frame_id),
+        header: header(p.stamp, p.frame_id),
         pose: PoseWithCovariance {
             pose: planar_pose(p),
             covariance,
@@ -497,7 +481,7 @@ pub fn pose_with_covariance_stamped(p: &PlanarPose<'_>, covariance: [f64; 36]) -
 pub fn odometry(o: &OdometryValues<'_>) -> Vec<u8> {
     let (v, w) = o.velocity;
     Odometry {
-        header: input_header(o.pose.stamp, o.pose.frame_id),
+        header: header(o.pose.stamp, o.pose.frame_id),
         child_frame_id: o.child_frame_id.into(),
         pose: PoseWithCovariance {
             pose: planar_pose(&o.pose),
