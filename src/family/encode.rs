@@ -416,3 +416,109 @@ impl<'a> ScanEncoder<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::family::{Codec, Decoded};
+
+    const FAMILIES: [Family; 3] = [Family::Ros2, Family::FoxgloveJson, Family::FoxgloveProtobuf];
+
+    fn codec(encoder: Encoder, name: &'static str) -> Codec {
+        let schema = encoder.schema(name);
+        let codec = Codec::of_schema(schema.name, schema.encoding, &schema.data)
+            .unwrap_or_else(|| panic!("{name} is not read"))
+            .unwrap();
+        assert!(codec.accepts(encoder.message_encoding()));
+        codec
+    }
+
+    #[test]
+    fn channel_ids_follow_the_declaration() {
+        for (k, c) in OUTPUT_CHANNELS.iter().enumerate() {
+            assert_eq!(c.output as usize, k, "{c:?}");
+        }
+        let ids = ChannelIds([1, 2, 3, 4, 5, 6]);
+        assert_eq!(ids.of(Output::Path), 6);
+        assert!(OUTPUT_CHANNELS
+            .iter()
+            .filter(|c| c.latched)
+            .all(|c| c.output == Output::Landmarks));
+    }
+
+    #[test]
+    fn every_schema_is_embedded_and_of_its_family() {
+        for family in FAMILIES {
+            let e = family.encoder();
+            assert_eq!(e.family(), family);
+            let outputs = OUTPUT_CHANNELS.map(|c| e.output_type(c.output));
+            let inputs = [
+                Input::LaserScan,
+                Input::Odometry,
+                Input::Truth,
+                Input::InitialPose,
+            ]
+            .map(|i| e.input_type(i));
+            for name in outputs.into_iter().chain(inputs) {
+                let s = e.schema(name);
+                assert!(!s.data.is_empty(), "{family:?} {name}");
+                assert_eq!(
+                    Family::of_encodings(s.encoding, e.message_encoding()),
+                    Some(family)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn what_simulate_writes_decodes_back_in_every_family() {
+        let scan = ScanValues {
+            angle_min: -1.0,
+            angle_max: 1.0,
+            angle_increment: 0.5,
+            time_increment: 0.0,
+            scan_time: 0.1,
+            range_min: 0.0,
+            range_max: f32::INFINITY,
+            ranges: vec![1.0, 2.0, f32::INFINITY, 4.0, 5.0],
+        };
+        let at = PlanarPose {
+            stamp: 1_700_000_000_013_000_000,
+            frame_id: "map",
+            x: 1.5,
+            y: -2.0,
+            yaw: 0.25,
+        };
+        for family in FAMILIES {
+            let e = family.encoder();
+            let c = codec(e, e.input_type(Input::LaserScan));
+            let s = c
+                .decode_scan(&e.laser_scan(at.stamp, "laser", &scan))
+                .unwrap();
+            assert_eq!((s.stamp, s.frame_id.as_str()), (at.stamp, "laser"));
+            assert_eq!(s.ranges, scan.ranges);
+            assert!((s.beams.angle_increment - 0.5).abs() < 1e-12, "{family:?}");
+            let truth = codec(e, e.input_type(Input::Truth));
+            let p = truth.decode_pose(&e.truth(&at)).unwrap();
+            assert_eq!((p.stamp, p.frame_id.as_str()), (at.stamp, "map"));
+            assert!((p.pose.translation.x - 1.5).abs() < 1e-12);
+            assert!((p.pose.rotation.angle() - 0.25).abs() < 1e-12);
+            let odometry = OdometryValues {
+                pose: PlanarPose {
+                    frame_id: "odom",
+                    ..at
+                },
+                child_frame_id: "base_link",
+                velocity: (0.4, 0.1),
+                covariance: [0.0; 36],
+            };
+            let o = codec(e, e.input_type(Input::Odometry));
+            let data = e.odometry(&odometry);
+            match o.decode(&data, ("", "")).unwrap() {
+                Decoded::Odometry(s) => assert_eq!(s.stamp, at.stamp),
+                Decoded::Pose(p) => assert_eq!(p.frame_id, "odom"),
+                other => panic!("{other:?}"),
+            }
+        }
+    }
+}
