@@ -13,7 +13,7 @@
 //!
 //! [`proto::schema_data`]: super::proto::schema_data
 
-use super::{Pose, Quaternion, Timestamp, Vector3};
+use super::{DecodeError, DecodeErrorKind, Pose, Quaternion, Timestamp, Vector3};
 use prost::encoding::{decode_key, decode_varint, WireType};
 use serde_json::{json, Value};
 
@@ -275,10 +275,16 @@ pub fn encode_json(m: &SceneUpdate) -> Vec<u8> {
 
 /// Decodes a `json` SceneUpdate (missing fields take their proto3 defaults; the lists posefix
 /// does not model are ignored). For tests and tools; errors name the field.
-pub fn decode_json(bytes: &[u8]) -> Result<SceneUpdate, String> {
-    let v: Value = serde_json::from_slice(bytes).map_err(|e| format!("{SCENE_UPDATE}: {e}"))?;
-    let r = JsonReader;
-    r.update(&v).map_err(|e| format!("{SCENE_UPDATE}.{e}"))
+pub fn decode_json(bytes: &[u8]) -> Result<SceneUpdate, DecodeError> {
+    let v: Value = serde_json::from_slice(bytes).map_err(|e| {
+        DecodeError::new(DecodeErrorKind::Json {
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        })
+        .at(SCENE_UPDATE)
+    })?;
+    JsonReader.update(&v).map_err(|e| e.at(SCENE_UPDATE))
 }
 
 struct JsonReader;
@@ -287,84 +293,85 @@ impl JsonReader {
     fn field<'v>(&self, v: &'v Value, name: &str) -> Option<&'v Value> {
         v.get(name).filter(|x| !x.is_null())
     }
-    fn f64(&self, v: &Value, name: &str) -> Result<f64, String> {
+    fn f64(&self, v: &Value, name: &str) -> Result<f64, DecodeError> {
         match self.field(v, name) {
             None => Ok(0.0),
             Some(x) => x
                 .as_f64()
-                .ok_or_else(|| format!("{name}: expected a number, found {x}")),
+                .ok_or_else(|| DecodeError::mismatch("a number", x.to_string()).at(name)),
         }
     }
-    fn int(&self, v: &Value, name: &str) -> Result<i64, String> {
+    fn int(&self, v: &Value, name: &str) -> Result<i64, DecodeError> {
         match self.field(v, name) {
             None => Ok(0),
             Some(x) => x
                 .as_i64()
-                .ok_or_else(|| format!("{name}: expected an integer, found {x}")),
+                .ok_or_else(|| DecodeError::mismatch("an integer", x.to_string()).at(name)),
         }
     }
-    fn u32(&self, v: &Value, name: &str) -> Result<u32, String> {
-        u32::try_from(self.int(v, name)?).map_err(|_| format!("{name}: out of range"))
+    fn u32(&self, v: &Value, name: &str) -> Result<u32, DecodeError> {
+        let n = self.int(v, name)?;
+        u32::try_from(n).map_err(|_| DecodeError::mismatch("a u32", n.to_string()).at(name))
     }
-    fn bool(&self, v: &Value, name: &str) -> Result<bool, String> {
+    fn bool(&self, v: &Value, name: &str) -> Result<bool, DecodeError> {
         match self.field(v, name) {
             None => Ok(false),
             Some(x) => x
                 .as_bool()
-                .ok_or_else(|| format!("{name}: expected a bool, found {x}")),
+                .ok_or_else(|| DecodeError::mismatch("a bool", x.to_string()).at(name)),
         }
     }
-    fn string(&self, v: &Value, name: &str) -> Result<String, String> {
+    fn string(&self, v: &Value, name: &str) -> Result<String, DecodeError> {
         match self.field(v, name) {
             None => Ok(String::new()),
             Some(x) => x
                 .as_str()
                 .map(str::to_owned)
-                .ok_or_else(|| format!("{name}: expected a string, found {x}")),
+                .ok_or_else(|| DecodeError::mismatch("a string", x.to_string()).at(name)),
         }
     }
     fn list<T>(
         &self,
         v: &Value,
         name: &str,
-        f: impl Fn(&Value) -> Result<T, String>,
-    ) -> Result<Vec<T>, String> {
+        f: impl Fn(&Value) -> Result<T, DecodeError>,
+    ) -> Result<Vec<T>, DecodeError> {
         match self.field(v, name) {
             None => Ok(Vec::new()),
             Some(Value::Array(xs)) => xs
                 .iter()
                 .enumerate()
-                .map(|(i, x)| f(x).map_err(|e| format!("{name}[{i}].{e}")))
+                .map(|(i, x)| f(x).map_err(|e| e.at_index(i).at(name)))
                 .collect(),
-            Some(x) => Err(format!("{name}: expected a list, found {x}")),
+            Some(x) => Err(DecodeError::mismatch("a list", x.to_string()).at(name)),
         }
     }
     fn sub<T: Default>(
         &self,
         v: &Value,
         name: &str,
-        f: impl Fn(&Value) -> Result<T, String>,
-    ) -> Result<T, String> {
+        f: impl Fn(&Value) -> Result<T, DecodeError>,
+    ) -> Result<T, DecodeError> {
         match self.field(v, name) {
             None => Ok(T::default()),
-            Some(x @ Value::Object(_)) => f(x).map_err(|e| format!("{name}.{e}")),
-            Some(x) => Err(format!("{name}: expected an object, found {x}")),
+            Some(x @ Value::Object(_)) => f(x).map_err(|e| e.at(name)),
+            Some(x) => Err(DecodeError::mismatch("an object", x.to_string()).at(name)),
         }
     }
-    fn time(&self, v: &Value) -> Result<Timestamp, String> {
+    fn time(&self, v: &Value) -> Result<Timestamp, DecodeError> {
         Ok(Timestamp {
             sec: self.u32(v, "sec")?,
             nsec: self.u32(v, "nsec")?,
         })
     }
-    fn vec3(&self, v: &Value) -> Result<Vector3, String> {
+    fn vec3(&self, v: &Value) -> Result<Vector3, DecodeError> {
         Ok(Vector3 {
             x: self.f64(v, "x")?,
             y: self.f64(v, "y")?,
             z: self.f64(v, "z")?,
         })
     }
-    fn pose(&self, v: &Value) -> Result<Pose, String> {
+    fn pose(&self, v: &Value) -> Result<Pose, DecodeError> {
         Ok(Pose {
             position: self.sub(v, "position", |p| self.vec3(p))?,
             orientation: self.sub(v, "orientation", |q| {
@@ -377,7 +384,7 @@ impl JsonReader {
             })?,
         })
     }
-    fn color(&self, v: &Value) -> Result<Color, String> {
+    fn color(&self, v: &Value) -> Result<Color, DecodeError> {
         Ok(Color {
             r: self.f64(v, "r")?,
             g: self.f64(v, "g")?,
@@ -385,14 +392,18 @@ impl JsonReader {
             a: self.f64(v, "a")?,
         })
     }
-    fn entity(&self, v: &Value) -> Result<SceneEntity, String> {
+    fn entity(&self, v: &Value) -> Result<SceneEntity, DecodeError> {
         Ok(SceneEntity {
             timestamp: self.sub(v, "timestamp", |t| self.time(t))?,
             frame_id: self.string(v, "frame_id")?,
             id: self.string(v, "id")?,
             lifetime: self.sub(v, "lifetime", |d| {
                 Ok(Duration {
-                    sec: i32::try_from(self.int(d, "sec")?).map_err(|_| "sec: out of range")?,
+                    sec: {
+                        let n = self.int(d, "sec")?;
+                        i32::try_from(n)
+                            .map_err(|_| DecodeError::mismatch("an i32", n.to_string()).at("sec"))?
+                    },
                     nsec: self.u32(d, "nsec")?,
                 })
             })?,
@@ -458,7 +469,7 @@ impl JsonReader {
             })?,
         })
     }
-    fn update(&self, v: &Value) -> Result<SceneUpdate, String> {
+    fn update(&self, v: &Value) -> Result<SceneUpdate, DecodeError> {
         Ok(SceneUpdate {
             deletions: self.list(v, "deletions", |d| {
                 Ok(SceneEntityDeletion {
@@ -466,7 +477,11 @@ impl JsonReader {
                     r#type: match self.int(d, "type")? {
                         0 => DeletionType::MatchingId,
                         1 => DeletionType::All,
-                        n => return Err(format!("type: unknown deletion type {n}")),
+                        n => {
+                            return Err(
+                                DecodeError::mismatch("a deletion type", n.to_string()).at("type")
+                            )
+                        }
                     },
                     id: self.string(d, "id")?,
                 })
@@ -589,7 +604,7 @@ pub fn encode_proto(m: &SceneUpdate) -> Vec<u8> {
 
 /// Decodes a `protobuf` SceneUpdate written by posefix's numbering (the published one);
 /// unknown fields (triangles, models) are skipped. For tests and tools.
-pub fn decode_proto(bytes: &[u8]) -> Result<SceneUpdate, String> {
+pub fn decode_proto(bytes: &[u8]) -> Result<SceneUpdate, DecodeError> {
     let mut out = SceneUpdate::default();
     each_field(bytes, |tag, f| {
         match tag {
@@ -602,7 +617,12 @@ pub fn decode_proto(bytes: &[u8]) -> Result<SceneUpdate, String> {
                             d.r#type = match f.varint()? {
                                 0 => DeletionType::MatchingId,
                                 1 => DeletionType::All,
-                                n => return Err(format!("unknown deletion type {n}")),
+                                n => {
+                                    return Err(DecodeError::mismatch(
+                                        "a deletion type",
+                                        n.to_string(),
+                                    ))
+                                }
                             }
                         }
                         3 => d.id = f.string()?,
@@ -617,8 +637,20 @@ pub fn decode_proto(bytes: &[u8]) -> Result<SceneUpdate, String> {
         }
         Ok(())
     })
-    .map_err(|e| format!("{SCENE_UPDATE}: {e}"))?;
+    .map_err(|e| e.at(SCENE_UPDATE))?;
     Ok(out)
+}
+
+/// A protobuf message that does not parse as a SceneUpdate.
+fn invalid(message: impl std::fmt::Display) -> DecodeError {
+    DecodeError::new(DecodeErrorKind::Protobuf {
+        message: message.to_string(),
+    })
+}
+
+/// The path segment of a protobuf field (posefix does not name them in protobuf).
+fn field(tag: u32) -> String {
+    format!("field {tag}")
 }
 
 /// One field's value as read by [`each_field`].
@@ -629,66 +661,70 @@ enum F<'a> {
 }
 
 impl<'a> F<'a> {
-    fn varint(&self) -> Result<u64, String> {
+    fn varint(&self) -> Result<u64, DecodeError> {
         match self {
             F::Varint(v) => Ok(*v),
-            _ => Err("expected a varint".into()),
+            _ => Err(invalid("expected a varint")),
         }
     }
-    fn double(&self) -> Result<f64, String> {
+    fn double(&self) -> Result<f64, DecodeError> {
         match self {
             F::Fixed64(v) => Ok(f64::from_bits(*v)),
-            _ => Err("expected a double".into()),
+            _ => Err(invalid("expected a double")),
         }
     }
-    fn bytes(&self) -> Result<&'a [u8], String> {
+    fn bytes(&self) -> Result<&'a [u8], DecodeError> {
         match self {
             F::Bytes(b) => Ok(b),
-            _ => Err("expected a length-delimited field".into()),
+            _ => Err(invalid("expected a length-delimited field")),
         }
     }
-    fn string(&self) -> Result<String, String> {
-        String::from_utf8(self.bytes()?.to_vec()).map_err(|e| e.to_string())
+    fn string(&self) -> Result<String, DecodeError> {
+        String::from_utf8(self.bytes()?.to_vec()).map_err(invalid)
     }
 }
 
 fn each_field<'a>(
     mut buf: &'a [u8],
-    mut f: impl FnMut(u32, F<'a>) -> Result<(), String>,
-) -> Result<(), String> {
+    mut f: impl FnMut(u32, F<'a>) -> Result<(), DecodeError>,
+) -> Result<(), DecodeError> {
     while !buf.is_empty() {
-        let (tag, wire) = decode_key(&mut buf).map_err(|e| e.to_string())?;
+        let (tag, wire) = decode_key(&mut buf).map_err(invalid)?;
         let value = match wire {
-            WireType::Varint => F::Varint(decode_varint(&mut buf).map_err(|e| e.to_string())?),
+            WireType::Varint => F::Varint(decode_varint(&mut buf).map_err(invalid)?),
             WireType::SixtyFourBit => {
                 let (head, rest) = buf
                     .split_first_chunk::<8>()
-                    .ok_or("truncated fixed64 field")?;
+                    .ok_or_else(|| invalid("truncated fixed64 field"))?;
                 buf = rest;
                 F::Fixed64(u64::from_le_bytes(*head))
             }
             WireType::ThirtyTwoBit => {
-                buf = buf.get(4..).ok_or("truncated fixed32 field")?;
+                buf = buf
+                    .get(4..)
+                    .ok_or_else(|| invalid("truncated fixed32 field"))?;
                 continue;
             }
             WireType::LengthDelimited => {
-                let n = decode_varint(&mut buf).map_err(|e| e.to_string())?;
-                let n = usize::try_from(n).map_err(|_| "length out of range")?;
+                let n = decode_varint(&mut buf).map_err(invalid)?;
+                let n = usize::try_from(n).map_err(|_| invalid("length out of range"))?;
                 if n > buf.len() {
-                    return Err(format!("field {tag}: length {n} past the end"));
+                    return Err(invalid(format!("length {n} past the end")).at(&field(tag)));
                 }
                 let (head, rest) = buf.split_at(n);
                 buf = rest;
                 F::Bytes(head)
             }
-            other => return Err(format!("field {tag}: unsupported wire type {other:?}")),
+            other => {
+                return Err(invalid(format!("unsupported wire type {other:?}")).at(&field(tag)))
+            }
         };
-        f(tag, value).map_err(|e| format!("field {tag}: {e}"))?;
+        f(tag, value).map_err(|e| e.at(&field(tag)))?;
     }
     Ok(())
 }
 
-fn timestamp(b: &[u8]) -> Result<Timestamp, String> {
+fn timestamp(b: &[u8]) -> Result<Timestamp, DecodeError> {
     let mut nanos: i128 = 0;
     each_field(b, |tag, f| {
         match tag {
@@ -698,11 +734,12 @@ fn timestamp(b: &[u8]) -> Result<Timestamp, String> {
         }
         Ok(())
     })?;
-    let nanos = u64::try_from(nanos).map_err(|_| "timestamp before the epoch")?;
+    let nanos = u64::try_from(nanos)
+        .map_err(|_| DecodeError::mismatch("a time after the epoch", format!("{nanos} ns")))?;
     Ok(Timestamp::from_nanos(nanos))
 }
 
-fn vec3(b: &[u8]) -> Result<Vector3, String> {
+fn vec3(b: &[u8]) -> Result<Vector3, DecodeError> {
     let mut v = Vector3::default();
     each_field(b, |tag, f| {
         match tag {
@@ -716,7 +753,7 @@ fn vec3(b: &[u8]) -> Result<Vector3, String> {
     Ok(v)
 }
 
-fn color(b: &[u8]) -> Result<Color, String> {
+fn color(b: &[u8]) -> Result<Color, DecodeError> {
     let mut c = Color::default();
     each_field(b, |tag, f| {
         match tag {
@@ -731,7 +768,7 @@ fn color(b: &[u8]) -> Result<Color, String> {
     Ok(c)
 }
 
-fn pose(b: &[u8]) -> Result<Pose, String> {
+fn pose(b: &[u8]) -> Result<Pose, DecodeError> {
     let mut p = Pose::default();
     each_field(b, |tag, f| {
         match tag {
@@ -762,17 +799,17 @@ fn pose(b: &[u8]) -> Result<Pose, String> {
     Ok(p)
 }
 
-fn line_type(n: i64) -> Result<LineType, String> {
+fn line_type(n: i64) -> Result<LineType, DecodeError> {
     match n {
         0 => Ok(LineType::LineStrip),
         1 => Ok(LineType::LineLoop),
         2 => Ok(LineType::LineList),
-        n => Err(format!("type: unknown line type {n}")),
+        n => Err(DecodeError::mismatch("a line type", n.to_string()).at("type")),
     }
 }
 
 /// Pose, size and colour of a cube or sphere (fields 1, 2, 3).
-fn shape(b: &[u8]) -> Result<(Pose, Vector3, Color), String> {
+fn shape(b: &[u8]) -> Result<(Pose, Vector3, Color), DecodeError> {
     let (mut p, mut s, mut c) = Default::default();
     each_field(b, |tag, f| {
         match tag {
@@ -786,7 +823,7 @@ fn shape(b: &[u8]) -> Result<(Pose, Vector3, Color), String> {
     Ok((p, s, c))
 }
 
-fn entity(b: &[u8]) -> Result<SceneEntity, String> {
+fn entity(b: &[u8]) -> Result<SceneEntity, DecodeError> {
     let mut e = SceneEntity::default();
     each_field(b, |tag, f| {
         match tag {
@@ -797,11 +834,11 @@ fn entity(b: &[u8]) -> Result<SceneEntity, String> {
                 match tag {
                     1 => {
                         e.lifetime.sec = i32::try_from(f.varint()? as i64)
-                            .map_err(|_| "duration seconds out of range")?
+                            .map_err(|_| invalid("duration seconds out of range"))?
                     }
                     2 => {
                         e.lifetime.nsec =
-                            u32::try_from(f.varint()?).map_err(|_| "nanos out of range")?
+                            u32::try_from(f.varint()?).map_err(|_| invalid("nanos out of range"))?
                     }
                     _ => {}
                 }
@@ -1059,5 +1096,27 @@ mod tests {
             let _ = decode_proto(&bytes[..n]);
         }
         assert!(decode_proto(&bytes[..bytes.len() - 1]).is_err());
+    }
+
+    #[test]
+    fn decode_errors_name_the_value_and_what_was_found() {
+        let e = decode_json(br#"{"entities":[{},{"spheres":[{"size":{"x":"a"}}]}]}"#).unwrap_err();
+        assert_eq!(e.path, "foxglove.SceneUpdate.entities[1].spheres[0].size.x");
+        assert_eq!(
+            e.kind,
+            DecodeErrorKind::Mismatch {
+                expected: "a number".into(),
+                found: "\"a\"".into()
+            }
+        );
+        let e = decode_json(b"{").unwrap_err();
+        assert!(
+            matches!(e.kind, DecodeErrorKind::Json { line: 1, .. }),
+            "{e}"
+        );
+        // a sphere whose size is a varint, not a message
+        let e = decode_proto(&[0x12, 0x04, 0x4a, 0x02, 0x10, 0x01]).unwrap_err();
+        assert_eq!(e.path, "foxglove.SceneUpdate.field 2.field 9.field 2");
+        assert!(matches!(e.kind, DecodeErrorKind::Protobuf { .. }), "{e}");
     }
 }
