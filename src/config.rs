@@ -1,5 +1,5 @@
 //! Validated run parameters: defaults, the TOML config file, and flag overrides, in that order.
-//! Each parameter is declared once, in [`parameters!`]'s list: the field of [`RunConfig`], its
+//! Each parameter is declared once, in the `parameters!` list: the field of [`RunConfig`], its
 //! default, its config key and its flag (with the field's doc as help). The engine sees only
 //! [`RunConfig`]; the command line (in the binary) is made from [`PARAMETERS`].
 //!
@@ -538,6 +538,7 @@ mod tests {
     fn choices_are_named_as_in_the_config_file() {
         names_are_serdes::<Mode>();
         names_are_serdes::<crate::io::mcap_writer::Compression>();
+        names_are_serdes::<crate::family::Family>();
     }
 
     #[test]

@@ -4,6 +4,7 @@
 
 pub mod chunk;
 pub mod mcap_writer;
+pub mod readback;
 pub mod sink;
 pub mod source;
 pub mod summary_reader;

@@ -5,7 +5,6 @@
 
 use crate::config::RunConfig;
 use crate::core::tf::normalize_frame;
-use crate::family::ros2 as fam;
 use crate::family::{Codec, Family, MessageKind, Rejected};
 use crate::io::mcap_writer::SchemaRecord;
 use crate::io::source::SummaryPeek;
@@ -268,7 +267,7 @@ impl Catalog {
             k if k.is_transforms() => {
                 let static_topic = normalize_frame(topic) == "tf_static";
                 if rejected.is_none()
-                    && topic == fam::TF_CHANNEL.topic
+                    && topic == crate::family::encode::TF_CHANNEL.topic
                     && matches!(k, MessageKind::TfMessage | MessageKind::FrameTransform)
                 {
                     chosen.tf_channels.entry(family).or_insert(c.id);

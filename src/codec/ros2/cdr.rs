@@ -15,7 +15,7 @@ pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 pub const CDR_BE_HEADER: [u8; 4] = [0x00, 0x00, 0x00, 0x00];
 
 /// Why a CDR payload could not be decoded, where, and what was read instead: the
-/// [`DecodeErrorDetails`], boxed so that a `Result` of a decoded value stays the size of the
+/// `DecodeErrorDetails`, boxed so that a `Result` of a decoded value stays the size of the
 /// value (every field read returns one).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct DecodeError(Box<DecodeErrorDetails>);
