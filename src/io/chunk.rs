@@ -2,7 +2,6 @@
 //! and the CRC checked, and the records inside with the message index they imply. Pure: bytes
 //! in, values out, so workers can run it in parallel.
 
-use anyhow::{bail, Context, Result};
 use mcap::records::{op, ChunkHeader, MessageIndexEntry, Record};
 use std::io::Read;
 
@@ -11,6 +10,52 @@ use super::mcap_writer::ChunkMessageIndex;
 /// Largest decompressed chunk posefix accepts (1 GiB): a corrupt size cannot make it allocate
 /// without bound.
 pub const MAX_UNCOMPRESSED: u64 = 1 << 30;
+
+/// Why a chunk's content could not be read, with what was expected and found.
+#[derive(Debug, thiserror::Error)]
+pub enum ChunkError {
+    #[error("chunk claims {claimed} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}")]
+    TooLarge { claimed: u64 },
+    #[error("{compression} chunk does not decompress")]
+    Decompress {
+        compression: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("chunk compression `{0}` is not supported (zstd, lz4 or none)")]
+    Unsupported(String),
+    #[error("chunk decompresses to {found} bytes, its header says {expected}")]
+    Size { expected: usize, found: usize },
+    #[error("chunk CRC mismatch: expected {expected:08X}, found {found:08X}")]
+    Crc { expected: u32, found: u32 },
+    #[error("chunk ends inside a record header at byte {at}")]
+    CutHeader { at: usize },
+    #[error("record at chunk byte {at} claims {claimed} bytes, only {left} left")]
+    CutRecord { at: usize, claimed: u64, left: usize },
+    #[error("record with opcode 0x{opcode:02x} at chunk byte {at} does not parse")]
+    Record {
+        opcode: u8,
+        at: usize,
+        #[source]
+        source: mcap::McapError,
+    },
+}
+
+type Result<T, E = ChunkError> = std::result::Result<T, E>;
+
+fn zstd_error(source: std::io::Error) -> ChunkError {
+    ChunkError::Decompress {
+        compression: "zstd",
+        source,
+    }
+}
+
+fn lz4_error(source: std::io::Error) -> ChunkError {
+    ChunkError::Decompress {
+        compression: "lz4",
+        source,
+    }
+}
 
 /// Decompresses a chunk's records and checks their CRC.
 pub fn decompress(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>> {
@@ -29,10 +74,9 @@ pub fn decompress_into(
 ) -> Result<()> {
     out.clear();
     if header.uncompressed_size > MAX_UNCOMPRESSED {
-        bail!(
-            "chunk claims {} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}",
-            header.uncompressed_size
-        );
+        return Err(ChunkError::TooLarge {
+            claimed: header.uncompressed_size,
+        });
     }
     let size = header.uncompressed_size as usize;
     // streaming decoders: the buffer grows with what actually decompresses, never to a size a
@@ -45,39 +89,41 @@ pub fn decompress_into(
             out.reserve(size);
             match zstd_context {
                 Some(d) => d.decompress_to_buffer(data, out),
-                None => zstd::bulk::Decompressor::new()?.decompress_to_buffer(data, out),
+                None => zstd::bulk::Decompressor::new()
+                    .map_err(zstd_error)?
+                    .decompress_to_buffer(data, out),
             }
-            .context("zstd chunk does not decompress")?;
+            .map_err(zstd_error)?;
         }
         "zstd" => {
             zstd::stream::read::Decoder::with_buffer(data)
-                .context("zstd chunk does not decompress")?
+                .map_err(zstd_error)?
                 .take(size as u64 + 1)
                 .read_to_end(out)
-                .context("zstd chunk does not decompress")?;
+                .map_err(zstd_error)?;
         }
         "lz4" => {
             lz4::Decoder::new(data)
-                .context("lz4 chunk does not decompress")?
+                .map_err(lz4_error)?
                 .take(size as u64 + 1)
                 .read_to_end(out)
-                .context("lz4 chunk does not decompress")?;
+                .map_err(lz4_error)?;
         }
-        other => bail!("chunk compression `{other}` is not supported (zstd, lz4 or none)"),
+        other => return Err(ChunkError::Unsupported(other.to_owned())),
     }
     if out.len() != size {
-        bail!(
-            "chunk decompresses to {} bytes, its header says {size}",
-            out.len()
-        );
+        return Err(ChunkError::Size {
+            expected: size,
+            found: out.len(),
+        });
     }
     if header.uncompressed_crc != 0 {
         let crc = crc32fast::hash(out);
         if crc != header.uncompressed_crc {
-            bail!(
-                "chunk CRC mismatch: expected {:08X}, found {crc:08X}",
-                header.uncompressed_crc
-            );
+            return Err(ChunkError::Crc {
+                expected: header.uncompressed_crc,
+                found: crc,
+            });
         }
     }
     Ok(())
@@ -159,21 +205,25 @@ pub fn parse(content: &[u8]) -> Result<ChunkContent<'_>> {
     let mut pos = 0usize;
     while pos < content.len() {
         if content.len() - pos < 9 {
-            bail!("chunk ends inside a record header at byte {pos}");
+            return Err(ChunkError::CutHeader { at: pos });
         }
         let opcode = content[pos];
         let len = u64::from_le_bytes(content[pos + 1..pos + 9].try_into().expect("8 bytes"));
         let body_start = pos + 9;
         if len > (content.len() - body_start) as u64 {
-            bail!(
-                "record at chunk byte {pos} claims {len} bytes, only {} left",
-                content.len() - body_start
-            );
+            return Err(ChunkError::CutRecord {
+                at: pos,
+                claimed: len,
+                left: content.len() - body_start,
+            });
         }
         let body = &content[body_start..body_start + len as usize];
-        let record = super::source::parse_record(opcode, body).with_context(|| {
-            format!("record with opcode 0x{opcode:02x} at chunk byte {pos} does not parse")
-        })?;
+        let record =
+            super::source::parse_record(opcode, body).map_err(|source| ChunkError::Record {
+                opcode,
+                at: pos,
+                source,
+            })?;
         if let Record::Message { header, .. } = &record {
             index
                 .entry(header.channel_id)
