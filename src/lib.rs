@@ -28,25 +28,43 @@
 //!
 //! The values that flow between the stages are in [`core::model`] and [`core::geometry`]; the
 //! landmark map is a [`LandmarkMap`] ([`landmarks::from_path`] reads JSON, CSV and the lecture's
-//! text). The other modules are the parts the command line is built from.
+//! text); [`io::source`] and [`io::readback`] read logs and posefix's outputs. The other
+//! modules are the parts the command line is built from, public for it and the tests but not
+//! documented here.
 
-pub mod batch;
-pub mod codec;
+// The library's API: the front door below, the parameters, the model's values, the map, the
+// summary, and the readers of logs and outputs.
 pub mod config;
 pub mod core;
 pub mod error;
-pub mod eval;
 pub mod family;
-pub mod import;
 pub mod io;
 pub mod landmarks;
-pub mod parallel;
-pub mod pipeline;
-pub mod plot;
-pub mod one_log;
-pub mod progress;
-pub mod simulate;
 pub mod summary;
+
+// The parts the command line, the tests, the benchmark and the fuzz targets are built from:
+// public for them, not documented as the library's API.
+#[doc(hidden)]
+pub mod batch;
+#[doc(hidden)]
+pub mod codec;
+#[doc(hidden)]
+pub mod eval;
+#[doc(hidden)]
+pub mod import;
+#[doc(hidden)]
+pub mod one_log;
+#[doc(hidden)]
+pub mod parallel;
+#[doc(hidden)]
+pub mod pipeline;
+#[doc(hidden)]
+pub mod plot;
+#[doc(hidden)]
+pub mod progress;
+#[doc(hidden)]
+pub mod simulate;
+#[doc(hidden)]
 pub mod viz;
 
 /// The lecture robot's log format and constants, [`import::lego`], also at the crate root.

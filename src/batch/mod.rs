@@ -1,6 +1,6 @@
 //! Many logs on one machine: `posefix run IN... -o DIR`.
 //!
-//! The plan (`plan.rs`, patterns in `glob.rs`: [`expand`], [`assign`], [`plan`]) turns the
+//! The plan (`plan.rs`, patterns in `glob.rs`: `expand`, `assign`, `plan`) turns the
 //! command line's inputs (files, folders, glob patterns) into jobs, one per log, each with its
 //! output and summary path under the output folder, and finds conflicts before anything runs.
 //! The runner (here: [`run_batch`]) skips the logs found complete (`resume.rs`:
