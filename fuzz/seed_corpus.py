@@ -2,14 +2,26 @@
 """Fills the fuzz corpora from posefix-written logs (called by seed.sh).
 
 usage: seed_corpus.py CORPUS_DIR CORRECTED.mcap [MORE.mcap ...]
+       seed_corpus.py --foxglove CORPUS_DIR [FDS_DIR] FOXGLOVE.mcap [MORE.mcap ...]
 
 - ros2_decode: the first few payloads of every message type posefix decodes or writes, each
   prefixed with the selector byte that fuzz_targets/ros2_decode.rs dispatches on, plus
   big-endian and hand-encoded Odometry / PoseStamped payloads (the LEGO log has neither).
-- mcap_read, run_pipeline: small logs cut from the first log (the first scans with their
-  joint states, initial pose, ground truth and landmarks attachment), written chunked (zstd,
-  lz4), unchunked, and without summary.
+- mcap_read, mcap_raw, run_pipeline: small logs cut from the first log (the first scans with
+  their joint states, initial pose, ground truth and landmarks attachment), written chunked
+  (zstd, lz4), unchunked, and without summary.
 - landmarks: the landmarks.json attachment.
+
+With --foxglove (logs of `posefix simulate --family foxglove-json|foxglove-protobuf` and their
+`posefix run` outputs):
+- foxglove_json_decode: the first few JSON messages of every Foxglove type, prefixed with the
+  selector byte of fuzz_targets/foxglove_json_decode.rs, plus hand-written PosesInFrame and
+  FrameTransforms (posefix writes neither) and JSON in the spellings the decoder accepts
+  (camelCase, NaN tokens, numbers in strings, nulls);
+- foxglove_proto_decode: the same for protobuf, each message twice: `selector, message` (posefix's
+  own schema) and `selector + 6, len (u16 LE), FileDescriptorSet, message` (the schema from the
+  input: the log's Schema record, or FDS_DIR/<name>.fds, the sets posefix's build.rs compiles);
+- mcap_read, mcap_raw, run_pipeline: small logs cut from each log, as above.
 """
 import hashlib
 import os
@@ -31,6 +43,17 @@ SELECTORS = {
     "posefix_msgs/msg/Alignment": [7],
 }
 PER_TYPE = 4
+
+# selector % 6 of fuzz_targets/foxglove_{json,proto}_decode.rs
+FOXGLOVE = [
+    "foxglove.LaserScan",
+    "foxglove.PoseInFrame",
+    "foxglove.PosesInFrame",
+    "foxglove.FrameTransform",
+    "foxglove.FrameTransforms",
+    "posefix.Alignment",
+]
+MCAP_TARGETS = ("mcap_read", "mcap_raw", "run_pipeline")
 
 
 def save(folder, data):
@@ -117,7 +140,7 @@ def small_logs(path, corpus):
         msgs = []
         scans = 0
         for schema, channel, message in reader.iter_messages(log_time_order=False):
-            if schema.name == "sensor_msgs/msg/LaserScan":
+            if schema.name.lstrip(".") in ("sensor_msgs/msg/LaserScan", "foxglove.LaserScan"):
                 scans += 1
                 if scans > 6:
                     break
@@ -153,14 +176,171 @@ def small_logs(path, corpus):
             with open(out, "rb") as f:
                 data = f.read()
             os.remove(out)
-            for target in ("mcap_read", "run_pipeline"):
+            for target in MCAP_TARGETS:
                 save(os.path.join(corpus, target), data)
     for a in attachments:
         if a.name.endswith(".json"):
             save(os.path.join(corpus, "landmarks"), a.data)
 
 
+class Pb:
+    """Minimal protobuf writer (posefix's canonical layout: zero scalars left out)."""
+
+    def __init__(self):
+        self.b = bytearray()
+
+    def varint(self, v):
+        while True:
+            byte = v & 0x7F
+            v >>= 7
+            if v:
+                self.b.append(byte | 0x80)
+            else:
+                self.b.append(byte)
+                return self
+
+    def key(self, field, wire):
+        return self.varint(field << 3 | wire)
+
+    def double(self, field, v):
+        if v != 0.0:
+            self.key(field, 1)
+            self.b += struct.pack("<d", v)
+        return self
+
+    def uint(self, field, v):
+        if v:
+            self.key(field, 0).varint(v)
+        return self
+
+    def bytes(self, field, data):
+        self.key(field, 2).varint(len(data))
+        self.b += data
+        return self
+
+    def string(self, field, s):
+        return self.bytes(field, s.encode()) if s else self
+
+    def message(self, field, sub):
+        return self.bytes(field, bytes(sub.b))
+
+
+def pb_stamp(sec, nsec):
+    return Pb().uint(1, sec).uint(2, nsec)
+
+
+def pb_pose(x, y, qz, qw):
+    pos = Pb().double(1, x).double(2, y)
+    ori = Pb().double(3, qz).double(4, qw)
+    return Pb().message(1, pos).message(2, ori)
+
+
+def pb_transform(i):
+    t = Pb().message(1, pb_stamp(5 + i, 250)).string(2, "map").string(3, "odom")
+    t.message(4, Pb().double(1, 0.5 * i).double(2, -0.25))
+    return t.message(5, Pb().double(3, 0.1 * i).double(4, 1.0))
+
+
+def hand_foxglove():
+    """(type, json bytes or None, protobuf bytes or None) for what posefix's logs lack."""
+    out = []
+    poses = Pb().message(1, pb_stamp(3, 7)).string(2, "odom")
+    for i in range(3):
+        poses.message(3, pb_pose(1.0 + i, -0.5 * i, 0.1 * i, 1.0))
+    out.append(("foxglove.PosesInFrame", None, bytes(poses.b)))
+    out.append(("foxglove.PosesInFrame", None, bytes(Pb().message(1, pb_stamp(0, 0)).b)))
+    out.append(("foxglove.FrameTransform", None, bytes(pb_transform(1).b)))
+    ts = Pb()
+    for i in range(3):
+        ts.message(1, pb_transform(i))
+    out.append(("foxglove.FrameTransforms", None, bytes(ts.b)))
+    pose = '{"position": {"x": 1.5, "y": -2, "z": 0}, "orientation": {"x": 0, "y": 0, "z": 0.2, "w": 0.98}}'
+    texts = {
+        "foxglove.PosesInFrame": [
+            '{"timestamp": {"sec": 3, "nsec": 7}, "frame_id": "odom", "poses": [%s, %s]}' % (pose, pose),
+            '{"timestamp": {"sec": 1}, "frameId": "/odom", "poses": []}',
+        ],
+        "foxglove.FrameTransform": [
+            '{"timestamp": {"sec": 5, "nsec": 250}, "parent_frame_id": "map", "child_frame_id": "odom",'
+            ' "translation": {"x": 0.5, "y": -0.25, "z": 0}, "rotation": {"x": 0, "y": 0, "z": 0.1, "w": 1}}',
+            '{"parentFrameId": "map", "childFrameId": "odom", "translation": {"x": "NaN", "y": "1.5"},'
+            ' "rotation": null, "message_id": 3}',
+        ],
+        "foxglove.FrameTransforms": [
+            '{"transforms": [{"parent_frame_id": "map", "child_frame_id": "odom"},'
+            ' {"parent_frame_id": "odom", "child_frame_id": "base_link", "translation": {"x": 1e-3}}]}',
+            '{"transforms": []}',
+        ],
+        "foxglove.LaserScan": [
+            '{"timestamp": {"sec": 2, "nsec": 0}, "frame_id": "laser", "start_angle": -1.5,'
+            ' "end_angle": 1.5, "ranges": [1, 2.5, Infinity, NaN, null, "3"], "intensities": []}',
+            '{"start_angle": -1e300, "end_angle": 1e300, "ranges": [1, 2, 3]}',
+        ],
+        "foxglove.PoseInFrame": [
+            '{"timestamp": {"sec": 4.0, "nsec": "12"}, "frame_id": "map", "pose": %s}' % pose,
+        ],
+        "posefix.Alignment": [
+            '{"timestamp": {"sec": 1, "nsec": 2}, "frame_id": "map", "status": 0, "detections": 5,'
+            ' "pairs": 4, "has_transform": true, "scale": 1, "cos": 1, "sin": 0, "tx": 0.1,'
+            ' "ty": -0.2, "residual_rms": 0.01}',
+        ],
+    }
+    for name, docs in texts.items():
+        for doc in docs:
+            out.append((name, doc.encode(), None))
+    return out
+
+
+def foxglove(corpus, fds_dir, logs):
+    """Seeds of the two Foxglove decoder targets, and small logs of each log."""
+    fds = {}
+    if fds_dir:
+        for name in FOXGLOVE:
+            path = os.path.join(fds_dir, name + ".fds")
+            if os.path.exists(path):
+                with open(path, "rb") as f:
+                    fds[name] = f.read()
+    counts = {}
+
+    def add(name, encoding, data):
+        sel = FOXGLOVE.index(name)
+        if encoding == "json":
+            save(os.path.join(corpus, "foxglove_json_decode"), bytes([sel]) + data)
+        else:
+            folder = os.path.join(corpus, "foxglove_proto_decode")
+            save(folder, bytes([sel]) + data)
+            schema = fds.get(name)
+            if schema is not None and len(schema) < 1 << 16:
+                save(folder, bytes([sel + 6]) + struct.pack("<H", len(schema)) + schema + data)
+
+    for path in logs:
+        with open(path, "rb") as f:
+            for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+                name = schema.name.lstrip(".")
+                if name not in FOXGLOVE:
+                    continue
+                enc = channel.message_encoding
+                if enc == "protobuf" and name not in fds and len(schema.data) < 1 << 16:
+                    fds[name] = schema.data
+                if counts.get((name, enc), 0) >= PER_TYPE:
+                    continue
+                counts[(name, enc)] = counts.get((name, enc), 0) + 1
+                add(name, enc, message.data)
+    for name, text, pb in hand_foxglove():
+        if text is not None:
+            add(name, "json", text)
+        if pb is not None:
+            add(name, "protobuf", pb)
+    for path in logs:
+        small_logs(path, corpus)
+
+
 def main():
+    if sys.argv[1] == "--foxglove":
+        corpus, rest = sys.argv[2], sys.argv[3:]
+        fds_dir = rest.pop(0) if rest and os.path.isdir(rest[0]) else None
+        foxglove(corpus, fds_dir, rest)
+        return
     corpus, logs = sys.argv[1], sys.argv[2:]
     counts = {}
     for path in logs:
