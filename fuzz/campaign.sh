@@ -3,8 +3,9 @@
 # prints a Markdown results table (the numbers libFuzzer printed last) plus the commit.
 # Logs go to fuzz/logs/<target>.log (not committed).
 #   usage: fuzz/campaign.sh [SECONDS] [TARGET...]     (default: 240 s, every target)
-# The foxglove_* targets run in fork mode (-fork=1 -ignore_crashes=1): one worker, but a crash
-# is saved to artifacts/ and counted instead of ending the run.
+# The foxglove_* and run_pipeline targets run in fork mode (-fork=1 -ignore_crashes=1): one
+# worker, but a crash is saved to artifacts/ and counted instead of ending the run (they have a
+# known crash, see README.md).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 cd "$here"
@@ -22,7 +23,7 @@ echo "|---|---|---|---|---|---|---|---|"
 for t in "${targets[@]}"; do
     mkdir -p "corpus/$t"
     extra=(-timeout=10 -rss_limit_mb=4096)
-    case "$t" in foxglove_*) extra+=(-fork=1 -ignore_crashes=1) ;; esac
+    case "$t" in foxglove_*|run_pipeline) extra+=(-fork=1 -ignore_crashes=1) ;; esac
     start=$(date +%s)
     RUSTC_BOOTSTRAP=1 cargo fuzz run -O "$t" -- -max_total_time="$secs" "${extra[@]}" \
         >"logs/$t.log" 2>&1 || true
