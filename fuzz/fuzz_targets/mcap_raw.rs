@@ -2,7 +2,7 @@
 //! top-level records, chunks undecompressed, the complete records at the start of a chunk cut
 //! short salvaged), and what run then does with each record: `parse_record`, and for a chunk
 //! `chunk::decompress` + `chunk::parse`. (`mcap_read` covers `for_each_record`, the mcap
-//! crate's linear reader that eval and the other read-only tools use.) Checks:
+//! crate's linear reader, which eval uses.) Checks:
 //! - no panic, and `for_each_raw` returns `Ok` (a `Cursor` never fails, nor does the callback);
 //! - it consumes no more than given, and at least the magic;
 //! - every record is delivered with the offset it starts at, in order, its body exactly the
