@@ -257,3 +257,49 @@ fn parse_record_accepts_the_conformance_files() {
     }
     assert!(files > 0);
 }
+
+/// A FileDescriptorSet whose file has a syntax prost-reflect does not know (`file { syntax:
+/// "x" }`) made prost-reflect 0.16.5 panic while it built its error (found by the fuzz targets
+/// run_pipeline and foxglove_proto_decode). It is a rejected schema, named as such.
+#[test]
+fn a_protobuf_schema_with_an_unknown_syntax_is_rejected_not_a_panic() {
+    const FDS: &[u8] = &[0x0a, 0x03, 0x62, 0x01, 0x78];
+    let r = posefix::family::Codec::of_schema("foxglove.PoseInFrame", "protobuf", FDS);
+    let Some(Err(rejected)) = r else {
+        panic!("expected a rejected schema, found {r:?}");
+    };
+    assert!(rejected.reason.contains("syntax `x`"), "{}", rejected.reason);
+}
+
+/// The same schema in an 81-byte log: `posefix run` names the channel's schema in a warning
+/// and exits 3, it does not panic (exit 101).
+#[test]
+fn a_log_with_that_schema_runs_to_the_end() {
+    const LOG: &[u8] = &[
+        0x89, 0x4d, 0x43, 0x41, 0x50, 0x30, 0x0d, 0x0a, 0x01, 0x08, 0x00, 0x00, 0x00, 0x00, 0x00,
+        0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x03, 0x2f, 0x00, 0x00, 0x00,
+        0x00, 0x00, 0x00, 0x00, 0x01, 0x00, 0x14, 0x00, 0x00, 0x00, 0x66, 0x6f, 0x78, 0x67, 0x6c,
+        0x6f, 0x76, 0x65, 0x2e, 0x50, 0x6f, 0x73, 0x65, 0x49, 0x6e, 0x46, 0x72, 0x61, 0x6d, 0x65,
+        0x08, 0x00, 0x00, 0x00, 0x70, 0x72, 0x6f, 0x74, 0x6f, 0x62, 0x75, 0x66, 0x05, 0x00, 0x00,
+        0x00, 0x0a, 0x03, 0x62, 0x01, 0x78,
+    ];
+    let dir = support::scratch("regressions", "unknown-syntax");
+    let input = dir.join("in.mcap");
+    std::fs::write(&input, LOG).unwrap();
+    let out = dir.join("out.mcap");
+    let o = support::posefix(&["run", input.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", support::stderr(&o));
+}
+
+/// A foxglove.LaserScan whose angle span overflows (start and end near ±f64::MAX) has no usable
+/// increment: rejected as a bad scan, as a ROS 2 scan with an infinite increment is.
+#[test]
+fn a_foxglove_scan_whose_angle_span_overflows_is_rejected() {
+    let codec = posefix::family::Codec::of_schema("foxglove.LaserScan", "jsonschema", b"{}")
+        .unwrap()
+        .unwrap();
+    let bad = codec.decode_scan(br#"{"start_angle":-1e308,"end_angle":1e308,"ranges":[0,0]}"#);
+    assert!(bad.is_err(), "{bad:?}");
+    let good = codec.decode_scan(br#"{"start_angle":-1,"end_angle":1,"ranges":[0,0,0]}"#);
+    assert!(good.is_ok(), "{good:?}");
+}

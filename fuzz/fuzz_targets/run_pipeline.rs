@@ -1,12 +1,11 @@
 //! The whole `posefix run` pipeline on any bytes, with a fixed landmark map. Errors are fine,
-//! panics are not. The output goes to a temporary file per process.
+//! panics are not. The output goes into memory (`pipeline::run_into`).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use posefix::config::RunConfig;
 use posefix::io::source::Source;
 use posefix::landmarks::{parse_lecture, LandmarkMap};
-use std::path::PathBuf;
 use std::sync::OnceLock;
 
 /// The lecture's arena (millimetres in the lecture format).
@@ -16,19 +15,6 @@ const LANDMARKS: &str = "L C 1291.0 1881.0 55.0\nL C 482.0 682.0 55.0\nL C 1191.
 fn landmarks() -> &'static LandmarkMap {
     static MAP: OnceLock<LandmarkMap> = OnceLock::new();
     MAP.get_or_init(|| parse_lecture(LANDMARKS, "fuzz").expect("the lecture's landmarks parse"))
-}
-
-fn output() -> &'static PathBuf {
-    static OUT: OnceLock<PathBuf> = OnceLock::new();
-    OUT.get_or_init(|| {
-        let shm = std::path::Path::new("/dev/shm");
-        let dir = if shm.is_dir() {
-            shm.to_path_buf()
-        } else {
-            std::env::temp_dir()
-        };
-        dir.join(format!("posefix-fuzz-{}.mcap", std::process::id()))
-    })
 }
 
 fuzz_target!(|data: &[u8]| {
@@ -41,6 +27,7 @@ fuzz_target!(|data: &[u8]| {
         threads: 1,
         ..RunConfig::default()
     };
-    let _ = posefix::pipeline::run(&config, Some(landmarks().clone()), &mut source, output());
-    let _ = std::fs::remove_file(output());
+    let peek = posefix::io::source::peek_summary_bytes(data, posefix::pipeline::LANDMARKS_ATTACHMENT);
+    let out = Vec::with_capacity(data.len());
+    let _ = posefix::pipeline::run_into(&config, Some(landmarks().clone()), peek, &mut source, out);
 });

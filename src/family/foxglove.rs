@@ -87,7 +87,10 @@ pub fn decode_scan(decoder: Decoder<'_>, data: &[u8]) -> Result<Scan, DecodeErro
     } else {
         0.0
     };
-    if !(s.start_angle.is_finite() && s.end_angle.is_finite()) || (n >= 2 && increment == 0.0) {
+    // an increment that overflows (start and end near ±f64::MAX) is as unusable as none
+    if !(s.start_angle.is_finite() && s.end_angle.is_finite() && increment.is_finite())
+        || (n >= 2 && increment == 0.0)
+    {
         return Err(DecodeError::ScanAngles {
             what: fx::LASER_SCAN,
             found: format!(

@@ -303,6 +303,19 @@ fn pool_of(schema_data: &[u8]) -> Result<DescriptorPool, String> {
             }
         }
     }
+    // prost-reflect 0.16 panics while reporting a syntax it does not know (it labels the error
+    // with a file it has not added yet): such a file is rejected here, before it sees it
+    if let Some(f) = set
+        .file
+        .iter()
+        .find(|f| !matches!(f.syntax.as_deref(), None | Some("proto2") | Some("proto3")))
+    {
+        return Err(format!(
+            "invalid FileDescriptorSet: file `{}` has syntax `{}`, expected proto2 or proto3",
+            f.name(),
+            f.syntax()
+        ));
+    }
     let mut pool = DescriptorPool::new();
     pool.add_file_descriptor_set(set)
         .map_err(|e| format!("invalid FileDescriptorSet: {e}"))?;
