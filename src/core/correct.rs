@@ -268,6 +268,38 @@ mod tests {
     }
 
     #[test]
+    fn the_covariance_spreads_the_heading_error_by_its_lever_arm() {
+        // 4 pairs with residual 2 cm: σ² = 0.02² · 4 / (8 − 3) = 3.2e-4, centroid variance
+        // σ²/4 = 8e-5, heading variance σ²/2 = 1.6e-4; the pose is (2, 3) from the centroid
+        let alignment = Alignment {
+            detections: 4,
+            pairs: 4,
+            transform: Ok(Similarity::IDENTITY),
+            residual_rms: 0.02,
+            spread_sq: 2.0,
+            landmark_centroid: Point::new(1.0, 2.0),
+            paired: vec![true; 4],
+        };
+        let cov = alignment.covariance(&pose(3.0, 5.0, 0.0), false);
+        let expected = [
+            (0, 8e-5 + 1.6e-4 * 9.0),  // x x: + heading · ry²
+            (1, -1.6e-4 * 6.0),        // x y: − heading · rx · ry
+            (7, 8e-5 + 1.6e-4 * 4.0),  // y y: + heading · rx²
+            (5, -1.6e-4 * 3.0),        // x yaw: − heading · ry
+            (11, 1.6e-4 * 2.0),        // y yaw: heading · rx
+            (35, 1.6e-4),              // yaw yaw
+        ];
+        for (i, v) in expected {
+            assert!((cov[i] - v).abs() < 1e-15, "cov[{i}] = {}, expected {v}", cov[i]);
+        }
+        for (r, c) in [(0, 1), (0, 5), (1, 5)] {
+            assert_eq!(cov[r * 6 + c], cov[c * 6 + r], "symmetric at ({r}, {c})");
+        }
+        // the similarity's extra degree of freedom leaves less redundancy: larger variances
+        assert!(alignment.covariance(&pose(3.0, 5.0, 0.0), true)[35] > cov[35]);
+    }
+
+    #[test]
     fn without_a_transform_the_prediction_stays() {
         let cyl_laser = vec![Point::new(1.0, 0.0)];
         let scan = ScanInput {

@@ -212,6 +212,22 @@ mod tests {
     }
 
     #[test]
+    fn no_return_is_far_also_when_range_max_is_infinite() {
+        // Foxglove scans have no range_max: +inf is then inside [min, max] as well as no return
+        let beams = BeamGeometry {
+            range_max: f64::INFINITY,
+            ..BEAMS
+        };
+        let mut ranges = vec![f32::INFINITY; 20];
+        for r in &mut ranges[5..9] {
+            *r = 1.0;
+        }
+        let found = detect(&ranges, &beams, &DetectParams::default());
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!((found[0].beam - 6.5).abs() < 1e-12);
+    }
+
+    #[test]
     fn min_range_parameter_raises_the_scan_minimum() {
         let mut ranges = vec![2.0f32; 30];
         for r in &mut ranges[10..15] {
