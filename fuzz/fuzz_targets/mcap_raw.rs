@@ -70,6 +70,6 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!(last_opcode, Some(op::FOOTER), "a clean end without a footer");
         assert!(!salvaging);
         assert_eq!(consumed, next + 8, "a clean end is the footer and the closing magic");
-        assert_eq!(&data[next as usize..consumed as usize], posefix::io::source::MAGIC);
+        assert_eq!(&data[next as usize..consumed as usize], posefix::io::MAGIC);
     }
 });
