@@ -1,6 +1,6 @@
 //! A counting global allocator for the decoder targets: `measured(f)` runs `f` and returns the
 //! peak heap bytes it added, so a target can check that a length field cannot make a decoder
-//! allocate what its input could not hold. (`ros2_decode` has its own copy.)
+//! allocate what its input could not hold.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
