@@ -158,10 +158,6 @@ impl OdomTrack {
         self.samples.is_empty()
     }
 
-    pub fn len(&self) -> usize {
-        self.samples.len()
-    }
-
     pub fn first(&self) -> Option<&OdomSample> {
         self.samples.first()
     }

@@ -254,6 +254,15 @@ mod tests {
             read("start", &start).unwrap_err(),
             SummaryError::NoSummary
         ));
+        // a summary that would start at or after the footer
+        for past in [n as u64 - 37, n as u64] {
+            let mut late = bytes.clone();
+            late[n - 37 + 9..n - 37 + 17].copy_from_slice(&past.to_le_bytes());
+            assert!(
+                matches!(read("late", &late).unwrap_err(), SummaryError::NoSummary),
+                "summary_start {past}"
+            );
+        }
         let mut crc = bytes.clone();
         crc[n - 9] ^= 0xff;
         assert!(!read("crc", &crc).unwrap().crc_matches());
