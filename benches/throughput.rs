@@ -154,7 +154,7 @@ fn decode_detect(input: &Path) {
             .collect();
         let mut source = Source::open(input).unwrap();
         let ended = source
-            .for_each_raw(|opcode, body, _| {
+            .for_each_raw(|opcode, body, _| -> Result<(), posefix::io::source::SourceError> {
                 if opcode == mcap::records::op::CHUNK {
                     send.send(std::mem::take(body)).unwrap();
                 }

@@ -75,7 +75,7 @@ fn read_all(bytes: &[u8]) -> anyhow::Result<usize> {
     let reader = Box::new(std::io::Cursor::new(bytes.to_vec()));
     let mut source = Source::from_reader("regression".into(), reader, None)?;
     let mut n = 0;
-    source.for_each_record(|_| {
+    source.for_each_record(|_| -> anyhow::Result<()> {
         n += 1;
         Ok(())
     })?;

@@ -28,7 +28,7 @@ fuzz_target!(|data: &[u8]| {
     let mut salvaging = false;
     let mut last_opcode = None;
     let mut count = 0usize;
-    let result = source.for_each_raw(|opcode, body, offset| {
+    let result = source.for_each_raw(|opcode, body, offset| -> Result<(), posefix::io::source::SourceError> {
         count += 1;
         let at = usize::try_from(offset).expect("offset fits");
         assert!(offset < len, "record offset {offset} past the {len}-byte input");

@@ -10,7 +10,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let mut records = 0usize;
-    let _ = source.for_each_record(|_record| {
+    let _ = source.for_each_record(|_record| -> Result<(), posefix::io::source::SourceError> {
         records += 1;
         Ok(())
     });

@@ -203,7 +203,7 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
         pose_frame: None,
         transforms: Vec::new(),
     };
-    source.for_each_record(|record| {
+    source.for_each_record(|record| -> Result<()> {
         match record {
             Record::Schema { header, data } => {
                 let schema = (

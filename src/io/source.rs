@@ -6,7 +6,6 @@
 //! linear reader, chunks decompressed, for the tools that only read. [`peek_summary`] is what
 //! the summary section says up front (read through [`super::summary_reader`]).
 
-use anyhow::{bail, Context, Result};
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::fs::File;
@@ -16,6 +15,36 @@ use std::path::Path;
 use super::mcap_writer::SchemaRecord;
 use super::summary_reader::{records_in, SummarySection};
 use super::MAGIC;
+
+/// Why an input could not be opened or read, naming it.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    #[error("cannot open input {}", path.display())]
+    Open {
+        path: std::path::PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("cannot read {name}")]
+    Read {
+        name: String,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{name} is not an MCAP file: it starts with {head} (an MCAP file starts with 89 4D 43 41 50 30 0D 0A, \"\\x89MCAP0\\r\\n\")")]
+    NotMcap { name: String, head: String },
+    #[error("{name}: record with opcode 0x{opcode:02x} before byte {offset} does not parse")]
+    Record {
+        name: String,
+        opcode: u8,
+        offset: u64,
+        #[source]
+        source: mcap::McapError,
+    },
+    /// The input ended early or stopped being readable; what came before was delivered.
+    #[error("{0}")]
+    Stopped(String),
+}
 
 /// Upper bound on a record or decompressed chunk, so a corrupt length cannot make us allocate
 /// without limit (1 GiB).
@@ -34,13 +63,15 @@ pub struct Source {
 impl Source {
     /// Opens a file, or stdin for `-`. Checks the magic, so a file that is not MCAP is named
     /// as such with its first bytes.
-    pub fn open(path: &Path) -> Result<Source> {
+    pub fn open(path: &Path) -> Result<Source, SourceError> {
         let (name, reader, len): (String, Box<dyn Read + Send>, Option<u64>) =
             if path == Path::new("-") {
                 ("<stdin>".into(), Box::new(io::stdin()), None)
             } else {
-                let file = File::open(path)
-                    .with_context(|| format!("cannot open input {}", path.display()))?;
+                let file = File::open(path).map_err(|source| SourceError::Open {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
                 let len = file.metadata().ok().map(|m| m.len());
                 (
                     path.display().to_string(),
@@ -56,14 +87,20 @@ impl Source {
         name: String,
         mut reader: Box<dyn Read + Send>,
         len: Option<u64>,
-    ) -> Result<Source> {
+    ) -> Result<Source, SourceError> {
         let mut head = Vec::with_capacity(8);
         (&mut reader)
             .take(8)
             .read_to_end(&mut head)
-            .with_context(|| format!("cannot read {name}"))?;
+            .map_err(|source| SourceError::Read {
+                name: name.clone(),
+                source,
+            })?;
         if head.as_slice() != MAGIC {
-            bail!("{name} is not an MCAP file: it starts with {} (an MCAP file starts with 89 4D 43 41 50 30 0D 0A, \"\\x89MCAP0\\r\\n\")", describe_bytes(&head));
+            return Err(SourceError::NotMcap {
+                name,
+                head: describe_bytes(&head),
+            });
         }
         Ok(Source {
             name,
@@ -84,17 +121,30 @@ impl Source {
     }
 
     /// Calls `f` with every record in file order (chunk contents in place of their chunk).
-    pub fn for_each_record(&mut self, mut f: impl FnMut(Record<'_>) -> Result<()>) -> Result<()> {
+    pub fn for_each_record<E: From<SourceError>>(
+        &mut self,
+        mut f: impl FnMut(Record<'_>) -> Result<(), E>,
+    ) -> Result<(), E> {
         let name = self.name.clone();
         let stopped = self.read_loop(false, |opcode, data, consumed| {
-            let record = parse_record(opcode, data).with_context(|| {
-                format!("{name}: record with opcode 0x{opcode:02x} before byte {consumed} does not parse")
+            let record = parse_record(opcode, data).map_err(|source| SourceError::Record {
+                name: name.clone(),
+                opcode,
+                offset: consumed,
+                source,
             })?;
             f(record)
         })?;
         match stopped {
-            Some(why) => Err(anyhow::anyhow!(why)),
+            Some(why) => Err(SourceError::Stopped(why).into()),
             None => Ok(()),
+        }
+    }
+
+    fn read_error(&self, source: io::Error) -> SourceError {
+        SourceError::Read {
+            name: self.name.clone(),
+            source,
         }
     }
 
@@ -104,16 +154,15 @@ impl Source {
     /// when the input ended early or stopped being readable (truncated, corrupt framing): what
     /// came before was delivered, including the complete records at the start of a chunk cut
     /// short (as loose records).
-    pub fn for_each_raw(
+    pub fn for_each_raw<E: From<SourceError>>(
         &mut self,
-        mut f: impl FnMut(u8, &mut Vec<u8>, u64) -> Result<()>,
-    ) -> Result<Option<String>> {
+        mut f: impl FnMut(u8, &mut Vec<u8>, u64) -> Result<(), E>,
+    ) -> Result<Option<String>, E> {
         let mut pos = MAGIC.len() as u64;
         let mut body = Vec::new();
         loop {
             let mut head = [0u8; 9];
-            let got = read_full(&mut self.reader, &mut head)
-                .with_context(|| format!("cannot read {}", self.name))?;
+            let got = read_full(&mut self.reader, &mut head).map_err(|e| self.read_error(e))?;
             self.consumed = pos + got as u64;
             if got == 0 {
                 return Ok(Some(format!(
@@ -138,7 +187,7 @@ impl Source {
             }
             body.clear();
             let got = read_growing(&mut self.reader, &mut body, len as usize)
-                .with_context(|| format!("cannot read {}", self.name))?;
+                .map_err(|e| self.read_error(e))?;
             self.consumed = pos + 9 + got as u64;
             if got < len as usize {
                 let mut why = format!(
@@ -161,8 +210,8 @@ impl Source {
             pos += 9 + len;
             if opcode == mcap::records::op::FOOTER {
                 let mut magic = [0u8; 8];
-                let got = read_full(&mut self.reader, &mut magic)
-                    .with_context(|| format!("cannot read {}", self.name))?;
+                let got =
+                    read_full(&mut self.reader, &mut magic).map_err(|e| self.read_error(e))?;
                 self.consumed = pos + got as u64;
                 if got < MAGIC.len() {
                     return Ok(Some(format!(
@@ -181,11 +230,11 @@ impl Source {
         }
     }
 
-    fn read_loop(
+    fn read_loop<E: From<SourceError>>(
         &mut self,
         emit_chunks: bool,
-        mut f: impl FnMut(u8, &[u8], u64) -> Result<()>,
-    ) -> Result<Option<String>> {
+        mut f: impl FnMut(u8, &[u8], u64) -> Result<(), E>,
+    ) -> Result<Option<String>, E> {
         let options = LinearReaderOptions::default()
             .with_emit_chunks(emit_chunks)
             .with_validate_chunk_crcs(!emit_chunks)
@@ -213,8 +262,7 @@ impl Source {
                         head.drain(..n);
                         n
                     } else {
-                        read_some(&mut self.reader, buf)
-                            .with_context(|| format!("cannot read {}", self.name))?
+                        read_some(&mut self.reader, buf).map_err(|e| self.read_error(e))?
                     };
                     self.consumed += n as u64;
                     reader.notify_read(n);

@@ -127,7 +127,7 @@ fn drive<'a, W: Write>(
     let mut progress = config
         .progress
         .then(|| crate::progress::Progress::new(source.len));
-    let stopped = source.for_each_raw(|opcode, body, offset| {
+    let stopped = source.for_each_raw(|opcode, body, offset| -> Result<()> {
         if let Some(p) = progress.as_mut() {
             p.update(offset, run.summary.scans);
         }
