@@ -141,9 +141,12 @@ fn decode_detect(input: &Path) {
                             };
                             if scan_channels.contains(&header.channel_id) {
                                 let scan = posefix::family::ros2::decode_scan(&data).unwrap();
-                                found +=
-                                    posefix::core::detect::detect(&scan.ranges, &scan.beams, &params)
-                                        .len();
+                                found += posefix::core::detect::detect(
+                                    &scan.ranges,
+                                    &scan.beams,
+                                    &params,
+                                )
+                                .len();
                             } else if odom_channels.contains(&header.channel_id) {
                                 posefix::family::ros2::decode_odometry(&data).unwrap();
                             }
@@ -154,12 +157,14 @@ fn decode_detect(input: &Path) {
             .collect();
         let mut source = Source::open(input).unwrap();
         let ended = source
-            .for_each_raw(|opcode, body, _| -> Result<(), posefix::io::source::SourceError> {
-                if opcode == mcap::records::op::CHUNK {
-                    send.send(std::mem::take(body)).unwrap();
-                }
-                Ok(())
-            })
+            .for_each_raw(
+                |opcode, body, _| -> Result<(), posefix::io::source::SourceError> {
+                    if opcode == mcap::records::op::CHUNK {
+                        send.send(std::mem::take(body)).unwrap();
+                    }
+                    Ok(())
+                },
+            )
             .unwrap();
         assert!(ended.is_none(), "{ended:?}");
         drop(send);

@@ -1,9 +1,9 @@
 //! The command line, as clap structs only. [`crate::commands`] turns them into validated
 //! configs; the library never sees these types.
 
+use clap::{Args, Parser, Subcommand};
 use posefix::config::{Choice, Parameter, PARAMETERS};
 use posefix::import::Sync;
-use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 /// Landmark-based pose correction of robot logs (MCAP).
@@ -127,7 +127,10 @@ pub struct RunArgs {
     #[arg(short, long)]
     pub quiet: bool,
     /// The parameters, one flag each (from `posefix::config::PARAMETERS`).
-    #[command(flatten, next_help_heading = "Parameters (each overrides the config file's key)")]
+    #[command(
+        flatten,
+        next_help_heading = "Parameters (each overrides the config file's key)"
+    )]
     pub parameters: Parameters,
 }
 
@@ -250,9 +253,20 @@ mod tests {
     fn every_parameter_is_a_flag_and_sets_its_key() {
         use clap::Parser;
         let cli = Cli::try_parse_from([
-            "posefix", "run", "in.mcap", "-o", "out.mcap", "--depth-jump", "0.2",
-            "--initial-pose", "1.5,-2,0.25", "--similarity", "--mode", "estimate",
-            "--output-family", "foxglove-json",
+            "posefix",
+            "run",
+            "in.mcap",
+            "-o",
+            "out.mcap",
+            "--depth-jump",
+            "0.2",
+            "--initial-pose",
+            "1.5,-2,0.25",
+            "--similarity",
+            "--mode",
+            "estimate",
+            "--output-family",
+            "foxglove-json",
         ])
         .unwrap();
         let Command::Run(args) = cli.command else {
@@ -272,13 +286,18 @@ mod tests {
             let cmd = <Cli as clap::CommandFactory>::command();
             let run = cmd.find_subcommand("run").unwrap();
             assert!(
-                run.get_arguments().any(|a| a.get_long() == Some(p.flag().as_str())),
+                run.get_arguments()
+                    .any(|a| a.get_long() == Some(p.flag().as_str())),
                 "--{} is a flag",
                 p.flag()
             );
         }
-        let bad = Cli::try_parse_from(["posefix", "run", "i", "-o", "o", "--initial-pose", "1,x,3"]);
-        assert!(bad.unwrap_err().to_string().contains("expected a number, found `x`"));
+        let bad =
+            Cli::try_parse_from(["posefix", "run", "i", "-o", "o", "--initial-pose", "1,x,3"]);
+        assert!(bad
+            .unwrap_err()
+            .to_string()
+            .contains("expected a number, found `x`"));
     }
 
     #[test]

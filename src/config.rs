@@ -8,8 +8,8 @@
 
 use crate::core::correct::AlignParams;
 use crate::core::detect::DetectParams;
-use crate::error::ParseError;
 use crate::core::odometry::DiffDrive;
+use crate::error::ParseError;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -374,13 +374,21 @@ macro_rules! choice_values {
     )*};
 }
 
-choice_values!(Mode, crate::io::mcap_writer::Compression, crate::family::Family);
+choice_values!(
+    Mode,
+    crate::io::mcap_writer::Compression,
+    crate::family::Family
+);
 
 impl Choice for crate::family::Family {
     const CHOICES: &'static [(Self, &'static str, &'static str)] = {
         use crate::family::Family as F;
         &[
-            (F::Ros2, "ros2", "ROS 2: `cdr` messages with `ros2msg` schemas"),
+            (
+                F::Ros2,
+                "ros2",
+                "ROS 2: `cdr` messages with `ros2msg` schemas",
+            ),
             (
                 F::FoxgloveJson,
                 "foxglove-json",

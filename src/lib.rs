@@ -100,6 +100,7 @@ pub fn run_bytes(input: &[u8], config: &RunConfig) -> anyhow::Result<(Summary, V
         .transpose()?;
     let peek = io::source::peek_summary_bytes(input, pipeline::LANDMARKS_ATTACHMENT);
     let reader = Box::new(std::io::Cursor::new(input.to_vec()));
-    let mut source = io::source::Source::from_reader("<memory>".into(), reader, Some(input.len() as u64))?;
+    let mut source =
+        io::source::Source::from_reader("<memory>".into(), reader, Some(input.len() as u64))?;
     pipeline::run_into(config, landmarks, peek, &mut source, Vec::new())
 }

@@ -13,7 +13,13 @@ fn run_and_run_bytes_write_what_the_command_writes() {
     let dir = scratch("library", "run");
     let by_cli = dir.join("cli.mcap");
     let by_lib = dir.join("lib.mcap");
-    posefix_ok(&["run", sample().to_str().unwrap(), "-o", by_cli.to_str().unwrap(), "-q"]);
+    posefix_ok(&[
+        "run",
+        sample().to_str().unwrap(),
+        "-o",
+        by_cli.to_str().unwrap(),
+        "-q",
+    ]);
     let config = posefix::RunConfig::default();
     let summary = posefix::run(&sample(), &by_lib, &config).unwrap();
     let cli_bytes = std::fs::read(&by_cli).unwrap();
@@ -23,7 +29,10 @@ fn run_and_run_bytes_write_what_the_command_writes() {
 
     let input = std::fs::read(sample()).unwrap();
     let (in_memory, bytes) = posefix::run_bytes(&input, &config).unwrap();
-    assert_eq!(bytes, cli_bytes, "the landmark attachment and ids come from the summary too");
+    assert_eq!(
+        bytes, cli_bytes,
+        "the landmark attachment and ids come from the summary too"
+    );
     assert_eq!(in_memory.scans_corrected, summary.scans_corrected);
     assert_eq!(in_memory.messages_written, summary.messages_written);
 }

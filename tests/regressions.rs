@@ -268,7 +268,11 @@ fn a_protobuf_schema_with_an_unknown_syntax_is_rejected_not_a_panic() {
     let Some(Err(rejected)) = r else {
         panic!("expected a rejected schema, found {r:?}");
     };
-    assert!(rejected.reason.contains("syntax `x`"), "{}", rejected.reason);
+    assert!(
+        rejected.reason.contains("syntax `x`"),
+        "{}",
+        rejected.reason
+    );
 }
 
 /// The same schema in an 81-byte log: `posefix run` names the channel's schema in a warning

@@ -84,7 +84,8 @@ fuzz_target!(|data: &[u8]| {
     };
     let which = usize::from(selector) % NAMES.len();
     let name = NAMES[which];
-    let ((fam, message), peak) = heap::measured(|| (family(which, payload), json::decode(name, payload)));
+    let ((fam, message), peak) =
+        heap::measured(|| (family(which, payload), json::decode(name, payload)));
     let limit = 1024 * payload.len() + (1 << 20);
     assert!(
         peak <= limit,
@@ -92,7 +93,11 @@ fuzz_target!(|data: &[u8]| {
         payload.len()
     );
     let Ok(message) = message else {
-        assert_ne!(fam, Some(true), "{name}: the family decoder accepts what json::decode does not");
+        assert_ne!(
+            fam,
+            Some(true),
+            "{name}: the family decoder accepts what json::decode does not"
+        );
         return;
     };
     assert_eq!(message.schema_name(), name);

@@ -83,7 +83,9 @@ fn typed(d: &ProtoDecoder, which: usize, bytes: &[u8]) -> Result<Message, Decode
         1 => d.decode_pose_in_frame(bytes).map(Message::PoseInFrame),
         2 => d.decode_poses_in_frame(bytes).map(Message::PosesInFrame),
         3 => d.decode_frame_transform(bytes).map(Message::FrameTransform),
-        4 => d.decode_frame_transforms(bytes).map(Message::FrameTransforms),
+        4 => d
+            .decode_frame_transforms(bytes)
+            .map(Message::FrameTransforms),
         _ => d.decode_alignment(bytes).map(Message::Alignment),
     }
 }
@@ -121,7 +123,12 @@ fn decode_all(d: &ProtoDecoder, which: usize, bytes: &[u8]) -> Result<Message, D
     let (f, g) = (format!("{fast:?}"), format!("{general:?}"));
     assert_eq!(f, g, "{}: decode and decode_dynamic disagree", NAMES[which]);
     let t = typed(d, which, bytes);
-    assert_eq!(format!("{t:?}"), g, "{}: the typed decoder disagrees", NAMES[which]);
+    assert_eq!(
+        format!("{t:?}"),
+        g,
+        "{}: the typed decoder disagrees",
+        NAMES[which]
+    );
     fast
 }
 
@@ -144,7 +151,10 @@ fuzz_target!(|data: &[u8]| {
         let Ok(d) = ProtoDecoder::new(name, schema) else {
             if which < 5 {
                 let c = Codec::of_schema(name, fx::PROTO_SCHEMA_ENCODING, schema);
-                assert!(matches!(c, Some(Err(_))), "{name}: Codec accepts a schema ProtoDecoder rejects");
+                assert!(
+                    matches!(c, Some(Err(_))),
+                    "{name}: Codec accepts a schema ProtoDecoder rejects"
+                );
             }
             return;
         };
@@ -156,7 +166,11 @@ fuzz_target!(|data: &[u8]| {
         });
         (&input_decoder, input_codec.as_ref(), payload)
     } else {
-        (builtin(which), (which < 5).then(|| builtin_codec(which)), rest)
+        (
+            builtin(which),
+            (which < 5).then(|| builtin_codec(which)),
+            rest,
+        )
     };
 
     let ((fam, message), peak) =
@@ -168,7 +182,11 @@ fuzz_target!(|data: &[u8]| {
         data.len()
     );
     let Ok(message) = message else {
-        assert_ne!(fam, Some(true), "{name}: the family decoder accepts what decode does not");
+        assert_ne!(
+            fam,
+            Some(true),
+            "{name}: the family decoder accepts what decode does not"
+        );
         return;
     };
     assert_eq!(message.schema_name(), name);

@@ -8,6 +8,7 @@
 #[path = "common/heap.rs"]
 mod heap;
 
+use heap::measured;
 use libfuzzer_sys::fuzz_target;
 use posefix::codec::ros2::{
     Alignment, JointState, LaserScan, Message, Odometry, PointStamped, PoseStamped,
@@ -15,7 +16,6 @@ use posefix::codec::ros2::{
 };
 use posefix::family::ros2 as fam;
 use posefix::family::MessageKind;
-use heap::measured;
 
 #[global_allocator]
 static ALLOC: heap::Counting = heap::Counting;

@@ -27,7 +27,8 @@ fuzz_target!(|data: &[u8]| {
         threads: 1,
         ..RunConfig::default()
     };
-    let peek = posefix::io::source::peek_summary_bytes(data, posefix::pipeline::LANDMARKS_ATTACHMENT);
+    let peek =
+        posefix::io::source::peek_summary_bytes(data, posefix::pipeline::LANDMARKS_ATTACHMENT);
     let out = Vec::with_capacity(data.len());
     let _ = posefix::pipeline::run_into(&config, Some(landmarks().clone()), peek, &mut source, out);
 });

@@ -3,9 +3,9 @@
 
 use super::Outcome;
 use crate::cli::EvalArgs;
+use anyhow::{bail, Result};
 use posefix::eval::EvalParams;
 use posefix::io::readback::read_run;
-use anyhow::{bail, Result};
 
 pub fn eval(args: EvalArgs) -> Result<Outcome> {
     let params = eval_params(args.max_dt, args.delta)?;

@@ -2,8 +2,8 @@
 
 use super::Outcome;
 use crate::cli::ImportLegoArgs;
-use posefix::import::{import_lego, ImportOptions};
 use anyhow::Result;
+use posefix::import::{import_lego, ImportOptions};
 
 pub fn lego(args: ImportLegoArgs) -> Result<Outcome> {
     let options = ImportOptions {

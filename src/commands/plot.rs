@@ -4,9 +4,9 @@
 use super::eval::eval_params;
 use super::Outcome;
 use crate::cli::PlotArgs;
+use anyhow::{Context, Result};
 use posefix::io::readback::read_run;
 use posefix::plot::{png_from_svg, render_svg, subtitle, PlotData};
-use anyhow::{Context, Result};
 
 pub fn plot(args: PlotArgs) -> Result<Outcome> {
     let params = eval_params(args.max_dt, 1.0)?;

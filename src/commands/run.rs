@@ -1,10 +1,10 @@
 //! `posefix run`: flags over config file over defaults, then the pipeline.
 
 use super::Outcome;
-use posefix::batch;
 use crate::cli::RunArgs;
-use posefix::config::RunConfig;
 use anyhow::{bail, Context, Result};
+use posefix::batch;
+use posefix::config::RunConfig;
 use std::io::IsTerminal;
 use std::path::Path;
 

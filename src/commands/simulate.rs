@@ -2,8 +2,8 @@
 
 use super::Outcome;
 use crate::cli::SimulateArgs;
-use posefix::simulate::{write_simulation, SimulateOptions};
 use anyhow::{Context, Result};
+use posefix::simulate::{write_simulation, SimulateOptions};
 
 pub fn simulate(args: SimulateArgs) -> Result<Outcome> {
     let mut o = SimulateOptions {

@@ -282,15 +282,19 @@ mod tests {
         };
         let cov = alignment.covariance(&pose(3.0, 5.0, 0.0), false);
         let expected = [
-            (0, 8e-5 + 1.6e-4 * 9.0),  // x x: + heading · ry²
-            (1, -1.6e-4 * 6.0),        // x y: − heading · rx · ry
-            (7, 8e-5 + 1.6e-4 * 4.0),  // y y: + heading · rx²
-            (5, -1.6e-4 * 3.0),        // x yaw: − heading · ry
-            (11, 1.6e-4 * 2.0),        // y yaw: heading · rx
-            (35, 1.6e-4),              // yaw yaw
+            (0, 8e-5 + 1.6e-4 * 9.0), // x x: + heading · ry²
+            (1, -1.6e-4 * 6.0),       // x y: − heading · rx · ry
+            (7, 8e-5 + 1.6e-4 * 4.0), // y y: + heading · rx²
+            (5, -1.6e-4 * 3.0),       // x yaw: − heading · ry
+            (11, 1.6e-4 * 2.0),       // y yaw: heading · rx
+            (35, 1.6e-4),             // yaw yaw
         ];
         for (i, v) in expected {
-            assert!((cov[i] - v).abs() < 1e-15, "cov[{i}] = {}, expected {v}", cov[i]);
+            assert!(
+                (cov[i] - v).abs() < 1e-15,
+                "cov[{i}] = {}, expected {v}",
+                cov[i]
+            );
         }
         for (r, c) in [(0, 1), (0, 5), (1, 5)] {
             assert_eq!(cov[r * 6 + c], cov[c * 6 + r], "symmetric at ({r}, {c})");

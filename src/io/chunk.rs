@@ -14,7 +14,9 @@ pub const MAX_UNCOMPRESSED: u64 = 1 << 30;
 /// Why a chunk's content could not be read, with what was expected and found.
 #[derive(Debug, thiserror::Error)]
 pub enum ChunkError {
-    #[error("chunk claims {claimed} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}")]
+    #[error(
+        "chunk claims {claimed} bytes uncompressed, more than the limit of {MAX_UNCOMPRESSED}"
+    )]
     TooLarge { claimed: u64 },
     #[error("{compression} chunk does not decompress")]
     Decompress {
@@ -31,7 +33,11 @@ pub enum ChunkError {
     #[error("chunk ends inside a record header at byte {at}")]
     CutHeader { at: usize },
     #[error("record at chunk byte {at} claims {claimed} bytes, only {left} left")]
-    CutRecord { at: usize, claimed: u64, left: usize },
+    CutRecord {
+        at: usize,
+        claimed: u64,
+        left: usize,
+    },
     #[error("record with opcode 0x{opcode:02x} at chunk byte {at} does not parse")]
     Record {
         opcode: u8,

@@ -41,8 +41,10 @@ impl Aligner {
             (None, Some(p)) => (p.pose, stream.odom_at_initial_pose()),
             (None, None) => (Pose2::identity(), None),
         };
-        let map_from_odom = match (config.initial_pose.is_some() || initial.is_some(), odom_from_child)
-        {
+        let map_from_odom = match (
+            config.initial_pose.is_some() || initial.is_some(),
+            odom_from_child,
+        ) {
             (false, _) => Pose2::identity(),
             (true, o) => map_from_child * o.unwrap_or_else(Pose2::identity).inverse(),
         };
@@ -64,7 +66,10 @@ impl Aligner {
         }
         let params = config.align_params();
         let start = self.initial_map_from_odom;
-        fn input<'c>((r, child_from_laser): &(Ready, Pose2), cyl: &'c Points) -> Option<ScanInput<'c>> {
+        fn input<'c>(
+            (r, child_from_laser): &(Ready, Pose2),
+            cyl: &'c Points,
+        ) -> Option<ScanInput<'c>> {
             r.odom_from_child.ok().map(|odom_from_child| ScanInput {
                 odom_from_child,
                 child_from_laser: *child_from_laser,
@@ -96,7 +101,9 @@ impl Aligner {
                     .map(|r| {
                         let cyl = cylinders(r);
                         let scan = input(r, &cyl)?;
-                        Some(crate::core::correct::correct_scan(&start, &scan, landmarks, &params))
+                        Some(crate::core::correct::correct_scan(
+                            &start, &scan, landmarks, &params,
+                        ))
                     })
                     .collect()
             }),

@@ -69,10 +69,7 @@ impl Codecs {
     }
 
     /// A worker's view of a chunk's own schema records.
-    pub(super) fn local_schema(
-        local: &mut HashMap<u16, SchemaCodec>,
-        schema: &SchemaRecord,
-    ) {
+    pub(super) fn local_schema(local: &mut HashMap<u16, SchemaCodec>, schema: &SchemaRecord) {
         local.insert(schema.id, schema_codec(schema));
     }
 
@@ -255,9 +252,7 @@ impl Catalog {
             {
                 Role::PoseOdometry
             }
-            MessageKind::JointState
-                if wanted(&config.odom_topic, chosen.wheel_topic.is_some()) =>
-            {
+            MessageKind::JointState if wanted(&config.odom_topic, chosen.wheel_topic.is_some()) => {
                 Role::Wheels
             }
             MessageKind::PoseWithCovarianceStamped if topic == "/initialpose" => Role::InitialPose,
@@ -351,7 +346,8 @@ mod tests {
                 message_encoding: encoding.into(),
                 metadata: BTreeMap::new(),
             };
-            self.catalog.add_channel(&c, &self.config, &mut self.summary);
+            self.catalog
+                .add_channel(&c, &self.config, &mut self.summary);
             self.catalog.role(id)
         }
 
@@ -389,7 +385,10 @@ mod tests {
         assert_eq!(log.cdr("/odom", r::ODOMETRY), Some(Role::Odometry));
         assert_eq!(log.cdr("/odom2", r::ODOMETRY), None, "only the first");
         assert_eq!(log.cdr("/joint_states", r::JOINT_STATE), Some(Role::Wheels));
-        assert_eq!(log.cdr("/ground_truth", r::POINT_STAMPED), Some(Role::Truth));
+        assert_eq!(
+            log.cdr("/ground_truth", r::POINT_STAMPED),
+            Some(Role::Truth)
+        );
         assert_eq!(log.cdr("/elsewhere", r::POINT_STAMPED), None);
         assert_eq!(
             log.cdr("/initialpose", r::POSE_WITH_COVARIANCE_STAMPED),
@@ -454,7 +453,10 @@ mod tests {
         };
         log.catalog
             .add_channel(&again, &log.config, &mut log.summary);
-        assert!(log.summary.warnings.is_empty(), "a repeated record is not a second channel");
+        assert!(
+            log.summary.warnings.is_empty(),
+            "a repeated record is not a second channel"
+        );
         assert_eq!(log.catalog.topic(1), Some("/scan"));
         assert!(log.catalog.codec(1).is_some());
     }

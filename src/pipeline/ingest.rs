@@ -171,7 +171,13 @@ impl Ingest {
         }
     }
 
-    fn initial_pose(&mut self, p: StampedPose, log_time: u64, tracking: bool, summary: &mut Summary) {
+    fn initial_pose(
+        &mut self,
+        p: StampedPose,
+        log_time: u64,
+        tracking: bool,
+        summary: &mut Summary,
+    ) {
         if tracking && self.stream.initial_pose().is_none() {
             summary.warn(format!(
                 "initial pose at log time {} came after the first scans were aligned: not used",

@@ -294,7 +294,10 @@ impl<'a, W: Write> Run<'a, W> {
     }
 
     fn open_sink(&mut self, profile: &str) -> Result<()> {
-        let open = self.open.take().context("the input has two MCAP header records")?;
+        let open = self
+            .open
+            .take()
+            .context("the input has two MCAP header records")?;
         self.sink = Some(open(profile)?);
         Ok(())
     }
@@ -597,7 +600,10 @@ impl<'a, W: Write> Run<'a, W> {
         self.report_bad_chunk();
         self.pump(true)?;
         if let Some(batch) = self.outputs.cut() {
-            let sink = self.sink.as_mut().context("the input has no MCAP header record")?;
+            let sink = self
+                .sink
+                .as_mut()
+                .context("the input has no MCAP header record")?;
             self.own_chunks.schedule(batch, self.pool, sink)?;
         }
         if let Some(sink) = self.sink.as_mut() {
@@ -708,7 +714,10 @@ mod tests {
         assert_eq!(summary.scans, 300);
         assert_eq!(summary.scans, on_disk.scans);
         assert_eq!(summary.messages_written, on_disk.messages_written);
-        assert!(summary.messages_written > 5 * 300, "posefix's messages are there");
+        assert!(
+            summary.messages_written > 5 * 300,
+            "posefix's messages are there"
+        );
         assert_eq!(summary.output, "<writer>");
     }
 

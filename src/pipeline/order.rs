@@ -42,7 +42,10 @@ impl OwnChunks {
 
     /// Before an input chunk is handled: writes the own chunks due before it (there are none
     /// before the output has a sink).
-    pub(super) fn before_input_chunk<W: Write>(&mut self, sink: Option<&mut Sink<W>>) -> Result<()> {
+    pub(super) fn before_input_chunk<W: Write>(
+        &mut self,
+        sink: Option<&mut Sink<W>>,
+    ) -> Result<()> {
         if let Some(sink) = sink {
             while self
                 .queue
