@@ -392,21 +392,31 @@ mod tests {
         })
     }
 
+    /// Two answers as their debug text: equal exactly when every field is, NaN included
+    /// (`NaN != NaN` would fail a fair comparison of two NaN angles).
+    fn same<T: std::fmt::Debug>(a: &T, b: &T) -> (String, String) {
+        (format!("{a:?}"), format!("{b:?}"))
+    }
+
     proptest! {
         /// Whatever the wire reader decodes, the general decoder decodes the same.
         #[test]
         fn the_wire_reader_agrees_with_the_general_decoder(bytes in message_bytes()) {
             let scans = ProtoDecoder::builtin(LASER_SCAN).unwrap();
             if let Some(s) = laser_scan(&bytes) {
-                prop_assert_eq!(scans.decode_dynamic(&bytes), Ok(Message::LaserScan(s)));
+                let (a, b) = same(&scans.decode_dynamic(&bytes), &Ok(Message::LaserScan(s)));
+                prop_assert_eq!(a, b);
             }
             let poses = ProtoDecoder::builtin(POSE_IN_FRAME).unwrap();
             if let Some(p) = pose_in_frame(&bytes) {
-                prop_assert_eq!(poses.decode_dynamic(&bytes), Ok(Message::PoseInFrame(p)));
+                let (a, b) = same(&poses.decode_dynamic(&bytes), &Ok(Message::PoseInFrame(p)));
+                prop_assert_eq!(a, b);
             }
             // and the decoders' answer is the general one's in any case
-            prop_assert_eq!(scans.decode(&bytes), scans.decode_dynamic(&bytes));
-            prop_assert_eq!(poses.decode(&bytes), poses.decode_dynamic(&bytes));
+            let (a, b) = same(&scans.decode(&bytes), &scans.decode_dynamic(&bytes));
+            prop_assert_eq!(a, b);
+            let (a, b) = same(&poses.decode(&bytes), &poses.decode_dynamic(&bytes));
+            prop_assert_eq!(a, b);
         }
     }
 
