@@ -1082,9 +1082,14 @@ fn a_killed_run_leaves_no_half_file_and_the_existing_output_untouched() {
             .spawn()
             .unwrap();
         std::thread::sleep(std::time::Duration::from_millis(delay_ms));
-        let finished = child.try_wait().unwrap().is_some();
-        child.kill().unwrap(); // SIGKILL
-        child.wait().unwrap();
+        let _ = child.kill(); // SIGKILL
+        let status = child.wait().unwrap();
+        // it may have finished before the kill came (also just before it): then nothing was
+        // killed, and the output is rightly replaced
+        let finished = {
+            use std::os::unix::process::ExitStatusExt;
+            status.signal().is_none()
+        };
         if finished {
             eprintln!("the run finished within {delay_ms} ms: nothing killed");
             continue;
