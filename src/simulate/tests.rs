@@ -406,3 +406,45 @@ fn timing() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// FNV-1a over every message's channel, sequence, times and ROS 2 bytes.
+fn fingerprint(log: &SimLog) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for m in &log.messages {
+        eat(m.topic.as_bytes());
+        eat(&m.sequence.to_le_bytes());
+        eat(&m.stamp.to_le_bytes());
+        eat(&m.log_time.to_le_bytes());
+        eat(&m.cdr());
+    }
+    eat(crate::landmarks::to_json(&log.landmarks).as_bytes());
+    h
+}
+
+#[test]
+fn default_output_is_unchanged() {
+    // the values of the generator before the hard cases (people, clutter, jumps, slips,
+    // kidnap) were added: with them off, not a bit may change
+    let cases = [
+        (small(60), 0x3b3c_5273_baad_09fe),
+        (
+            SimulateOptions {
+                seed: 4,
+                beams: 660,
+                fov: 4.18879,
+                landmarks: 12,
+                ..small(40)
+            },
+            0xec6e_35af_8602_263b,
+        ),
+    ];
+    for (o, want) in cases {
+        assert_eq!(fingerprint(&simulate(&o)), want, "{o:?}");
+    }
+}
