@@ -3,14 +3,18 @@
 //! only those a later message may still overtake.
 
 use super::drive::{arc, compose, wrap, Driver, State};
-use super::random::{Rng, STREAM_LASER, STREAM_LATENCY, STREAM_ODOMETRY, STREAM_ROUTE};
-use super::world::{arena_walls, cast_ray, place_landmarks, Circle, Route, Segment};
+use super::people::Crowd;
+use super::random::{
+    Rng, STREAM_HEADING_JUMPS, STREAM_LASER, STREAM_LATENCY, STREAM_ODOMETRY, STREAM_ROUTE,
+    STREAM_SLIPS,
+};
+use super::world::{arena_walls, cast_ray, place_clutter, place_landmarks, Circle, Route, Segment};
 use super::{
-    Dropout, SimChannel, SimMessage, SimPose, SimStats, SimValue, SimulateOptions, ODOM_PERIOD_NS,
-    ODOM_PER_SCAN, SCAN_OFFSET_NS, SCAN_PERIOD_NS,
+    Dropout, SimChannel, SimEvent, SimEventKind, SimMessage, SimPose, SimStats, SimValue,
+    SimulateOptions, ODOM_PERIOD_NS, ODOM_PER_SCAN, SCAN_OFFSET_NS, SCAN_PERIOD_NS,
 };
 use crate::family::encode::ScanValues;
-use crate::landmarks::LandmarkMap;
+use crate::landmarks::{Landmark, LandmarkMap};
 use anyhow::Result;
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BinaryHeap, VecDeque};
@@ -44,9 +48,13 @@ impl Ord for Pending {
 pub struct Simulation {
     opts: SimulateOptions,
     landmarks: LandmarkMap,
+    clutter: Vec<Landmark>,
     walls: Vec<Segment>,
+    /// The static cylinders: the landmarks, then the clutter.
     circles: Vec<Circle>,
-    driver: Driver,
+    /// The walking people, when there are any.
+    pub(super) crowd: Option<Crowd>,
+    pub(super) driver: Driver,
     /// Beam directions in the laser frame.
     beam_dirs: Vec<[f64; 2]>,
     angle_min: f32,
@@ -55,10 +63,16 @@ pub struct Simulation {
     rng_odom: Rng,
     rng_laser: Rng,
     rng_latency: Rng,
+    rng_jumps: Rng,
+    rng_slips: Rng,
+    /// Times of the next heading jump and slip, seconds after `t0` (+inf: none).
+    next_jump: f64,
+    next_slip: f64,
+    events: Vec<SimEvent>,
     /// Next scan period to generate.
     period: u64,
     start: State,
-    truth: State,
+    pub(super) truth: State,
     v: f64,
     w: f64,
     odom: State,
@@ -79,9 +93,11 @@ impl Simulation {
         options.validate()?;
         let route = Route::new(options.arena_width, options.arena_height);
         let landmarks = place_landmarks(options, &route)?;
-        let circles = landmarks
+        let clutter = place_clutter(options, &route, &landmarks.landmarks)?;
+        let circles: Vec<Circle> = landmarks
             .landmarks
             .iter()
+            .chain(&clutter)
             .map(|l| Circle {
                 c: [l.x, l.y],
                 r: l.diameter / 2.0,
@@ -121,11 +137,28 @@ impl Simulation {
             })
             .collect();
 
+        let crowd = if options.people > 0 {
+            Some(Crowd::new(options, &circles, [start.x, start.y])?)
+        } else {
+            None
+        };
+        let mut rng_jumps = Rng::new(options.seed, STREAM_HEADING_JUMPS);
+        let mut rng_slips = Rng::new(options.seed, STREAM_SLIPS);
+        let next_jump = rng_jumps.exponential(options.heading_jump_rate);
+        let next_slip = rng_slips.exponential(options.slip_rate);
+        let stats = SimStats {
+            people: options.people,
+            clutter: clutter.len(),
+            ..SimStats::default()
+        };
+
         Ok(Simulation {
             opts: options.clone(),
             landmarks,
+            clutter,
             walls: arena_walls(options.arena_width, options.arena_height),
             circles,
+            crowd,
             driver: Driver {
                 route,
                 index,
@@ -138,6 +171,11 @@ impl Simulation {
             rng_odom: Rng::new(options.seed, STREAM_ODOMETRY),
             rng_laser: Rng::new(options.seed, STREAM_LASER),
             rng_latency: Rng::new(options.seed, STREAM_LATENCY),
+            rng_jumps,
+            rng_slips,
+            next_jump,
+            next_slip,
+            events: Vec::new(),
             period: 0,
             start,
             truth: start,
@@ -155,13 +193,23 @@ impl Simulation {
             order: 0,
             pending: BinaryHeap::new(),
             ready: VecDeque::new(),
-            stats: SimStats::default(),
+            stats,
         })
     }
 
     /// The landmark map of this world (also attached to the log).
     pub fn landmarks(&self) -> &LandmarkMap {
         &self.landmarks
+    }
+
+    /// The static cylinders that are not in the map.
+    pub fn clutter(&self) -> &[Landmark] {
+        &self.clutter
+    }
+
+    /// What the hard cases did so far: heading jumps, slips and the kidnap, in time order.
+    pub fn events(&self) -> &[SimEvent] {
+        &self.events
     }
 
     /// Counts and errors so far (final once the iterator is exhausted).
@@ -204,13 +252,16 @@ impl Simulation {
         }
     }
 
-    fn generate_period(&mut self) {
+    pub(super) fn generate_period(&mut self) {
         let k = self.period;
         let t0 = self.opts.epoch_ns;
         let dt = ODOM_PERIOD_NS as f64 * 1e-9;
         if k == 0 {
             let start = SimValue::InitialPose(sim_pose(self.start));
             self.push(SimChannel::InitialPose, t0, t0, start);
+        }
+        if self.opts.kidnap_at == Some(k as usize) {
+            self.kidnap(t0 + k * SCAN_PERIOD_NS);
         }
         for i in 0..ODOM_PER_SCAN {
             let j = k * ODOM_PER_SCAN + i;
@@ -226,12 +277,29 @@ impl Simulation {
 
             let (v, w) = self.driver.command(self.truth, self.v, self.w, dt);
             (self.v, self.w) = (v, w);
+            let (d, dth) = (v * dt, w * dt);
+            let end = arc(self.truth, d, dth);
+            if let Some(crowd) = &mut self.crowd {
+                crowd.step(dt, [end.x, end.y], &self.circles);
+            }
 
             if i == 0 {
                 let ts = t + SCAN_OFFSET_NS;
                 let tau = SCAN_OFFSET_NS as f64 * 1e-9;
                 let at_scan = arc(self.truth, v * tau, w * tau);
-                let scan = self.scan(at_scan);
+                let scan = match &self.crowd {
+                    None => self.scan(at_scan, None),
+                    Some(crowd) => {
+                        let frac = SCAN_OFFSET_NS as f64 / ODOM_PERIOD_NS as f64;
+                        let scene: Vec<Circle> = self
+                            .circles
+                            .iter()
+                            .copied()
+                            .chain(crowd.circles_at(frac))
+                            .collect();
+                        self.scan(at_scan, Some(&scene))
+                    }
+                };
                 let latency = self.rng_latency.int(2_000_000, 8_000_000);
                 self.push(SimChannel::Scan, ts, ts + latency, SimValue::Scan(scan));
                 let truth = SimValue::Truth(sim_pose(at_scan));
@@ -242,17 +310,43 @@ impl Simulation {
             }
 
             // true motion over the period, and what the wheels make of it
-            let (d, dth) = (v * dt, w * dt);
-            self.truth = arc(self.truth, d, dth);
+            self.truth = end;
             self.stats.distance_m += d.abs();
-            self.measure(d, dth, dt);
+            self.measure(d, dth, dt, j);
         }
         self.stats.duration_s = ((k + 1) * ODOM_PER_SCAN - 1) as f64 * dt;
         self.period += 1;
     }
 
-    /// Integrates one control period of wheel odometry with the drift model.
-    fn measure(&mut self, d: f64, dth: f64, dt: f64) {
+    /// Carries the true robot `kidnap_fraction` of the route's length ahead along its route
+    /// (onto the route, heading along it, the speed kept), at time `t`; the odometry is not told.
+    fn kidnap(&mut self, t: u64) {
+        let route = &self.driver.route;
+        let to = route.ahead(
+            self.driver.index,
+            self.opts.kidnap_fraction * route.length(),
+        );
+        let from = self.truth;
+        let p = route.at(to);
+        self.truth = State {
+            x: p[0],
+            y: p[1],
+            th: from.th + wrap(route.heading(to) - from.th),
+        };
+        self.driver.index = to;
+        self.stats.kidnap_ns = Some(t);
+        self.events.push(SimEvent {
+            stamp: t,
+            kind: SimEventKind::Kidnap {
+                from: sim_pose(from),
+                to: sim_pose(self.truth),
+            },
+        });
+    }
+
+    /// Integrates one control period (number `j`) of wheel odometry with the drift model, and
+    /// the heading jumps and slips that fall into it.
+    fn measure(&mut self, d: f64, dth: f64, dt: f64, j: u64) {
         let drift = self.opts.drift;
         let half = self.opts.wheel_base / 2.0;
         let (left, right) = (d - dth * half, d + dth * half);
@@ -267,7 +361,34 @@ impl Simulation {
         let right_m = noisy(right, drift.right_scale);
         let d_m = (left_m + right_m) / 2.0;
         let dth_m = (right_m - left_m) / self.opts.wheel_base + self.bias * dt;
-        self.odom = arc(self.odom, d_m, dth_m);
+        // the events of [j dt, (j + 1) dt), shown first by the odometry at the period's end
+        let end_s = (j + 1) as f64 * dt;
+        let end_ns = self.opts.epoch_ns + (j + 1) * ODOM_PERIOD_NS;
+        let mut travel = d_m;
+        while self.next_slip < end_s {
+            let max = self.opts.slip_max;
+            let slip = self.rng_slips.range(-max, max);
+            travel += slip;
+            self.next_slip += self.rng_slips.exponential(self.opts.slip_rate);
+            self.stats.slips += 1;
+            self.events.push(SimEvent {
+                stamp: end_ns,
+                kind: SimEventKind::Slip(slip),
+            });
+        }
+        self.odom = arc(self.odom, travel, dth_m);
+        while self.next_jump < end_s {
+            let max = self.opts.heading_jump_max;
+            let jump = self.rng_jumps.range(-max, max);
+            self.odom.th += jump;
+            self.next_jump += self.rng_jumps.exponential(self.opts.heading_jump_rate);
+            self.stats.heading_jumps += 1;
+            self.events.push(SimEvent {
+                stamp: end_ns,
+                kind: SimEventKind::HeadingJump(jump),
+            });
+        }
+        // the twist is the wheels' measure: it does not show the jumps and slips
         (self.odom_v, self.odom_w) = (d_m / dt, dth_m / dt);
         if drift.bias_sigma > 0.0 {
             let decay = (-dt / drift.bias_tau).exp();
@@ -276,15 +397,17 @@ impl Simulation {
         }
     }
 
-    /// One scan from the base pose `s` (the laser sits at the base).
-    fn scan(&mut self, s: State) -> ScanValues {
+    /// One scan from the base pose `s` (the laser sits at the base), against the static
+    /// cylinders or, when given, `scene`.
+    fn scan(&mut self, s: State, scene: Option<&[Circle]>) -> ScanValues {
+        let circles = scene.unwrap_or(&self.circles);
         let (sn, cs) = s.th.sin_cos();
         let p = [s.x, s.y];
         let o = &self.opts;
         let mut ranges = Vec::with_capacity(self.beam_dirs.len());
         for d in &self.beam_dirs {
             let u = [cs * d[0] - sn * d[1], sn * d[0] + cs * d[1]];
-            let mut r = cast_ray(p, u, &self.walls, &self.circles);
+            let mut r = cast_ray(p, u, &self.walls, circles);
             if r.is_finite() && o.range_noise > 0.0 {
                 r += o.range_noise * self.rng_laser.normal();
             }

@@ -80,6 +80,7 @@
 mod drive;
 mod generator;
 mod options;
+mod people;
 mod random;
 #[cfg(test)]
 mod tests;
@@ -92,7 +93,7 @@ pub use write::write_simulation;
 
 use crate::family::encode::{Encoder, Input, OdometryValues, PlanarPose, ScanValues};
 use crate::io::sink::Written;
-use crate::landmarks::LandmarkMap;
+use crate::landmarks::{Landmark, LandmarkMap};
 use anyhow::Result;
 #[cfg(test)]
 use {drive::*, world::*};
@@ -262,9 +263,33 @@ impl SimMessage {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimLog {
     pub landmarks: LandmarkMap,
+    /// The static cylinders that are not in the map (`clutter`).
+    pub clutter: Vec<Landmark>,
     /// In log-time order.
     pub messages: Vec<SimMessage>,
     pub stats: SimStats,
+    /// The heading jumps, slips and the kidnap, in time order.
+    pub events: Vec<SimEvent>,
+}
+
+/// Something a hard case did to the log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimEvent {
+    /// Nanoseconds, on the header stamps' clock: for a heading jump or slip the stamp of the
+    /// first odometry message that shows it; for the kidnap the moment it happens, 13 ms
+    /// before the stamp of the first scan after it.
+    pub stamp: u64,
+    pub kind: SimEventKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SimEventKind {
+    /// The odometry's heading jumped by this many radians (the truth did not turn).
+    HeadingJump(f64),
+    /// The odometry counted this many metres more travel along its heading than the truth did.
+    Slip(f64),
+    /// The true robot was carried from one pose to the other (the odometry did not notice).
+    Kidnap { from: SimPose, to: SimPose },
 }
 
 /// What happened during a simulation.
@@ -283,6 +308,16 @@ pub struct SimStats {
     /// At the end: heading difference between the odometry-implied and the true pose, radians
     /// (in (-π, π]).
     pub final_heading_error_rad: f64,
+    /// Walking people in the arena.
+    pub people: usize,
+    /// Static cylinders that are not in the map.
+    pub clutter: usize,
+    /// Heading jumps of the odometry.
+    pub heading_jumps: u64,
+    /// Distance slips of the odometry.
+    pub slips: u64,
+    /// When the robot was kidnapped (see [`SimEvent::stamp`]), if it was.
+    pub kidnap_ns: Option<u64>,
 }
 
 /// What [`write_simulation`] wrote.
@@ -298,11 +333,14 @@ pub struct SimReport {
 pub fn simulate(options: &SimulateOptions) -> SimLog {
     let mut sim = Simulation::new(options).expect("invalid simulation options");
     let landmarks = sim.landmarks().clone();
+    let clutter = sim.clutter().to_vec();
     let messages: Vec<SimMessage> = sim.by_ref().collect();
     SimLog {
         landmarks,
+        clutter,
         messages,
         stats: sim.stats(),
+        events: sim.events().to_vec(),
     }
 }
 

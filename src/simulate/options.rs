@@ -5,7 +5,7 @@ use super::{DEFAULT_EPOCH_NS, SCAN_PERIOD_NS};
 use crate::codec::ros2::Time;
 use crate::family::Family;
 use anyhow::{bail, Result};
-use std::f64::consts::TAU;
+use std::f64::consts::{PI, TAU};
 
 /// Odometry error model. All zero ([`OdomDrift::none`]) gives exact odometry.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,7 +73,7 @@ pub struct SimulateOptions {
     pub arena_width: f64,
     /// Arena size along y, metres. Default 6.
     pub arena_height: f64,
-    /// Number of cylinders. Default 8.
+    /// Number of landmarks (the cylinders of the map). Default 8.
     pub landmarks: usize,
     /// Smallest cylinder diameter, metres. Default 0.18.
     pub diameter_min: f64,
@@ -105,7 +105,33 @@ pub struct SimulateOptions {
     /// The family [`super::write_simulation`] encodes the messages in (the
     /// [`super::Simulation`] itself makes values). Default ROS 2.
     pub family: Family,
+    /// Number of people walking through the arena (cylinders of 0.35–0.45 m, not in the map,
+    /// occluding). Default 0.
+    pub people: usize,
+    /// Number of static cylinders that are not landmarks (diameters 0.06–0.12 m or 0.30–0.50
+    /// m, not in the map). Default 0.
+    pub clutter: usize,
+    /// Heading jumps of the odometry, events per second (Poisson). Default 0 (none).
+    pub heading_jump_rate: f64,
+    /// Largest heading jump, radians: each is uniform in ±this. Default 0.25.
+    pub heading_jump_max: f64,
+    /// Distance slips of the odometry, events per second (Poisson). Default 0 (none).
+    pub slip_rate: f64,
+    /// Largest slip, metres: each adds uniform ±this to one control period's travel. Default
+    /// 0.3.
+    pub slip_max: f64,
+    /// Kidnap the robot just before this scan (0-based; at least 1, below `scans`). Default
+    /// none.
+    pub kidnap_at: Option<usize>,
+    /// How far along its route the kidnapped robot is carried, as a fraction of the route's
+    /// length, in (0, 1). Default 1/3.
+    pub kidnap_fraction: f64,
 }
+
+/// The most people, clutter cylinders and events per second the options accept.
+const MAX_PEOPLE: usize = 50;
+const MAX_CLUTTER: usize = 200;
+const MAX_EVENT_RATE: f64 = 50.0;
 
 impl Default for SimulateOptions {
     fn default() -> Self {
@@ -129,6 +155,14 @@ impl Default for SimulateOptions {
             drift: OdomDrift::default(),
             epoch_ns: DEFAULT_EPOCH_NS,
             family: Family::Ros2,
+            people: 0,
+            clutter: 0,
+            heading_jump_rate: 0.0,
+            heading_jump_max: 0.25,
+            slip_rate: 0.0,
+            slip_max: 0.3,
+            kidnap_at: None,
+            kidnap_fraction: 1.0 / 3.0,
         }
     }
 }
@@ -162,6 +196,11 @@ impl SimulateOptions {
             (self.drift.wheel_noise, "wheel noise"),
             (self.drift.bias_sigma, "heading bias sigma"),
             (self.drift.bias_tau, "heading bias tau"),
+            (self.heading_jump_rate, "heading jump rate"),
+            (self.heading_jump_max, "heading jump max"),
+            (self.slip_rate, "slip rate"),
+            (self.slip_max, "slip max"),
+            (self.kidnap_fraction, "kidnap fraction"),
         ] {
             finite(v, what)?;
         }
@@ -218,6 +257,52 @@ impl SimulateOptions {
         }
         if self.wheel_base <= 0.0 {
             bail!("expected a wheel base > 0, found {}", self.wheel_base);
+        }
+        if self.people > MAX_PEOPLE {
+            bail!(
+                "expected at most {MAX_PEOPLE} people, found {}",
+                self.people
+            );
+        }
+        if self.clutter > MAX_CLUTTER {
+            bail!(
+                "expected at most {MAX_CLUTTER} clutter cylinders, found {}",
+                self.clutter
+            );
+        }
+        for (rate, what) in [
+            (self.heading_jump_rate, "heading jump"),
+            (self.slip_rate, "slip"),
+        ] {
+            if !(0.0..=MAX_EVENT_RATE).contains(&rate) {
+                bail!("expected a {what} rate in [0, {MAX_EVENT_RATE}] per second, found {rate}");
+            }
+        }
+        if !(0.0..=PI).contains(&self.heading_jump_max) {
+            bail!(
+                "expected a largest heading jump in [0, π] rad, found {}",
+                self.heading_jump_max
+            );
+        }
+        if !(0.0..=5.0).contains(&self.slip_max) {
+            bail!(
+                "expected a largest slip in [0, 5] m, found {}",
+                self.slip_max
+            );
+        }
+        if let Some(k) = self.kidnap_at {
+            if k == 0 || k >= self.scans {
+                bail!(
+                    "expected the kidnap at a scan in [1, {}) (scans are counted from 0), found {k}",
+                    self.scans
+                );
+            }
+        }
+        if !(self.kidnap_fraction > 0.0 && self.kidnap_fraction < 1.0) {
+            bail!(
+                "expected a kidnap fraction in (0, 1), found {}",
+                self.kidnap_fraction
+            );
         }
         let duration = (self.scans as u64).checked_mul(SCAN_PERIOD_NS);
         let last = duration

@@ -6,12 +6,17 @@ use rand_chacha::ChaCha8Rng;
 use std::f64::consts::TAU;
 
 /// Streams of the one seed, one per concern, so that e.g. changing the laser noise does not
-/// change the route.
+/// change the route. The hard cases have streams of their own, read only when they are on, so
+/// that with them off the output is what it was before they existed.
 pub(super) const STREAM_LANDMARKS: u64 = 1;
 pub(super) const STREAM_ROUTE: u64 = 2;
 pub(super) const STREAM_ODOMETRY: u64 = 3;
 pub(super) const STREAM_LASER: u64 = 4;
 pub(super) const STREAM_LATENCY: u64 = 5;
+pub(super) const STREAM_PEOPLE: u64 = 6;
+pub(super) const STREAM_CLUTTER: u64 = 7;
+pub(super) const STREAM_HEADING_JUMPS: u64 = 8;
+pub(super) const STREAM_SLIPS: u64 = 9;
 
 pub(super) struct Rng(ChaCha8Rng);
 
@@ -41,5 +46,15 @@ impl Rng {
     /// Uniform integer in [lo, hi].
     pub(super) fn int(&mut self, lo: u64, hi: u64) -> u64 {
         lo + self.0.next_u64() % (hi - lo + 1)
+    }
+
+    /// Exponential with the given rate (the gap between two events of a Poisson process);
+    /// +inf for rate 0.
+    pub(super) fn exponential(&mut self, rate: f64) -> f64 {
+        if rate > 0.0 {
+            -(1.0 - self.uniform()).ln() / rate
+        } else {
+            f64::INFINITY
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! The simulated world: the arena's walls, the figure-eight route, the cylinders placed beside
 //! it, and ray casting against walls and cylinders.
 
-use super::random::{Rng, STREAM_LANDMARKS};
+use super::random::{Rng, STREAM_CLUTTER, STREAM_LANDMARKS};
 use super::{SimulateOptions, FRAME_MAP};
 use crate::landmarks::{Landmark, LandmarkMap};
 use anyhow::{bail, Result};
@@ -133,6 +133,34 @@ impl Route {
         self.points[i % self.points.len()]
     }
 
+    /// Length of the closed route, metres.
+    pub(super) fn length(&self) -> f64 {
+        (0..self.len())
+            .map(|i| {
+                let (p, q) = (self.at(i), self.at(i + 1));
+                (q[0] - p[0]).hypot(q[1] - p[1])
+            })
+            .sum()
+    }
+
+    /// The index of the point `distance` metres ahead of point `from` along the route.
+    pub(super) fn ahead(&self, from: usize, distance: f64) -> usize {
+        let mut i = from % self.len();
+        let mut travelled = 0.0;
+        while travelled < distance {
+            let (p, q) = (self.at(i), self.at(i + 1));
+            travelled += (q[0] - p[0]).hypot(q[1] - p[1]);
+            i = (i + 1) % self.len();
+        }
+        i
+    }
+
+    /// Heading of the route at point `i` (towards the next point).
+    pub(super) fn heading(&self, i: usize) -> f64 {
+        let (p, q) = (self.at(i), self.at(i + 1));
+        (q[1] - p[1]).atan2(q[0] - p[0])
+    }
+
     /// Whether some route point lies closer than `min` to `p`.
     pub(super) fn within(&self, p: [f64; 2], min: f64) -> bool {
         let min_sq = min * min;
@@ -144,15 +172,89 @@ impl Route {
 
 pub(super) fn place_landmarks(options: &SimulateOptions, route: &Route) -> Result<LandmarkMap> {
     let mut rng = Rng::new(options.seed, STREAM_LANDMARKS);
+    let (lo, hi) = (options.diameter_min, options.diameter_max);
+    let placed = place_cylinders(options, route, &mut rng, options.landmarks, &[], |rng| {
+        rng.range(lo, hi)
+    });
+    if placed.len() < options.landmarks {
+        bail!(
+            "cannot place {} landmarks in a {} m x {} m arena (placed {}): use fewer landmarks or a larger arena",
+            options.landmarks,
+            options.arena_width,
+            options.arena_height,
+            placed.len()
+        );
+    }
+    Ok(LandmarkMap {
+        frame_id: FRAME_MAP.to_string(),
+        landmarks: placed,
+    })
+}
+
+/// Diameters of the clutter: thin poles or thick columns, never a landmark's.
+pub(super) const CLUTTER_THIN: (f64, f64) = (0.06, 0.12);
+pub(super) const CLUTTER_THICK: (f64, f64) = (0.30, 0.50);
+
+/// The static cylinders that are not in the map (`options.clutter`, from their own stream):
+/// by a fair coin thin (0.06–0.12 m) or thick (0.30–0.50 m), placed by the landmarks' rules
+/// and clear of the landmarks.
+pub(super) fn place_clutter(
+    options: &SimulateOptions,
+    route: &Route,
+    landmarks: &[Landmark],
+) -> Result<Vec<Landmark>> {
+    if options.clutter == 0 {
+        return Ok(Vec::new());
+    }
+    let mut rng = Rng::new(options.seed, STREAM_CLUTTER);
+    let placed = place_cylinders(
+        options,
+        route,
+        &mut rng,
+        options.clutter,
+        landmarks,
+        |rng| {
+            let (lo, hi) = if rng.uniform() < 0.5 {
+                CLUTTER_THIN
+            } else {
+                CLUTTER_THICK
+            };
+            rng.range(lo, hi)
+        },
+    );
+    if placed.len() < options.clutter {
+        bail!(
+            "cannot place {} clutter cylinders beside {} landmarks in a {} m x {} m arena (placed {}): use fewer or a larger arena",
+            options.clutter,
+            landmarks.len(),
+            options.arena_width,
+            options.arena_height,
+            placed.len()
+        );
+    }
+    Ok(placed)
+}
+
+/// Up to `count` cylinders by rejection sampling (diameter, then x, then y from `rng` at each
+/// attempt), each clear of the walls, the route, `existing` and one another; rounded to the
+/// millimetre, numbered from 0.
+fn place_cylinders(
+    options: &SimulateOptions,
+    route: &Route,
+    rng: &mut Rng,
+    count: usize,
+    existing: &[Landmark],
+    mut diameter: impl FnMut(&mut Rng) -> f64,
+) -> Vec<Landmark> {
     let (w, h) = (options.arena_width, options.arena_height);
     let mm = |v: f64| (v * 1000.0).round() / 1000.0;
-    let mut placed: Vec<Landmark> = Vec::with_capacity(options.landmarks);
-    let attempts = (2000 * options.landmarks).min(100_000);
+    let mut placed: Vec<Landmark> = Vec::with_capacity(count);
+    let attempts = (2000 * count).min(100_000);
     for _ in 0..attempts {
-        if placed.len() == options.landmarks {
+        if placed.len() == count {
             break;
         }
-        let d = mm(rng.range(options.diameter_min, options.diameter_max));
+        let d = mm(diameter(rng));
         let r = d / 2.0;
         let x = mm(rng.range(0.0, w));
         let y = mm(rng.range(0.0, h));
@@ -160,8 +262,9 @@ pub(super) fn place_landmarks(options: &SimulateOptions, route: &Route) -> Resul
         if wall < r + WALL_CLEARANCE {
             continue;
         }
-        if placed
+        if existing
             .iter()
+            .chain(&placed)
             .any(|l| (l.x - x).hypot(l.y - y) < r + l.diameter / 2.0 + CYLINDER_CLEARANCE)
         {
             continue;
@@ -176,17 +279,5 @@ pub(super) fn place_landmarks(options: &SimulateOptions, route: &Route) -> Resul
             diameter: d,
         });
     }
-    if placed.len() < options.landmarks {
-        bail!(
-            "cannot place {} landmarks in a {} m x {} m arena (placed {}): use fewer landmarks or a larger arena",
-            options.landmarks,
-            w,
-            h,
-            placed.len()
-        );
-    }
-    Ok(LandmarkMap {
-        frame_id: FRAME_MAP.to_string(),
-        landmarks: placed,
-    })
+    placed
 }
