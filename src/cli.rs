@@ -54,8 +54,11 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub beams: Option<usize>,
     /// Field of view, degrees (default 360).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "fov")]
     pub fov_deg: Option<f64>,
+    /// Field of view, radians (default 2π), e.g. 4.18879 for 240°.
+    #[arg(long)]
+    pub fov: Option<f64>,
     /// Standard deviation of the range noise, metres (default 0.01).
     #[arg(long)]
     pub range_noise: Option<f64>,
@@ -65,6 +68,41 @@ pub struct SimulateArgs {
     /// Number of cylinder landmarks (default 8).
     #[arg(long)]
     pub landmarks: Option<usize>,
+    /// Arena size along x, metres (default 8).
+    #[arg(long)]
+    pub arena_width: Option<f64>,
+    /// Arena size along y, metres (default 6).
+    #[arg(long)]
+    pub arena_height: Option<f64>,
+    /// People walking through the arena: cylinders of 0.35-0.45 m at 0.5-1.2 m/s between
+    /// random waypoints, pausing now and then, not in the map, occluding (default 0).
+    #[arg(long, default_value_t = 0)]
+    pub people: usize,
+    /// Static cylinders that are not landmarks, 0.06-0.12 m or 0.30-0.50 m across, not in the
+    /// map (default 0).
+    #[arg(long, default_value_t = 0)]
+    pub clutter: usize,
+    /// Sudden heading jumps of the odometry, events per second (Poisson) (default 0).
+    #[arg(long, value_name = "RATE", default_value_t = 0.0)]
+    pub heading_jumps: f64,
+    /// Largest heading jump, radians: each is uniform in +-RAD (default 0.25).
+    #[arg(long, value_name = "RAD", default_value_t = 0.25)]
+    pub heading_jump_max: f64,
+    /// Distance slips of the odometry, events per second (Poisson): one control period's
+    /// travel counted M longer or shorter along the heading (default 0).
+    #[arg(long, value_name = "RATE", default_value_t = 0.0)]
+    pub slips: f64,
+    /// Largest slip, metres: each is uniform in +-M (default 0.3).
+    #[arg(long, value_name = "M", default_value_t = 0.3)]
+    pub slip_max: f64,
+    /// Kidnap the robot just before scan SCAN (counted from 0): it is carried along its route,
+    /// the odometry does not notice, the ground truth jumps.
+    #[arg(long, value_name = "SCAN")]
+    pub kidnap_at: Option<usize>,
+    /// How far the kidnapped robot is carried, as a fraction of the route's length (default
+    /// 1/3).
+    #[arg(long, value_name = "F", requires = "kidnap_at")]
+    pub kidnap_fraction: Option<f64>,
     /// Also write the landmark map as JSON to this file.
     #[arg(long)]
     pub landmarks_out: Option<PathBuf>,
