@@ -378,3 +378,93 @@ fn a_device_or_pipe_as_output_is_written_not_replaced() {
         "the link was replaced by a file"
     );
 }
+
+/// The hard-case flags of `posefix simulate` are the library's options, and `run` takes the log.
+#[test]
+fn simulate_flags_for_the_hard_cases() {
+    use posefix::simulate::{write_simulation, SimulateOptions};
+    let dir = scratch("simulate-hard");
+    let (cli, lib, out) = (
+        dir.join("cli.mcap"),
+        dir.join("lib.mcap"),
+        dir.join("out.mcap"),
+    );
+    let args = [
+        "simulate",
+        "-o",
+        s(&cli),
+        "--scans",
+        "60",
+        "--beams",
+        "660",
+        "--fov",
+        "4.18879",
+        "--landmarks",
+        "12",
+        "--people",
+        "2",
+        "--clutter",
+        "4",
+        "--heading-jumps",
+        "0.5",
+        "--heading-jump-max",
+        "0.2",
+        "--slips",
+        "0.5",
+        "--slip-max",
+        "0.1",
+        "--kidnap-at",
+        "30",
+        "--kidnap-fraction",
+        "0.25",
+        "--arena-width",
+        "9",
+        "--arena-height",
+        "7",
+    ];
+    let o = posefix(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("2 people, 4 clutter") && stderr(&o).contains("kidnapped at 3.000 s"),
+        "{}",
+        stderr(&o)
+    );
+    let options = SimulateOptions {
+        scans: 60,
+        beams: 660,
+        fov: 4.18879,
+        landmarks: 12,
+        people: 2,
+        clutter: 4,
+        heading_jump_rate: 0.5,
+        heading_jump_max: 0.2,
+        slip_rate: 0.5,
+        slip_max: 0.1,
+        kidnap_at: Some(30),
+        kidnap_fraction: 0.25,
+        arena_width: 9.0,
+        arena_height: 7.0,
+        ..SimulateOptions::default()
+    };
+    write_simulation(&options, &lib).unwrap();
+    assert_eq!(std::fs::read(&cli).unwrap(), std::fs::read(&lib).unwrap());
+    let o = posefix(&["run", s(&cli), "-o", s(&out), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+
+    // flags that do not go together, and values out of range
+    let o = posefix(&["simulate", "-o", s(&lib), "--fov", "1", "--fov-deg", "60"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = posefix(&["simulate", "-o", s(&lib), "--kidnap-fraction", "0.5"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = posefix(&[
+        "simulate",
+        "-o",
+        s(&lib),
+        "--scans",
+        "10",
+        "--kidnap-at",
+        "10",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("kidnap"), "{}", stderr(&o));
+}

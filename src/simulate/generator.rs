@@ -287,19 +287,17 @@ impl Simulation {
                 let ts = t + SCAN_OFFSET_NS;
                 let tau = SCAN_OFFSET_NS as f64 * 1e-9;
                 let at_scan = arc(self.truth, v * tau, w * tau);
-                let scan = match &self.crowd {
-                    None => self.scan(at_scan, None),
-                    Some(crowd) => {
-                        let frac = SCAN_OFFSET_NS as f64 / ODOM_PERIOD_NS as f64;
-                        let scene: Vec<Circle> = self
-                            .circles
-                            .iter()
-                            .copied()
-                            .chain(crowd.circles_at(frac))
-                            .collect();
-                        self.scan(at_scan, Some(&scene))
-                    }
-                };
+                let frac = SCAN_OFFSET_NS as f64 / ODOM_PERIOD_NS as f64;
+                let scene = self.crowd.as_mut().map(|crowd| {
+                    crowd.seen = crowd.circles_at(frac).collect();
+                    let people = crowd.seen.iter().copied();
+                    self.circles
+                        .iter()
+                        .copied()
+                        .chain(people)
+                        .collect::<Vec<_>>()
+                });
+                let scan = self.scan(at_scan, scene.as_deref());
                 let latency = self.rng_latency.int(2_000_000, 8_000_000);
                 self.push(SimChannel::Scan, ts, ts + latency, SimValue::Scan(scan));
                 let truth = SimValue::Truth(sim_pose(at_scan));

@@ -40,6 +40,8 @@ pub(super) struct Person {
 /// The people of a simulation and their stream.
 pub(super) struct Crowd {
     pub(super) people: Vec<Person>,
+    /// The people as the last scan saw them.
+    pub(super) seen: Vec<Circle>,
     rng: Rng,
     w: f64,
     h: f64,
@@ -59,6 +61,7 @@ impl Crowd {
     ) -> Result<Crowd> {
         let mut crowd = Crowd {
             people: Vec::with_capacity(options.people),
+            seen: Vec::new(),
             rng: Rng::new(options.seed, STREAM_PEOPLE),
             w: options.arena_width,
             h: options.arena_height,

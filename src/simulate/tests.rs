@@ -448,3 +448,551 @@ fn default_output_is_unchanged() {
         assert_eq!(fingerprint(&simulate(&o)), want, "{o:?}");
     }
 }
+
+// ---- the hard cases ----
+
+fn truths(log: &SimLog) -> Vec<State> {
+    of(log, SimChannel::GroundTruth)
+        .iter()
+        .map(|m| state_of(&PoseStamped::decode(&m.cdr()).unwrap().pose))
+        .collect()
+}
+
+/// The odometry messages: stamp, pose, and the velocity (forward, turn).
+fn odometry(log: &SimLog) -> Vec<(u64, State, (f64, f64))> {
+    of(log, SimChannel::Odom)
+        .iter()
+        .map(|m| {
+            let o = Odometry::decode(&m.cdr()).unwrap();
+            let t = &o.twist.twist;
+            (m.stamp, state_of(&o.pose.pose), (t.linear.x, t.angular.z))
+        })
+        .collect()
+}
+
+/// Every detection of every scan, in the map frame by the true pose, with the scan's beam
+/// geometry and ranges.
+fn detections(log: &SimLog) -> Vec<Vec<([f64; 2], crate::core::detect::Cylinder)>> {
+    let truths = truths(log);
+    of(log, SimChannel::Scan)
+        .iter()
+        .zip(truths)
+        .map(|(m, pose)| {
+            let scan = LaserScan::decode(&m.cdr()).unwrap();
+            let beams = BeamGeometry {
+                angle_min: f64::from(scan.angle_min),
+                angle_increment: f64::from(scan.angle_increment),
+                range_min: f64::from(scan.range_min),
+                range_max: f64::from(scan.range_max),
+            };
+            detect(&scan.ranges, &beams, &DetectParams::default())
+                .into_iter()
+                .map(|c| {
+                    let at = State {
+                        x: c.cyl_laser.x,
+                        y: c.cyl_laser.y,
+                        th: 0.0,
+                    };
+                    let q = compose(pose, at);
+                    ([q.x, q.y], c)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn near(p: [f64; 2], x: f64, y: f64, within: f64) -> bool {
+    (p[0] - x).hypot(p[1] - y) < within
+}
+
+#[test]
+fn people_walk_occlude_and_keep_clear_of_the_robot() {
+    let o = SimulateOptions {
+        people: 4,
+        range_noise: 0.0,
+        dropout: 0.0,
+        ..small(400)
+    };
+    let mut sim = Simulation::new(&o).unwrap();
+    let mut seen = Vec::new();
+    for _ in 0..o.scans {
+        sim.generate_period();
+        seen.push(sim.crowd.as_ref().unwrap().seen.clone());
+    }
+    let log = SimLog {
+        landmarks: sim.landmarks().clone(),
+        clutter: Vec::new(),
+        messages: sim.by_ref().collect(),
+        stats: sim.stats(),
+        events: Vec::new(),
+    };
+    assert_eq!(log.stats.people, 4);
+    let without = simulate(&SimulateOptions {
+        people: 0,
+        ..o.clone()
+    });
+    // the robot does not see them coming: its motion and odometry are the same
+    assert_eq!(log.landmarks, without.landmarks);
+    assert_eq!(
+        of(&log, SimChannel::GroundTruth),
+        of(&without, SimChannel::GroundTruth)
+    );
+    assert_eq!(of(&log, SimChannel::Odom), of(&without, SimChannel::Odom));
+    assert_ne!(of(&log, SimChannel::Scan), of(&without, SimChannel::Scan));
+
+    let truth = truths(&log);
+    let mut walked = [0.0; 4];
+    for (k, people) in seen.iter().enumerate() {
+        assert_eq!(people.len(), 4);
+        for (i, p) in people.iter().enumerate() {
+            assert!((0.35..=0.45).contains(&(2.0 * p.r)), "{p:?}");
+            assert!(
+                p.c[0] > p.r && p.c[0] < 8.0 - p.r && p.c[1] > p.r && p.c[1] < 6.0 - p.r,
+                "{p:?}"
+            );
+            let gap = (p.c[0] - truth[k].x).hypot(p.c[1] - truth[k].y) - p.r;
+            assert!(gap > 0.49, "scan {k}: person {i} {gap} m from the robot");
+            if k > 0 {
+                let q = seen[k - 1][i];
+                let step = (p.c[0] - q.c[0]).hypot(p.c[1] - q.c[1]);
+                // at most 1.2 m/s, or pushed by the robot at 0.45 m/s
+                assert!(step < 0.17, "scan {k}: person {i} moved {step} m");
+                walked[i] += step;
+            }
+        }
+    }
+    // 40 s of walking, pauses and waits included
+    assert!(walked.iter().all(|&w| w > 5.0), "{walked:?}");
+
+    // the detector finds them, off the map, moving about
+    let lms = &log.landmarks.landmarks;
+    let mut on_people = Vec::new();
+    let mut off_map = 0;
+    for (k, found) in detections(&log).iter().enumerate() {
+        for (q, _) in found {
+            if lms.iter().any(|l| near(*q, l.x, l.y, 0.3)) {
+                continue;
+            }
+            off_map += 1;
+            if seen[k].iter().any(|p| near(*q, p.c[0], p.c[1], 0.3)) {
+                on_people.push(*q);
+            }
+        }
+    }
+    let spurious_without: usize = detections(&without)
+        .iter()
+        .flatten()
+        .filter(|(q, _)| !lms.iter().any(|l| near(*q, l.x, l.y, 0.3)))
+        .count();
+    assert!(
+        on_people.len() > 200,
+        "{} detections of people",
+        on_people.len()
+    );
+    assert!(
+        off_map > 10 * (spurious_without + 1),
+        "{off_map} vs {spurious_without}"
+    );
+    let span = |f: fn(&[f64; 2]) -> f64| {
+        let v: Vec<f64> = on_people.iter().map(f).collect();
+        v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - v.iter().copied().fold(f64::INFINITY, f64::min)
+    };
+    assert!(span(|q| q[0]) > 3.0 && span(|q| q[1]) > 2.0);
+}
+
+#[test]
+fn clutter_stands_clear_and_is_told_apart_by_its_diameter() {
+    let o = SimulateOptions {
+        clutter: 10,
+        beams: 660,
+        fov: 4.18879,
+        range_noise: 0.0,
+        dropout: 0.0,
+        ..small(300)
+    };
+    let log = simulate(&o);
+    let without = simulate(&SimulateOptions {
+        clutter: 0,
+        ..o.clone()
+    });
+    assert_eq!(log.landmarks, without.landmarks);
+    assert_eq!(
+        of(&log, SimChannel::GroundTruth),
+        of(&without, SimChannel::GroundTruth)
+    );
+    assert_eq!((log.clutter.len(), log.stats.clutter), (10, 10));
+    let route = Route::new(8.0, 6.0);
+    let lms = &log.landmarks.landmarks;
+    let all: Vec<_> = lms.iter().chain(&log.clutter).collect();
+    for c in &log.clutter {
+        let r = c.diameter / 2.0;
+        let (thin, thick) = (0.06..=0.12, 0.30..=0.50);
+        assert!(
+            thin.contains(&c.diameter) || thick.contains(&c.diameter),
+            "{c:?}"
+        );
+        assert!(
+            c.x.min(c.y).min(8.0 - c.x).min(6.0 - c.y) >= r + 0.3,
+            "{c:?}"
+        );
+        assert!(!route.within([c.x, c.y], r + 0.65), "{c:?}");
+        for l in &all {
+            if std::ptr::eq(*l, c) {
+                continue;
+            }
+            let gap = (l.x - c.x).hypot(l.y - c.y) - r - l.diameter / 2.0;
+            assert!(gap >= 0.6 - 1e-9, "{c:?} {l:?}");
+        }
+    }
+    assert!(log.clutter.iter().any(|c| c.diameter < 0.15));
+    assert!(log.clutter.iter().any(|c| c.diameter > 0.25));
+
+    // the apparent width of each detection (its run of beams at about its depth) tells a
+    // landmark from a thin pole and a thick column
+    let increment = 4.18879 / 659.0;
+    let scans: Vec<LaserScan> = of(&log, SimChannel::Scan)
+        .iter()
+        .map(|m| LaserScan::decode(&m.cdr()).unwrap())
+        .collect();
+    let truth = truths(&log);
+    let (mut landmark, mut thin, mut thick) = (Vec::new(), Vec::new(), Vec::new());
+    for (k, found) in detections(&log).iter().enumerate() {
+        for (q, c) in found {
+            let Some(l) = all.iter().find(|l| near(*q, l.x, l.y, 0.25)) else {
+                continue;
+            };
+            let range = (l.x - truth[k].x).hypot(l.y - truth[k].y);
+            if !(1.0..=3.0).contains(&range) {
+                continue;
+            }
+            let ranges = &scans[k].ranges;
+            let close = |i: usize| (f64::from(ranges[i]) - c.depth).abs() < 0.28;
+            let mid = c.beam.round() as usize;
+            if !close(mid) {
+                continue;
+            }
+            let (mut a, mut b) = (mid, mid);
+            while a > 0 && close(a - 1) {
+                a -= 1;
+            }
+            while b + 1 < ranges.len() && close(b + 1) {
+                b += 1;
+            }
+            let width = (b - a + 1) as f64 * increment * c.depth;
+            if lms.iter().any(|m| std::ptr::eq(m, *l)) {
+                landmark.push(width);
+            } else if l.diameter < 0.15 {
+                thin.push(width);
+            } else {
+                thick.push(width);
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        assert!(v.len() > 50, "{} detections", v.len());
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (l, s, t) = (median(&mut landmark), median(&mut thin), median(&mut thick));
+    assert!(
+        s < 0.14 && (0.15..0.24).contains(&l) && t > 0.26,
+        "{s} {l} {t}"
+    );
+}
+
+#[test]
+fn heading_jumps_turn_the_odometry_not_the_robot() {
+    let o = SimulateOptions {
+        heading_jump_rate: 0.5,
+        drift: OdomDrift::none(),
+        ..small(600)
+    };
+    let log = simulate(&o);
+    let exact = simulate(&SimulateOptions {
+        heading_jump_rate: 0.0,
+        ..o.clone()
+    });
+    assert_eq!(
+        of(&log, SimChannel::GroundTruth),
+        of(&exact, SimChannel::GroundTruth)
+    );
+    // 60 s at 0.5 per second: 30 expected, σ ≈ 5.5
+    let n = log.stats.heading_jumps;
+    assert!((15..=50).contains(&n), "{n} jumps");
+    assert_eq!(log.events.len() as u64, n);
+    let (a, b) = (odometry(&log), odometry(&exact));
+    let mut jumps = 0;
+    for j in 1..a.len() {
+        let before = wrap(a[j - 1].1.th - b[j - 1].1.th);
+        let after = wrap(a[j].1.th - b[j].1.th);
+        let change = wrap(after - before);
+        let events: f64 = log
+            .events
+            .iter()
+            .filter(|e| e.stamp == a[j].0)
+            .map(|e| match e.kind {
+                SimEventKind::HeadingJump(d) => {
+                    assert!(d.abs() <= 0.25);
+                    d
+                }
+                other => panic!("{other:?}"),
+            })
+            .sum();
+        assert!(
+            (change - events).abs() < 1e-9,
+            "at {j}: {change} vs {events}"
+        );
+        if change.abs() > 1e-9 {
+            jumps += 1;
+        }
+        // the twist does not show them
+        assert_eq!(a[j].2, b[j].2);
+    }
+    // two in one period count as one change
+    assert!(jumps as u64 <= n && jumps as u64 + 2 >= n, "{jumps} of {n}");
+    // against the truth at the scans: the heading error steps by at most the largest jump
+    // per event, and ends at the sum of the jumps
+    let start = truths(&log)[0];
+    let errors: Vec<f64> = odom_at_scans(&log)
+        .iter()
+        .zip(truths(&log))
+        .map(|(o, t)| wrap(compose(start, *o).th - t.th))
+        .collect();
+    let steps = errors
+        .windows(2)
+        .filter(|w| wrap(w[1] - w[0]).abs() > 1e-6)
+        .count();
+    assert!(steps as u64 <= n && steps as u64 + 3 >= n, "{steps} of {n}");
+    let total: f64 = log
+        .events
+        .iter()
+        .map(|e| match e.kind {
+            SimEventKind::HeadingJump(d) => d,
+            _ => 0.0,
+        })
+        .sum();
+    assert!((wrap(log.stats.final_heading_error_rad - total)).abs() < 1e-3);
+}
+
+#[test]
+fn slips_lengthen_or_shorten_one_period_of_odometry() {
+    let o = SimulateOptions {
+        slip_rate: 0.5,
+        slip_max: 0.3,
+        drift: OdomDrift::none(),
+        ..small(600)
+    };
+    let log = simulate(&o);
+    let n = log.stats.slips;
+    assert!((15..=50).contains(&n), "{n} slips");
+    let exact = simulate(&SimulateOptions {
+        slip_rate: 0.0,
+        ..o.clone()
+    });
+    assert_eq!(
+        of(&log, SimChannel::GroundTruth),
+        of(&exact, SimChannel::GroundTruth)
+    );
+    let dt = ODOM_PERIOD_NS as f64 * 1e-9;
+    let odom = odometry(&log);
+    let mut seen = 0;
+    for j in 1..odom.len() {
+        let (prev, (stamp, now, (v, w))) = (odom[j - 1].1, odom[j]);
+        let expected = arc(prev, v * dt, w * dt);
+        let off = (now.x - expected.x).hypot(now.y - expected.y);
+        let slip: f64 = log
+            .events
+            .iter()
+            .filter(|e| e.stamp == stamp)
+            .map(|e| match e.kind {
+                SimEventKind::Slip(s) => {
+                    assert!(s.abs() <= 0.3);
+                    s
+                }
+                other => panic!("{other:?}"),
+            })
+            .sum();
+        // along the period's chord, so at most |slip|, and the heading is untouched
+        assert!(off <= slip.abs() + 1e-9, "at {j}: {off} m, slip {slip}");
+        assert!(
+            off >= slip.abs() * 0.99 - 1e-9,
+            "at {j}: {off} m, slip {slip}"
+        );
+        assert!(wrap(now.th - expected.th).abs() < 1e-9);
+        if off > 1e-9 {
+            seen += 1;
+        }
+    }
+    assert!(seen as u64 + 2 >= n && seen as u64 <= n, "{seen} of {n}");
+    assert!(log.stats.final_heading_error_rad.abs() < 1e-6);
+    assert!(log.stats.final_position_error_m > 0.05);
+}
+
+#[test]
+fn a_kidnap_carries_the_robot_along_its_route_and_the_odometry_goes_on() {
+    let o = SimulateOptions {
+        kidnap_at: Some(200),
+        drift: OdomDrift::none(),
+        ..small(400)
+    };
+    let log = simulate(&o);
+    let calm = simulate(&SimulateOptions {
+        kidnap_at: None,
+        ..o.clone()
+    });
+    let t0 = DEFAULT_EPOCH_NS;
+    assert_eq!(log.stats.kidnap_ns, Some(t0 + 200 * SCAN_PERIOD_NS));
+    let gt = of(&log, SimChannel::GroundTruth);
+    assert_eq!(gt[200].stamp, log.stats.kidnap_ns.unwrap() + SCAN_OFFSET_NS);
+    assert_eq!(gt[..200], of(&calm, SimChannel::GroundTruth)[..200]);
+
+    let truth = truths(&log);
+    for k in 1..truth.len() {
+        let step = (truth[k].x - truth[k - 1].x).hypot(truth[k].y - truth[k - 1].y);
+        if k != 200 {
+            assert!(step < 0.06, "scan {k}: {step} m");
+        }
+    }
+    // the jump: a third of the route ahead (from the nearest route points, plus 100 ms of
+    // driving), heading along the route
+    let route = &Simulation::new(&o).unwrap().driver.route;
+    let nearest = |s: State| {
+        (0..route.len())
+            .min_by(|&a, &b| {
+                let d = |i: usize| (route.at(i)[0] - s.x).hypot(route.at(i)[1] - s.y);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap()
+    };
+    let (from, to) = (nearest(truth[199]), nearest(truth[200]));
+    let along: f64 = (0..(to + route.len() - from) % route.len())
+        .map(|i| {
+            let (p, q) = (route.at(from + i), route.at(from + i + 1));
+            (q[0] - p[0]).hypot(q[1] - p[1])
+        })
+        .sum();
+    let third = route.length() / 3.0;
+    assert!(
+        (along - third - 0.045).abs() < 0.05,
+        "{along} m along, a third is {third}"
+    );
+    assert!(wrap(truth[200].th - route.heading(to)).abs() < 0.1);
+    match log.events[..] {
+        [SimEvent {
+            stamp,
+            kind: SimEventKind::Kidnap { from, to },
+        }] => {
+            assert_eq!(stamp, t0 + 200 * SCAN_PERIOD_NS);
+            assert!((from.x - to.x).hypot(from.y - to.y) > 0.5);
+        }
+        ref other => panic!("{other:?}"),
+    }
+
+    // the odometry does not notice: the same until the kidnap, no jump after it
+    let (a, b) = (odometry(&log), odometry(&calm));
+    assert_eq!(a[..1001], b[..1001]);
+    for j in 1..a.len() {
+        let step = (a[j].1.x - a[j - 1].1.x).hypot(a[j].1.y - a[j - 1].1.y);
+        assert!(step <= 0.45 * 0.02 + 1e-9, "odometry {j}: {step} m");
+    }
+    assert!(log.stats.final_position_error_m > 0.5);
+}
+
+#[test]
+fn the_hard_cases_are_deterministic_and_leave_the_map_alone() {
+    let hard = SimulateOptions {
+        people: 3,
+        clutter: 6,
+        heading_jump_rate: 0.2,
+        slip_rate: 0.2,
+        kidnap_at: Some(40),
+        kidnap_fraction: 0.5,
+        beams: 660,
+        fov: 4.18879,
+        landmarks: 12,
+        ..small(80)
+    };
+    let dir = std::env::temp_dir().join(format!("posefix-simulate-hard-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
+    let report = write_simulation(&hard, &a).unwrap();
+    write_simulation(&hard, &b).unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert_eq!(report.stats.people, 3);
+    assert_eq!(report.stats.clutter, 6);
+    assert!(report.stats.kidnap_ns.is_some());
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    let log = simulate(&hard);
+    assert_eq!(log, simulate(&hard));
+    let other = simulate(&SimulateOptions {
+        seed: 2,
+        ..hard.clone()
+    });
+    assert_ne!(log.clutter, other.clutter);
+    assert_ne!(log.events, other.events);
+    // none of them moves the landmarks
+    let plain = SimulateOptions {
+        people: 0,
+        clutter: 0,
+        heading_jump_rate: 0.0,
+        slip_rate: 0.0,
+        kidnap_at: None,
+        ..hard.clone()
+    };
+    assert_eq!(log.landmarks, landmark_map(&plain).unwrap());
+    assert_eq!(landmark_map(&hard).unwrap(), log.landmarks);
+}
+
+#[test]
+fn hard_case_options_are_checked() {
+    let bad = [
+        SimulateOptions {
+            people: 51,
+            ..small(10)
+        },
+        SimulateOptions {
+            heading_jump_rate: -1.0,
+            ..small(10)
+        },
+        SimulateOptions {
+            slip_rate: f64::NAN,
+            ..small(10)
+        },
+        SimulateOptions {
+            heading_jump_max: 4.0,
+            ..small(10)
+        },
+        SimulateOptions {
+            slip_max: -0.1,
+            ..small(10)
+        },
+        SimulateOptions {
+            kidnap_at: Some(0),
+            ..small(10)
+        },
+        SimulateOptions {
+            kidnap_at: Some(10),
+            ..small(10)
+        },
+        SimulateOptions {
+            kidnap_at: Some(5),
+            kidnap_fraction: 1.0,
+            ..small(10)
+        },
+        // no room for so much clutter
+        SimulateOptions {
+            clutter: 150,
+            ..small(10)
+        },
+    ];
+    for o in bad {
+        assert!(Simulation::new(&o).is_err(), "{o:?}");
+    }
+    assert!(Simulation::new(&SimulateOptions {
+        kidnap_at: Some(9),
+        ..small(10)
+    })
+    .is_ok());
+}
