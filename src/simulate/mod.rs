@@ -2,10 +2,10 @@
 //! `posefix simulate`.
 //!
 //! ```text
-//! arena (walls) + cylinders ─┐
+//! arena (walls) + cylinders (+ clutter, walking people) ─┐
 //! figure-eight route ─▶ pure pursuit ─▶ true motion (v, ω per 20 ms) ─┬─▶ /ground_truth, /initialpose
-//!                                                                   ├─▶ wheels + drift ─▶ /odom
-//!                                                                   └─▶ ray casting + noise ─▶ /scan
+//!                       (+ a kidnap along the route)                  ├─▶ wheels + drift (+ jumps, slips) ─▶ /odom
+//!                                                                     └─▶ ray casting + noise ─▶ /scan
 //! ```
 //!
 //! **World.** A rectangular arena of `arena_width` × `arena_height` metres, the map origin at
@@ -44,6 +44,38 @@
 //! stamp (`time_increment` = 0), Gaussian range noise, random dropouts, and +inf (REP-117: no
 //! return) for dropouts, misses and ranges beyond `range_max`.
 //!
+//! **The hard cases** (issue 15), each off by default and each from a stream of its own, so
+//! that with them off not a bit of the output changes (`default_output_is_unchanged`):
+//!
+//! - *People* (`people`): walking cylinders 0.35–0.45 m across, not in the map. Each walks in
+//!   a straight line at 0.5–1.2 m/s (drawn per leg) to a random waypoint 0.2 m clear of the
+//!   walls, and there pauses 0.5–3 s half of the time. One about to walk into a cylinder or
+//!   another person (closer than 0.1 m surface to surface, and getting closer) turns to a new
+//!   waypoint; one about to come within 0.8 m (surface to the robot's centre) of the robot
+//!   waits. The robot does not see them (its motion and odometry are those without people),
+//!   so a person it comes too close to is pushed aside to 0.5 m (along the wall when cornered):
+//!   the robot's centre is always at least 0.5 m from a person's surface. They move once per
+//!   control period; a scan sees them where they are at its stamp, and they occlude. (A pushed
+//!   person may touch a cylinder; after a kidnap one may be pushed a long way at once.)
+//! - *Clutter* (`clutter`): static cylinders of 0.06–0.12 m or 0.30–0.50 m (a fair coin),
+//!   placed after the landmarks by the same rules and clear of them, not in the map: a
+//!   detector that checks the diameter can tell them apart.
+//! - *Heading jumps* (`heading_jump_rate` per second, a Poisson process): at each event the
+//!   odometry's heading turns by a uniform ±`heading_jump_max` (default 0.25 rad) at the end of
+//!   the control period it falls in, as when a wheel slips; the robot itself does not turn.
+//! - *Slips* (`slip_rate` per second, Poisson): the odometry counts the travel of the control
+//!   period the event falls in `slip_max · U(-1, 1)` (default 0.3 m) longer, along the period's
+//!   arc, as when the wheels spin or skid. Jumps and slips change the odometry's pose only: its
+//!   twist stays the wheels' measure, which does not show them.
+//! - *Kidnap* (`kidnap_at` = scan K, from 0): at the start of scan K's period, 13 ms before
+//!   its stamp, the true robot is carried `kidnap_fraction` (default 1/3) of the route's length
+//!   ahead along the route, put on the route heading along it, and drives on at its speed. The
+//!   odometry is not told: it goes on without a jump; `/ground_truth` shows the jump.
+//!
+//! [`SimStats`] counts the people, clutter, jumps and slips and gives the kidnap's time;
+//! [`Simulation::events`] (and [`SimLog::events`]) lists each jump, slip and the kidnap with
+//! its stamp, [`Simulation::clutter`] the clutter.
+//!
 //! **Timing.** Header stamps are on the epoch `t0 = epoch_ns`: odometry at `t0 + 20 ms · j`,
 //! scans and ground truth at `t0 + 100 ms · k + 13 ms`, so no scan falls on an odometry stamp.
 //! Each message is logged (MCAP log and publish time) a little after its stamp: scans 2–8 ms,
@@ -51,7 +83,8 @@
 //! exactly. Messages come out in log-time order (ties in generation order).
 //!
 //! **Determinism.** Everything random comes from ChaCha8 generators seeded from `seed`, one
-//! stream per concern (landmarks, route, odometry, laser, latency), read as raw 64-bit words
+//! stream per concern (landmarks, route, odometry, laser, latency; people, clutter, heading
+//! jumps, slips), read as raw 64-bit words
 //! and turned into uniforms and Gaussians (Box–Muller) here, so the output does not depend on
 //! the version of any distribution crate: same options → same messages → same bytes. (The
 //! floating-point functions `sin`, `cos`, `ln`, `atan2` come from the platform's libm.)
@@ -70,7 +103,8 @@
 //!
 //! ```text
 //! options.rs    SimulateOptions and their checks
-//! world.rs      the arena's walls, the route, the cylinders, ray casting
+//! world.rs      the arena's walls, the route, the cylinders and clutter, ray casting
+//! people.rs     the walking people
 //! drive.rs      planar poses, arcs, pure pursuit
 //! random.rs     the seeded streams
 //! generator.rs  Simulation: one scan period at a time, in log-time order
