@@ -14,6 +14,7 @@ pub mod correct;
 pub mod detect;
 pub mod estimate;
 pub mod geometry;
+pub mod index;
 pub mod model;
 pub mod odometry;
 pub mod pair;
