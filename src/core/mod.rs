@@ -8,6 +8,8 @@
 //!                            up with odometry in a bounded out-of-order window
 //! pair  estimate  correct    detections ↔ landmarks, the closed-form transform, the corrected
 //!                            pose and the track-mode fold (Tracker)
+//! index  relocalize          the landmark map's grid; finding the pose again from one scan's
+//!                            constellation of detections, with no prior (issue 15)
 //! ```
 
 pub mod correct;
@@ -18,5 +20,6 @@ pub mod index;
 pub mod model;
 pub mod odometry;
 pub mod pair;
+pub mod relocalize;
 pub mod stream;
 pub mod tf;
