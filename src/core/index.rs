@@ -124,8 +124,9 @@ impl LandmarkIndex {
     /// (metres), in grid order (deterministic, but not by index; [`Self::within`] sorts). A NaN
     /// or non-positive radius, or a non-finite `p`, finds nothing.
     pub fn for_each_within(&self, p: &Point, radius: f64, mut f: impl FnMut(usize, f64)) {
-        // `!(radius > 0.0)` is also true for NaN
-        if !(radius > 0.0) || !is_finite(p) || self.finite == 0 {
+        // false for a NaN radius too
+        let searchable = radius > 0.0 && is_finite(p) && self.finite > 0;
+        if !searchable {
             return;
         }
         let r_sq = radius * radius;
@@ -260,13 +261,14 @@ fn grid_shape(width: f64, height: f64, n: usize) -> (f64, usize, usize) {
     }
     let nf = n as f64;
     let side = (width * height / nf).sqrt().max(width.max(height) / nf);
-    if !(side > 0.0) || !(1.0 / side).is_finite() || !side.is_finite() {
+    let usable = side > 0.0 && side.is_finite() && (1.0 / side).is_finite();
+    if !usable {
         return ONE_CELL;
     }
     let cols = (width / side).floor() + 1.0;
     let rows = (height / side).floor() + 1.0;
     // the bound holds in exact arithmetic; guard the rounding anyway
-    if !(cols * rows <= 3.0 * nf + 4.0) {
+    if cols * rows > 3.0 * nf + 4.0 {
         return ONE_CELL;
     }
     (side, cols as usize, rows as usize)
