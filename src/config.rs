@@ -8,6 +8,7 @@
 
 use crate::core::correct::AlignParams;
 use crate::core::detect::DetectParams;
+use crate::core::filter::{MeasurementNoise, MotionNoise};
 use crate::core::odometry::DiffDrive;
 use crate::error::ParseError;
 use serde::{Deserialize, Serialize};
@@ -64,6 +65,105 @@ impl Choice for crate::io::mcap_writer::Compression {
             ),
         ]
     };
+}
+
+/// How scans are aligned with the map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// A Kalman filter over the pose with outlier-proof association, lost-track detection,
+    /// relocalization and a fixed-lag smoother.
+    #[default]
+    Robust,
+    /// The lecture's: nearest landmark within max_pair_distance, the closed-form fit, the
+    /// pose corrected by it.
+    Lecture,
+}
+
+impl Choice for Method {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Method::Robust,
+            "robust",
+            "A Kalman filter with outlier-proof association, relocalization and smoothing",
+        ),
+        (
+            Method::Lecture,
+            "lecture",
+            "The lecture's: nearest landmarks within max_pair_distance, the closed-form fit",
+        ),
+    ];
+}
+
+/// From a detected cylinder's front surface to its centre: estimated from the data, or fixed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CylinderOffset {
+    /// Estimated while the run goes (the robust method), starting from the map's radius; the
+    /// lecture's 0.09 m for `--method lecture`.
+    Auto,
+    /// Fixed, metres.
+    Fixed(f64),
+}
+
+/// The lecture's offset, for `--method lecture` with `auto`.
+pub const LECTURE_CYLINDER_OFFSET: f64 = 0.09;
+
+impl CylinderOffset {
+    /// The offset the detector places the centres with (auto: the lecture's; the robust
+    /// method corrects it afterwards).
+    pub fn detector(self) -> f64 {
+        match self {
+            CylinderOffset::Auto => LECTURE_CYLINDER_OFFSET,
+            CylinderOffset::Fixed(v) => v,
+        }
+    }
+}
+
+impl Serialize for CylinderOffset {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            CylinderOffset::Auto => s.serialize_str("auto"),
+            CylinderOffset::Fixed(v) => s.serialize_f64(*v),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for CylinderOffset {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Number(f64),
+            Text(String),
+        }
+        match Raw::deserialize(d)? {
+            Raw::Number(v) => Ok(CylinderOffset::Fixed(v)),
+            Raw::Text(t) if t == "auto" => Ok(CylinderOffset::Auto),
+            Raw::Text(t) => Err(serde::de::Error::custom(format!(
+                "expected \"auto\" or a number of metres, found {t:?}"
+            ))),
+        }
+    }
+}
+
+/// `auto` or metres.
+impl Value for CylinderOffset {
+    const VALUE_NAME: Option<&'static str> = Some("auto|X");
+    fn parse_flag(text: &str) -> Result<Self, String> {
+        match text.trim() {
+            "auto" => Ok(CylinderOffset::Auto),
+            t => t
+                .parse()
+                .map(CylinderOffset::Fixed)
+                .map_err(|_| format!("expected auto or a number, found `{text}`")),
+        }
+    }
+    fn show(&self) -> Option<String> {
+        match self {
+            CylinderOffset::Auto => Some("auto".into()),
+            CylinderOffset::Fixed(v) => v.show(),
+        }
+    }
 }
 
 /// Whether corrections feed the next scan.
@@ -128,7 +228,11 @@ macro_rules! parameters {
 }
 
 parameters! {
-    /// track: corrections feed the next scan; estimate: every scan on its own.
+    /// robust: a Kalman filter with outlier-proof association, relocalization and
+    /// smoothing; lecture: the lecture's nearest-landmark fit, bit for bit.
+    method: Method = Method::Robust,
+    /// track: corrections feed the next scan; estimate: every scan on its own (the lecture's
+    /// method only).
     mode: Mode = Mode::Track,
     /// Estimate the scale too (similarity transform) instead of a rigid motion.
     similarity: bool = false,
@@ -153,10 +257,23 @@ parameters! {
     initial_pose: Option<[f64; 3]> = None,
     /// Scan derivative, metres per beam, that counts as a cylinder edge.
     depth_jump: f64 = DetectParams::default().depth_jump,
-    /// From a cylinder's front surface to its centre, metres.
-    cylinder_offset: f64 = DetectParams::default().cylinder_offset,
+    /// From a cylinder's front surface to its centre, metres, or auto: estimated from the
+    /// paired detections (robust method, starting from the map's radius; 0.09 for the
+    /// lecture's method).
+    cylinder_offset: CylinderOffset = CylinderOffset::Auto,
     /// Readings below this are invalid, on top of the scan's range_min, metres.
     min_range: f64 = DetectParams::default().min_range,
+    /// Robust method: odometry's error in distance, along and across the motion, as a
+    /// fraction of the distance driven.
+    odom_noise_distance: f64 = MotionNoise::default().distance,
+    /// Robust method: odometry's heading error as a fraction of the angle turned, rad/rad.
+    odom_noise_turn: f64 = MotionNoise::default().turn,
+    /// Robust method: odometry's heading error per metre driven, rad/m.
+    odom_noise_heading: f64 = MotionNoise::default().heading_per_metre,
+    /// Robust method: a detected centre's error (standard deviation) at the scanner, metres.
+    detection_noise: f64 = MeasurementNoise::default().base,
+    /// Robust method: how much the detected centre's error grows per metre of range.
+    detection_noise_per_metre: f64 = MeasurementNoise::default().per_metre,
     /// Pair a detection with the closest landmark only within this distance, metres.
     max_pair_distance: f64 = AlignParams::default().max_pair_distance,
     /// Wheel odometry: travel per radian of wheel rotation, metres (the lecture's 0.349 mm per
@@ -375,6 +492,7 @@ macro_rules! choice_values {
 }
 
 choice_values!(
+    Method,
     Mode,
     crate::io::mcap_writer::Compression,
     crate::family::Family
@@ -433,19 +551,39 @@ impl RunConfig {
             ("wheel_radius", self.wheel_radius),
             ("wheel_base", self.wheel_base),
             ("max_odom_gap", self.max_odom_gap),
+            ("detection_noise", self.detection_noise),
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{key} must be a positive number, found {v}"));
             }
         }
+        let offset = match self.cylinder_offset {
+            CylinderOffset::Fixed(v) => v,
+            CylinderOffset::Auto => 0.0,
+        };
         for (key, v) in [
-            ("cylinder_offset", self.cylinder_offset),
+            ("cylinder_offset", offset),
             ("scanner_offset", self.scanner_offset),
         ] {
             if !v.is_finite() {
                 return Err(format!("{key} must be a finite number, found {v}"));
             }
+        }
+        for (key, v) in [
+            ("odom_noise_distance", self.odom_noise_distance),
+            ("odom_noise_turn", self.odom_noise_turn),
+            ("odom_noise_heading", self.odom_noise_heading),
+            ("detection_noise_per_metre", self.detection_noise_per_metre),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{key} must be a number >= 0, found {v}"));
+            }
+        }
+        if self.method == Method::Robust && self.mode == Mode::Estimate {
+            return Err(
+                "mode estimate is the lecture's 04_c: give --method lecture with it".into(),
+            );
         }
         if !(self.min_range.is_finite() && self.min_range >= 0.0) {
             return Err(format!(
@@ -479,8 +617,24 @@ impl RunConfig {
     pub fn detect_params(&self) -> DetectParams {
         DetectParams {
             depth_jump: self.depth_jump,
-            cylinder_offset: self.cylinder_offset,
+            cylinder_offset: self.cylinder_offset.detector(),
             min_range: self.min_range,
+        }
+    }
+
+    /// The robust method's parameters.
+    pub fn robust_params(&self) -> crate::core::robust::RobustParams {
+        crate::core::robust::RobustParams {
+            motion: MotionNoise {
+                distance: self.odom_noise_distance,
+                turn: self.odom_noise_turn,
+                heading_per_metre: self.odom_noise_heading,
+            },
+            measurement: MeasurementNoise {
+                base: self.detection_noise,
+                per_metre: self.detection_noise_per_metre,
+            },
+            ..Default::default()
         }
     }
 
@@ -544,6 +698,7 @@ mod tests {
 
     #[test]
     fn choices_are_named_as_in_the_config_file() {
+        names_are_serdes::<Method>();
         names_are_serdes::<Mode>();
         names_are_serdes::<crate::io::mcap_writer::Compression>();
         names_are_serdes::<crate::family::Family>();
@@ -553,7 +708,11 @@ mod tests {
     fn defaults_are_the_lectures() {
         let c = RunConfig::default();
         assert_eq!(
-            (c.depth_jump, c.cylinder_offset, c.max_pair_distance),
+            (
+                c.depth_jump,
+                c.cylinder_offset.detector(),
+                c.max_pair_distance
+            ),
             (0.1, 0.09, 0.4)
         );
         assert!((c.wheel_radius * std::f64::consts::PI / 180.0 - 0.349e-3).abs() < 1e-15);
@@ -565,7 +724,15 @@ mod tests {
         let c = RunConfig::from_toml("mode = \"estimate\"\ndepth_jump = 0.2\n", "c.toml").unwrap();
         assert_eq!(c.mode, Mode::Estimate);
         assert_eq!(c.depth_jump, 0.2);
-        assert_eq!(c.cylinder_offset, 0.09);
+        assert_eq!(c.cylinder_offset, CylinderOffset::Auto);
+        let c = RunConfig::from_toml("cylinder_offset = 0.055\n", "c.toml").unwrap();
+        assert_eq!(c.cylinder_offset, CylinderOffset::Fixed(0.055));
+        let c = RunConfig::from_toml(
+            "cylinder_offset = \"auto\"\nmethod = \"lecture\"\n",
+            "c.toml",
+        );
+        assert_eq!(c.unwrap().method, Method::Lecture);
+        assert!(RunConfig::from_toml("cylinder_offset = \"big\"\n", "c.toml").is_err());
     }
 
     #[test]

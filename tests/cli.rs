@@ -120,7 +120,7 @@ fn flags_override_the_config_file() {
     synth::write_log(&input, 5);
     let cfg = dir.join("posefix.toml");
     // pairing radius too small for anything to pair
-    std::fs::write(&cfg, "max_pair_distance = 0.000001\n").unwrap();
+    std::fs::write(&cfg, "method = \"lecture\"\nmax_pair_distance = 0.000001\n").unwrap();
     let o = posefix(&[
         "run",
         s(&input),

@@ -251,7 +251,15 @@ fn lego_log_figures() {
     let (input, output) = (dir.join("lego.mcap"), dir.join("out.mcap"));
     let o = posefix(&["import", "lego", s(&lego), "-o", s(&input)]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let o = posefix(&["run", s(&input), "-o", s(&output), "-q"]);
+    let o = posefix(&[
+        "run",
+        "--method",
+        "lecture",
+        s(&input),
+        "-o",
+        s(&output),
+        "-q",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let e = eval_json(&[s(&output)]);
     let mm = |v: &serde_json::Value| f(v) * 1e3;
@@ -397,7 +405,16 @@ fn the_readme_figures_of_the_simulated_drive() {
     );
     let o = posefix(&["simulate", "-o", s(&log), "--scans", "2000"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let o = posefix(&["run", s(&log), "-o", s(&out), "--summary", s(&summary)]);
+    let o = posefix(&[
+        "run",
+        "--method",
+        "lecture",
+        s(&log),
+        "-o",
+        s(&out),
+        "--summary",
+        s(&summary),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let j = json(&std::fs::read_to_string(&summary).unwrap());
     let within = |what: &str, got: f64, want: f64, tol: f64| {

@@ -603,6 +603,8 @@ fn a_laser_on_a_chain_of_static_frames_is_corrected_to_the_truth_with_odometry_o
         posefix_exits(
             &[
                 "run",
+                "--method",
+                "lecture",
                 input.to_str().unwrap(),
                 "-o",
                 output.to_str().unwrap(),
@@ -759,6 +761,8 @@ fn a_foxglove_scan_pose_is_its_origin_in_its_frame() {
     posefix_exits(
         &[
             "run",
+            "--method",
+            "lecture",
             input.to_str().unwrap(),
             "-o",
             output.to_str().unwrap(),

@@ -234,7 +234,15 @@ fn the_sample_log_is_what_simulate_makes() {
 fn track_mode_output_matches_its_golden() {
     let dir = scratch("track");
     let out = dir.join("out.mcap");
-    posefix(&["run", &sample(), "-o", out.to_str().unwrap(), "-q"]);
+    posefix(&[
+        "run",
+        "--method",
+        "lecture",
+        &sample(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
     check_golden("sample.track.golden.txt", &golden_text(&out));
 }
 
@@ -244,6 +252,8 @@ fn estimate_mode_output_matches_its_golden() {
     let out = dir.join("out.mcap");
     posefix(&[
         "run",
+        "--method",
+        "lecture",
         &sample(),
         "-o",
         out.to_str().unwrap(),
@@ -258,7 +268,15 @@ fn estimate_mode_output_matches_its_golden() {
 fn every_input_message_is_in_the_output_unchanged() {
     let dir = scratch("copy");
     let out = dir.join("out.mcap");
-    posefix(&["run", &sample(), "-o", out.to_str().unwrap(), "-q"]);
+    posefix(&[
+        "run",
+        "--method",
+        "lecture",
+        &sample(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
     let input = messages(Path::new(&sample()));
     let output: Vec<_> = messages(&out)
         .into_iter()
@@ -273,7 +291,15 @@ fn every_input_message_is_in_the_output_unchanged() {
 fn every_channel_posefix_writes_is_in_the_goldens() {
     let dir = scratch("channels");
     let out = dir.join("out.mcap");
-    posefix(&["run", &sample(), "-o", out.to_str().unwrap(), "-q"]);
+    posefix(&[
+        "run",
+        "--method",
+        "lecture",
+        &sample(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
     let input: std::collections::BTreeSet<String> = messages(Path::new(&sample()))
         .into_iter()
         .map(|m| m.0)

@@ -93,6 +93,8 @@ fn run(input: &Path, out: &Path, extra: &[&str]) -> RunOut {
     let summary_path = out.with_extension("summary.json");
     let mut args: Vec<String> = vec![
         "run".into(),
+        "--method".into(),
+        "lecture".into(),
         input.display().to_string(),
         "-o".into(),
         out.display().to_string(),

@@ -40,10 +40,14 @@ fn run_and_run_bytes_write_what_the_command_writes() {
 #[test]
 fn a_config_changes_what_the_library_computes() {
     let input = std::fs::read(sample()).unwrap();
-    let default = posefix::run_bytes(&input, &posefix::RunConfig::default()).unwrap();
+    let lecture = posefix::RunConfig {
+        method: posefix::config::Method::Lecture,
+        ..posefix::RunConfig::default()
+    };
+    let default = posefix::run_bytes(&input, &lecture).unwrap();
     let narrow = posefix::RunConfig {
         max_pair_distance: 0.01,
-        ..posefix::RunConfig::default()
+        ..lecture
     };
     let narrow = posefix::run_bytes(&input, &narrow).unwrap();
     assert!(narrow.0.scans_corrected < default.0.scans_corrected / 2);

@@ -152,6 +152,70 @@ pub struct Corrected {
     pub map_from_odom: Pose2,
     /// The detected cylinder centres placed in the map by the corrected pose.
     pub detections_map: Vec<Point>,
+    /// What became of the scan.
+    pub status: Status,
+    /// Detections whose pairing was rejected as inconsistent (always 0 for the lecture's
+    /// method, which rejects nothing).
+    pub outliers: usize,
+    /// Covariance of `map_from_child` (6×6, row-major x y z roll pitch yaw, as in
+    /// geometry_msgs/PoseWithCovariance).
+    pub covariance: [f64; 36],
+}
+
+/// What became of a scan, as `/posefix/alignment` says it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Status {
+    /// Landmarks were paired and the pose corrected with them.
+    Corrected,
+    /// The lecture's method: fewer than two pairs, the prediction kept.
+    TooFewPairs,
+    /// The lecture's method: the pairs did not determine a transform, the prediction kept.
+    Degenerate,
+    /// The robust method: no usable landmark, the pose is the odometry's prediction.
+    Predicted,
+    /// The robust method: the track is lost; the pose is dead reckoning.
+    Lost,
+    /// The robust method: tracking (re)started here from a consensus or a global search.
+    Relocalized,
+}
+
+impl Status {
+    /// Every status, in the order of their wire codes.
+    pub const ALL: [Status; 6] = [
+        Status::Corrected,
+        Status::TooFewPairs,
+        Status::Degenerate,
+        Status::Predicted,
+        Status::Lost,
+        Status::Relocalized,
+    ];
+
+    /// The code in `/posefix/alignment` (`STATUS_*` of posefix_msgs/msg/Alignment).
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The status of a code.
+    pub fn from_code(code: u8) -> Option<Status> {
+        Status::ALL.get(code as usize).copied()
+    }
+
+    /// Its name, as the summary prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Corrected => "corrected",
+            Status::TooFewPairs => "too few pairs",
+            Status::Degenerate => "degenerate",
+            Status::Predicted => "predicted",
+            Status::Lost => "lost",
+            Status::Relocalized => "relocalized",
+        }
+    }
+
+    /// Whether the pose was corrected with landmarks at this scan.
+    pub fn corrected(self) -> bool {
+        matches!(self, Status::Corrected | Status::Relocalized)
+    }
 }
 
 /// Aligns one scan from a given `map_from_odom` and returns the corrected poses.
@@ -176,12 +240,21 @@ pub fn correct_scan(
     };
     let map_from_laser = map_from_child * scan.child_from_laser;
     let detections_map = scan.cyl_laser.iter().map(|c| map_from_laser * c).collect();
+    let status = match alignment.transform {
+        Ok(_) => Status::Corrected,
+        Err(NoTransform::TooFewPairs) => Status::TooFewPairs,
+        Err(NoTransform::Degenerate) => Status::Degenerate,
+    };
+    let covariance = alignment.covariance(&map_from_child, params.similarity);
     Corrected {
         alignment,
         predicted,
         map_from_child,
         map_from_odom,
         detections_map,
+        status,
+        outliers: 0,
+        covariance,
     }
 }
 

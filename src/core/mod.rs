@@ -15,11 +15,13 @@
 pub mod correct;
 pub mod detect;
 pub mod estimate;
+pub mod filter;
 pub mod geometry;
 pub mod index;
 pub mod model;
 pub mod odometry;
 pub mod pair;
 pub mod relocalize;
+pub mod robust;
 pub mod stream;
 pub mod tf;

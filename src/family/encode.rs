@@ -323,7 +323,6 @@ pub struct ScanMessages<'a> {
 pub struct ScanEncoder<'a> {
     encoder: Encoder,
     frames: Frames<'a>,
-    similarity: bool,
     ids: ChannelIds,
     detections: Vec<Detection>,
     /// ROS 2: the detections and path markers, set per scan.
@@ -331,8 +330,7 @@ pub struct ScanEncoder<'a> {
 }
 
 impl<'a> ScanEncoder<'a> {
-    /// `similarity`: the covariance of the pose is that of a similarity fit.
-    pub fn new(encoder: Encoder, frames: Frames<'a>, similarity: bool, ids: ChannelIds) -> Self {
+    pub fn new(encoder: Encoder, frames: Frames<'a>, ids: ChannelIds) -> Self {
         let markers = (encoder == Encoder::Ros2).then(|| {
             (
                 viz::DetectionsMarker::new(frames.map),
@@ -342,7 +340,6 @@ impl<'a> ScanEncoder<'a> {
         ScanEncoder {
             encoder,
             frames,
-            similarity,
             ids,
             detections: Vec::new(),
             markers,
@@ -377,7 +374,7 @@ impl<'a> ScanEncoder<'a> {
             // CDR straight into the chunk
             (None, Some((detections, path_marker))) => {
                 use msg::Message as _;
-                let pose = ros2::pose_message(stamp, c, self.similarity, &frames);
+                let pose = ros2::pose_message(stamp, c, &frames);
                 chunk.push_with(&h(Output::Pose), |out| pose.encode_into(out));
                 let tf = ros2::tf_message(stamp, c, &frames);
                 chunk.push_with(&h(Output::Tf), |out| tf.encode_into(out));

@@ -13,7 +13,6 @@ use crate::codec::foxglove::scene::{self, SceneUpdate};
 use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
-use crate::core::estimate::NoTransform;
 use crate::core::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
 use crate::core::model::{PoseInFrame, Scan, StampedTransform};
 use crate::core::tf::normalize_frame;
@@ -273,11 +272,8 @@ pub fn encode_tf(encoding: Encoding, stamp: u64, c: &Corrected, frames: &Frames<
 /// `/posefix/alignment`: the per-scan diagnostics.
 pub fn encode_alignment(encoding: Encoding, stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
     let a = &c.alignment;
-    let (status, t) = match a.transform {
-        Ok(t) => (fx::Alignment::STATUS_CORRECTED, Some(t)),
-        Err(NoTransform::TooFewPairs) => (fx::Alignment::STATUS_TOO_FEW_PAIRS, None),
-        Err(NoTransform::Degenerate) => (fx::Alignment::STATUS_DEGENERATE, None),
-    };
+    let status = c.status.code();
+    let t = a.transform.ok();
     let v =
         |f: fn(&crate::core::estimate::Similarity) -> f64| t.as_ref().map_or(0.0, |t| finite(f(t)));
     let m = fx::Alignment {
@@ -399,7 +395,7 @@ mod tests {
             alignment: crate::core::correct::Alignment {
                 detections: 1,
                 pairs: 0,
-                transform: Err(NoTransform::TooFewPairs),
+                transform: Err(crate::core::estimate::NoTransform::TooFewPairs),
                 residual_rms: f64::NAN,
                 spread_sq: 0.0,
                 landmark_centroid: crate::core::geometry::Point::origin(),
@@ -409,6 +405,9 @@ mod tests {
             map_from_child: Pose2::identity(),
             map_from_odom: Pose2::identity(),
             detections_map: vec![crate::core::geometry::Point::origin()],
+            status: crate::core::correct::Status::TooFewPairs,
+            outliers: 0,
+            covariance: [0.0; 36],
         };
         let text = String::from_utf8(encode_alignment(Encoding::Json, 0, "map", &c)).unwrap();
         assert!(!text.contains("NaN"), "{text}");

@@ -11,7 +11,6 @@ use crate::codec::ros2::{
 };
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
-use crate::core::estimate::NoTransform;
 use crate::core::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
 use crate::core::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
 use crate::core::odometry::{OdomSample, WheelSample};
@@ -368,17 +367,12 @@ fn ros_pose(p: &Pose2) -> Pose {
 
 /// `/posefix/pose`: the corrected map pose of the odometry's child frame, with the covariance
 /// of the fit.
-pub fn pose_message(
-    stamp: u64,
-    c: &Corrected,
-    similarity: bool,
-    frames: &Frames<'_>,
-) -> PoseWithCovarianceStamped {
+pub fn pose_message(stamp: u64, c: &Corrected, frames: &Frames<'_>) -> PoseWithCovarianceStamped {
     PoseWithCovarianceStamped {
         header: header(stamp, frames.map),
         pose: PoseWithCovariance {
             pose: ros_pose(&c.map_from_child),
-            covariance: c.alignment.covariance(&c.map_from_child, similarity),
+            covariance: c.covariance,
         },
     }
 }
@@ -405,11 +399,8 @@ pub fn tf_message(stamp: u64, c: &Corrected, frames: &Frames<'_>) -> TfMessage {
 /// `/posefix/alignment`: the per-scan diagnostics.
 pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment {
     let a = &c.alignment;
-    let (status, t) = match a.transform {
-        Ok(t) => (Alignment::STATUS_CORRECTED, Some(t)),
-        Err(NoTransform::TooFewPairs) => (Alignment::STATUS_TOO_FEW_PAIRS, None),
-        Err(NoTransform::Degenerate) => (Alignment::STATUS_DEGENERATE, None),
-    };
+    let status = c.status.code();
+    let t = a.transform.ok();
     let t0 = t.unwrap_or(crate::core::estimate::Similarity {
         scale: 0.0,
         cos: 0.0,

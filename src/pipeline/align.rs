@@ -2,10 +2,14 @@
 //! each correction carried into the next scan), in estimate mode every scan from its odometry
 //! alone, in parallel on the run's pool. The results are in the scans' order either way.
 
-use crate::config::{Mode, RunConfig};
-use crate::core::correct::{Corrected, Points, ScanInput, Tracker};
+use crate::config::{CylinderOffset, Method, Mode, RunConfig};
+use crate::core::correct::{Alignment, Corrected, Points, ScanInput, Status, Tracker};
+use crate::core::estimate::{NoTransform, Similarity};
 use crate::core::geometry::{Point, Pose2};
 use crate::core::model::{ScanOutcome, ScanResult};
+use crate::core::robust::{
+    OffsetEstimate, RobustMap, RobustScan, RobustStep, RobustTracker, Track,
+};
 use crate::core::stream::{Ready, Stream};
 use rayon::prelude::*;
 
@@ -15,6 +19,8 @@ const ESTIMATE_BATCH: usize = 256;
 /// The alignment's state: the fold, started with the first scans.
 pub(super) struct Aligner {
     tracker: Option<Tracker>,
+    /// The robust method's fold and its view of the map, made at the first scan.
+    robust: Option<(RobustTracker, RobustMap)>,
     /// map→odom at the start (the initial pose's).
     initial_map_from_odom: Pose2,
 }
@@ -23,6 +29,7 @@ impl Aligner {
     pub(super) fn new() -> Aligner {
         Aligner {
             tracker: None,
+            robust: None,
             initial_map_from_odom: Pose2::identity(),
         }
     }
@@ -57,12 +64,16 @@ impl Aligner {
         &mut self,
         ready: Vec<(Ready, Pose2)>,
         landmarks: &[Point],
+        diameters: &[f64],
         stream: &Stream,
         config: &RunConfig,
         pool: &rayon::ThreadPool,
     ) -> Vec<ScanResult> {
         if self.tracker.is_none() {
             self.start(stream, config);
+        }
+        if config.method == Method::Robust {
+            return self.align_robust(ready, landmarks, diameters, config);
         }
         let params = config.align_params();
         let start = self.initial_map_from_odom;
@@ -127,4 +138,144 @@ impl Aligner {
             })
             .collect()
     }
+
+    /// The robust method: the one fold of [`RobustTracker::step`] over the scans.
+    fn align_robust(
+        &mut self,
+        ready: Vec<(Ready, Pose2)>,
+        landmarks: &[Point],
+        diameters: &[f64],
+        config: &RunConfig,
+    ) -> Vec<ScanResult> {
+        let start = self.initial_map_from_odom;
+        let mut out = Vec::with_capacity(ready.len());
+        for (r, child_from_laser) in ready {
+            let outcome = match r.odom_from_child {
+                Err(miss) => ScanOutcome::NoOdometry(miss),
+                Ok(odom_from_child) => {
+                    let (tracker, map) = self.robust.get_or_insert_with(|| {
+                        let map = RobustMap::new(landmarks, diameters);
+                        let offset = offset_estimate(&map, config.cylinder_offset);
+                        let tracker = RobustTracker::new(
+                            start * odom_from_child,
+                            offset,
+                            config.robust_params(),
+                        );
+                        (tracker, map)
+                    });
+                    let cyl: Points = r
+                        .observation
+                        .cylinders
+                        .iter()
+                        .map(|c| c.cyl_laser)
+                        .collect();
+                    let scan = RobustScan {
+                        odom_from_child,
+                        child_from_laser,
+                        cyl_laser: &cyl,
+                    };
+                    let step = tracker.step(&scan, map);
+                    ScanOutcome::Aligned {
+                        corrected: corrected_of(step, &odom_from_child, &child_from_laser),
+                        odometry: start * odom_from_child,
+                    }
+                }
+            };
+            out.push(ScanResult {
+                observation: r.observation,
+                outcome,
+            });
+        }
+        out
+    }
+
+    #[allow(dead_code)] // reported in the summary next
+    /// The robust method's cylinder offsets at the end (per diameter class: diameter,
+    /// offset, samples), when it ran.
+    pub(super) fn offsets(&self) -> Option<Vec<(f64, f64, u64)>> {
+        let (t, map) = self.robust.as_ref()?;
+        Some(
+            map.class_diameter
+                .iter()
+                .zip(&t.offset.classes)
+                .map(|(&d, &(o, n))| (d, o, n))
+                .collect(),
+        )
+    }
 }
+
+/// The starting offsets: fixed, or per diameter class the map's radius (the lecture's 0.09
+/// where the map gives no diameter).
+fn offset_estimate(map: &RobustMap, offset: CylinderOffset) -> OffsetEstimate {
+    let detector = offset.detector();
+    match offset {
+        CylinderOffset::Fixed(v) => {
+            OffsetEstimate::new(vec![v; map.class_diameter.len()], detector, false)
+        }
+        CylinderOffset::Auto => OffsetEstimate::new(
+            map.class_diameter
+                .iter()
+                .map(|&d| if d > 0.0 { d / 2.0 } else { detector })
+                .collect(),
+            detector,
+            true,
+        ),
+    }
+}
+
+/// The robust method's step as the output's record of a scan.
+fn corrected_of(step: RobustStep, odom_from_child: &Pose2, child_from_laser: &Pose2) -> Corrected {
+    let status = match step.track {
+        Track::Corrected => Status::Corrected,
+        Track::Predicted => Status::Predicted,
+        Track::Lost => Status::Lost,
+        Track::Relocalized => Status::Relocalized,
+    };
+    let map_from_child = step.belief.mean;
+    let inliers = step.pairs.iter().filter(|p| p.is_some()).count();
+    // the correction as the transform of the predicted detections onto the corrected ones
+    let transform = if status.corrected() {
+        let t = (map_from_child * child_from_laser) * (step.predicted * child_from_laser).inverse();
+        Ok(Similarity {
+            scale: 1.0,
+            cos: t.rotation.cos_angle(),
+            sin: t.rotation.sin_angle(),
+            tx: t.translation.x,
+            ty: t.translation.y,
+        })
+    } else {
+        Err(NoTransform::TooFewPairs)
+    };
+    let c = step.belief.cov;
+    let mut covariance = [0.0; 36];
+    for (r, i) in [(0, 0), (1, 1), (2, 5)] {
+        for (k, j) in [(0, 0), (1, 1), (2, 5)] {
+            covariance[i * 6 + j] = c[(r, k)];
+        }
+    }
+    // z, roll and pitch are not estimated: as unknown as a 2-D driver says they are
+    for i in [2, 3, 4] {
+        covariance[i * 6 + i] = UNUSED_VARIANCE;
+    }
+    Corrected {
+        alignment: Alignment {
+            detections: step.pairs.len(),
+            pairs: inliers,
+            transform,
+            residual_rms: step.residual_rms,
+            spread_sq: 0.0,
+            landmark_centroid: Point::origin(),
+            paired: step.pairs.iter().map(Option::is_some).collect(),
+        },
+        predicted: step.predicted,
+        map_from_child,
+        map_from_odom: map_from_child * odom_from_child.inverse(),
+        detections_map: step.detections_map,
+        status,
+        outliers: step.rejected,
+        covariance,
+    }
+}
+
+/// Variance written for the dimensions a planar pose does not estimate (z, roll, pitch).
+const UNUSED_VARIANCE: f64 = 1e6;

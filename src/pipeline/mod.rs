@@ -516,9 +516,15 @@ impl<'a, W: Write> Run<'a, W> {
                 (r, mount)
             })
             .collect::<Vec<(_, Pose2)>>();
+        let diameters: Vec<f64> = self
+            .landmark_map
+            .as_ref()
+            .map(|m| m.landmarks.iter().map(|l| l.diameter).collect())
+            .unwrap_or_else(|| vec![0.0; landmarks.len()]);
         let results = self.aligner.align(
             mounted,
             &landmarks,
+            &diameters,
             &self.ingest.stream,
             self.config,
             self.pool,
@@ -727,11 +733,21 @@ mod tests {
             in_memory(&RunConfig {
                 threads,
                 mode,
+                method: crate::config::Method::Lecture,
                 ..RunConfig::default()
             })
             .1
         };
+        let robust = |threads| {
+            in_memory(&RunConfig {
+                threads,
+                ..RunConfig::default()
+            })
+            .1
+        };
+        assert_eq!(robust(1), robust(2));
         let one = run(1, crate::config::Mode::Track);
+        assert_ne!(one, robust(1), "the method changes the corrections");
         assert_eq!(one, run(3, crate::config::Mode::Track));
         let estimate = run(1, crate::config::Mode::Estimate);
         assert_eq!(estimate, run(2, crate::config::Mode::Estimate));

@@ -54,7 +54,6 @@ pub(super) struct EncodeContext {
     encoder: Encoder,
     map_frame: String,
     odom_frame: String,
-    similarity: bool,
     compression: Compression,
     ids: ChannelIds,
 }
@@ -164,7 +163,7 @@ pub(super) fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<Bui
         map: &cx.map_frame,
         odom: &cx.odom_frame,
     };
-    let mut encoder = ScanEncoder::new(cx.encoder, frames, cx.similarity, cx.ids);
+    let mut encoder = ScanEncoder::new(cx.encoder, frames, cx.ids);
     for s in &batch.scans {
         let scan = ScanMessages {
             log_time: s.log_time,
@@ -219,7 +218,6 @@ fn create_output_channels<W: Write>(
             encoder,
             map_frame: config.map_frame().to_owned(),
             odom_frame: config.odom_frame().to_owned(),
-            similarity: config.similarity,
             compression: config.compression,
             ids,
         }),

@@ -1,0 +1,343 @@
+//! An extended Kalman filter over the planar pose (x, y, heading) of the odometry's child frame
+//! in the map: the odometry increments are the motion, with noise that grows with the distance
+//! driven and the angle turned; landmark observations (a detection's position in the child
+//! frame, paired with a landmark of the map) are the measurements.
+//!
+//! The update is the iterated form (Gauss–Newton on the posterior, as in Bell & Cathey's
+//! iterated EKF): the measurement model is re-linearised at each iterate, so a prediction that
+//! is off by a few centimetres and a degree is corrected in one step without the bias of a
+//! single linearisation. Everything is 3×3: the information form sums one 3×3 term per
+//! landmark instead of inverting a 2n×2n innovation matrix.
+
+use crate::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
+
+/// The state: the mean pose and its covariance (x, y, heading; m², m·rad, rad²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Belief {
+    pub mean: Pose2,
+    pub cov: Matrix3<f64>,
+}
+
+/// How the odometry errs, per increment between two scans.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionNoise {
+    /// Standard deviation of the travelled distance, along and across the motion, as a
+    /// fraction of the distance (0.05 = 5 %).
+    pub distance: f64,
+    /// Standard deviation of the heading change as a fraction of the angle turned, rad/rad.
+    pub turn: f64,
+    /// Standard deviation of the heading change per metre driven, rad/m (the drift of a
+    /// differential drive whose wheels are not quite equal).
+    pub heading_per_metre: f64,
+}
+
+impl Default for MotionNoise {
+    fn default() -> Self {
+        MotionNoise {
+            distance: 0.1,
+            turn: 0.1,
+            heading_per_metre: 0.1,
+        }
+    }
+}
+
+/// How a detection's position (in the child frame) errs: `base + per_metre · range`, metres,
+/// the same in every direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasurementNoise {
+    pub base: f64,
+    pub per_metre: f64,
+}
+
+impl Default for MeasurementNoise {
+    fn default() -> Self {
+        MeasurementNoise {
+            base: 0.02,
+            per_metre: 0.01,
+        }
+    }
+}
+
+impl MeasurementNoise {
+    /// The variance of a detection at `range` metres from the child frame's origin.
+    pub fn variance(&self, range: f64) -> f64 {
+        let s = self.base + self.per_metre * range;
+        s * s
+    }
+}
+
+/// A landmark observation: the detection in the child frame and its landmark in the map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    pub detection_child: Point,
+    pub landmark_map: Point,
+    /// Variance of the detection per axis, m².
+    pub variance: f64,
+}
+
+/// (x, y, heading) of a pose.
+pub fn vector_of(p: &Pose2) -> Vector3<f64> {
+    Vector3::new(p.translation.x, p.translation.y, yaw(p))
+}
+
+/// The pose of (x, y, heading).
+pub fn pose_of(v: &Vector3<f64>) -> Pose2 {
+    pose(v.x, v.y, v.z)
+}
+
+/// `a − b` with the heading difference wrapped.
+pub fn difference(a: &Pose2, b: &Pose2) -> Vector3<f64> {
+    let d = vector_of(a) - vector_of(b);
+    Vector3::new(d.x, d.y, wrap_angle(d.z))
+}
+
+impl Belief {
+    /// Moves the belief by the odometry increment `step` (the pose of the new child frame in
+    /// the old one): mean ⊕ step, covariance F P Fᵀ + G Q Gᵀ.
+    pub fn predict(&mut self, step: &Pose2, noise: &MotionNoise) {
+        let th = yaw(&self.mean);
+        let (s, c) = th.sin_cos();
+        let (dx, dy) = (step.translation.x, step.translation.y);
+        let f = Matrix3::new(
+            1.0,
+            0.0,
+            -s * dx - c * dy,
+            0.0,
+            1.0,
+            c * dx - s * dy,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let g = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+        let d = dx.hypot(dy);
+        let turn = yaw(step).abs();
+        let sd = noise.distance * d;
+        let sth = noise.turn * turn + noise.heading_per_metre * d;
+        let q = Matrix3::from_diagonal(&Vector3::new(sd * sd, sd * sd, sth * sth));
+        self.mean *= step;
+        self.cov = f * self.cov * f.transpose() + g * q * g.transpose();
+        self.cov = symmetric(&self.cov);
+    }
+
+    /// Where `detection_child` lands in the map, and the covariance of that position (the
+    /// pose's uncertainty carried through, plus the detection's own).
+    pub fn place(&self, detection_child: &Point, variance: f64) -> (Point, Matrix2<f64>) {
+        let q = self.mean * detection_child;
+        let (s, c) = yaw(&self.mean).sin_cos();
+        let (px, py) = (detection_child.x, detection_child.y);
+        // ∂q/∂(x, y, θ)
+        let j = Matrix2x3::new(1.0, 0.0, -s * px - c * py, 0.0, 1.0, c * px - s * py);
+        let cov = j * self.cov * j.transpose() + Matrix2::identity() * variance;
+        (q, cov)
+    }
+
+    /// The squared Mahalanobis distance of `landmark_map` from where the detection lands.
+    pub fn mahalanobis_sq(&self, o: &Observation) -> f64 {
+        let (q, s) = self.place(&o.detection_child, o.variance);
+        let nu = o.landmark_map - q;
+        match s.try_inverse() {
+            Some(si) => (nu.transpose() * si * nu)[(0, 0)],
+            None => f64::INFINITY,
+        }
+    }
+
+    /// Fuses the observations (iterated EKF, starting from `start` when given, e.g. the
+    /// closed-form fit on the same pairs). Returns the normalised innovation squared of the
+    /// result (the posterior's Σ residualᵀ R⁻¹ residual + its distance from the prior), whose
+    /// expectation is about 2n for n consistent observations.
+    pub fn update(&mut self, observations: &[Observation], start: Option<Pose2>) -> f64 {
+        if observations.is_empty() {
+            return 0.0;
+        }
+        let Some(prior_info) = self.cov.try_inverse() else {
+            return f64::INFINITY;
+        };
+        let prior = self.mean;
+        let mut x = start.unwrap_or(prior);
+        let mut info = prior_info;
+        for _ in 0..ITERATIONS {
+            let (a, b) = normal_equations(&x, &prior, &prior_info, observations);
+            let Some(a_inv) = a.try_inverse() else {
+                return f64::INFINITY;
+            };
+            let dx = a_inv * b;
+            x = pose_of(&(vector_of(&x) + dx));
+            info = a;
+            if dx.norm() < 1e-9 {
+                break;
+            }
+        }
+        let cost = cost(&x, &prior, &prior_info, observations);
+        if let Some(cov) = info.try_inverse() {
+            self.mean = x;
+            self.cov = symmetric(&cov);
+        }
+        cost
+    }
+}
+
+/// Iterations of the iterated update.
+const ITERATIONS: usize = 4;
+
+/// Detection predicted in the child frame by pose `x` for `landmark`, and its Jacobian with
+/// respect to (x, y, θ).
+fn predict_detection(x: &Pose2, landmark: &Point) -> (Vector2<f64>, Matrix2x3<f64>) {
+    let (s, c) = yaw(x).sin_cos();
+    let d = landmark - Point::from(x.translation.vector);
+    // Rᵀ d
+    let h = Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y);
+    let j = Matrix2x3::new(-c, -s, -s * d.x + c * d.y, s, -c, -c * d.x - s * d.y);
+    (h, j)
+}
+
+/// The Gauss–Newton system at `x`: A = P⁻¹ + Σ Hᵀ R⁻¹ H, b = P⁻¹ (prior − x) + Σ Hᵀ R⁻¹ ν.
+fn normal_equations(
+    x: &Pose2,
+    prior: &Pose2,
+    prior_info: &Matrix3<f64>,
+    observations: &[Observation],
+) -> (Matrix3<f64>, Vector3<f64>) {
+    let mut a = *prior_info;
+    let mut b = prior_info * difference(prior, x);
+    for o in observations {
+        let (h, j) = predict_detection(x, &o.landmark_map);
+        let w = 1.0 / o.variance;
+        let nu = o.detection_child.coords - h;
+        a += j.transpose() * j * w;
+        b += j.transpose() * nu * w;
+    }
+    (a, b)
+}
+
+fn cost(x: &Pose2, prior: &Pose2, prior_info: &Matrix3<f64>, observations: &[Observation]) -> f64 {
+    let d = difference(x, prior);
+    let mut c = (d.transpose() * prior_info * d)[(0, 0)];
+    for o in observations {
+        let (h, _) = predict_detection(x, &o.landmark_map);
+        c += (o.detection_child.coords - h).norm_squared() / o.variance;
+    }
+    c
+}
+
+fn symmetric(m: &Matrix3<f64>) -> Matrix3<f64> {
+    (m + m.transpose()) * 0.5
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn landmarks() -> Vec<Point> {
+        vec![
+            Point::new(1.0, 1.0),
+            Point::new(3.0, 0.5),
+            Point::new(2.0, 3.0),
+            Point::new(0.0, 2.5),
+        ]
+    }
+
+    fn observe(truth: &Pose2) -> Vec<Observation> {
+        landmarks()
+            .iter()
+            .map(|l| Observation {
+                detection_child: truth.inverse() * l,
+                landmark_map: *l,
+                variance: 0.02 * 0.02,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_jacobian_of_a_detection_matches_finite_differences() {
+        let x = pose(1.0, 2.0, 0.7);
+        let l = Point::new(3.0, -1.0);
+        let (h, j) = predict_detection(&x, &l);
+        let e = 1e-6;
+        for k in 0..3 {
+            let mut v = vector_of(&x);
+            v[k] += e;
+            let (h2, _) = predict_detection(&pose_of(&v), &l);
+            let numeric = (h2 - h) / e;
+            for r in 0..2 {
+                assert!((numeric[r] - j[(r, k)]).abs() < 1e-5, "∂h{r}/∂x{k}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_prediction_grows_the_covariance_with_distance_and_turn() {
+        let mut b = Belief {
+            mean: pose(0.0, 0.0, 0.0),
+            cov: Matrix3::zeros(),
+        };
+        let noise = MotionNoise::default();
+        b.predict(&pose(0.0, 0.0, 0.0), &noise);
+        assert_eq!(b.cov, Matrix3::zeros(), "standing still adds nothing");
+        b.predict(&pose(1.0, 0.0, 0.0), &noise);
+        assert!((b.cov[(0, 0)] - 0.1f64.powi(2)).abs() < 1e-12);
+        assert!((b.cov[(2, 2)] - 0.1f64.powi(2)).abs() < 1e-12);
+        let before = b.cov;
+        // driving on: the heading's uncertainty spreads across the motion (y)
+        b.predict(&pose(1.0, 0.0, 0.0), &noise);
+        assert!(b.cov[(1, 1)] > before[(1, 1)] + before[(2, 2)] * 0.99);
+        assert!(b.cov[(1, 2)] > 0.0);
+        assert!((b.mean.translation.x - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_update_pulls_a_wrong_prediction_onto_the_truth_and_shrinks_the_covariance() {
+        let truth = pose(1.5, 1.2, 0.4);
+        let mut b = Belief {
+            mean: pose(1.6, 1.1, 0.45),
+            cov: Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.01)),
+        };
+        let before = b.cov;
+        let nis = b.update(&observe(&truth), None);
+        let e = difference(&b.mean, &truth);
+        // the prior (σ 0.1 m) still pulls a little against four 2 cm observations
+        assert!(e.norm() < 3e-3, "{e:?}");
+        assert!(b.cov[(0, 0)] < before[(0, 0)] / 10.0);
+        // exact observations: the cost is about the prior's Mahalanobis distance from the
+        // truth, (0.1² + 0.1²) / 0.01 + 0.05² / 0.01 = 2.25
+        assert!(nis > 1.5 && nis < 3.0, "{nis}");
+    }
+
+    #[test]
+    fn one_landmark_fixes_the_position_along_its_line_of_sight_only() {
+        let truth = pose(0.0, 0.0, 0.0);
+        let mut b = Belief {
+            mean: truth,
+            cov: Matrix3::from_diagonal(&Vector3::new(0.04, 0.04, 0.0001)),
+        };
+        let o = Observation {
+            detection_child: Point::new(2.0, 0.0),
+            landmark_map: Point::new(2.0, 0.0),
+            variance: 1e-4,
+        };
+        b.update(&[o], None);
+        assert!(
+            b.cov[(0, 0)] < 2e-4,
+            "along the line of sight: {}",
+            b.cov[(0, 0)]
+        );
+        // across it, the heading's small uncertainty × 2 m lever still constrains a little
+        assert!(b.cov[(1, 1)] > 4e-4, "across: {}", b.cov[(1, 1)]);
+    }
+
+    #[test]
+    fn the_mahalanobis_distance_follows_the_uncertainty() {
+        let b = Belief {
+            mean: pose(0.0, 0.0, 0.0),
+            cov: Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.0)),
+        };
+        let o = Observation {
+            detection_child: Point::new(2.0, 0.0),
+            landmark_map: Point::new(2.3, 0.0),
+            variance: 0.0,
+        };
+        // 0.3 m off with σ 0.1 m: 9
+        assert!((b.mahalanobis_sq(&o) - 9.0).abs() < 1e-9);
+    }
+}

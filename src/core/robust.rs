@@ -1,0 +1,928 @@
+//! The robust method: an extended Kalman filter over the pose ([`crate::core::filter`]) fed by
+//! an association that survives outliers, with lost-track detection and global relocalization.
+//!
+//! Per scan:
+//!
+//! 1. **Predict** the pose with the odometry increment since the previous scan; the covariance
+//!    grows with the distance and the turn.
+//! 2. **Associate** (tracking): each detection goes to the landmarks inside its Mahalanobis
+//!    gate (the gate follows the pose's covariance plus the detection's noise); the pairs are
+//!    chosen one-to-one, closest first (global nearest neighbour), and are then checked
+//!    jointly: the pairs are fused, and a pair whose residual after the fusion is not
+//!    consistent with its noise is rejected and the rest fused again.
+//! 3. **Recover** when the gated pairs are fewer than two while the scan has at least
+//!    `min_consensus` detections (a heading jump, a slip, a pose that drifted out of its gate):
+//!    a consensus search around the prediction, in a window much wider than the gate. Every
+//!    two detections whose distance equals that of two landmarks near them give a rigid pose
+//!    hypothesis; the hypothesis with the most detections on a landmark wins (at least
+//!    `min_consensus`), is refined by the closed-form rigid fit on its inliers, and is fused.
+//!    When it lies outside the prediction's confidence region the filter restarts from it
+//!    (status *relocalized*).
+//! 4. **Lost**: after `lost_after` scans in a row with enough detections and no pair (or once
+//!    the position's standard deviation passes `lost_sigma`), the track is lost. Each scan
+//!    then searches the whole map for the constellation of its detections
+//!    ([`crate::core::relocalize`]); every hypothesis is carried along by the odometry and
+//!    verified on the following scans, and tracking resumes (status *relocalized*) once one
+//!    hypothesis has held for `confirm_scans` scans and no other has.
+//!
+//! The cylinder offset (from a detected front surface to the centre) is estimated on the way
+//! when asked ([`OffsetEstimate`]): each paired detection's radial residual says how far the
+//! offset it was placed with is off.
+
+use crate::core::estimate::{estimate, Similarity};
+use crate::core::filter::{difference, Belief, MeasurementNoise, MotionNoise, Observation};
+use crate::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
+use crate::core::relocalize::{ambiguity, relocalize, PairTable, RelocalizeParams};
+use nalgebra::{Matrix2, Matrix3, Vector3};
+use smallvec::SmallVec;
+
+/// What the robust method did with a scan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Track {
+    /// Landmarks were paired and fused.
+    Corrected,
+    /// No usable landmark: the pose is the odometry's prediction.
+    Predicted,
+    /// The track is lost: the pose is dead reckoning and its covariance says so.
+    Lost,
+    /// Tracking (re)started from a consensus or a global search at this scan.
+    Relocalized,
+}
+
+/// Parameters of the robust method (SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobustParams {
+    pub motion: MotionNoise,
+    pub measurement: MeasurementNoise,
+    /// Gate of a single pair, squared Mahalanobis distance (9.21: 99 % for 2 degrees of
+    /// freedom).
+    pub gate: f64,
+    /// The gate's radius never exceeds this, metres.
+    pub max_gate: f64,
+    /// Half width of the recovery search around each predicted detection, metres, plus
+    /// `recovery_heading` times the detection's range.
+    pub recovery_radius: f64,
+    /// Heading error (rad) the recovery search allows for.
+    pub recovery_heading: f64,
+    /// A detection counts for a consensus hypothesis when it lands this close to a landmark,
+    /// metres.
+    pub inlier_radius: f64,
+    /// Detections on a landmark a consensus needs.
+    pub min_consensus: usize,
+    /// Scans in a row with at least `min_consensus` detections and no pair before the track is
+    /// lost.
+    pub lost_after: usize,
+    /// The track is lost once the position's standard deviation exceeds this, metres.
+    pub lost_sigma: f64,
+    /// Scans a relocalization hypothesis must hold before tracking resumes.
+    pub confirm_scans: usize,
+    /// Standard deviations of the starting pose (x, y in metres, heading in radians).
+    pub initial_sigma: [f64; 3],
+}
+
+impl Default for RobustParams {
+    fn default() -> Self {
+        RobustParams {
+            motion: MotionNoise::default(),
+            measurement: MeasurementNoise::default(),
+            gate: 9.21,
+            max_gate: 1.0,
+            recovery_radius: 0.5,
+            recovery_heading: 0.3,
+            inlier_radius: 0.1,
+            min_consensus: 3,
+            lost_after: 5,
+            lost_sigma: 1.0,
+            confirm_scans: 3,
+            initial_sigma: [0.1, 0.1, 0.05],
+        }
+    }
+}
+
+/// The map as the robust method queries it: the landmarks, a spatial index over them and the
+/// table of landmark-pair distances for global relocalization. Built once per map.
+#[derive(Debug, Clone)]
+pub struct RobustMap {
+    pub landmarks: Vec<Point>,
+    /// Per landmark, the class of its diameter (an index into [`OffsetEstimate`]'s classes).
+    pub class: Vec<usize>,
+    /// Per class, the diameter (metres; 0 when the map gives none).
+    pub class_diameter: Vec<f64>,
+    pairs: PairTable,
+    /// The largest distance between two landmarks (the map's extent), metres.
+    extent: f64,
+}
+
+/// Pairs of landmarks farther apart than this are not hashed for relocalization, metres.
+const MAX_PAIR_LENGTH: f64 = 12.0;
+
+impl RobustMap {
+    /// `diameters` per landmark, 0 when unknown.
+    pub fn new(landmarks: &[Point], diameters: &[f64]) -> RobustMap {
+        let mut class_diameter: Vec<f64> = Vec::new();
+        let class = diameters
+            .iter()
+            .map(|&d| {
+                // one class per centimetre of diameter
+                let key = (d * 100.0).round() / 100.0;
+                match class_diameter.iter().position(|&c| c == key) {
+                    Some(i) => i,
+                    None => {
+                        class_diameter.push(key);
+                        class_diameter.len() - 1
+                    }
+                }
+            })
+            .collect();
+        let (mut lo, mut hi) = (
+            Point::new(f64::MAX, f64::MAX),
+            Point::new(f64::MIN, f64::MIN),
+        );
+        for l in landmarks {
+            lo = Point::new(lo.x.min(l.x), lo.y.min(l.y));
+            hi = Point::new(hi.x.max(l.x), hi.y.max(l.y));
+        }
+        let extent = if landmarks.is_empty() {
+            0.0
+        } else {
+            (hi - lo).norm()
+        };
+        RobustMap {
+            landmarks: landmarks.to_vec(),
+            class,
+            class_diameter,
+            pairs: PairTable::new(landmarks, MAX_PAIR_LENGTH),
+            extent,
+        }
+    }
+}
+
+/// The cylinder offset estimated from the data, per diameter class: each paired detection
+/// gives `offset used + (landmark range − detection range)` along its beam, and the estimate
+/// is their running mean (a mean over the first `WINDOW` samples, then an exponential one of
+/// that length, so a wrong start is forgotten).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OffsetEstimate {
+    /// Per class: the estimate (metres) and the samples it rests on.
+    pub classes: Vec<(f64, u64)>,
+    /// The offset the detector placed the centres with.
+    pub detector: f64,
+    /// Whether the estimate follows the data (`--cylinder-offset auto`).
+    pub adapt: bool,
+}
+
+const OFFSET_WINDOW: f64 = 500.0;
+
+impl OffsetEstimate {
+    /// Starts every class at `start[class]`; fixed when `adapt` is false.
+    pub fn new(start: Vec<f64>, detector: f64, adapt: bool) -> OffsetEstimate {
+        OffsetEstimate {
+            classes: start.into_iter().map(|s| (s, 0)).collect(),
+            detector,
+            adapt,
+        }
+    }
+
+    /// The estimate over all classes, weighted by their samples (the first class's start
+    /// while there are none).
+    pub fn overall(&self) -> f64 {
+        let n: u64 = self.classes.iter().map(|c| c.1).sum();
+        if n == 0 {
+            let k = self.classes.len().max(1) as f64;
+            return self.classes.iter().map(|c| c.0).sum::<f64>() / k;
+        }
+        self.classes.iter().map(|c| c.0 * c.1 as f64).sum::<f64>() / n as f64
+    }
+
+    fn of(&self, class: usize) -> f64 {
+        self.classes.get(class).map_or(self.detector, |c| c.0)
+    }
+
+    fn push(&mut self, class: usize, sample: f64) {
+        if !self.adapt || !sample.is_finite() {
+            return;
+        }
+        if let Some((v, n)) = self.classes.get_mut(class) {
+            *n += 1;
+            let w = 1.0 / (*n as f64).min(OFFSET_WINDOW);
+            *v += w * (sample - *v);
+        }
+    }
+}
+
+/// One scan's input to the robust method.
+#[derive(Debug, Clone, Copy)]
+pub struct RobustScan<'a> {
+    /// Odom-frame pose of the odometry's child frame at the scan's stamp.
+    pub odom_from_child: Pose2,
+    /// Pose of the laser in the child frame.
+    pub child_from_laser: Pose2,
+    /// Detected cylinder centres in the laser frame (placed with the detector's offset).
+    pub cyl_laser: &'a [Point],
+}
+
+/// The robust method's result for one scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobustStep {
+    pub track: Track,
+    /// The map pose of the child frame before the landmarks were used.
+    pub predicted: Pose2,
+    /// The belief after the scan (the pose written and its covariance).
+    pub belief: Belief,
+    /// Per detection, the landmark it was fused with.
+    pub pairs: Vec<Option<usize>>,
+    /// Detections that had a landmark within the search but were rejected.
+    pub rejected: usize,
+    /// RMS distance of the fused detections from their landmarks after the update, metres.
+    pub residual_rms: f64,
+    /// The detections in the map, placed by the pose written (with the estimated offset).
+    pub detections_map: Vec<Point>,
+}
+
+/// A relocalization hypothesis under verification.
+#[derive(Debug, Clone, PartialEq)]
+struct Candidate {
+    map_from_child: Pose2,
+    held: usize,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum State {
+    Tracking { misses: usize },
+    Lost { candidates: Vec<Candidate> },
+}
+
+/// The robust method's fold over the scans.
+#[derive(Debug, Clone)]
+pub struct RobustTracker {
+    belief: Belief,
+    last_odom: Option<Pose2>,
+    state: State,
+    /// Pairs fused at the scan before.
+    last_inliers: usize,
+    /// The measured scale of the detections' variance against the model's (covariance
+    /// matching: the running mean of the fused residuals' normalised squares per degree of
+    /// freedom), and the fusions it rests on.
+    noise_scale: (f64, u64),
+    pub offset: OffsetEstimate,
+    params: RobustParams,
+}
+
+/// A detection prepared for association: in the child frame, with its range and direction.
+#[derive(Debug, Clone, Copy)]
+struct Detection {
+    /// In the laser frame, as detected.
+    laser: Point,
+    range: f64,
+}
+
+impl RobustTracker {
+    /// Starts at `map_from_child` (the initial pose) with the parameters' initial uncertainty.
+    pub fn new(map_from_child: Pose2, offset: OffsetEstimate, params: RobustParams) -> Self {
+        let [sx, sy, st] = params.initial_sigma;
+        RobustTracker {
+            belief: Belief {
+                mean: map_from_child,
+                cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
+            },
+            last_odom: None,
+            state: State::Tracking { misses: 0 },
+            last_inliers: 0,
+            noise_scale: (1.0, 0),
+            offset,
+            params,
+        }
+    }
+
+    /// A detection's variance at `range` metres: the model's, scaled by what the residuals
+    /// show.
+    fn variance(&self, range: f64) -> f64 {
+        self.params.measurement.variance(range) * self.noise_scale.0
+    }
+
+    /// Learns the variance scale from a fusion's residuals.
+    fn learn_noise(&mut self, residual_sq_normalised: f64, pairs: usize) {
+        let dof = 2 * pairs as i64 - 3;
+        if dof <= 0 {
+            return;
+        }
+        let sample = residual_sq_normalised / dof as f64 * self.noise_scale.0;
+        let (v, n) = &mut self.noise_scale;
+        *n += 1;
+        let w = 1.0 / (*n as f64).min(NOISE_WINDOW);
+        *v = (*v + w * (sample - *v)).clamp(NOISE_SCALE_MIN, NOISE_SCALE_MAX);
+    }
+
+    /// Whether the track is lost now.
+    pub fn lost(&self) -> bool {
+        matches!(self.state, State::Lost { .. })
+    }
+
+    /// The detection in the child frame, placed with the offset of `class` (or the overall
+    /// estimate for `None`).
+    fn in_child(&self, d: &Detection, child_from_laser: &Pose2, class: Option<usize>) -> Point {
+        let offset = match class {
+            Some(c) => self.offset.of(c),
+            None => self.offset.overall(),
+        };
+        let shift = offset - self.offset.detector;
+        let p = if d.range > 0.0 {
+            d.laser + d.laser.coords * (shift / d.range)
+        } else {
+            d.laser
+        };
+        child_from_laser * p
+    }
+
+    /// Processes one scan.
+    pub fn step(&mut self, scan: &RobustScan<'_>, map: &RobustMap) -> RobustStep {
+        if let Some(last) = self.last_odom {
+            let step = last.inverse() * scan.odom_from_child;
+            self.belief.predict(&step, &self.params.motion);
+            if let State::Lost { candidates } = &mut self.state {
+                for c in candidates.iter_mut() {
+                    c.map_from_child *= step;
+                }
+            }
+        }
+        self.last_odom = Some(scan.odom_from_child);
+        let predicted = self.belief.mean;
+        let detections: SmallVec<[Detection; 16]> = scan
+            .cyl_laser
+            .iter()
+            .filter(|c| c.x.is_finite() && c.y.is_finite())
+            .map(|c| Detection {
+                laser: *c,
+                range: c.coords.norm(),
+            })
+            .collect();
+        // indices into cyl_laser of the finite detections
+        let finite: SmallVec<[usize; 16]> = scan
+            .cyl_laser
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.x.is_finite() && c.y.is_finite())
+            .map(|(i, _)| i)
+            .collect();
+        let outcome = match self.state {
+            State::Tracking { .. } => self.track(&detections, scan, map),
+            State::Lost { .. } => self.search(&detections, scan, map),
+        };
+        let Outcome {
+            track,
+            pairs,
+            rejected,
+        } = outcome;
+        // results per input detection
+        let mut paired = vec![None; scan.cyl_laser.len()];
+        for &(i, a) in &pairs {
+            paired[finite[i]] = Some(a);
+        }
+        let mean = self.belief.mean;
+        let mut ssq = 0.0;
+        for &(i, a) in &pairs {
+            let q =
+                mean * self.in_child(&detections[i], &scan.child_from_laser, Some(map.class[a]));
+            ssq += (q - map.landmarks[a]).norm_squared();
+        }
+        let residual_rms = if pairs.is_empty() {
+            0.0
+        } else {
+            (ssq / pairs.len() as f64).sqrt()
+        };
+        if matches!(track, Track::Corrected | Track::Relocalized) {
+            self.learn_offset(&detections, &pairs, scan, map);
+        }
+        let mut di = 0;
+        let detections_map = scan
+            .cyl_laser
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                if di < finite.len() && finite[di] == k {
+                    let class = paired[k].map(|a| map.class[a]);
+                    let p = self.in_child(&detections[di], &scan.child_from_laser, class);
+                    di += 1;
+                    mean * p
+                } else {
+                    mean * (scan.child_from_laser * c)
+                }
+            })
+            .collect();
+        let mut belief = self.belief;
+        if track == Track::Lost {
+            // the dead reckoning says little: as little as the map's extent
+            let e = map.extent.max(1.0);
+            let floor =
+                Matrix3::from_diagonal(&Vector3::new(e * e, e * e, std::f64::consts::PI.powi(2)));
+            belief.cov = belief.cov.zip_map(&floor, |a, b| a.max(b));
+            belief.cov = Matrix3::from_diagonal(&belief.cov.diagonal());
+        }
+        RobustStep {
+            track,
+            predicted,
+            belief,
+            pairs: paired,
+            rejected,
+            residual_rms,
+            detections_map,
+        }
+    }
+
+    fn observations(
+        &self,
+        detections: &[Detection],
+        pairs: &[(usize, usize)],
+        child_from_laser: &Pose2,
+        map: &RobustMap,
+    ) -> SmallVec<[Observation; 16]> {
+        pairs
+            .iter()
+            .map(|&(i, a)| {
+                let d = self.in_child(&detections[i], child_from_laser, Some(map.class[a]));
+                Observation {
+                    detection_child: d,
+                    landmark_map: map.landmarks[a],
+                    variance: self.variance(d.coords.norm()),
+                }
+            })
+            .collect()
+    }
+
+    /// Tracking: gated pairs, checked jointly; a consensus search when they are too few or
+    /// their fusion is inconsistent with the prediction's covariance.
+    fn track(
+        &mut self,
+        detections: &[Detection],
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+    ) -> Outcome {
+        let p = self.params;
+        let (mut pairs, mut rejected) = self.gated_pairs(detections, scan, map);
+        let prior = self.belief;
+        let mut cost = 0.0;
+        if !pairs.is_empty() {
+            let (dropped, c) = self.fuse_checked(detections, &mut pairs, scan, map);
+            rejected += dropped;
+            cost = c;
+        }
+        let mut track = if pairs.is_empty() {
+            Track::Predicted
+        } else {
+            Track::Corrected
+        };
+        let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len());
+        // fewer pairs than the scan before by two or more: a slip may have moved the gates
+        // off most landmarks while a few still pass
+        let dropped = pairs.len() + 2 <= self.last_inliers;
+        if detections.len() >= p.min_consensus
+            && (pairs.len() < p.min_consensus || inconsistent || dropped)
+        {
+            let radii: SmallVec<[f64; 16]> = detections
+                .iter()
+                .map(|d| p.recovery_radius + p.recovery_heading * d.range)
+                .collect();
+            if let Some(h) = self.consensus(detections, scan, map, &prior.mean, &radii) {
+                let more = if pairs.len() < p.min_consensus {
+                    h.pairs.len() > pairs.len()
+                } else {
+                    h.pairs.len() >= pairs.len() + 2
+                };
+                let d = difference(&h.map_from_child, &prior.mean);
+                let inside = prior
+                    .cov
+                    .try_inverse()
+                    .is_some_and(|i| (d.transpose() * i * d)[(0, 0)] < CHI2_3);
+                if h.pairs.len() >= p.min_consensus && (more || inconsistent) {
+                    self.belief = prior;
+                    if !inside {
+                        // the prediction is wrong: start again from the consensus
+                        let [sx, sy, st] = p.initial_sigma;
+                        self.belief = Belief {
+                            mean: h.map_from_child,
+                            cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
+                        };
+                    }
+                    let mut hp = h.pairs;
+                    rejected = h.rejected + self.fuse_checked(detections, &mut hp, scan, map).0;
+                    pairs = hp;
+                    track = if inside {
+                        Track::Corrected
+                    } else {
+                        Track::Relocalized
+                    };
+                }
+            }
+        }
+        self.last_inliers = pairs.len();
+        let State::Tracking { misses } = &mut self.state else {
+            unreachable!("tracking")
+        };
+        // a scan with enough detections that gives no pair is a miss
+        if detections.len() >= p.min_consensus && pairs.is_empty() {
+            *misses += 1;
+        } else if !pairs.is_empty() {
+            *misses = 0;
+        }
+        let sigma = self.belief.cov[(0, 0)].max(self.belief.cov[(1, 1)]).sqrt();
+        if *misses >= p.lost_after || sigma > p.lost_sigma {
+            self.state = State::Lost {
+                candidates: Vec::new(),
+            };
+            track = Track::Lost;
+        }
+        Outcome {
+            track,
+            pairs,
+            rejected,
+        }
+    }
+
+    /// The gated, one-to-one pairs of the current belief, and how many detections had a
+    /// landmark in their gate but lost it to a closer detection.
+    fn gated_pairs(
+        &self,
+        detections: &[Detection],
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+    ) -> (SmallVec<[(usize, usize); 16]>, usize) {
+        let p = self.params;
+        let mut candidates: SmallVec<[(f64, usize, usize); 32]> = SmallVec::new();
+        let mut near = crate::core::index::Neighbours::new();
+        for (i, d) in detections.iter().enumerate() {
+            let child = self.in_child(d, &scan.child_from_laser, None);
+            let variance = self.variance(child.coords.norm());
+            let (q, s) = self.belief.place(&child, variance);
+            let radius = (p.gate * largest_eigenvalue(&s)).sqrt().min(p.max_gate);
+            let Some(si) = s.try_inverse() else { continue };
+            near.clear();
+            map.pairs.index().within(&q, radius, &mut near);
+            for &a in &near {
+                let nu = map.landmarks[a] - q;
+                let m = (nu.transpose() * si * nu)[(0, 0)];
+                if m < p.gate {
+                    candidates.push((m, i, a));
+                }
+            }
+        }
+        let with_candidate = {
+            let mut seen: SmallVec<[usize; 16]> = candidates.iter().map(|c| c.1).collect();
+            seen.sort_unstable();
+            seen.dedup();
+            seen.len()
+        };
+        let pairs = one_to_one(&mut candidates);
+        let lost_out = with_candidate - pairs.len();
+        (pairs, lost_out)
+    }
+
+    /// Fuses `pairs` into the belief; a pair whose residual after the fusion exceeds the gate
+    /// is dropped (the worst first) and the rest fused again from the prior. Returns how many
+    /// were dropped and the fusion's cost (its normalised innovation squared).
+    fn fuse_checked(
+        &mut self,
+        detections: &[Detection],
+        pairs: &mut SmallVec<[(usize, usize); 16]>,
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+    ) -> (usize, f64) {
+        let prior = self.belief;
+        let mut dropped = 0;
+        while !pairs.is_empty() {
+            let obs = self.observations(detections, pairs, &scan.child_from_laser, map);
+            let start = closed_form_start(&prior.mean, &obs);
+            let mut b = prior;
+            let cost = b.update(&obs, start);
+            // the worst residual, normalised by its noise
+            let worst = obs
+                .iter()
+                .enumerate()
+                .map(|(k, o)| {
+                    (
+                        (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance,
+                        k,
+                    )
+                })
+                .fold((0.0, 0), |acc, x| if x.0 > acc.0 { x } else { acc });
+            if worst.0 <= self.params.gate || pairs.len() == 1 && worst.0 <= self.params.gate * 4.0
+            {
+                let ssq: f64 = obs
+                    .iter()
+                    .map(|o| {
+                        (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance
+                    })
+                    .sum();
+                self.learn_noise(ssq, obs.len());
+                self.belief = b;
+                return (dropped, cost);
+            }
+            pairs.remove(worst.1);
+            dropped += 1;
+        }
+        self.belief = prior;
+        (dropped, 0.0)
+    }
+
+    /// The best consensus hypothesis near `around`: detection `i` may go to any landmark within
+    /// `radii[i]` of where `around` places it.
+    fn consensus(
+        &self,
+        detections: &[Detection],
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+        around: &Pose2,
+        radii: &[f64],
+    ) -> Option<Hypothesis> {
+        let child: SmallVec<[Point; 16]> = detections
+            .iter()
+            .map(|d| self.in_child(d, &scan.child_from_laser, None))
+            .collect();
+        let mut cands: SmallVec<[(usize, usize); 64]> = SmallVec::new();
+        let mut near = crate::core::index::Neighbours::new();
+        for (i, c) in child.iter().enumerate() {
+            near.clear();
+            map.pairs.index().within(&(around * c), radii[i], &mut near);
+            cands.extend(near.iter().map(|&a| (i, a)));
+        }
+        let tol = self.params.inlier_radius;
+        let mut best: Option<(usize, f64, Pose2)> = None;
+        for (x, &(i, a)) in cands.iter().enumerate() {
+            for &(j, b) in &cands[x + 1..] {
+                if i == j || a == b {
+                    continue;
+                }
+                let dd = (child[i] - child[j]).norm();
+                let dl = (map.landmarks[a] - map.landmarks[b]).norm();
+                if (dd - dl).abs() > 2.0 * tol || dd < 2.0 * tol {
+                    continue;
+                }
+                let h = two_point_pose(&child[i], &child[j], &map.landmarks[a], &map.landmarks[b]);
+                let (n, cost) = score(&h, &child, &cands, map, tol);
+                let better = match best {
+                    None => true,
+                    Some((bn, bc, _)) => n > bn || n == bn && cost < bc,
+                };
+                if better {
+                    best = Some((n, cost, h));
+                }
+            }
+        }
+        let (_, _, mut h) = best?;
+        // refine on the inliers, twice
+        let mut pairs = SmallVec::new();
+        for _ in 0..2 {
+            pairs = inliers(&h, &child, &cands, map, tol);
+            let left: SmallVec<[Point; 16]> = pairs.iter().map(|&(i, _)| child[i]).collect();
+            let right: SmallVec<[Point; 16]> =
+                pairs.iter().map(|&(_, a)| map.landmarks[a]).collect();
+            if let Ok(t) = estimate(&left, &right, true) {
+                h = compose_fit(&t);
+            }
+        }
+        let with_candidate = {
+            let mut s: SmallVec<[usize; 16]> = cands.iter().map(|c| c.0).collect();
+            s.sort_unstable();
+            s.dedup();
+            s.len()
+        };
+        Some(Hypothesis {
+            map_from_child: h,
+            rejected: with_candidate - pairs.len(),
+            pairs,
+        })
+    }
+
+    /// Lost: verify the candidates, look for new ones over the whole map, and resume once one
+    /// has held.
+    fn search(
+        &mut self,
+        detections: &[Detection],
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+    ) -> Outcome {
+        let p = self.params;
+        let State::Lost { candidates } = &mut self.state else {
+            unreachable!("lost")
+        };
+        let mut kept = std::mem::take(candidates);
+        // verification: each candidate's own consensus in a small window
+        let child: SmallVec<[Point; 16]> = detections
+            .iter()
+            .map(|d| self.in_child(d, &scan.child_from_laser, None))
+            .collect();
+        let radii: SmallVec<[f64; 16]> = detections.iter().map(|_| 2.0 * p.inlier_radius).collect();
+        let mut next: Vec<Candidate> = Vec::new();
+        for c in kept.drain(..) {
+            if detections.len() < p.min_consensus {
+                next.push(c); // nothing to test it with: carry it on
+                continue;
+            }
+            if let Some(h) = self.consensus(detections, scan, map, &c.map_from_child, &radii) {
+                if h.pairs.len() >= p.min_consensus {
+                    next.push(Candidate {
+                        map_from_child: h.map_from_child,
+                        held: c.held + 1,
+                    });
+                }
+            }
+        }
+        if detections.len() >= p.min_consensus {
+            let rp = RelocalizeParams {
+                refined_inlier_radius: p.inlier_radius,
+                min_inliers: p.min_consensus,
+                ..RelocalizeParams::default()
+            };
+            let found = relocalize(&child, &map.landmarks, &map.pairs, &rp);
+            // a look-alike constellation elsewhere may come within one inlier of the truth on
+            // a large map: a new hypothesis needs a margin of two (it is verified on the next
+            // scans anyway)
+            let clear = ambiguity(&found).is_clear(2);
+            for h in found.iter().take(if clear { 1 } else { MAX_CANDIDATES }) {
+                let fresh = next.iter().all(|c| {
+                    let d = difference(&c.map_from_child, &h.map_from_laser);
+                    d.x.hypot(d.y) > 0.3 || d.z.abs() > 0.1
+                });
+                if fresh && next.len() < MAX_CANDIDATES {
+                    next.push(Candidate {
+                        map_from_child: h.map_from_laser,
+                        held: 1,
+                    });
+                }
+            }
+        }
+        // a winner: held long enough, and the only one that has
+        next.sort_by(|a, b| b.held.cmp(&a.held));
+        let winner = match next.as_slice() {
+            [first, rest @ ..]
+                if first.held >= p.confirm_scans
+                    && rest.iter().all(|c| c.held + 1 < first.held) =>
+            {
+                Some(first.map_from_child)
+            }
+            _ => None,
+        };
+        if let Some(w) = winner {
+            let [sx, sy, st] = p.initial_sigma;
+            self.belief = Belief {
+                mean: w,
+                cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
+            };
+            self.state = State::Tracking { misses: 0 };
+            let (mut pairs, mut rejected) = self.gated_pairs(detections, scan, map);
+            rejected += self.fuse_checked(detections, &mut pairs, scan, map).0;
+            return Outcome {
+                track: Track::Relocalized,
+                pairs,
+                rejected,
+            };
+        }
+        self.state = State::Lost { candidates: next };
+        Outcome {
+            track: Track::Lost,
+            pairs: SmallVec::new(),
+            rejected: 0,
+        }
+    }
+
+    fn learn_offset(
+        &mut self,
+        detections: &[Detection],
+        pairs: &[(usize, usize)],
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+    ) {
+        if !self.offset.adapt || pairs.len() < self.params.min_consensus {
+            return;
+        }
+        let map_from_laser = self.belief.mean * scan.child_from_laser;
+        for &(i, a) in pairs {
+            let d = &detections[i];
+            if d.range <= 0.0 {
+                continue;
+            }
+            let class = map.class[a];
+            let used = self.offset.of(class);
+            let placed = d.range + used - self.offset.detector;
+            let landmark_laser = map_from_laser.inverse() * map.landmarks[a];
+            // the landmark's distance along the detection's beam
+            let along = landmark_laser.coords.dot(&d.laser.coords) / d.range;
+            self.offset.push(class, used + (along - placed));
+        }
+    }
+}
+
+const MAX_CANDIDATES: usize = 8;
+/// Fusions the variance scale averages over.
+const NOISE_WINDOW: f64 = 200.0;
+/// The variance scale stays within these (σ from 0.2× to 5× the model's).
+const NOISE_SCALE_MIN: f64 = 0.04;
+const NOISE_SCALE_MAX: f64 = 25.0;
+/// 99.9 % of χ² with 3 degrees of freedom.
+const CHI2_3: f64 = 16.27;
+
+/// The 99.9 % quantile of χ² with `k` degrees of freedom (Wilson–Hilferty).
+fn chi2_99(k: usize) -> f64 {
+    let k = k.max(1) as f64;
+    let a = 2.0 / (9.0 * k);
+    k * (1.0 - a + 3.09 * a.sqrt()).powi(3)
+}
+
+struct Outcome {
+    track: Track,
+    pairs: SmallVec<[(usize, usize); 16]>,
+    rejected: usize,
+}
+
+struct Hypothesis {
+    map_from_child: Pose2,
+    pairs: SmallVec<[(usize, usize); 16]>,
+    rejected: usize,
+}
+
+/// Chooses pairs one-to-one, the smallest distance first (ties by detection, then landmark).
+fn one_to_one(candidates: &mut [(f64, usize, usize)]) -> SmallVec<[(usize, usize); 16]> {
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut pairs: SmallVec<[(usize, usize); 16]> = SmallVec::new();
+    for &(_, i, a) in candidates.iter() {
+        if pairs.iter().all(|&(pi, pa)| pi != i && pa != a) {
+            pairs.push((i, a));
+        }
+    }
+    pairs.sort_unstable();
+    pairs
+}
+
+/// The rigid pose putting child-frame points `ci`, `cj` onto `li`, `lj` (the midpoints
+/// coincide, the directions agree).
+fn two_point_pose(ci: &Point, cj: &Point, li: &Point, lj: &Point) -> Pose2 {
+    let dc = cj - ci;
+    let dl = lj - li;
+    let th = wrap_angle(dl.y.atan2(dl.x) - dc.y.atan2(dc.x));
+    let rot = nalgebra::UnitComplex::new(th);
+    let mc = nalgebra::center(ci, cj);
+    let ml = nalgebra::center(li, lj);
+    let t = ml.coords - rot * mc.coords;
+    pose(t.x, t.y, th)
+}
+
+/// The pose of a rigid fit (child points → map).
+fn compose_fit(t: &Similarity) -> Pose2 {
+    pose(t.tx, t.ty, t.angle())
+}
+
+/// The closed-form rigid fit of the observations as the update's starting point.
+fn closed_form_start(prior: &Pose2, obs: &[Observation]) -> Option<Pose2> {
+    if obs.len() < 2 {
+        return None;
+    }
+    let left: SmallVec<[Point; 16]> = obs.iter().map(|o| o.detection_child).collect();
+    let right: SmallVec<[Point; 16]> = obs.iter().map(|o| o.landmark_map).collect();
+    let fit = estimate(&left, &right, true)
+        .ok()
+        .map(|t| compose_fit(&t))?;
+    // keep the prior's heading branch
+    let d = wrap_angle(yaw(&fit) - yaw(prior));
+    Some(pose(fit.translation.x, fit.translation.y, yaw(prior) + d))
+}
+
+/// One-to-one inliers of hypothesis `h` among the candidate pairs.
+fn inliers(
+    h: &Pose2,
+    child: &[Point],
+    cands: &[(usize, usize)],
+    map: &RobustMap,
+    tol: f64,
+) -> SmallVec<[(usize, usize); 16]> {
+    let mut within: SmallVec<[(f64, usize, usize); 32]> = cands
+        .iter()
+        .filter_map(|&(i, a)| {
+            let r = (h * child[i] - map.landmarks[a]).norm_squared();
+            (r < tol * tol).then_some((r, i, a))
+        })
+        .collect();
+    one_to_one(&mut within)
+}
+
+/// How many candidate pairs hypothesis `h` makes inliers (one-to-one), and their summed
+/// squared residual.
+fn score(
+    h: &Pose2,
+    child: &[Point],
+    cands: &[(usize, usize)],
+    map: &RobustMap,
+    tol: f64,
+) -> (usize, f64) {
+    let pairs = inliers(h, child, cands, map, tol);
+    let cost = pairs
+        .iter()
+        .map(|&(i, a)| (h * child[i] - map.landmarks[a]).norm_squared())
+        .sum();
+    (pairs.len(), cost)
+}
+
+fn largest_eigenvalue(m: &Matrix2<f64>) -> f64 {
+    let (a, b, d) = (m[(0, 0)], m[(0, 1)], m[(1, 1)]);
+    let half_trace = (a + d) / 2.0;
+    let det = a * d - b * b;
+    half_trace + (half_trace * half_trace - det).max(0.0).sqrt()
+}
