@@ -403,6 +403,19 @@ impl Choice for crate::family::Family {
     };
 }
 
+/// Why a config file could not be read: the file, or its text (file, line and column).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The cause is part of the message.
+    #[error("cannot read config file {}: {error}", path.display())]
+    Read {
+        path: std::path::PathBuf,
+        error: std::io::Error,
+    },
+    #[error(transparent)]
+    Parse(#[from] ParseError),
+}
+
 impl RunConfig {
     /// Parses a TOML config; errors name the file, line and column.
     pub fn from_toml(text: &str, source: &str) -> Result<RunConfig, ParseError> {
@@ -413,9 +426,11 @@ impl RunConfig {
     }
 
     /// Reads a config file; a relative `landmarks` path is taken relative to the file.
-    pub fn from_path(path: &Path) -> anyhow::Result<RunConfig> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("cannot read config file {}: {e}", path.display()))?;
+    pub fn from_path(path: &Path) -> Result<RunConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
+            path: path.to_path_buf(),
+            error,
+        })?;
         let mut config = RunConfig::from_toml(&text, &path.display().to_string())?;
         if let Some(l) = &config.landmarks {
             if l.is_relative() {

@@ -5,16 +5,20 @@
 //! Both leave the order of results to their caller's index, never to the threads: the pipeline
 //! writes chunks in input order, the batch reports logs in plan order.
 
-use anyhow::{Context, Result};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
+/// The worker threads could not be started.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot start worker threads")]
+pub struct PoolError(#[source] pub rayon::ThreadPoolBuildError);
+
 /// A rayon pool of `threads` worker threads (0: one per core, rayon's default).
-pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+pub fn pool(threads: usize) -> Result<rayon::ThreadPool, PoolError> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .context("cannot start worker threads")
+        .map_err(PoolError)
 }
 
 /// Calls `f(index, job)` for every job, at most `concurrency` (at least 1) at a time, and returns
