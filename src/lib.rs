@@ -14,7 +14,8 @@
 //!
 //! [`run`] corrects one log file into another, as `posefix run IN -o OUT` does; [`run_bytes`]
 //! does the same in memory. Both take a [`RunConfig`] (the defaults, a TOML file through
-//! [`RunConfig::from_path`], or fields set in code) and return the run's [`Summary`].
+//! [`RunConfig::from_path`], or fields set in code) and return the run's [`Summary`], or an
+//! [`Error`] naming the file and what is wrong with it (`{:#}` prints it with its causes).
 //!
 //! ```no_run
 //! let config = posefix::RunConfig {
@@ -23,7 +24,7 @@
 //! };
 //! let summary = posefix::run("drive.mcap".as_ref(), "drive.corrected.mcap".as_ref(), &config)?;
 //! println!("{} of {} scans corrected", summary.scans_corrected, summary.scans);
-//! # Ok::<(), anyhow::Error>(())
+//! # Ok::<(), posefix::Error>(())
 //! ```
 //!
 //! The values that flow between the stages are in [`core::model`] and [`core::geometry`]; the
@@ -72,6 +73,7 @@ pub use import::lego;
 
 pub use config::{Mode, RunConfig};
 pub use core::geometry::{Point, Pose2};
+pub use error::Error;
 pub use family::Family;
 pub use landmarks::{Landmark, LandmarkMap};
 pub use summary::Summary;
@@ -81,7 +83,7 @@ use std::path::Path;
 /// Corrects the log `input` (a file, or `-` for stdin) into `output` (a file, or `-` for
 /// stdout), as `posefix run INPUT -o OUTPUT` does: the landmark map comes from
 /// `config.landmarks`, else from the input's `landmarks.json` attachment.
-pub fn run(input: &Path, output: &Path, config: &RunConfig) -> anyhow::Result<Summary> {
+pub fn run(input: &Path, output: &Path, config: &RunConfig) -> Result<Summary, Error> {
     let landmarks = config
         .landmarks
         .as_deref()
@@ -92,7 +94,7 @@ pub fn run(input: &Path, output: &Path, config: &RunConfig) -> anyhow::Result<Su
 
 /// Corrects a log held in memory and returns the output's bytes with the summary: the same
 /// bytes [`run`] writes into a file.
-pub fn run_bytes(input: &[u8], config: &RunConfig) -> anyhow::Result<(Summary, Vec<u8>)> {
+pub fn run_bytes(input: &[u8], config: &RunConfig) -> Result<(Summary, Vec<u8>), Error> {
     let landmarks = config
         .landmarks
         .as_deref()
@@ -102,5 +104,11 @@ pub fn run_bytes(input: &[u8], config: &RunConfig) -> anyhow::Result<(Summary, V
     let reader = Box::new(std::io::Cursor::new(input.to_vec()));
     let mut source =
         io::source::Source::from_reader("<memory>".into(), reader, Some(input.len() as u64))?;
-    pipeline::run_into(config, landmarks, peek, &mut source, Vec::new())
+    Ok(pipeline::run_into(
+        config,
+        landmarks,
+        peek,
+        &mut source,
+        Vec::new(),
+    )?)
 }

@@ -6,8 +6,19 @@ use crate::config::RunConfig;
 use crate::io::source::{peek_summary, Source};
 use crate::landmarks::LandmarkMap;
 use crate::summary::Summary;
-use anyhow::{bail, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// The output given is the input (the same path, or a link to the same file).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "refusing to write the output over the input {} (same file as {})",
+    input.display(),
+    output.display()
+)]
+pub struct OverwriteError {
+    pub input: PathBuf,
+    pub output: PathBuf,
+}
 
 /// Corrects one log: `input` (a file, or `-` for stdin) into `output` (a file, or `-`).
 pub fn correct_log(
@@ -15,7 +26,7 @@ pub fn correct_log(
     landmarks: Option<LandmarkMap>,
     input: &Path,
     output: &Path,
-) -> Result<Summary> {
+) -> Result<Summary, crate::Error> {
     refuse_overwriting_input(input, output)?;
     let mut source = Source::open(input)?;
     let peek = if input == Path::new("-") {
@@ -23,20 +34,25 @@ pub fn correct_log(
     } else {
         peek_summary(input, crate::pipeline::LANDMARKS_ATTACHMENT)
     };
-    crate::pipeline::run_with(config, landmarks, peek, &mut source, output)
+    Ok(crate::pipeline::run_with(
+        config,
+        landmarks,
+        peek,
+        &mut source,
+        output,
+    )?)
 }
 
 /// The output must not be the input: not the same path, nor a link to the same file.
-pub fn refuse_overwriting_input(input: &Path, output: &Path) -> Result<()> {
+pub fn refuse_overwriting_input(input: &Path, output: &Path) -> Result<(), OverwriteError> {
     if input == Path::new("-") || !output.exists() {
         return Ok(());
     }
     if same_file(input, output) {
-        bail!(
-            "refusing to write the output over the input {} (same file as {})",
-            input.display(),
-            output.display()
-        );
+        return Err(OverwriteError {
+            input: input.to_path_buf(),
+            output: output.to_path_buf(),
+        });
     }
     Ok(())
 }

@@ -99,7 +99,7 @@ fn run_pipeline(bytes: &[u8]) -> anyhow::Result<()> {
     };
     let result = posefix::pipeline::run(&config, Some(landmarks), &mut source, &out).map(|_| ());
     let _ = std::fs::remove_file(&out);
-    result
+    Ok(result?)
 }
 
 fn fxhash(bytes: &[u8]) -> u64 {

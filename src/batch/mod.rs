@@ -34,21 +34,35 @@ mod resume;
 
 pub use glob::{glob, wildcard_match};
 pub use plan::{assign, expand, has_glob_chars, is_batch, plan, summary_name, Job, PlanError};
-pub use report::{write_json_atomically, BatchReport, LogReport};
+pub use report::{write_json_atomically, BatchReport, LogReport, ReportError};
 pub use resume::{check_complete, check_mcap_complete, Previous};
 
 use crate::config::RunConfig;
+use crate::error::Chain;
 use crate::io::MAGIC;
 use crate::landmarks::LandmarkMap;
 use crate::one_log::correct_log;
-use anyhow::{Context, Result};
 use std::collections::BTreeMap;
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The total of a batch, in the output folder.
 pub const BATCH_SUMMARY: &str = "posefix-batch.json";
+
+/// Why a batch could not run or report (a log that fails is in its report instead).
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    #[error("cannot create the output folder {}", path.display())]
+    OutputFolder {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The total could not be written.
+    #[error(transparent)]
+    Report(#[from] ReportError),
+}
 
 /// How a batch runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,10 +113,12 @@ pub fn run_batch(
     dir: &Path,
     jobs: &[Job],
     options: BatchOptions,
-) -> Result<BatchReport> {
+) -> Result<BatchReport, crate::Error> {
     let started = Instant::now();
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|source| BatchError::OutputFolder {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let mut config = config.clone();
     config.threads = options.threads_per_log;
     let per_log = crate::parallel::for_each_job(jobs, options.jobs, |_, job| {
@@ -110,7 +126,7 @@ pub fn run_batch(
     });
     let mut report = BatchReport::total(dir, &options, per_log);
     report.wall_s = started.elapsed().as_secs_f64();
-    write_json_atomically(&dir.join(BATCH_SUMMARY), &report)?;
+    write_json_atomically(&dir.join(BATCH_SUMMARY), &report).map_err(BatchError::from)?;
     Ok(report)
 }
 
@@ -194,7 +210,7 @@ fn run_job(
     }));
     let summary = match outcome {
         Ok(Ok(summary)) => summary,
-        Ok(Err(e)) => return fail(report, classify_failure(&job.input), format!("{e:#}")),
+        Ok(Err(e)) => return fail(report, classify_failure(&job.input), Chain(&e).to_string()),
         Err(panic) => {
             let what = panic
                 .downcast_ref::<String>()
@@ -205,7 +221,7 @@ fn run_job(
         }
     };
     if let Err(e) = write_json_atomically(&job.summary, &summary) {
-        return fail(report, "cannot_write_summary", format!("{e:#}"));
+        return fail(report, "cannot_write_summary", Chain(&e).to_string());
     }
     if !options.quiet {
         eprint!("{}", summary.render());

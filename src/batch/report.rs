@@ -2,10 +2,29 @@
 //! [`crate::summary::Summary`]) and the total [`BATCH_SUMMARY`], each renamed into place whole.
 
 use super::{BatchOptions, BATCH_SUMMARY};
-use anyhow::{Context, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// Why a summary JSON could not be written, naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    #[error("cannot write {}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot move {} to {}", from.display(), to.display())]
+    Move {
+        from: PathBuf,
+        to: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// How one log of a batch ended.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -136,7 +155,7 @@ fn severity(code: u8) -> u8 {
 
 /// Writes `value` as pretty JSON under a temporary name next to `path`, then renames it into
 /// place: a reader sees the old file, or the whole new one.
-pub fn write_json_atomically<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+pub fn write_json_atomically<T: Serialize>(path: &Path, value: &T) -> Result<(), ReportError> {
     let json = serde_json::to_string_pretty(value)? + "\n";
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -148,10 +167,16 @@ pub fn write_json_atomically<T: Serialize>(path: &Path, value: &T) -> Result<()>
         .unwrap_or_else(|| "summary".into());
     let tmp = dir.join(format!(".{name}.posefix-{}.tmp", std::process::id()));
     let result = std::fs::write(&tmp, json)
-        .with_context(|| format!("cannot write {}", tmp.display()))
+        .map_err(|source| ReportError::Write {
+            path: tmp.clone(),
+            source,
+        })
         .and_then(|()| {
-            std::fs::rename(&tmp, path)
-                .with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+            std::fs::rename(&tmp, path).map_err(|source| ReportError::Move {
+                from: tmp.clone(),
+                to: path.to_path_buf(),
+                source,
+            })
         });
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);

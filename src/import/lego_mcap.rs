@@ -17,15 +17,45 @@ use std::borrow::Cow;
 use std::f64::consts::PI;
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
-
-use super::lego::{self, LegoLog};
+use super::lego::{self, LegoError, LegoLog};
 use crate::codec::ros2::{
     self, Header, JointState, LaserScan, Message, Point, PointStamped, Pose, PoseWithCovariance,
     PoseWithCovarianceStamped, Quaternion, Time,
 };
 use crate::core::geometry::quaternion_from_yaw;
-use crate::io::sink::Sink;
+use crate::io::sink::{Sink, SinkError};
+
+/// Why the LEGO log could not be imported: the folder, a stamp, or the output.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error(transparent)]
+    Lego(#[from] LegoError),
+    /// A record whose stamp `builtin_interfaces/msg/Time` cannot hold.
+    #[error(
+        "{file}: record {record} at {t_ms} ms with epoch {epoch_ns} ns gives a stamp outside the \
+         range of builtin_interfaces/msg/Time (1970-01-01 to 2038-01-19)"
+    )]
+    Stamp {
+        file: &'static str,
+        /// 1-based.
+        record: usize,
+        t_ms: i64,
+        epoch_ns: u64,
+    },
+    #[error("no embedded definition of {type_name}")]
+    NoDefinition { type_name: &'static str },
+    #[error(transparent)]
+    Sink(#[from] SinkError),
+    /// The output could not be completed.
+    #[error("cannot write {}", path.display())]
+    Finish {
+        path: std::path::PathBuf,
+        #[source]
+        source: SinkError,
+    },
+}
+
+type Result<T, E = ImportError> = std::result::Result<T, E>;
 
 /// How the records of the three logs get their stamps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -218,12 +248,12 @@ pub fn check_stamps(log: &LegoLog, options: &ImportOptions) -> Result<()> {
         for (i, &t_ms) in times.iter().enumerate() {
             let ok = stamp_ns(options.epoch_ns, t_ms).and_then(Time::from_nanos);
             if ok.is_none() {
-                bail!(
-                    "{file}: record {} at {t_ms} ms with epoch {} ns gives a stamp outside the \
-                     range of builtin_interfaces/msg/Time (1970-01-01 to 2038-01-19)",
-                    i + 1,
-                    options.epoch_ns
-                );
+                return Err(ImportError::Stamp {
+                    file,
+                    record: i + 1,
+                    t_ms,
+                    epoch_ns: options.epoch_ns,
+                });
             }
         }
     }
@@ -370,8 +400,9 @@ pub fn import_lego(dir: &Path, output: &Path, options: &ImportOptions) -> Result
     let mut sink = Sink::create(output, "ros2")?;
     let mut channel_ids = [0u16; TOPICS.len()];
     for (id, topic) in channel_ids.iter_mut().zip(TOPICS) {
-        let definition = ros2::definition(topic.type_name)
-            .with_context(|| format!("no embedded definition of {}", topic.type_name))?;
+        let definition = ros2::definition(topic.type_name).ok_or(ImportError::NoDefinition {
+            type_name: topic.type_name,
+        })?;
         let schema = sink.add_schema(
             topic.type_name,
             ros2::SCHEMA_ENCODING,
@@ -407,9 +438,10 @@ pub fn import_lego(dir: &Path, output: &Path, options: &ImportOptions) -> Result
             &m.data,
         )?;
     }
-    let written = sink
-        .finish()
-        .with_context(|| format!("cannot write {}", output.display()))?;
+    let written = sink.finish().map_err(|source| ImportError::Finish {
+        path: output.to_path_buf(),
+        source,
+    })?;
     Ok(ImportReport {
         scans: log.scans.len(),
         joint_states: log.motors.len(),

@@ -10,4 +10,4 @@
 pub mod lego;
 pub mod lego_mcap;
 
-pub use lego_mcap::{import_lego, ImportOptions, ImportReport, Sync};
+pub use lego_mcap::{import_lego, ImportError, ImportOptions, ImportReport, Sync};

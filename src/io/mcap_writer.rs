@@ -9,7 +9,6 @@
 //! Records are serialised with the mcap crate's own record types (through `binrw`, which it
 //! uses), so the byte layout is the crate's.
 
-use anyhow::{bail, Result};
 use binrw::BinWrite;
 use mcap::records::{
     op, Channel, ChunkHeader, ChunkIndex, DataEnd, Header, MessageHeader, MessageIndexEntry,
@@ -19,6 +18,26 @@ use std::collections::BTreeMap;
 use std::io::{Cursor, Write};
 
 use super::MAGIC;
+
+/// Why the writer could not write: the output failed, or a record would contradict one
+/// written before.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// Writing (or compressing) failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// A record built for the output does not parse back.
+    #[error(transparent)]
+    Record(#[from] mcap::McapError),
+    #[error("schema id {id} is used twice with different content")]
+    SchemaTwice { id: u16 },
+    #[error("channel id {id} is used twice with different content")]
+    ChannelTwice { id: u16 },
+    #[error("message on unknown channel {id}")]
+    UnknownChannel { id: u16 },
+}
+
+type Result<T, E = WriteError> = std::result::Result<T, E>;
 
 /// Uncompressed size at which posefix's own chunks are closed.
 const OWN_CHUNK_SIZE: usize = 1 << 20;
@@ -327,10 +346,7 @@ impl<W: Write> McapWriter<W> {
     pub fn schema(&mut self, schema: SchemaRecord) -> Result<()> {
         if self.schemas.contains_key(&schema.id) {
             if self.schemas[&schema.id] != schema {
-                bail!(
-                    "schema id {} is used twice with different content",
-                    schema.id
-                );
+                return Err(WriteError::SchemaTwice { id: schema.id });
             }
             return Ok(());
         }
@@ -346,10 +362,7 @@ impl<W: Write> McapWriter<W> {
     pub fn channel(&mut self, channel: Channel) -> Result<()> {
         if let Some(known) = self.channels.get(&channel.id) {
             if known != &channel {
-                bail!(
-                    "channel id {} is used twice with different content",
-                    channel.id
-                );
+                return Err(WriteError::ChannelTwice { id: channel.id });
             }
             return Ok(());
         }
@@ -407,7 +420,7 @@ impl<W: Write> McapWriter<W> {
             .keys()
             .find(|id| !self.channels.contains_key(id))
         {
-            bail!("message on unknown channel {id}");
+            return Err(WriteError::UnknownChannel { id: *id });
         }
         self.count_index(&chunk.index);
         self.write_chunk(&chunk.header, &chunk.body, &chunk.index)
@@ -447,7 +460,9 @@ impl<W: Write> McapWriter<W> {
     /// Adds a message to posefix's own chunks (its channel must have been written).
     pub fn message(&mut self, header: &MessageHeader, data: &[u8]) -> Result<()> {
         if !self.channels.contains_key(&header.channel_id) {
-            bail!("message on unknown channel {}", header.channel_id);
+            return Err(WriteError::UnknownChannel {
+                id: header.channel_id,
+            });
         }
         if self.own.records.capacity() == 0 {
             self.own = ChunkBuilder::with_capacity(OWN_CHUNK_SIZE + (64 << 10));

@@ -5,13 +5,71 @@
 
 use crate::core::geometry::{pose, yaw, Point};
 use crate::core::model::PoseInFrame;
+use crate::error::ParseError;
 use crate::eval::{RunLog, TimedPose, TruthPose};
-use crate::family::{encode, Codec, Family, MessageKind};
-use crate::io::source::Source;
-use anyhow::{bail, Context, Result};
+use crate::family::{encode, Codec, DecodeError, Family, MessageKind};
+use crate::io::source::{Source, SourceError};
 use mcap::records::Record;
 use std::collections::HashMap;
 use std::path::Path;
+
+/// Why a posefix output could not be read back, naming the file (and the channel, the
+/// message).
+#[derive(Debug, thiserror::Error)]
+pub enum ReadbackError {
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    /// A channel read here whose schema posefix does not decode.
+    #[error("{name}: channel {topic}: {reason}")]
+    Schema {
+        name: String,
+        topic: String,
+        reason: String,
+    },
+    /// The pose (or truth) channel has a type that carries no pose; `expected` lists those
+    /// that do.
+    #[error("{name}: channel {topic} is {found}, not a {what} ({expected})")]
+    WrongType {
+        name: String,
+        topic: String,
+        what: &'static str,
+        found: String,
+        expected: &'static str,
+    },
+    #[error("{name}: message on {topic} at log time {at}")]
+    Message {
+        name: String,
+        topic: String,
+        /// The log time in seconds.
+        at: String,
+        #[source]
+        source: Box<MessageError>,
+    },
+    #[error("{name}: {attachment} is not UTF-8")]
+    NotUtf8 {
+        name: String,
+        attachment: String,
+        #[source]
+        source: std::str::Utf8Error,
+    },
+    #[error(transparent)]
+    Landmarks(#[from] ParseError),
+    #[error("{name} has no {topic} channel (geometry_msgs/msg/PoseWithCovarianceStamped or foxglove.PoseInFrame, as `posefix run` writes): is it an output of posefix run? Name another pose topic with --pose TOPIC")]
+    NoPoseChannel { name: String, topic: String },
+    #[error("{name}: no messages on {topic}")]
+    NoPoses { name: String, topic: String },
+}
+
+/// Why one message read back does not decode.
+#[derive(Debug, thiserror::Error)]
+pub enum MessageError {
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    #[error("not transforms")]
+    NotTransforms,
+}
+
+type Result<T, E = ReadbackError> = std::result::Result<T, E>;
 
 /// What a channel's messages are read for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -84,7 +142,13 @@ impl Reader<'_> {
         if topic == encode::ALIGNMENT_CHANNEL.topic {
             match Codec::of_alignment_schema(schema, encoding, data) {
                 Some(Ok(codec)) => roles.push((Role::Alignment, codec)),
-                Some(Err(r)) => bail!("{name}: channel {topic}: {}", r.reason),
+                Some(Err(r)) => {
+                    return Err(ReadbackError::Schema {
+                        name: name.clone(),
+                        topic: topic.into(),
+                        reason: r.reason,
+                    })
+                }
                 None => {}
             }
         }
@@ -92,16 +156,25 @@ impl Reader<'_> {
         let codec = match Codec::of_schema(schema, encoding, data) {
             Some(Ok(codec)) => Some(codec),
             // a channel eval does not read may have a schema posefix cannot decode
-            Some(Err(r)) if read => bail!("{name}: channel {topic}: {}", r.reason),
+            Some(Err(r)) if read => {
+                return Err(ReadbackError::Schema {
+                    name: name.clone(),
+                    topic: topic.into(),
+                    reason: r.reason,
+                })
+            }
             _ => None,
         };
         let kind = codec.as_ref().map(|c| c.kind);
         if topic == self.pose_topic {
             let Some(codec) = codec.as_ref().filter(|_| kind.is_some_and(carries_pose)) else {
-                bail!(
-                    "{name}: channel {topic} is {schema}, not a pose ({})",
-                    pose_types(family)
-                );
+                return Err(ReadbackError::WrongType {
+                    name: name.clone(),
+                    topic: topic.into(),
+                    what: "pose",
+                    found: schema.clone(),
+                    expected: pose_types(family),
+                });
             };
             self.pose_channel = true;
             roles.push((Role::Pose, codec.clone()));
@@ -109,10 +182,13 @@ impl Reader<'_> {
         if topic == self.truth_topic {
             let truth = kind.is_some_and(|k| carries_pose(k) || k == MessageKind::PointStamped);
             let Some(codec) = codec.as_ref().filter(|_| truth) else {
-                bail!(
-                    "{name}: channel {topic} is {schema}, not a ground truth ({})",
-                    truth_types(family)
-                );
+                return Err(ReadbackError::WrongType {
+                    name: name.clone(),
+                    topic: topic.into(),
+                    what: "ground truth",
+                    found: schema.clone(),
+                    expected: truth_types(family),
+                });
             };
             self.log.truth_type = Some(codec.type_name().to_owned());
             roles.push((Role::Truth, codec.clone()));
@@ -127,7 +203,7 @@ impl Reader<'_> {
     }
 
     /// Decodes one message of a channel of interest.
-    fn message(&mut self, role: Role, codec: &Codec, data: &[u8]) -> Result<()> {
+    fn message(&mut self, role: Role, codec: &Codec, data: &[u8]) -> Result<(), MessageError> {
         match role {
             Role::Pose => {
                 let p = codec.decode_pose(data)?;
@@ -147,7 +223,7 @@ impl Reader<'_> {
             }
             Role::Tf => {
                 let crate::family::Decoded::Transforms(ts) = codec.decode(data, ("", ""))? else {
-                    bail!("not transforms");
+                    return Err(MessageError::NotTransforms);
                 };
                 for t in ts {
                     self.transforms
@@ -218,22 +294,24 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
             Record::Message { header, data } => {
                 let roles = r.roles.get(&header.channel_id).cloned().unwrap_or_default();
                 for (role, codec) in roles {
-                    r.message(role, &codec, &data).with_context(|| {
-                        format!(
-                            "{}: message on {} at log time {}",
-                            r.log.name,
-                            r.topic(role),
-                            crate::summary::seconds(header.log_time)
-                        )
-                    })?;
+                    r.message(role, &codec, &data)
+                        .map_err(|source| ReadbackError::Message {
+                            name: r.log.name.clone(),
+                            topic: r.topic(role).to_owned(),
+                            at: crate::summary::seconds(header.log_time),
+                            source: Box::new(source),
+                        })?;
                 }
             }
             Record::Attachment { header, data, .. }
                 if header.name == crate::pipeline::LANDMARKS_ATTACHMENT =>
             {
                 let source = format!("<attachment {}>", header.name);
-                let text = std::str::from_utf8(&data)
-                    .with_context(|| format!("{}: {source} is not UTF-8", r.log.name))?;
+                let text = std::str::from_utf8(&data).map_err(|e| ReadbackError::NotUtf8 {
+                    name: r.log.name.clone(),
+                    attachment: source.clone(),
+                    source: e,
+                })?;
                 r.log.landmarks = Some(crate::landmarks::parse_json(text, &source)?);
             }
             _ => {}
@@ -242,13 +320,16 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
     })?;
     let mut log = r.log;
     if !r.pose_channel {
-        bail!(
-            "{} has no {pose_topic} channel (geometry_msgs/msg/PoseWithCovarianceStamped or foxglove.PoseInFrame, as `posefix run` writes): is it an output of posefix run? Name another pose topic with --pose TOPIC",
-            log.name
-        );
+        return Err(ReadbackError::NoPoseChannel {
+            name: log.name,
+            topic: pose_topic.into(),
+        });
     }
     if log.poses.is_empty() {
-        bail!("{}: no messages on {pose_topic}", log.name);
+        return Err(ReadbackError::NoPoses {
+            name: log.name,
+            topic: pose_topic.into(),
+        });
     }
     let map = r.pose_frame.unwrap_or_else(|| "map".into());
     log.map_from_odom = r

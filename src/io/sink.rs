@@ -2,14 +2,62 @@
 //! only when complete, or stdout (`-`, never a terminal). Input chunks are copied through as
 //! they are; posefix's own messages go into chunks of their own (see [`super::mcap_writer`]).
 
-use super::mcap_writer::{BuiltChunk, ChunkMessageIndex, Compression, McapWriter, SchemaRecord};
-use anyhow::{bail, Context, Result};
+use super::mcap_writer::{
+    BuiltChunk, ChunkMessageIndex, Compression, McapWriter, SchemaRecord, WriteError,
+};
 use mcap::records::{Channel, ChunkHeader, MessageHeader, Record};
 use mcap::Attachment;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
+
+/// Why the output could not be written, naming the file where there is one.
+#[derive(Debug, thiserror::Error)]
+pub enum SinkError {
+    #[error("refusing to write binary MCAP to a terminal: redirect stdout or give -o FILE")]
+    StdoutTerminal,
+    #[error(
+        "refusing to write binary MCAP to a terminal ({}): redirect it or give -o FILE",
+        path.display()
+    )]
+    Terminal { path: PathBuf },
+    #[error("cannot open {} for writing", path.display())]
+    Open {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot create {}", path.display())]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A record of a copied chunk contradicts one seen before.
+    #[error("schema id {id} is defined twice with different content")]
+    SchemaTwice { id: u16 },
+    #[error("channel id {id} is defined twice with different content")]
+    ChannelTwice { id: u16 },
+    /// No id is left for a schema or channel of posefix's own.
+    #[error("the input uses every {what} id")]
+    NoIdLeft { what: &'static str },
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error("cannot finish the output MCAP")]
+    Finish(#[source] WriteError),
+    #[error("cannot flush the output")]
+    Flush(#[source] std::io::Error),
+    #[error("cannot move {} to {}", from.display(), to.display())]
+    Move {
+        from: PathBuf,
+        to: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+type Result<T, E = SinkError> = std::result::Result<T, E>;
 
 /// Counts of what went into the output.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
@@ -51,9 +99,7 @@ impl Sink {
     pub fn create(dest: &Path, profile: &str) -> Result<Sink> {
         let (out, target): (Box<dyn Write + Send>, Target) = if dest == Path::new("-") {
             if std::io::stdout().is_terminal() {
-                bail!(
-                    "refusing to write binary MCAP to a terminal: redirect stdout or give -o FILE"
-                );
+                return Err(SinkError::StdoutTerminal);
             }
             (
                 Box::new(BufWriter::with_capacity(OUT_BUFFER, std::io::stdout())),
@@ -64,12 +110,14 @@ impl Sink {
             let file = std::fs::OpenOptions::new()
                 .write(true)
                 .open(dest)
-                .with_context(|| format!("cannot open {} for writing", dest.display()))?;
+                .map_err(|source| SinkError::Open {
+                    path: dest.to_path_buf(),
+                    source,
+                })?;
             if file.is_terminal() {
-                bail!(
-                    "refusing to write binary MCAP to a terminal ({}): redirect it or give -o FILE",
-                    dest.display()
-                );
+                return Err(SinkError::Terminal {
+                    path: dest.to_path_buf(),
+                });
             }
             (
                 Box::new(BufWriter::with_capacity(OUT_BUFFER, file)),
@@ -85,8 +133,10 @@ impl Sink {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "out".into());
             let tmp = dir.join(format!(".{name}.posefix-{}.tmp", std::process::id()));
-            let file =
-                File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+            let file = File::create(&tmp).map_err(|source| SinkError::Create {
+                path: tmp.clone(),
+                source,
+            })?;
             (
                 Box::new(BufWriter::with_capacity(OUT_BUFFER, file)),
                 Target::File {
@@ -142,7 +192,7 @@ impl<W: Write> Sink<W> {
     pub fn note_schema(&mut self, schema: SchemaRecord) -> Result<()> {
         let id = schema.id;
         if !self.w().note_schema(schema) {
-            bail!("schema id {id} is defined twice with different content");
+            return Err(SinkError::SchemaTwice { id });
         }
         Ok(())
     }
@@ -151,7 +201,7 @@ impl<W: Write> Sink<W> {
     pub fn note_channel(&mut self, channel: Channel) -> Result<()> {
         let id = channel.id;
         if !self.w().note_channel(channel) {
-            bail!("channel id {id} is defined twice with different content");
+            return Err(SinkError::ChannelTwice { id });
         }
         Ok(())
     }
@@ -163,7 +213,7 @@ impl<W: Write> Sink<W> {
         body: &[u8],
         index: &ChunkMessageIndex,
     ) -> Result<()> {
-        self.w().copy_chunk(header, body, index)
+        Ok(self.w().copy_chunk(header, body, index)?)
     }
 
     /// Copies a record found outside chunks (schemas, channels, loose messages, attachments,
@@ -174,12 +224,13 @@ impl<W: Write> Sink<W> {
             | Record::Channel(_)
             | Record::Message { .. }
             | Record::Attachment { .. }
-            | Record::Metadata(_) => self.w().copy_record(opcode, body, record),
+            | Record::Metadata(_) => self.w().copy_record(opcode, body, record)?,
             Record::Unknown { opcode, .. } if *opcode >= 0x80 => {
-                self.w().copy_record(*opcode, body, record)
+                self.w().copy_record(*opcode, body, record)?
             }
-            _ => Ok(()),
+            _ => {}
         }
+        Ok(())
     }
 
     /// Adds a schema of posefix's own, with an id after every input schema.
@@ -187,7 +238,7 @@ impl<W: Write> Sink<W> {
         let base = self.reserved_schema_id.max(self.w().max_schema_id());
         let id = base
             .checked_add(1)
-            .context("the input uses every schema id")?;
+            .ok_or(SinkError::NoIdLeft { what: "schema" })?;
         self.w().schema(SchemaRecord {
             id,
             name: name.into(),
@@ -208,7 +259,7 @@ impl<W: Write> Sink<W> {
         let base = self.reserved_channel_id.max(self.w().max_channel_id());
         let id = base
             .checked_add(1)
-            .context("the input uses every channel id")?;
+            .ok_or(SinkError::NoIdLeft { what: "channel" })?;
         self.w().channel(Channel {
             id,
             schema_id,
@@ -221,7 +272,7 @@ impl<W: Write> Sink<W> {
 
     /// Writes a chunk of posefix's own messages built elsewhere (see [`super::mcap_writer::ChunkBuilder`]).
     pub fn write_built_chunk(&mut self, chunk: &BuiltChunk) -> Result<()> {
-        self.w().write_built_chunk(chunk)
+        Ok(self.w().write_built_chunk(chunk)?)
     }
 
     /// Sets the compression of the chunks the sink builds itself.
@@ -231,22 +282,26 @@ impl<W: Write> Sink<W> {
 
     /// Writes a message of posefix's own (into its own chunks).
     pub fn write(&mut self, header: &MessageHeader, data: &[u8]) -> Result<()> {
-        self.w().message(header, data)
+        Ok(self.w().message(header, data)?)
     }
 
     pub fn attach(&mut self, a: &Attachment<'_>) -> Result<()> {
-        self.w()
-            .attach(a.log_time, a.create_time, &a.name, &a.media_type, &a.data)
+        Ok(self
+            .w()
+            .attach(a.log_time, a.create_time, &a.name, &a.media_type, &a.data)?)
     }
 
     /// Writes the summary and footer, renames a file into place, and gives the writer back.
     pub fn finish_into(mut self) -> Result<(Written, W)> {
         let writer = self.writer.take().expect("finish called twice");
-        let (mut out, stats) = writer.finish().context("cannot finish the output MCAP")?;
-        out.flush().context("cannot flush the output")?;
+        let (mut out, stats) = writer.finish().map_err(SinkError::Finish)?;
+        out.flush().map_err(SinkError::Flush)?;
         if let Target::File { tmp, dest } = &self.target {
-            std::fs::rename(tmp, dest)
-                .with_context(|| format!("cannot move {} to {}", tmp.display(), dest.display()))?;
+            std::fs::rename(tmp, dest).map_err(|source| SinkError::Move {
+                from: tmp.clone(),
+                to: dest.clone(),
+                source,
+            })?;
         }
         let written = Written {
             messages: stats.message_count,

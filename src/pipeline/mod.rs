@@ -33,13 +33,15 @@ use crate::core::geometry::{Point, Pose2};
 use crate::core::model::{ScanOutcome, ScanResult};
 use crate::core::odometry::OdomMiss;
 use crate::core::stream::{OdomSource, Stream, StreamParams};
+use crate::error::{Chain, ParseError};
 use crate::family::Family;
-use crate::io::sink::Sink;
-use crate::io::source::{Source, SummaryPeek};
+use crate::io::mcap_writer::WriteError;
+use crate::io::sink::{Sink, SinkError};
+use crate::io::source::{Source, SourceError, SummaryPeek};
 use crate::landmarks::LandmarkMap;
+use crate::parallel::PoolError;
 use crate::summary::{seconds, Counter, Summary, TrackedPosition, TruthErrors};
 use align::Aligner;
-use anyhow::{bail, Context, Result};
 use catalog::{Catalog, Role};
 use ingest::Ingest;
 use mcap::records::{op, MessageHeader, Record};
@@ -57,6 +59,48 @@ pub const LANDMARKS_ATTACHMENT: &str = "landmarks.json";
 /// Out-of-order window: a message may arrive up to this long (in log time) after messages with
 /// later stamps, as in multi-writer logs.
 pub const REORDER_WINDOW_NS: u64 = 1_000_000_000;
+
+/// Why a run stopped: the input, the output, the landmark map, or what the input lacks.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    #[error(transparent)]
+    Sink(#[from] SinkError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error(transparent)]
+    Pool(#[from] PoolError),
+    #[error("a worker thread died")]
+    WorkerDied(#[source] std::sync::mpsc::RecvError),
+    /// The `landmarks.json` attachment is not text.
+    #[error("{attachment} is not UTF-8 text")]
+    AttachmentNotUtf8 {
+        attachment: String,
+        #[source]
+        source: std::str::Utf8Error,
+    },
+    #[error(transparent)]
+    Landmarks(#[from] ParseError),
+    #[error("no landmark map: give one with --landmarks FILE (JSON, CSV or the lecture's text), or attach it to the log as {LANDMARKS_ATTACHMENT}")]
+    NoLandmarks,
+    #[error("the input has two MCAP header records")]
+    TwoHeaders,
+    /// A record that needs the output before the header record opened it.
+    #[error("the input has no MCAP header record before its other records")]
+    NoHeader,
+    /// The input ended without a header record.
+    #[error("the input has no MCAP header record")]
+    NoHeaderAtAll,
+    /// A damaged chunk with `strict` set; the message is the warning it would have been.
+    #[error("{0}")]
+    BadChunk(String),
+    /// A topic given explicitly that the input has no readable channel of.
+    #[error("{flag} {topic}: the input has no channel of that topic with a type posefix reads")]
+    NoTopic { flag: &'static str, topic: String },
+}
+
+type Result<T, E = PipelineError> = std::result::Result<T, E>;
 
 /// Runs posefix on one log: reads `source`, writes `output`, returns the summary.
 pub fn run(
@@ -96,7 +140,7 @@ pub fn run_into<W: Write>(
 }
 
 /// Opens the output with the input's MCAP profile, once.
-type Open<'a, W> = Box<dyn FnOnce(&str) -> Result<Sink<W>> + 'a>;
+type Open<'a, W> = Box<dyn FnOnce(&str) -> Result<Sink<W>, SinkError> + 'a>;
 
 /// The reader loop: records in file order, chunks to the workers, at most a few in flight.
 fn drive<'a, W: Write>(
@@ -212,7 +256,10 @@ fn points_of(map: &LandmarkMap) -> Vec<Point> {
 
 fn parse_landmarks_attachment(data: &[u8]) -> Result<LandmarkMap> {
     let source = format!("<attachment {LANDMARKS_ATTACHMENT}>");
-    let text = std::str::from_utf8(data).with_context(|| format!("{source} is not UTF-8 text"))?;
+    let text = std::str::from_utf8(data).map_err(|e| PipelineError::AttachmentNotUtf8 {
+        attachment: source.clone(),
+        source: e,
+    })?;
     Ok(crate::landmarks::parse_json(text, &source)?)
 }
 
@@ -294,10 +341,7 @@ impl<'a, W: Write> Run<'a, W> {
     }
 
     fn open_sink(&mut self, profile: &str) -> Result<()> {
-        let open = self
-            .open
-            .take()
-            .context("the input has two MCAP header records")?;
+        let open = self.open.take().ok_or(PipelineError::TwoHeaders)?;
         self.sink = Some(open(profile)?);
         Ok(())
     }
@@ -318,9 +362,7 @@ impl<'a, W: Write> Run<'a, W> {
     }
 
     fn sink(&mut self) -> Result<&mut Sink<W>> {
-        self.sink
-            .as_mut()
-            .context("the input has no MCAP header record before its other records")
+        self.sink.as_mut().ok_or(PipelineError::NoHeader)
     }
 
     fn handle(&mut self, pending: Pending) -> Result<()> {
@@ -338,7 +380,7 @@ impl<'a, W: Write> Run<'a, W> {
                 offset,
             } => self.handle_loose(opcode, &body, offset)?,
             Pending::Chunk(rx) => {
-                let done = rx.recv().context("a worker thread died")?;
+                let done = rx.recv().map_err(PipelineError::WorkerDied)?;
                 self.handle_chunk(done)?;
             }
             Pending::Done(done) => self.handle_chunk(done)?,
@@ -402,7 +444,7 @@ impl<'a, W: Write> Run<'a, W> {
         if self.config.only_new {
             return Ok(());
         }
-        self.sink()?.copy_record(opcode, body, &record)
+        Ok(self.sink()?.copy_record(opcode, body, &record)?)
     }
 
     fn handle_chunk(&mut self, done: ChunkDone) -> Result<()> {
@@ -410,9 +452,9 @@ impl<'a, W: Write> Run<'a, W> {
         let (header, index, items) = match done.result {
             Ok(r) => r,
             Err(e) => {
-                let why = format!("chunk at byte {}: {e:#}; skipped", done.offset);
+                let why = format!("chunk at byte {}: {}; skipped", done.offset, Chain(&e));
                 if self.config.strict {
-                    bail!("{why}");
+                    return Err(PipelineError::BadChunk(why));
                 }
                 let before = self.summary.warnings.len();
                 self.summary.skip_record(Counter::BadChunk, why);
@@ -442,7 +484,7 @@ impl<'a, W: Write> Run<'a, W> {
         if self.config.only_new {
             return Ok(());
         }
-        self.sink()?.copy_chunk(&header, &done.body, &index)
+        Ok(self.sink()?.copy_chunk(&header, &done.body, &index)?)
     }
 
     /// Decodes one message of a channel posefix reads, unless a worker has (`early`, by the
@@ -503,9 +545,7 @@ impl<'a, W: Write> Run<'a, W> {
             return Ok(());
         }
         let Some(landmarks) = self.landmarks.take() else {
-            bail!(
-                "no landmark map: give one with --landmarks FILE (JSON, CSV or the lecture's text), or attach it to the log as {LANDMARKS_ATTACHMENT}"
-            );
+            return Err(PipelineError::NoLandmarks);
         };
         let mounted: Vec<_> = ready
             .into_iter()
@@ -577,10 +617,8 @@ impl<'a, W: Write> Run<'a, W> {
             log_time: o.log_time,
             stamp: o.stamp,
         };
-        let sink = self
-            .sink
-            .as_mut()
-            .context("the input has no MCAP header record before its other records")?;
+        // not self.sink(): the borrow of the sink alone leaves self.outputs free
+        let sink = self.sink.as_mut().ok_or(PipelineError::NoHeader)?;
         let full = self.outputs.push(
             at,
             corrected,
@@ -600,10 +638,7 @@ impl<'a, W: Write> Run<'a, W> {
         self.report_bad_chunk();
         self.pump(true)?;
         if let Some(batch) = self.outputs.cut() {
-            let sink = self
-                .sink
-                .as_mut()
-                .context("the input has no MCAP header record")?;
+            let sink = self.sink.as_mut().ok_or(PipelineError::NoHeaderAtAll)?;
             self.own_chunks.schedule(batch, self.pool, sink)?;
         }
         if let Some(sink) = self.sink.as_mut() {
@@ -620,9 +655,10 @@ impl<'a, W: Write> Run<'a, W> {
             ),
         ] {
             if let (Some(t), None) = (explicit, found) {
-                bail!(
-                    "{flag} {t}: the input has no channel of that topic with a type posefix reads"
-                );
+                return Err(PipelineError::NoTopic {
+                    flag,
+                    topic: t.clone(),
+                });
             }
         }
         let stream = &self.ingest.stream;
@@ -653,10 +689,7 @@ impl<'a, W: Write> Run<'a, W> {
             summary.skip_many(Counter::LateSample, n, why);
         }
         summary.add_truth_errors(std::mem::take(&mut self.truth_errors));
-        let sink = self
-            .sink
-            .take()
-            .context("the input has no MCAP header record")?;
+        let sink = self.sink.take().ok_or(PipelineError::NoHeaderAtAll)?;
         let (written, out) = sink.finish_into()?;
         summary.messages_written = written.messages;
         summary.profile = self.profile;

@@ -4,9 +4,9 @@
 //! depend on which worker finishes first or on the number of threads.
 
 use super::output::{encode_batch, EncodeContext, OutputBatch};
-use crate::io::mcap_writer::BuiltChunk;
+use super::PipelineError;
+use crate::io::mcap_writer::{BuiltChunk, WriteError};
 use crate::io::sink::Sink;
-use anyhow::{Context, Result};
 use std::collections::VecDeque;
 use std::io::Write;
 use std::sync::mpsc::{sync_channel, Receiver};
@@ -19,10 +19,12 @@ const OWN_DELAY: u64 = 16;
 /// Own chunks that may wait to be written (each holds up to 256 scans' messages).
 const OWN_PENDING: usize = 16;
 
+type Result<T, E = PipelineError> = std::result::Result<T, E>;
+
 /// A chunk of posefix's own: built where it was cut (one thread) or coming from a worker.
 enum OwnChunk {
-    Ready(Result<BuiltChunk>),
-    Pending(Receiver<Result<BuiltChunk>>),
+    Ready(Result<BuiltChunk, WriteError>),
+    Pending(Receiver<Result<BuiltChunk, WriteError>>),
 }
 
 /// The own chunks cut and not written yet, in order, each with the input chunk it goes before.
@@ -97,8 +99,8 @@ impl OwnChunks {
         };
         let built = match chunk {
             OwnChunk::Ready(b) => b,
-            OwnChunk::Pending(rx) => rx.recv().context("a worker thread died")?,
+            OwnChunk::Pending(rx) => rx.recv().map_err(PipelineError::WorkerDied)?,
         }?;
-        sink.write_built_chunk(&built)
+        Ok(sink.write_built_chunk(&built)?)
     }
 }

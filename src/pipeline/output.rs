@@ -6,14 +6,15 @@ use crate::config::RunConfig;
 use crate::core::correct::Corrected;
 use crate::family::encode::{ChannelIds, Frames, ScanEncoder, ScanMessages};
 use crate::family::{Encoder, Family, Output, OUTPUT_CHANNELS};
-use crate::io::mcap_writer::{BuiltChunk, ChunkBuilder, Compression};
-use crate::io::sink::Sink;
+use crate::io::mcap_writer::{BuiltChunk, ChunkBuilder, Compression, WriteError};
+use crate::io::sink::{Sink, SinkError};
 use crate::landmarks::LandmarkMap;
-use anyhow::Result;
 use mcap::records::MessageHeader;
 use std::collections::HashMap;
 use std::io::Write;
 use std::sync::Arc;
+
+type Result<T, E = SinkError> = std::result::Result<T, E>;
 
 /// Scans whose new messages make one chunk of posefix's own, encoded and compressed by a
 /// worker.
@@ -155,7 +156,10 @@ impl Outputs {
 
 /// Encodes a batch's messages and compresses them into a chunk (on a worker): the landmark
 /// map first when the batch has it, then each scan's ([`ScanEncoder::push`]).
-pub(super) fn encode_batch(batch: OutputBatch, cx: &EncodeContext) -> Result<BuiltChunk> {
+pub(super) fn encode_batch(
+    batch: OutputBatch,
+    cx: &EncodeContext,
+) -> Result<BuiltChunk, WriteError> {
     let mut chunk = ChunkBuilder::with_capacity(batch.scans.len() * 1536 + 4096);
     if let Some((header, data)) = &batch.landmarks {
         chunk.push(header, data);

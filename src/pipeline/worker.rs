@@ -6,11 +6,22 @@ use super::catalog::Codecs;
 use crate::core::detect::{detect, Cylinder, DetectParams};
 use crate::core::geometry::Pose2;
 use crate::family::{Codec, DecodeError, Decoded, MessageKind};
-use crate::io::chunk;
+use crate::io::chunk::{self, ChunkError};
 use crate::io::mcap_writer::{ChunkMessageIndex, SchemaRecord};
-use anyhow::Result;
 use mcap::records::{op, Channel, ChunkHeader, MessageHeader, Record};
 use std::collections::HashMap;
+
+/// Why a worker could not open a chunk: its record does not parse, or its content does not
+/// decompress or parse.
+#[derive(Debug, thiserror::Error)]
+pub(super) enum ChunkFailure {
+    #[error(transparent)]
+    Record(#[from] mcap::McapError),
+    #[error(transparent)]
+    Content(#[from] ChunkError),
+}
+
+type Result<T, E = ChunkFailure> = std::result::Result<T, E>;
 
 /// A scan reduced to what the rest of the run needs.
 pub(super) struct Detected {
