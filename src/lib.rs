@@ -7,8 +7,11 @@
 //!    └──────────────────── every input record is copied through as it is ─────────────────────┘
 //! ```
 //!
-//! The stages of [`core`] are pure: they take values and return values. Only [`io`] touches
-//! bytes and files, and only [`parallel`] starts threads.
+//! The stages of [`core`] are pure: they take values and return values. The logs are read and
+//! written through [`io`] (a batch only peeks at a failed input's first bytes, to say why it
+//! failed); the other files are read where they are parsed (the config, the landmark map, the
+//! LEGO log's text files), and a batch writes its summaries and its total itself ([`batch`]).
+//! Only [`parallel`] starts threads.
 //!
 //! # The library
 //!

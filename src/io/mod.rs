@@ -1,6 +1,7 @@
-//! The only code that touches bytes and files: [`source`] reads MCAP records,
+//! MCAP in and out: [`source`] reads MCAP records,
 //! [`summary_reader`] reads a file's footer and summary section by seeking to its end,
-//! [`chunk`] opens chunks, [`mcap_writer`] and [`sink`] write the output.
+//! [`chunk`] opens chunks, [`mcap_writer`] and [`sink`] write the output, [`readback`] reads
+//! an output back.
 
 pub mod chunk;
 pub mod mcap_writer;
