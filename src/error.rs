@@ -19,6 +19,7 @@ use crate::io::source::SourceError;
 use crate::landmarks::LandmarksError;
 use crate::one_log::OverwriteError;
 use crate::pipeline::PipelineError;
+use crate::simulate::SimulateError;
 
 /// Why a call of the library failed: the error of the module that failed.
 #[derive(Debug)]
@@ -39,6 +40,8 @@ pub enum Error {
     Import(ImportError),
     /// Reading an output back (`posefix eval`, `posefix plot`).
     Readback(ReadbackError),
+    /// `posefix simulate`.
+    Simulate(SimulateError),
 }
 
 impl Error {
@@ -53,6 +56,7 @@ impl Error {
             Error::Batch(e) => e,
             Error::Import(e) => e,
             Error::Readback(e) => e,
+            Error::Simulate(e) => e,
         }
     }
 }
@@ -94,6 +98,7 @@ from_module_errors!(
     Batch(BatchError),
     Import(ImportError),
     Readback(ReadbackError),
+    Simulate(SimulateError),
 );
 
 /// An error and its causes on one line, `outer: inner: cause` (as the binary prints an

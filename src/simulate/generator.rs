@@ -9,13 +9,13 @@ use super::random::{
     STREAM_SLIPS,
 };
 use super::world::{arena_walls, cast_ray, place_clutter, place_landmarks, Circle, Route, Segment};
+use super::SimulateError;
 use super::{
     Dropout, SimChannel, SimEvent, SimEventKind, SimMessage, SimPose, SimStats, SimValue,
     SimulateOptions, ODOM_PERIOD_NS, ODOM_PER_SCAN, SCAN_OFFSET_NS, SCAN_PERIOD_NS,
 };
 use crate::family::encode::ScanValues;
 use crate::landmarks::{Landmark, LandmarkMap};
-use anyhow::Result;
 use std::cmp::{Ordering, Reverse};
 use std::collections::{BinaryHeap, VecDeque};
 use std::f64::consts::TAU;
@@ -89,7 +89,7 @@ pub struct Simulation {
 
 impl Simulation {
     /// Validates the options, places the landmarks and puts the robot at its start.
-    pub fn new(options: &SimulateOptions) -> Result<Simulation> {
+    pub fn new(options: &SimulateOptions) -> Result<Simulation, SimulateError> {
         options.validate()?;
         let route = Route::new(options.arena_width, options.arena_height);
         let landmarks = place_landmarks(options, &route)?;

@@ -126,11 +126,33 @@ pub use options::{Dropout, OdomDrift, SimulateOptions};
 pub use write::write_simulation;
 
 use crate::family::encode::{Encoder, Input, OdometryValues, PlanarPose, ScanValues};
+use crate::io::sink::SinkError;
 use crate::io::sink::Written;
 use crate::landmarks::{Landmark, LandmarkMap};
-use anyhow::Result;
 #[cfg(test)]
 use {drive::*, world::*};
+
+/// Why a simulation cannot be made or written.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    /// An option outside its range: what was expected against what was found.
+    #[error("{0}")]
+    InvalidOption(String),
+    /// The cylinders or people (`what`) do not fit into the arena.
+    #[error(
+        "cannot place {wanted} {what} in a {width} m x {height} m arena (placed {placed}): use fewer {what} or a larger arena"
+    )]
+    Crowded {
+        what: &'static str,
+        wanted: usize,
+        placed: usize,
+        width: f64,
+        height: f64,
+    },
+    /// The output file.
+    #[error(transparent)]
+    Write(#[from] SinkError),
+}
 
 /// Topic of the laser scans (`sensor_msgs/msg/LaserScan`).
 pub const TOPIC_SCAN: &str = "/scan";
@@ -379,7 +401,7 @@ pub fn simulate(options: &SimulateOptions) -> SimLog {
 }
 
 /// Only the landmark map the options give (cheap: no motion is simulated).
-pub fn landmark_map(options: &SimulateOptions) -> Result<LandmarkMap> {
+pub fn landmark_map(options: &SimulateOptions) -> Result<LandmarkMap, SimulateError> {
     options.validate()?;
     let route = world::Route::new(options.arena_width, options.arena_height);
     world::place_landmarks(options, &route)

@@ -1,10 +1,17 @@
 //! The options of a simulation ([`SimulateOptions`], with the drift and dropout models) and the
 //! checks that they describe a world that can be simulated.
 
+use super::SimulateError;
 use super::{DEFAULT_EPOCH_NS, SCAN_PERIOD_NS};
 use crate::codec::ros2::Time;
 use crate::family::Family;
-use anyhow::{bail, Result};
+
+/// Returns an [`SimulateError::InvalidOption`] with a formatted message.
+macro_rules! invalid {
+    ($($arg:tt)*) => {
+        return Err(SimulateError::InvalidOption(format!($($arg)*)))
+    };
+}
 use std::f64::consts::{PI, TAU};
 
 /// Odometry error model. All zero ([`OdomDrift::none`]) gives exact odometry.
@@ -169,15 +176,15 @@ impl Default for SimulateOptions {
 
 impl SimulateOptions {
     /// Checks that the options describe a world that can be simulated.
-    pub fn validate(&self) -> Result<()> {
-        let finite = |v: f64, what: &str| -> Result<()> {
+    pub fn validate(&self) -> Result<(), SimulateError> {
+        let finite = |v: f64, what: &str| -> Result<(), SimulateError> {
             if !v.is_finite() {
-                bail!("{what} must be finite, found {v}");
+                invalid!("{what} must be finite, found {v}");
             }
             Ok(())
         };
         if self.scans == 0 {
-            bail!("expected at least 1 scan, found 0");
+            invalid!("expected at least 1 scan, found 0");
         }
         for (v, what) in [
             (self.arena_width, "arena width"),
@@ -205,67 +212,67 @@ impl SimulateOptions {
             finite(v, what)?;
         }
         if self.arena_width < 4.0 || self.arena_height < 4.0 {
-            bail!(
+            invalid!(
                 "expected an arena of at least 4 m x 4 m, found {} m x {} m",
                 self.arena_width,
                 self.arena_height
             );
         }
         if self.landmarks == 0 {
-            bail!("expected at least 1 landmark, found 0");
+            invalid!("expected at least 1 landmark, found 0");
         }
         if !(self.diameter_min > 0.0
             && self.diameter_min <= self.diameter_max
             && self.diameter_max <= 1.0)
         {
-            bail!(
+            invalid!(
                 "expected 0 < diameter_min <= diameter_max <= 1 m, found {} and {}",
                 self.diameter_min,
                 self.diameter_max
             );
         }
         if self.beams < 2 {
-            bail!("expected at least 2 beams, found {}", self.beams);
+            invalid!("expected at least 2 beams, found {}", self.beams);
         }
         if !(self.fov > 0.0 && self.fov <= TAU + 1e-9) {
-            bail!("expected a field of view in (0, 2π], found {}", self.fov);
+            invalid!("expected a field of view in (0, 2π], found {}", self.fov);
         }
         if !(self.range_min >= 0.0 && self.range_min < self.range_max) {
-            bail!(
+            invalid!(
                 "expected 0 <= range_min < range_max, found {} and {}",
                 self.range_min,
                 self.range_max
             );
         }
         if self.range_noise < 0.0 || self.drift.wheel_noise < 0.0 || self.drift.bias_sigma < 0.0 {
-            bail!("noise levels must be >= 0");
+            invalid!("noise levels must be >= 0");
         }
         if self.drift.bias_tau <= 0.0 {
-            bail!(
+            invalid!(
                 "expected a heading bias correlation time > 0, found {}",
                 self.drift.bias_tau
             );
         }
         if !(0.0..=1.0).contains(&self.dropout) {
-            bail!(
+            invalid!(
                 "expected a dropout probability in [0, 1], found {}",
                 self.dropout
             );
         }
         if !(self.speed > 0.0 && self.speed <= 2.0) {
-            bail!("expected a speed in (0, 2] m/s, found {}", self.speed);
+            invalid!("expected a speed in (0, 2] m/s, found {}", self.speed);
         }
         if self.wheel_base <= 0.0 {
-            bail!("expected a wheel base > 0, found {}", self.wheel_base);
+            invalid!("expected a wheel base > 0, found {}", self.wheel_base);
         }
         if self.people > MAX_PEOPLE {
-            bail!(
+            invalid!(
                 "expected at most {MAX_PEOPLE} people, found {}",
                 self.people
             );
         }
         if self.clutter > MAX_CLUTTER {
-            bail!(
+            invalid!(
                 "expected at most {MAX_CLUTTER} clutter cylinders, found {}",
                 self.clutter
             );
@@ -275,31 +282,33 @@ impl SimulateOptions {
             (self.slip_rate, "slip"),
         ] {
             if !(0.0..=MAX_EVENT_RATE).contains(&rate) {
-                bail!("expected a {what} rate in [0, {MAX_EVENT_RATE}] per second, found {rate}");
+                invalid!(
+                    "expected a {what} rate in [0, {MAX_EVENT_RATE}] per second, found {rate}"
+                );
             }
         }
         if !(0.0..=PI).contains(&self.heading_jump_max) {
-            bail!(
+            invalid!(
                 "expected a largest heading jump in [0, π] rad, found {}",
                 self.heading_jump_max
             );
         }
         if !(0.0..=5.0).contains(&self.slip_max) {
-            bail!(
+            invalid!(
                 "expected a largest slip in [0, 5] m, found {}",
                 self.slip_max
             );
         }
         if let Some(k) = self.kidnap_at {
             if k == 0 || k >= self.scans {
-                bail!(
+                invalid!(
                     "expected the kidnap at a scan in [1, {}) (scans are counted from 0), found {k}",
                     self.scans
                 );
             }
         }
         if !(self.kidnap_fraction > 0.0 && self.kidnap_fraction < 1.0) {
-            bail!(
+            invalid!(
                 "expected a kidnap fraction in (0, 1), found {}",
                 self.kidnap_fraction
             );
@@ -309,7 +318,7 @@ impl SimulateOptions {
             .and_then(|d| d.checked_add(self.epoch_ns))
             .and_then(|t| t.checked_add(SCAN_PERIOD_NS));
         if last.and_then(Time::from_nanos).is_none() {
-            bail!("the log would end after 2038-01-19, where ROS 2 stamps (int32 seconds) end: lower epoch_ns or scans");
+            invalid!("the log would end after 2038-01-19, where ROS 2 stamps (int32 seconds) end: lower epoch_ns or scans");
         }
         Ok(())
     }

@@ -3,8 +3,8 @@
 
 use super::random::{Rng, STREAM_PEOPLE};
 use super::world::Circle;
+use super::SimulateError;
 use super::SimulateOptions;
-use anyhow::{bail, Result};
 
 /// A person's radius (torso and legs at the laser's height): 0.35–0.45 m across.
 const RADIUS: (f64, f64) = (0.175, 0.225);
@@ -58,7 +58,7 @@ impl Crowd {
         options: &SimulateOptions,
         obstacles: &[Circle],
         robot: [f64; 2],
-    ) -> Result<Crowd> {
+    ) -> Result<Crowd, SimulateError> {
         let mut crowd = Crowd {
             people: Vec::with_capacity(options.people),
             seen: Vec::new(),
@@ -70,13 +70,13 @@ impl Crowd {
         while crowd.people.len() < options.people {
             attempts += 1;
             if attempts > 10_000 {
-                bail!(
-                    "cannot place {} people in a {} m x {} m arena (placed {}): use fewer people or a larger arena",
-                    options.people,
-                    crowd.w,
-                    crowd.h,
-                    crowd.people.len()
-                );
+                return Err(SimulateError::Crowded {
+                    what: "people",
+                    wanted: options.people,
+                    placed: crowd.people.len(),
+                    width: crowd.w,
+                    height: crowd.h,
+                });
             }
             let r = crowd.rng.range(RADIUS.0, RADIUS.1);
             let c = crowd.waypoint(r);

@@ -2,9 +2,9 @@
 //! it, and ray casting against walls and cylinders.
 
 use super::random::{Rng, STREAM_CLUTTER, STREAM_LANDMARKS};
+use super::SimulateError;
 use super::{SimulateOptions, FRAME_MAP};
 use crate::landmarks::{Landmark, LandmarkMap};
-use anyhow::{bail, Result};
 use std::f64::consts::TAU;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -170,20 +170,23 @@ impl Route {
     }
 }
 
-pub(super) fn place_landmarks(options: &SimulateOptions, route: &Route) -> Result<LandmarkMap> {
+pub(super) fn place_landmarks(
+    options: &SimulateOptions,
+    route: &Route,
+) -> Result<LandmarkMap, SimulateError> {
     let mut rng = Rng::new(options.seed, STREAM_LANDMARKS);
     let (lo, hi) = (options.diameter_min, options.diameter_max);
     let placed = place_cylinders(options, route, &mut rng, options.landmarks, &[], |rng| {
         rng.range(lo, hi)
     });
     if placed.len() < options.landmarks {
-        bail!(
-            "cannot place {} landmarks in a {} m x {} m arena (placed {}): use fewer landmarks or a larger arena",
-            options.landmarks,
-            options.arena_width,
-            options.arena_height,
-            placed.len()
-        );
+        return Err(SimulateError::Crowded {
+            what: "landmarks",
+            wanted: options.landmarks,
+            placed: placed.len(),
+            width: options.arena_width,
+            height: options.arena_height,
+        });
     }
     Ok(LandmarkMap {
         frame_id: FRAME_MAP.to_string(),
@@ -202,7 +205,7 @@ pub(super) fn place_clutter(
     options: &SimulateOptions,
     route: &Route,
     landmarks: &[Landmark],
-) -> Result<Vec<Landmark>> {
+) -> Result<Vec<Landmark>, SimulateError> {
     if options.clutter == 0 {
         return Ok(Vec::new());
     }
@@ -223,14 +226,13 @@ pub(super) fn place_clutter(
         },
     );
     if placed.len() < options.clutter {
-        bail!(
-            "cannot place {} clutter cylinders beside {} landmarks in a {} m x {} m arena (placed {}): use fewer or a larger arena",
-            options.clutter,
-            landmarks.len(),
-            options.arena_width,
-            options.arena_height,
-            placed.len()
-        );
+        return Err(SimulateError::Crowded {
+            what: "clutter cylinders",
+            wanted: options.clutter,
+            placed: placed.len(),
+            width: options.arena_width,
+            height: options.arena_height,
+        });
     }
     Ok(placed)
 }

@@ -1,17 +1,20 @@
 //! Writing a simulation into an MCAP file: the channels and each message in the family of the
 //! options, through the family's encoder, and the landmark map as an attachment.
 
+use super::SimulateError;
 use super::{SimChannel, SimReport, SimulateOptions, Simulation, LANDMARKS_ATTACHMENT};
 use crate::io::sink::Sink;
 use crate::landmarks;
-use anyhow::Result;
 use std::borrow::Cow;
 use std::path::Path;
 
 /// Simulates a log and streams it into an MCAP file at `output` in `options.family` (profile
 /// `ros2` for ROS 2; written under a temporary name and renamed when complete), with the
 /// landmark map as the attachment `landmarks.json`. Memory use does not grow with `options.scans`.
-pub fn write_simulation(options: &SimulateOptions, output: &Path) -> Result<SimReport> {
+pub fn write_simulation(
+    options: &SimulateOptions,
+    output: &Path,
+) -> Result<SimReport, SimulateError> {
     let mut sim = Simulation::new(options)?;
     let landmarks = sim.landmarks().clone();
     let encoder = options.family.encoder();
