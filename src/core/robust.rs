@@ -488,19 +488,42 @@ impl RobustTracker {
                 } else {
                     h.pairs.len() >= pairs.len() + 2
                 };
-                let d = difference(&h.map_from_child, &prior.mean);
-                let inside = prior
-                    .cov
-                    .try_inverse()
-                    .is_some_and(|i| (d.transpose() * i * d)[(0, 0)] < CHI2_3);
-                if h.pairs.len() >= p.min_consensus && (more || inconsistent) {
+                // the consensus' own pose and covariance (its pairs fused without a prior):
+                // the prediction is wrong only when the two disagree beyond both their
+                // uncertainties
+                let flat = Belief {
+                    mean: h.map_from_child,
+                    cov: Matrix3::from_diagonal(&Vector3::new(FLAT, FLAT, FLAT)),
+                };
+                let mut kept = h.pairs.clone();
+                let outside = match self
+                    .fit_checked(&flat, detections, &mut kept, scan, map)
+                    .belief
+                {
+                    Some((alone, _)) if kept.len() >= p.min_consensus => {
+                        let d = difference(&alone.mean, &prior.mean);
+                        (prior.cov + alone.cov)
+                            .try_inverse()
+                            .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3)
+                    }
+                    _ => false,
+                };
+                // rejecting the prediction takes more than one detection the gate refused: at
+                // least two more pairs than the gate gave, or a gate that gave fewer than two
+                // or an inconsistent set (a single biased detection, half hidden behind
+                // another, can pull a fit of three)
+                let decisive = kept.len() >= pairs.len() + 2 || pairs.len() < 2 || inconsistent;
+                let inside = !outside;
+                if h.pairs.len() >= p.min_consensus
+                    && (more || inconsistent)
+                    && (inside || decisive)
+                {
                     self.belief = prior;
                     if !inside {
-                        // the prediction is wrong: start again from the consensus
-                        let [sx, sy, st] = p.initial_sigma;
+                        // the prediction is wrong: start again from the consensus alone
                         self.belief = Belief {
                             mean: h.map_from_child,
-                            cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
+                            cov: Matrix3::from_diagonal(&Vector3::new(FLAT, FLAT, FLAT)),
                         };
                     }
                     let mut hp = h.pairs;
@@ -518,10 +541,12 @@ impl RobustTracker {
         let State::Tracking { misses } = &mut self.state else {
             unreachable!("tracking")
         };
-        // a scan with enough detections that gives no pair is a miss
-        if detections.len() >= p.min_consensus && pairs.is_empty() {
+        // a scan with enough detections that gives fewer than two pairs is a miss: a single
+        // detection lands near some landmark wherever the robot is, so one pair confirms
+        // nothing
+        if detections.len() >= p.min_consensus && pairs.len() < 2 {
             *misses += 1;
-        } else if !pairs.is_empty() {
+        } else if pairs.len() >= 2 {
             *misses = 0;
         }
         let sigma = self.belief.cov[(0, 0)].max(self.belief.cov[(1, 1)]).sqrt();
@@ -586,41 +611,56 @@ impl RobustTracker {
         scan: &RobustScan<'_>,
         map: &RobustMap,
     ) -> (usize, f64) {
-        let prior = self.belief;
+        let fit = self.fit_checked(&self.belief, detections, pairs, scan, map);
+        if let Some((belief, ssq)) = fit.belief {
+            self.learn_noise(ssq, pairs.len());
+            self.belief = belief;
+        }
+        (fit.dropped, fit.cost)
+    }
+
+    /// `prior` with `pairs` fused, dropping the worst pair while its residual after the fusion
+    /// exceeds the gate (`pairs` keeps the rest). `None` when no pair is left.
+    fn fit_checked(
+        &self,
+        prior: &Belief,
+        detections: &[Detection],
+        pairs: &mut SmallVec<[(usize, usize); 16]>,
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+    ) -> Fit {
         let mut dropped = 0;
         while !pairs.is_empty() {
             let obs = self.observations(detections, pairs, &scan.child_from_laser, map);
             let start = closed_form_start(&prior.mean, &obs);
-            let mut b = prior;
+            let mut b = *prior;
             let cost = b.update(&obs, start);
+            let normalised = |o: &Observation| {
+                (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance
+            };
             // the worst residual, normalised by its noise
             let worst = obs
                 .iter()
                 .enumerate()
-                .map(|(k, o)| {
-                    (
-                        (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance,
-                        k,
-                    )
-                })
+                .map(|(k, o)| (normalised(o), k))
                 .fold((0.0, 0), |acc, x| if x.0 > acc.0 { x } else { acc });
             if worst.0 <= self.params.gate || pairs.len() == 1 && worst.0 <= self.params.gate * 4.0
             {
-                let ssq: f64 = obs
-                    .iter()
-                    .map(|o| {
-                        (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance
-                    })
-                    .sum();
-                self.learn_noise(ssq, obs.len());
-                self.belief = b;
-                return (dropped, cost);
+                let ssq = obs.iter().map(normalised).sum();
+                return Fit {
+                    belief: Some((b, ssq)),
+                    dropped,
+                    cost,
+                };
             }
             pairs.remove(worst.1);
             dropped += 1;
         }
-        self.belief = prior;
-        (dropped, 0.0)
+        Fit {
+            belief: None,
+            dropped,
+            cost: 0.0,
+        }
     }
 
     /// The best consensus hypothesis near `around`: detection `i` may go to any landmark within
@@ -815,10 +855,21 @@ const MAX_CANDIDATES: usize = 8;
 /// Fusions the variance scale averages over.
 const NOISE_WINDOW: f64 = 200.0;
 /// The variance scale stays within these (σ from 0.2× to 5× the model's).
-const NOISE_SCALE_MIN: f64 = 0.04;
+const NOISE_SCALE_MIN: f64 = 0.25;
 const NOISE_SCALE_MAX: f64 = 25.0;
 /// 99.9 % of χ² with 3 degrees of freedom.
 const CHI2_3: f64 = 16.27;
+
+/// What [`RobustTracker::fit_checked`] gives: the posterior and its normalised squared
+/// residuals (none when every pair was dropped), the pairs dropped, the fusion's cost.
+struct Fit {
+    belief: Option<(Belief, f64)>,
+    dropped: usize,
+    cost: f64,
+}
+
+/// Variance of a prior that says nothing (m², rad²): a fit from the observations alone.
+const FLAT: f64 = 1e4;
 
 /// The 99.9 % quantile of χ² with `k` degrees of freedom (Wilson–Hilferty).
 fn chi2_99(k: usize) -> f64 {
