@@ -78,6 +78,16 @@ pub struct RobustParams {
     pub confirm_scans: usize,
     /// Standard deviations of the starting pose (x, y in metres, heading in radians).
     pub initial_sigma: [f64; 3],
+    /// The mechanisms, each on by default (off only to measure what it does): the joint
+    /// gate that follows the covariance (off: every landmark within `max_gate`, as the
+    /// lecture's fixed radius),
+    pub covariance_gate: bool,
+    /// check that drops a fused pair whose residual fails the gate,
+    pub reject: bool,
+    /// the consensus search around the prediction when the gated pairs fail,
+    pub recover: bool,
+    /// and the global search of the whole map once the track is lost.
+    pub relocalize: bool,
 }
 
 impl Default for RobustParams {
@@ -95,6 +105,10 @@ impl Default for RobustParams {
             lost_sigma: 1.0,
             confirm_scans: 3,
             initial_sigma: [0.1, 0.1, 0.05],
+            covariance_gate: true,
+            reject: true,
+            recover: true,
+            relocalize: true,
         }
     }
 }
@@ -475,7 +489,8 @@ impl RobustTracker {
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
         // off most landmarks while a few still pass
         let dropped = pairs.len() + 2 <= self.last_inliers;
-        if detections.len() >= p.min_consensus
+        if p.recover
+            && detections.len() >= p.min_consensus
             && (pairs.len() < p.min_consensus || inconsistent || dropped)
         {
             let radii: SmallVec<[f64; 16]> = detections
@@ -578,14 +593,18 @@ impl RobustTracker {
             let child = self.in_child(d, &scan.child_from_laser, None);
             let variance = self.variance(child.coords.norm());
             let (q, s) = self.belief.place(&child, variance);
-            let radius = (p.gate * largest_eigenvalue(&s)).sqrt().min(p.max_gate);
             let Some(si) = s.try_inverse() else { continue };
+            let radius = if p.covariance_gate {
+                (p.gate * largest_eigenvalue(&s)).sqrt().min(p.max_gate)
+            } else {
+                p.max_gate
+            };
             near.clear();
             map.pairs.index().within(&q, radius, &mut near);
             for &a in &near {
                 let nu = map.landmarks[a] - q;
                 let m = (nu.transpose() * si * nu)[(0, 0)];
-                if m < p.gate {
+                if m < p.gate || !p.covariance_gate {
                     candidates.push((m, i, a));
                 }
             }
@@ -644,7 +663,9 @@ impl RobustTracker {
                 .enumerate()
                 .map(|(k, o)| (normalised(o), k))
                 .fold((0.0, 0), |acc, x| if x.0 > acc.0 { x } else { acc });
-            if worst.0 <= self.params.gate || pairs.len() == 1 && worst.0 <= self.params.gate * 4.0
+            if !self.params.reject
+                || worst.0 <= self.params.gate
+                || pairs.len() == 1 && worst.0 <= self.params.gate * 4.0
             {
                 let ssq = obs.iter().map(normalised).sum();
                 return Fit {
@@ -744,6 +765,13 @@ impl RobustTracker {
         let State::Lost { candidates } = &mut self.state else {
             unreachable!("lost")
         };
+        if !p.relocalize {
+            return Outcome {
+                track: Track::Lost,
+                pairs: SmallVec::new(),
+                rejected: 0,
+            };
+        }
         let mut kept = std::mem::take(candidates);
         // verification: each candidate's own consensus in a small window
         let child: SmallVec<[Point; 16]> = detections
@@ -976,4 +1004,265 @@ fn largest_eigenvalue(m: &Matrix2<f64>) -> f64 {
     let half_trace = (a + d) / 2.0;
     let det = a * d - b * b;
     half_trace + (half_trace * half_trace - det).max(0.0).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    //! Each mechanism on its own hard case, in a small world of our own: a robot driving
+    //! circles among 12 landmarks, detections with centimetre noise, odometry with a scale
+    //! error. Every test runs the case with the mechanism on and off and asserts that it is the
+    //! mechanism that makes the difference.
+    use super::*;
+    use std::f64::consts::{PI, TAU};
+
+    /// A small deterministic generator (xorshift), uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        /// Roughly normal (the sum of four uniforms), standard deviation `sigma`.
+        fn normal(&mut self, sigma: f64) -> f64 {
+            let s: f64 = (0..4).map(|_| self.uniform() - 0.5).sum();
+            s * sigma * (3.0f64).sqrt()
+        }
+    }
+
+    /// What happens to the drive.
+    #[derive(Default, Clone, Copy)]
+    struct Case {
+        /// A person beside a landmark that hides it, every `people`-th scan (0: never).
+        people: usize,
+        /// A heading jump of this many radians in the odometry at scan `at`.
+        jump: f64,
+        /// The robot carried a third of a lap at scan `at` (the odometry does not see it).
+        kidnap: bool,
+        at: usize,
+        /// The true cylinder radius and the offset the detector places centres with, when
+        /// they differ (otherwise both 0.1 m), and whether the offset is learnt.
+        offset: Option<(f64, f64)>,
+        learn_offset: bool,
+    }
+
+    const SCANS: usize = 600;
+    /// Radius of the drive's circle around the arena's centre, metres; 0.03 m per scan.
+    const CIRCLE: f64 = 3.0;
+    const STEP: f64 = 0.03 / CIRCLE;
+
+    fn landmarks() -> Vec<Point> {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut out: Vec<Point> = Vec::new();
+        while out.len() < 12 {
+            let p = Point::new(rng.uniform() * 10.0 - 5.0, rng.uniform() * 10.0 - 5.0);
+            let r = p.coords.norm();
+            let clear = (r - CIRCLE).abs() > 0.6 && out.iter().all(|q| (p - q).norm() > 1.0);
+            if clear {
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    fn truth_at(k: usize, kidnapped: bool) -> Pose2 {
+        let a = k as f64 * STEP + if kidnapped { TAU / 3.0 } else { 0.0 };
+        pose(CIRCLE * a.cos(), CIRCLE * a.sin(), a + PI / 2.0)
+    }
+
+    /// Runs the case; per scan the position error (metres) and the track.
+    fn drive(case: Case, params: RobustParams) -> Vec<(f64, Track)> {
+        let lm = landmarks();
+        let (radius, detector) = case.offset.unwrap_or((0.1, 0.1));
+        // a map without diameters: the estimate starts at the detector's offset
+        let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
+        let start = vec![detector; map.class_diameter.len()];
+        let offset = OffsetEstimate::new(start, detector, case.learn_offset);
+        let mut tracker = RobustTracker::new(truth_at(0, false), offset, params);
+        let mut rng = Rng(42);
+        let mut odom = truth_at(0, false);
+        let mut out = Vec::new();
+        for k in 0..SCANS {
+            let kidnapped = case.kidnap && k >= case.at;
+            let truth = truth_at(k, kidnapped);
+            if k > 0 {
+                // the odometry sees the motion without the kidnap, 1 % long, with noise
+                let step = truth_at(k - 1, false).inverse() * truth_at(k, false);
+                let mut v = crate::core::filter::vector_of(&step);
+                v.x *= 1.01;
+                v.z += rng.normal(0.002) + if k == case.at { case.jump } else { 0.0 };
+                odom *= crate::core::filter::pose_of(&v);
+            }
+            let mut cyl: Vec<Point> = Vec::new();
+            let hidden = case.people > 0 && k % case.people == 0;
+            for (i, l) in lm.iter().enumerate() {
+                let c = truth.inverse() * l;
+                let range = c.coords.norm();
+                if range > 6.0 || c.y.atan2(c.x).abs() > 2.0 {
+                    continue;
+                }
+                let dir = c.coords / range;
+                // the front surface plus the detector's offset, with noise along and across
+                let along = range - radius + detector + rng.normal(0.01);
+                let across = rng.normal(0.01);
+                let mut p = Point::from(dir * along + Vector2::new(-dir.y, dir.x) * across);
+                if hidden && i % 3 == 0 {
+                    // a person beside the landmark hides it and is detected 0.2 m from it
+                    p = Point::from(dir * (along - 0.05) + Vector2::new(-dir.y, dir.x) * 0.2);
+                }
+                cyl.push(p);
+            }
+            let scan = RobustScan {
+                odom_from_child: odom,
+                child_from_laser: Pose2::identity(),
+                cyl_laser: &cyl,
+            };
+            let step = tracker.step(&scan, &map);
+            let err = (step.belief.mean.translation.vector - truth.translation.vector).norm();
+            out.push((err, step.track));
+        }
+        out
+    }
+
+    fn off(errors: &[(f64, Track)], limit: f64) -> usize {
+        errors.iter().filter(|e| e.0 > limit).count()
+    }
+
+    fn largest(errors: &[(f64, Track)]) -> f64 {
+        errors.iter().map(|e| e.0).fold(0.0, f64::max)
+    }
+
+    use nalgebra::Vector2;
+
+    #[test]
+    fn clean_drive_is_tracked_to_centimetres() {
+        let e = drive(Case::default(), RobustParams::default());
+        assert!(largest(&e) < 0.03, "largest error {}", largest(&e));
+        assert!(e.iter().all(|x| x.1 == Track::Corrected));
+    }
+
+    #[test]
+    fn the_joint_check_rejects_people_beside_landmarks() {
+        // every third landmark hidden by a person beside it, all the time
+        let case = Case {
+            people: 1,
+            ..Case::default()
+        };
+        let params = |covariance_gate, reject| RobustParams {
+            covariance_gate,
+            max_gate: if covariance_gate { 1.0 } else { 0.4 },
+            reject,
+            ..RobustParams::default()
+        };
+        // with the check, behind the covariance gate or the lecture's fixed 0.4 m
+        for gate in [true, false] {
+            let e = drive(case, params(gate, true));
+            assert!(largest(&e) < 0.03, "gate {gate}: {}", largest(&e));
+        }
+        let without = drive(case, params(true, false));
+        assert!(
+            off(&without, 0.03) > 100,
+            "without: {} off",
+            off(&without, 0.03)
+        );
+    }
+
+    #[test]
+    fn the_consensus_recovers_from_a_heading_jump() {
+        let case = Case {
+            jump: 0.25,
+            at: 200,
+            ..Case::default()
+        };
+        // without the global search, so that only the consensus can bring the track back
+        let on = drive(
+            case,
+            RobustParams {
+                relocalize: false,
+                ..RobustParams::default()
+            },
+        );
+        let without = drive(
+            case,
+            RobustParams {
+                recover: false,
+                relocalize: false,
+                ..RobustParams::default()
+            },
+        );
+        // back on track within a few scans of the jump, and never lost
+        let after = &on[205..];
+        assert!(
+            off(after, 0.03) == 0,
+            "with the consensus: {}",
+            largest(after)
+        );
+        assert!(!on.iter().any(|x| x.1 == Track::Lost));
+        assert!(
+            off(&without[205..], 0.05) > 100,
+            "without: {}",
+            off(&without[205..], 0.05)
+        );
+    }
+
+    #[test]
+    fn a_kidnapped_robot_is_relocalized_within_three_seconds() {
+        let case = Case {
+            kidnap: true,
+            at: 200,
+            ..Case::default()
+        };
+        let on = drive(case, RobustParams::default());
+        // 10 scans a second: back within 30 scans, and said so
+        let back = (200..on.len()).find(|&k| on[k..].iter().all(|x| x.0 < 0.03));
+        assert!(
+            back.is_some_and(|k| k < 230),
+            "back at scan {back:?}, errors {:?}",
+            &on[200..240]
+        );
+        assert!(on[200..230].iter().any(|x| x.1 == Track::Relocalized));
+        // while wrong, the pose is not called corrected for long
+        let wrong_corrected = on[200..]
+            .iter()
+            .filter(|x| x.0 > 0.5 && x.1 == Track::Corrected)
+            .count();
+        assert!(
+            wrong_corrected < 10,
+            "{wrong_corrected} wrong scans called corrected"
+        );
+        let without = drive(
+            case,
+            RobustParams {
+                relocalize: false,
+                ..RobustParams::default()
+            },
+        );
+        assert!(off(&without[230..], 0.5) > 300, "without the global search");
+    }
+
+    #[test]
+    fn the_cylinder_offset_is_learnt_from_the_residuals() {
+        // 0.11 m cylinders detected with the lecture's 0.09 m offset
+        let case = Case {
+            offset: Some((0.055, 0.09)),
+            ..Case::default()
+        };
+        let rms =
+            |e: &[(f64, Track)]| (e.iter().map(|x| x.0 * x.0).sum::<f64>() / e.len() as f64).sqrt();
+        let learnt = drive(
+            Case {
+                learn_offset: true,
+                ..case
+            },
+            RobustParams::default(),
+        );
+        let fixed = drive(case, RobustParams::default());
+        assert!(
+            rms(&learnt[300..]) < 0.5 * rms(&fixed[300..]),
+            "learnt {} fixed {}",
+            rms(&learnt[300..]),
+            rms(&fixed[300..])
+        );
+    }
 }
