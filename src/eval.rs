@@ -840,8 +840,11 @@ mod tests {
             alignments: (0..3)
                 .map(|i| AlignmentRecord {
                     stamp: i,
+                    status: None,
                     detections: 0,
                     pairs: 0,
+                    inliers: 0,
+                    outliers: 0,
                     transform: None,
                     residual_rms: 0.0,
                 })

@@ -717,8 +717,11 @@ mod tests {
             .enumerate()
             .map(|(i, p)| AlignmentRecord {
                 stamp: p.stamp,
+                status: None,
                 detections: 3,
                 pairs: (i % 4) as u32,
+                inliers: (i % 4) as u32,
+                outliers: 0,
                 transform: None,
                 residual_rms: 0.0,
             })

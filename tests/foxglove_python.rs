@@ -414,6 +414,16 @@ fn json_encodings_validate_against_the_json_schemas_in_python() {
         tx: 0.01,
         ty: 0.02,
         residual_rms: 0.003,
+        inliers: 4,
+        outliers: 1,
+    }));
+    messages.push(Message::Alignment(Alignment {
+        timestamp: stamp(),
+        frame_id: "map".into(),
+        status: Alignment::STATUS_LOST,
+        detections: 5,
+        outliers: 5,
+        ..Alignment::default()
     }));
     messages.push(Message::Alignment(Alignment::default()));
     for (i, m) in messages.iter().enumerate() {

@@ -130,7 +130,7 @@ fn golden_text(output: &Path) -> String {
             "/posefix/alignment" => {
                 let a = Alignment::decode(&data).unwrap();
                 format!(
-                    "status={} detections={} pairs={} scale={:.6} angle={:.6} tx={:.6} ty={:.6} residual={:.6}",
+                    "status={} detections={} pairs={} scale={:.6} angle={:.6} tx={:.6} ty={:.6} residual={:.6} inliers={} outliers={}",
                     a.status,
                     a.detections,
                     a.pairs,
@@ -138,7 +138,9 @@ fn golden_text(output: &Path) -> String {
                     a.sin.atan2(a.cos),
                     a.tx,
                     a.ty,
-                    a.residual_rms
+                    a.residual_rms,
+                    a.inliers,
+                    a.outliers
                 )
             }
             "/posefix/landmarks" | "/posefix/detections" | "/posefix/path" => {

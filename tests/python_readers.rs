@@ -121,6 +121,9 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
         assert_eq!(theirs["has_transform"], ours.has_transform);
         assert_eq!(theirs["tx"].as_f64().unwrap(), ours.tx);
         assert_eq!(theirs["residual_rms"].as_f64().unwrap(), ours.residual_rms);
+        assert_eq!(theirs["status"], ours.status);
+        assert_eq!(theirs["inliers"], ours.inliers);
+        assert_eq!(theirs["outliers"], ours.outliers);
     }
     assert_eq!(j["tf"][0]["parent"], "map");
     assert_eq!(j["tf"][0]["child"], "odom");

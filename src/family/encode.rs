@@ -417,7 +417,10 @@ impl<'a> ScanEncoder<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::correct::Status;
+    use crate::core::geometry::Pose2;
     use crate::family::{Codec, Decoded};
+    use prost::Message as _;
 
     const FAMILIES: [Family; 3] = [Family::Ros2, Family::FoxgloveJson, Family::FoxgloveProtobuf];
 
@@ -517,5 +520,125 @@ mod tests {
                 other => panic!("{other:?}"),
             }
         }
+    }
+
+    /// A scan's result as the alignment of `status` with `pairs` used and `outliers` rejected.
+    fn corrected(status: Status, pairs: usize, outliers: usize) -> Corrected {
+        use crate::core::correct::Alignment;
+        use crate::core::estimate::{NoTransform, Similarity};
+        let transform = if status.corrected() {
+            Ok(Similarity {
+                scale: 1.0,
+                cos: 0.6,
+                sin: 0.8,
+                tx: 0.25,
+                ty: -0.5,
+            })
+        } else {
+            Err(NoTransform::TooFewPairs)
+        };
+        let detections = pairs + outliers + 1;
+        Corrected {
+            alignment: Alignment {
+                detections,
+                pairs,
+                transform,
+                residual_rms: 0.0125,
+                spread_sq: 0.0,
+                landmark_centroid: crate::core::geometry::Point::origin(),
+                paired: vec![false; detections],
+            },
+            predicted: Pose2::identity(),
+            map_from_child: Pose2::identity(),
+            map_from_odom: Pose2::identity(),
+            detections_map: Vec::new(),
+            status,
+            outliers,
+            covariance: [0.0; 36],
+        }
+    }
+
+    /// `/posefix/alignment` as the family writes it (what [`ScanEncoder::push`] writes).
+    fn alignment_bytes(e: Encoder, stamp: u64, c: &Corrected) -> Vec<u8> {
+        use msg::Message as _;
+        match e.fox() {
+            None => ros2::alignment_message(stamp, "map", c).encode(),
+            Some(encoding) => foxglove::encode_alignment(encoding, stamp, "map", c),
+        }
+    }
+
+    #[test]
+    fn the_alignment_status_and_counts_read_back_in_every_family() {
+        let stamp = 1_700_000_030_413_000_000;
+        for family in FAMILIES {
+            let e = family.encoder();
+            let schema = e.schema(e.output_type(Output::Alignment));
+            let codec = Codec::of_alignment_schema(schema.name, schema.encoding, &schema.data)
+                .unwrap()
+                .unwrap();
+            for (status, pairs, outliers) in [
+                (Status::Corrected, 6, 0),
+                (Status::TooFewPairs, 1, 0),
+                (Status::Degenerate, 2, 0),
+                (Status::Predicted, 0, 0),
+                (Status::Lost, 0, 4),
+                (Status::Relocalized, 5, 3),
+            ] {
+                let c = corrected(status, pairs, outliers);
+                let a = codec
+                    .decode_alignment(&alignment_bytes(e, stamp, &c))
+                    .unwrap();
+                let what = format!("{family:?} {status:?}");
+                assert_eq!(a.stamp, stamp, "{what}");
+                assert_eq!(a.status, Some(status), "{what}");
+                assert_eq!(a.detections as usize, c.alignment.detections, "{what}");
+                assert_eq!(a.pairs as usize, pairs, "{what}");
+                assert_eq!(a.inliers as usize, pairs, "{what}");
+                assert_eq!(a.outliers as usize, outliers, "{what}");
+                assert_eq!(a.transform, c.alignment.transform.ok(), "{what}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_alignment_of_an_older_posefix_reads_back_without_the_counts() {
+        // ROS 2: the definition and the message end at residual_rms
+        let ours = msg::definition(msg::ALIGNMENT).unwrap();
+        let older = ours
+            .lines()
+            .filter(|l| !l.contains("inliers") && !l.contains("outliers"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let codec =
+            Codec::of_alignment_schema(msg::ALIGNMENT, msg::SCHEMA_ENCODING, older.as_bytes())
+                .unwrap()
+                .unwrap();
+        let c = corrected(Status::Corrected, 4, 0);
+        let bytes = alignment_bytes(Encoder::Ros2, 5, &c);
+        let a = codec.decode_alignment(&bytes[..bytes.len() - 8]).unwrap();
+        assert_eq!(
+            (a.status, a.pairs, a.inliers, a.outliers),
+            (Some(Status::Corrected), 4, 0, 0)
+        );
+        // protobuf: a FileDescriptorSet without the two fields
+        let set = fx::proto::schema_data(fx::ALIGNMENT).unwrap();
+        let mut set = prost_reflect::prost_types::FileDescriptorSet::decode(set).unwrap();
+        for file in &mut set.file {
+            for m in &mut file.message_type {
+                if m.name() == "Alignment" {
+                    m.field.retain(|f| f.number() <= 12);
+                }
+            }
+        }
+        let older = set.encode_to_vec();
+        let codec = Codec::of_alignment_schema(fx::ALIGNMENT, fx::PROTO_SCHEMA_ENCODING, &older)
+            .unwrap()
+            .unwrap();
+        let bytes = alignment_bytes(Encoder::FoxgloveProtobuf, 5, &corrected(Status::Lost, 0, 3));
+        let a = codec.decode_alignment(&bytes).unwrap();
+        assert_eq!(
+            (a.status, a.inliers, a.outliers),
+            (Some(Status::Lost), 0, 0)
+        );
     }
 }

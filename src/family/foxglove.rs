@@ -173,7 +173,8 @@ pub fn decode_alignment(decoder: Decoder<'_>, data: &[u8]) -> Result<AlignmentRe
     let transform = [a.scale, a.cos, a.sin, a.tx, a.ty];
     Ok(AlignmentRecord::of(
         a.timestamp.to_nanos(),
-        (a.detections, a.pairs),
+        a.status,
+        [a.detections, a.pairs, a.inliers, a.outliers],
         a.has_transform.then_some(transform),
         a.residual_rms,
     ))
@@ -289,6 +290,8 @@ pub fn encode_alignment(encoding: Encoding, stamp: u64, frame_id: &str, c: &Corr
         tx: v(|t| t.tx),
         ty: v(|t| t.ty),
         residual_rms: finite(a.residual_rms),
+        inliers: a.pairs as u32,
+        outliers: c.outliers as u32,
     };
     encode(encoding, &fx::Message::Alignment(m))
 }

@@ -21,6 +21,7 @@ pub use error::DecodeError;
 
 use crate::codec::foxglove as fx;
 use crate::codec::foxglove::proto::ProtoDecoder;
+use crate::core::correct::Status;
 use crate::core::estimate::Similarity;
 use crate::core::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
 use crate::core::odometry::{OdomSample, WheelSample};
@@ -130,21 +131,37 @@ pub enum Decoded {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AlignmentRecord {
     pub stamp: u64,
+    /// What became of the scan; `None` for a status code this posefix does not know.
+    pub status: Option<Status>,
     pub detections: u32,
     pub pairs: u32,
+    /// Pairs used in the estimate (0 in a log of a posefix before the field).
+    pub inliers: u32,
+    /// Detections whose pairing was rejected as inconsistent.
+    pub outliers: u32,
     /// The transform, when the scan was corrected.
     pub transform: Option<Similarity>,
     pub residual_rms: f64,
 }
 
 impl AlignmentRecord {
-    /// From the fields both families' Alignment messages have: the counts (detections,
-    /// pairs), the transform (scale, cos, sin, tx, ty) when there is one, the residual.
-    fn of(stamp: u64, counts: (u32, u32), transform: Option<[f64; 5]>, residual_rms: f64) -> Self {
+    /// From the fields both families' Alignment messages have: the status code, the counts
+    /// (detections, pairs, inliers, outliers), the transform (scale, cos, sin, tx, ty) when
+    /// there is one, the residual.
+    fn of(
+        stamp: u64,
+        status: u8,
+        [detections, pairs, inliers, outliers]: [u32; 4],
+        transform: Option<[f64; 5]>,
+        residual_rms: f64,
+    ) -> Self {
         AlignmentRecord {
             stamp,
-            detections: counts.0,
-            pairs: counts.1,
+            status: Status::from_code(status),
+            detections,
+            pairs,
+            inliers,
+            outliers,
             transform: transform.map(|[scale, cos, sin, tx, ty]| Similarity {
                 scale,
                 cos,

@@ -59,7 +59,14 @@ pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), Dec
     let name = type_name(kind).ok_or_else(|| DecodeError::wrong_kind(kind, "a ROS 2 type"))?;
     let text = std::str::from_utf8(schema_data)
         .map_err(|e| DecodeError::Definition(format!("{name}: schema text is not UTF-8: {e}")))?;
-    msg::check_standard(name, text).map_err(DecodeError::Definition)
+    match kind {
+        // posefix's own diagnostics, in a log of an older posefix too
+        MessageKind::Alignment => {
+            msg::check_standard_or_older(name, text, msg::ALIGNMENT_FIELDS_BEFORE_COUNTS)
+        }
+        _ => msg::check_standard(name, text),
+    }
+    .map_err(DecodeError::Definition)
 }
 
 fn stamp_of(stamp: &Time, what: &'static str) -> Result<u64, DecodeError> {
@@ -308,7 +315,8 @@ pub fn decode_alignment(data: &[u8]) -> Result<AlignmentRecord, DecodeError> {
     let transform = [a.scale, a.cos, a.sin, a.tx, a.ty];
     Ok(AlignmentRecord::of(
         stamp_of(&a.header.stamp, "Alignment")?,
-        (a.detections, a.pairs),
+        a.status,
+        [a.detections, a.pairs, a.inliers, a.outliers],
         a.has_transform.then_some(transform),
         a.residual_rms,
     ))
@@ -420,6 +428,8 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment
         tx: t0.tx,
         ty: t0.ty,
         residual_rms: a.residual_rms,
+        inliers: a.pairs as u32,
+        outliers: c.outliers as u32,
     }
 }
 

@@ -51,6 +51,7 @@ def main(path):
                     "pairs": ros.pairs, "has_transform": ros.has_transform, "scale": ros.scale,
                     "cos": ros.cos, "sin": ros.sin, "tx": ros.tx, "ty": ros.ty,
                     "residual_rms": ros.residual_rms,
+                    "inliers": ros.inliers, "outliers": ros.outliers,
                 })
     json.dump(out, sys.stdout)
 

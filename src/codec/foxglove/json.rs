@@ -148,6 +148,8 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
             tx: o.f64("tx")?,
             ty: o.f64("ty")?,
             residual_rms: o.f64("residual_rms")?,
+            inliers: o.u32("inliers")?,
+            outliers: o.u32("outliers")?,
         })
     })
 }
@@ -530,6 +532,8 @@ pub fn encode_alignment(m: &Alignment) -> Vec<u8> {
         w.key("tx").number(m.tx);
         w.key("ty").number(m.ty);
         w.key("residual_rms").number(m.residual_rms);
+        w.key("inliers").integer(u64::from(m.inliers));
+        w.key("outliers").integer(u64::from(m.outliers));
     });
     w.0
 }

@@ -197,6 +197,10 @@ pub struct Alignment {
     pub tx: f64,
     pub ty: f64,
     pub residual_rms: f64,
+    /// Pairs used in the estimate (as `pairs`); 0 when a message or its schema lacks the field.
+    pub inliers: u32,
+    /// Detections near a landmark whose pairing was rejected as inconsistent; 0 when absent.
+    pub outliers: u32,
 }
 
 /// The status values are those of `posefix_msgs/msg/Alignment`, one definition for every family.
@@ -204,6 +208,9 @@ impl Alignment {
     pub const STATUS_CORRECTED: u8 = crate::codec::ros2::Alignment::STATUS_CORRECTED;
     pub const STATUS_TOO_FEW_PAIRS: u8 = crate::codec::ros2::Alignment::STATUS_TOO_FEW_PAIRS;
     pub const STATUS_DEGENERATE: u8 = crate::codec::ros2::Alignment::STATUS_DEGENERATE;
+    pub const STATUS_PREDICTED: u8 = crate::codec::ros2::Alignment::STATUS_PREDICTED;
+    pub const STATUS_LOST: u8 = crate::codec::ros2::Alignment::STATUS_LOST;
+    pub const STATUS_RELOCALIZED: u8 = crate::codec::ros2::Alignment::STATUS_RELOCALIZED;
 }
 
 /// Any message of [`SCHEMA_NAMES`], as [`json::decode`] and [`proto::ProtoDecoder::decode`]
@@ -424,6 +431,8 @@ pub(crate) mod samples {
             tx: 0.031,
             ty: -0.002,
             residual_rms: 0.0123,
+            inliers: 5,
+            outliers: 2,
         }
     }
 }

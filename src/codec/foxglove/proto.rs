@@ -428,6 +428,18 @@ fn field(
     Ok(fd)
 }
 
+/// [`field`] for a field that a schema may lack (one added to posefix's own since): `None`
+/// when it is absent, an error when it is there with another type.
+fn optional_field(
+    md: &MessageDescriptor,
+    name: &str,
+    want: Want,
+) -> Result<Option<FieldDescriptor>, String> {
+    md.get_field_by_name(name)
+        .map(|_| field(md, &[name], want, false))
+        .transpose()
+}
+
 /// A message-typed field and the layout of its message.
 #[derive(Debug, Clone)]
 struct Sub<T> {
@@ -674,6 +686,9 @@ struct AlignmentL {
     tx: FieldDescriptor,
     ty: FieldDescriptor,
     residual_rms: FieldDescriptor,
+    /// Absent from the schema of an older posefix (read as 0).
+    inliers: Option<FieldDescriptor>,
+    outliers: Option<FieldDescriptor>,
 }
 
 impl AlignmentL {
@@ -692,6 +707,8 @@ impl AlignmentL {
             tx: float("tx")?,
             ty: float("ty")?,
             residual_rms: float("residual_rms")?,
+            inliers: optional_field(md, "inliers", Want::Int)?,
+            outliers: optional_field(md, "outliers", Want::Int)?,
         })
     }
 
@@ -709,8 +726,17 @@ impl AlignmentL {
             tx: read_f64(m, &self.tx)?,
             ty: read_f64(m, &self.ty)?,
             residual_rms: read_f64(m, &self.residual_rms)?,
+            inliers: read_optional_u32(m, self.inliers.as_ref())?,
+            outliers: read_optional_u32(m, self.outliers.as_ref())?,
         })
     }
+}
+
+/// A u32 of a field the schema may lack (0 then).
+fn read_optional_u32(m: &DynamicMessage, fd: Option<&FieldDescriptor>) -> Result<u32, DecodeError> {
+    fd.map_or(Ok(0), |fd| {
+        read_int(m, fd, 0, u32::MAX.into()).map(|v| v as u32)
+    })
 }
 
 // ---- reading values; the schema checks make a mismatch impossible, but it is an error anyway --
@@ -958,6 +984,8 @@ pub fn encode_alignment(m: &Alignment) -> Vec<u8> {
     w.double(10, m.tx);
     w.double(11, m.ty);
     w.double(12, m.residual_rms);
+    w.varint(13, u64::from(m.inliers));
+    w.varint(14, u64::from(m.outliers));
     w.0
 }
 

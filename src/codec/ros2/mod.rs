@@ -26,11 +26,11 @@ pub use msgs::{
 };
 pub use qos::{qos_profiles_yaml, ros2_channel_metadata, ros2_channel_metadata_with};
 pub use schema::{
-    check_standard, definition, fields_of_root, known_types, msg_text, normalize_type_name,
-    ALIGNMENT, HEADER, JOINT_STATE, LASER_SCAN, MESSAGE_ENCODING, ODOMETRY, POINT, POINT_STAMPED,
-    POSE, POSE_STAMPED, POSE_WITH_COVARIANCE, POSE_WITH_COVARIANCE_STAMPED, QUATERNION,
-    SCHEMA_ENCODING, TF_MESSAGE, TIME, TRANSFORM, TRANSFORM_STAMPED, TWIST, TWIST_WITH_COVARIANCE,
-    VECTOR3,
+    check_standard, check_standard_or_older, definition, fields_of_root, known_types, msg_text,
+    normalize_type_name, ALIGNMENT, ALIGNMENT_FIELDS_BEFORE_COUNTS, HEADER, JOINT_STATE,
+    LASER_SCAN, MESSAGE_ENCODING, ODOMETRY, POINT, POINT_STAMPED, POSE, POSE_STAMPED,
+    POSE_WITH_COVARIANCE, POSE_WITH_COVARIANCE_STAMPED, QUATERNION, SCHEMA_ENCODING, TF_MESSAGE,
+    TIME, TRANSFORM, TRANSFORM_STAMPED, TWIST, TWIST_WITH_COVARIANCE, VECTOR3,
 };
 pub use schema::{COLOR_RGBA, DURATION, MARKER, MARKER_ARRAY};
 pub use viz::*;

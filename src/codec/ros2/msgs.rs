@@ -243,12 +243,28 @@ pub struct Alignment {
     pub tx: f64,
     pub ty: f64,
     pub residual_rms: f64,
+    /// Pairs used in the estimate (as `pairs`). Appended after `residual_rms`, as is
+    /// `outliers`, so that readers of the older definition still read the prefix; a message of
+    /// that definition (which ends at `residual_rms`) decodes with both 0.
+    pub inliers: u32,
+    /// Detections near a landmark whose pairing was rejected as inconsistent.
+    pub outliers: u32,
 }
 
+/// The status codes, [`crate::core::correct::Status::code`] of each status.
 impl Alignment {
+    /// Landmarks were paired and the pose corrected with them.
     pub const STATUS_CORRECTED: u8 = 0;
+    /// The lecture's method: fewer than two pairs; the pose is the prediction.
     pub const STATUS_TOO_FEW_PAIRS: u8 = 1;
+    /// The lecture's method: the pairs did not determine a transform.
     pub const STATUS_DEGENERATE: u8 = 2;
+    /// The robust method: no usable landmark; the pose is the odometry's prediction.
+    pub const STATUS_PREDICTED: u8 = 3;
+    /// The robust method: the track is lost; the pose is dead reckoning.
+    pub const STATUS_LOST: u8 = 4;
+    /// The robust method: tracking (re)started at this scan.
+    pub const STATUS_RELOCALIZED: u8 = 5;
 }
 
 // ---- CDR impls: one `Encode`, one `Decode`, one `Message` per type, fields in schema order ----
@@ -615,11 +631,13 @@ impl Encode for Alignment {
         ] {
             w.f64(v);
         }
+        w.u32(self.inliers);
+        w.u32(self.outliers);
     }
 }
 impl Decode for Alignment {
     fn decode_cdr(r: &mut CdrReader<'_>) -> Result<Self, DecodeError> {
-        Ok(Self {
+        let mut a = Self {
             header: r.value("header")?,
             status: r.field("status", |r| r.u8())?,
             detections: r.field("detections", |r| r.u32())?,
@@ -631,7 +649,15 @@ impl Decode for Alignment {
             tx: r.field("tx", |r| r.f64())?,
             ty: r.field("ty", |r| r.f64())?,
             residual_rms: r.field("residual_rms", |r| r.f64())?,
-        })
+            inliers: 0,
+            outliers: 0,
+        };
+        // a message of the definition before these fields ends here
+        if r.remaining() > 0 {
+            a.inliers = r.field("inliers", |r| r.u32())?;
+            a.outliers = r.field("outliers", |r| r.u32())?;
+        }
+        Ok(a)
     }
 }
 impl Message for Alignment {
@@ -742,11 +768,21 @@ mod tests {
     }
 
     fn round_trip<T: Message + PartialEq + std::fmt::Debug>(v: T) {
+        round_trip_but(v, None)
+    }
+
+    /// [`round_trip`], where a cut `older` bytes from the end is the message of an older
+    /// definition (which fields were appended to), and decodes.
+    fn round_trip_but<T: Message + PartialEq + std::fmt::Debug>(v: T, older: Option<usize>) {
         let bytes = v.encode();
         assert_eq!(bytes[..4], [0, 1, 0, 0]);
         assert_eq!(T::decode(&bytes).unwrap(), v, "{}", T::TYPE_NAME);
         // Truncation anywhere is an error, never a panic.
         for cut in 0..bytes.len() {
+            if older.is_some_and(|n| cut == bytes.len() - n) {
+                assert!(T::decode(&bytes[..cut]).is_ok(), "{}", T::TYPE_NAME);
+                continue;
+            }
             assert!(
                 T::decode(&bytes[..cut]).is_err(),
                 "{} cut at {cut}",
@@ -826,19 +862,43 @@ mod tests {
             transforms: vec![transform_stamped("a"), transform_stamped("base_footprint")],
         });
         round_trip(TfMessage::default());
-        round_trip(Alignment {
-            header: header("map"),
-            status: Alignment::STATUS_DEGENERATE,
-            detections: 7,
-            pairs: 3,
-            has_transform: true,
-            scale: 1.0,
-            cos: 0.8,
-            sin: 0.6,
-            tx: -1.25,
-            ty: 4.5,
-            residual_rms: 0.01,
-        });
+        // the older definition ended at residual_rms, before inliers and outliers
+        let older = Some(8);
+        round_trip_but(
+            Alignment {
+                header: header("map"),
+                status: Alignment::STATUS_DEGENERATE,
+                detections: 7,
+                pairs: 3,
+                has_transform: true,
+                scale: 1.0,
+                cos: 0.8,
+                sin: 0.6,
+                tx: -1.25,
+                ty: 4.5,
+                residual_rms: 0.01,
+                inliers: 3,
+                outliers: 2,
+            },
+            older,
+        );
+        for status in [
+            Alignment::STATUS_PREDICTED,
+            Alignment::STATUS_LOST,
+            Alignment::STATUS_RELOCALIZED,
+        ] {
+            round_trip_but(
+                Alignment {
+                    header: header("map"),
+                    status,
+                    detections: 9,
+                    inliers: 4,
+                    outliers: u32::MAX,
+                    ..Default::default()
+                },
+                older,
+            );
+        }
     }
 
     #[test]
@@ -871,7 +931,40 @@ mod tests {
         assert_eq!(bytes[16..21], [0, 1, 0, 0, 2]);
         assert_eq!(bytes[28..36], [1, 0, 0, 0, 0, 0, 0, 0]);
         assert_eq!(bytes[36..44], 0.5f64.to_le_bytes());
-        assert_eq!(bytes.len(), 36 + 6 * 8);
+        // residual_rms ends at 84, inliers and outliers follow it without padding
+        assert_eq!(bytes.len(), 36 + 6 * 8 + 2 * 4);
+    }
+
+    #[test]
+    fn alignment_appends_inliers_and_outliers_after_the_older_definition() {
+        let a = Alignment {
+            header: header("map"),
+            status: Alignment::STATUS_LOST,
+            detections: 6,
+            pairs: 4,
+            has_transform: false,
+            residual_rms: 0.25,
+            inliers: 4,
+            outliers: 2,
+            ..Default::default()
+        };
+        let bytes = a.encode();
+        let n = bytes.len();
+        assert_eq!(bytes[n - 8..n - 4], 4u32.to_le_bytes());
+        assert_eq!(bytes[n - 4..], 2u32.to_le_bytes());
+        // the older definition's message is the prefix; it decodes with both counts 0
+        let older = Alignment::decode(&bytes[..n - 8]).unwrap();
+        assert_eq!(
+            older,
+            Alignment {
+                inliers: 0,
+                outliers: 0,
+                ..a.clone()
+            }
+        );
+        // a message cut inside the new fields is an error, not a 0
+        let e = Alignment::decode(&bytes[..n - 2]).unwrap_err();
+        assert_eq!(e.path, "Alignment.outliers");
     }
 
     #[test]

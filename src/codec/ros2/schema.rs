@@ -244,6 +244,28 @@ fn short_type_name_in_field(ty: &str) -> String {
 /// ours: same types, names and order. Same-package bare types and `pkg/Type` / `pkg/msg/Type`
 /// spellings are all accepted. The error names the first difference.
 pub fn check_standard(type_name: &str, schema_text: &str) -> Result<(), String> {
+    check_standard_from(type_name, schema_text, None)
+}
+
+/// Fields of `posefix_msgs/msg/Alignment` before `inliers` and `outliers` were appended to it:
+/// logs of an older posefix have this definition, and are still read (the two counts as 0).
+pub const ALIGNMENT_FIELDS_BEFORE_COUNTS: usize = 11;
+
+/// [`check_standard`], accepting besides ours a definition of exactly the first
+/// `older_fields` of its fields: an older definition that fields were appended to since.
+pub fn check_standard_or_older(
+    type_name: &str,
+    schema_text: &str,
+    older_fields: usize,
+) -> Result<(), String> {
+    check_standard_from(type_name, schema_text, Some(older_fields))
+}
+
+fn check_standard_from(
+    type_name: &str,
+    schema_text: &str,
+    older_fields: Option<usize>,
+) -> Result<(), String> {
     let full = normalize_type_name(type_name);
     let ours = msg_text(&full).ok_or_else(|| format!("no standard definition known for {full}"))?;
     let package = full.split('/').next().unwrap_or_default();
@@ -253,8 +275,11 @@ pub fn check_standard(type_name: &str, schema_text: &str) -> Result<(), String> 
             .map(|(ty, name)| (qualify_type(&ty, package), name))
             .collect()
     };
-    let expected = qualify(parse_fields(ours));
+    let mut expected = qualify(parse_fields(ours));
     let found = qualify(fields_of_root(schema_text));
+    if let Some(n) = older_fields.filter(|&n| found.len() == n && n < expected.len()) {
+        expected.truncate(n);
+    }
     for (i, exp) in expected.iter().enumerate() {
         match found.get(i) {
             Some(f) if f == exp => {}
@@ -427,8 +452,43 @@ mod tests {
             ]
         );
         let alignment: Vec<_> = fields_of_root(msg_text(ALIGNMENT).unwrap());
-        assert_eq!(alignment.len(), 11);
+        assert_eq!(alignment.len(), 13);
         assert_eq!(alignment[0], ("std_msgs/Header".into(), "header".into()));
+        assert_eq!(alignment[12], ("uint32".into(), "outliers".into()));
+        // the status constants, with their comments, are not fields
+        let text = msg_text(ALIGNMENT).unwrap();
+        for (name, code) in [
+            ("STATUS_PREDICTED", 3),
+            ("STATUS_LOST", 4),
+            ("STATUS_RELOCALIZED", 5),
+        ] {
+            assert!(text.contains(&format!("uint8 {name}={code}\n")), "{name}");
+        }
+    }
+
+    #[test]
+    fn the_older_alignment_definition_is_still_accepted() {
+        let ours = definition(ALIGNMENT).unwrap();
+        let older = ours
+            .lines()
+            .filter(|l| !l.contains("inliers") && !l.contains("outliers"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let older_fields = ALIGNMENT_FIELDS_BEFORE_COUNTS;
+        assert_eq!(fields_of_root(&older).len(), older_fields);
+        check_standard_or_older(ALIGNMENT, &ours, older_fields).unwrap();
+        check_standard_or_older(ALIGNMENT, &older, older_fields).unwrap();
+        // only with the allowance, and only that exact prefix
+        assert!(check_standard(ALIGNMENT, &older).is_err());
+        let cut = older.replace("float64 residual_rms\n", "");
+        let err = check_standard_or_older(ALIGNMENT, &cut, older_fields).unwrap_err();
+        assert!(err.contains("residual_rms"), "{err}");
+        let one_more = older.replace(
+            "float64 residual_rms\n",
+            "float64 residual_rms\nuint32 inliers\n",
+        );
+        assert_eq!(fields_of_root(&one_more).len(), older_fields + 1);
+        assert!(check_standard_or_older(ALIGNMENT, &one_more, older_fields).is_err());
     }
 
     #[test]
