@@ -2,7 +2,7 @@
 //! the position error against the ground truth when the log has one. Printed on stderr at the
 //! end, and written as JSON with `--summary`.
 
-use crate::core::correct::Corrected;
+use crate::core::correct::{Corrected, Status};
 use crate::core::geometry::Point;
 use crate::core::model::TruthSample;
 use crate::core::odometry::{bracket, Bracket};
@@ -173,6 +173,227 @@ impl TruthErrors {
     }
 }
 
+/// Aligned scans by what became of them: the status each has on `/posefix/alignment`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct StatusCounts {
+    pub corrected: usize,
+    pub too_few_pairs: usize,
+    pub degenerate: usize,
+    pub predicted: usize,
+    pub lost: usize,
+    pub relocalized: usize,
+}
+
+impl StatusCounts {
+    fn count_mut(&mut self, status: Status) -> &mut usize {
+        match status {
+            Status::Corrected => &mut self.corrected,
+            Status::TooFewPairs => &mut self.too_few_pairs,
+            Status::Degenerate => &mut self.degenerate,
+            Status::Predicted => &mut self.predicted,
+            Status::Lost => &mut self.lost,
+            Status::Relocalized => &mut self.relocalized,
+        }
+    }
+
+    /// The scans of one status.
+    pub fn of(&self, status: Status) -> usize {
+        match status {
+            Status::Corrected => self.corrected,
+            Status::TooFewPairs => self.too_few_pairs,
+            Status::Degenerate => self.degenerate,
+            Status::Predicted => self.predicted,
+            Status::Lost => self.lost,
+            Status::Relocalized => self.relocalized,
+        }
+    }
+
+    fn add(&mut self, status: Status) {
+        *self.count_mut(status) += 1;
+    }
+}
+
+/// When a scan was, for the episodes of [`Tracking`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ScanTime {
+    /// Position of the scan among the scans of the log.
+    pub scan: usize,
+    /// Log time, nanoseconds since the epoch.
+    pub log_time: u64,
+    /// Header stamp, nanoseconds since the epoch.
+    pub stamp: u64,
+}
+
+/// A moment of the log, as the summary names it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LogMoment {
+    /// Position of the scan among the scans of the log (0 first).
+    pub scan: usize,
+    /// Seconds of log time from the log's start (its first message).
+    pub t_s: f64,
+    /// Log time, nanoseconds since the epoch.
+    pub log_time_ns: u64,
+    /// The scan's header stamp, nanoseconds since the epoch.
+    pub stamp_ns: u64,
+}
+
+impl LogMoment {
+    fn of(t: ScanTime, log_start: u64) -> LogMoment {
+        LogMoment {
+            scan: t.scan,
+            t_s: t.log_time.saturating_sub(log_start) as f64 / 1e9,
+            log_time_ns: t.log_time,
+            stamp_ns: t.stamp,
+        }
+    }
+}
+
+/// A stretch of lost track: from its first scan with status lost to the first scan after it
+/// whose pose was corrected again (status corrected or relocalized), if one came.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LostEpisode {
+    pub lost: LogMoment,
+    pub regained: Option<LogMoment>,
+    /// How tracking was regained: "relocalized" or "corrected".
+    pub regained_by: Option<&'static str>,
+    /// Scans from the first lost one to the one that regained tracking (that one not counted).
+    pub scans: usize,
+    /// Log time from `lost` to `regained`, seconds.
+    pub duration_s: Option<f64>,
+}
+
+/// At most this many lost episodes and relocalizations are named (all are counted).
+pub const MAX_EPISODES: usize = 20;
+
+/// One lost episode as it is kept: its first scan, the scan that regained tracking and how,
+/// the scans in between.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Episode {
+    lost: ScanTime,
+    regained: Option<(ScanTime, Status)>,
+    scans: usize,
+}
+
+impl Episode {
+    fn report(&self, log_start: u64) -> LostEpisode {
+        LostEpisode {
+            lost: LogMoment::of(self.lost, log_start),
+            regained: self.regained.map(|(t, _)| LogMoment::of(t, log_start)),
+            regained_by: self.regained.map(|(_, s)| s.name()),
+            scans: self.scans,
+            duration_s: self
+                .regained
+                .map(|(t, _)| t.log_time.saturating_sub(self.lost.log_time) as f64 / 1e9),
+        }
+    }
+}
+
+/// The bookkeeping of lost and regained tracking over a run's scans, in their order; bounded
+/// memory (the first [`MAX_EPISODES`] of each are kept, all are counted).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrackEpisodes {
+    /// The first [`MAX_EPISODES`] episodes that ended.
+    episodes: Vec<Episode>,
+    episodes_total: usize,
+    /// The episode under way.
+    open: Option<Episode>,
+    relocalizations: Vec<ScanTime>,
+    relocalizations_total: usize,
+}
+
+impl TrackEpisodes {
+    /// The next scan's status.
+    pub fn push(&mut self, status: Status, at: ScanTime) {
+        if status == Status::Relocalized {
+            self.relocalizations_total += 1;
+            if self.relocalizations.len() < MAX_EPISODES {
+                self.relocalizations.push(at);
+            }
+        }
+        match &mut self.open {
+            None if status == Status::Lost => {
+                self.open = Some(Episode {
+                    lost: at,
+                    regained: None,
+                    scans: 1,
+                });
+                self.episodes_total += 1;
+            }
+            None => {}
+            Some(e) if status.corrected() => {
+                e.regained = Some((at, status));
+                if self.episodes.len() < MAX_EPISODES {
+                    self.episodes.push(*e);
+                }
+                self.open = None;
+            }
+            // lost, or predicted while lost
+            Some(e) => e.scans += 1,
+        }
+    }
+
+    /// Episodes begun so far (the one under way included).
+    pub fn lost_episodes(&self) -> usize {
+        self.episodes_total
+    }
+
+    /// The report, times from `log_start` (nanoseconds of log time); an episode still under
+    /// way at the end is listed without a regaining.
+    pub fn report(&self, log_start: u64) -> Tracking {
+        let under_way = self.open.filter(|_| self.episodes.len() < MAX_EPISODES);
+        Tracking {
+            log_start_ns: log_start,
+            lost_episodes: self
+                .episodes
+                .iter()
+                .chain(&under_way)
+                .map(|e| e.report(log_start))
+                .collect(),
+            lost_episodes_total: self.episodes_total,
+            relocalizations: self
+                .relocalizations
+                .iter()
+                .map(|&t| LogMoment::of(t, log_start))
+                .collect(),
+            relocalizations_total: self.relocalizations_total,
+        }
+    }
+}
+
+/// Where the robust method lost and regained the track.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Tracking {
+    /// The log's start (its first message's log time), nanoseconds since the epoch: the zero of
+    /// every `t_s`.
+    pub log_start_ns: u64,
+    /// The first [`MAX_EPISODES`] stretches of lost track, in log order.
+    pub lost_episodes: Vec<LostEpisode>,
+    pub lost_episodes_total: usize,
+    /// The first [`MAX_EPISODES`] scans where tracking (re)started (status relocalized), after a
+    /// lost stretch or by a consensus that moved the pose beyond its confidence region.
+    pub relocalizations: Vec<LogMoment>,
+    pub relocalizations_total: usize,
+}
+
+/// The robust method's cylinder offset (front surface to centre) for one diameter class of
+/// the map, at the end of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CylinderOffsetClass {
+    /// The landmarks' diameter, metres; `None` where the map gives none.
+    pub diameter_m: Option<f64>,
+    pub offset_m: f64,
+    /// Paired detections the estimate rests on (0: the starting value, or a fixed one).
+    pub samples: u64,
+}
+
+/// The cylinder offsets the robust method used.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CylinderOffsets {
+    /// "auto" (estimated from the data, `--cylinder-offset auto`) or "fixed".
+    pub mode: &'static str,
+    pub classes: Vec<CylinderOffsetClass>,
+}
+
 /// The summary of one run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Summary {
@@ -188,6 +409,14 @@ pub struct Summary {
     pub scans_corrected: usize,
     /// Scans aligned without a transform (fewer than 2 pairs, degenerate): uncorrected pose.
     pub scans_uncorrected: usize,
+    /// Aligned scans by status.
+    pub statuses: StatusCounts,
+    /// Where the track was lost and regained (the robust method only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<Tracking>,
+    /// The cylinder offsets the robust method ended with (the robust method only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cylinder_offsets: Option<CylinderOffsets>,
     /// Skipped scans and records by reason.
     pub skipped: BTreeMap<&'static str, u64>,
     /// `pairs_histogram[k]`: aligned scans with k pairs.
@@ -202,6 +431,12 @@ pub struct Summary {
     pub elapsed_s: f64,
     /// Warnings, in the order they arose (the first ones of each kind).
     pub warnings: Vec<String>,
+    /// The lost and regained tracking so far, for [`Summary::tracking`].
+    #[serde(skip)]
+    episodes: TrackEpisodes,
+    /// The earliest log time seen so far, nanoseconds.
+    #[serde(skip)]
+    log_start: Option<u64>,
 }
 
 /// At most this many warnings of one counter are kept in the list.
@@ -243,8 +478,26 @@ impl Summary {
         !self.warnings.is_empty() || self.skipped.values().any(|&n| n > 0)
     }
 
-    /// Tallies one aligned scan.
-    pub fn tally(&mut self, corrected: &Corrected) {
+    /// Notes a message's log time: the earliest is the log's start.
+    pub fn note_log_time(&mut self, log_time: u64) {
+        self.log_start = Some(self.log_start.map_or(log_time, |s| s.min(log_time)));
+    }
+
+    /// The log's start: the earliest log time noted.
+    pub fn log_start(&self) -> Option<u64> {
+        self.log_start
+    }
+
+    /// Fills [`Summary::tracking`] from the episodes (the robust method's runs).
+    pub fn report_tracking(&mut self) {
+        self.tracking = Some(self.episodes.report(self.log_start.unwrap_or(0)));
+    }
+
+    /// Tallies one aligned scan, at `at`.
+    pub fn tally(&mut self, corrected: &Corrected, at: ScanTime) {
+        self.statuses.add(corrected.status);
+        self.note_log_time(at.log_time);
+        self.episodes.push(corrected.status, at);
         let a = &corrected.alignment;
         if a.transform.is_ok() {
             self.scans_corrected += 1;
@@ -291,6 +544,32 @@ impl Summary {
             let _ = writeln!(s, "  pairs per scan: {}", hist.join(" "));
             let _ = writeln!(s, "  mean residual: {:.1} mm", self.mean_residual * 1e3);
         }
+        let statuses: Vec<String> = Status::ALL
+            .iter()
+            .map(|&st| (st, self.statuses.of(st)))
+            .filter(|&(_, n)| n > 0)
+            .map(|(st, n)| format!("{n} {}", st.name()))
+            .collect();
+        if !statuses.is_empty() {
+            let _ = writeln!(s, "  status: {}", statuses.join(", "));
+        }
+        if let Some(t) = &self.tracking {
+            self.render_tracking(&mut s, t);
+        }
+        if let Some(o) = &self.cylinder_offsets {
+            let classes: Vec<String> = o
+                .classes
+                .iter()
+                .map(|c| {
+                    let of = match c.diameter_m {
+                        Some(d) => format!(" for diameter {:.0} mm", d * 1e3),
+                        None => String::new(),
+                    };
+                    format!("{:.1} mm{of} ({} samples)", c.offset_m * 1e3, c.samples)
+                })
+                .collect();
+            let _ = writeln!(s, "  cylinder offset ({}): {}", o.mode, classes.join(", "));
+        }
         for (label, stats) in [
             ("corrected", &self.error_corrected),
             ("odometry alone", &self.error_odometry),
@@ -314,6 +593,64 @@ impl Summary {
         }
         s
     }
+}
+
+impl Summary {
+    /// The lost episodes and relocalizations, a line each.
+    fn render_tracking(&self, s: &mut String, t: &Tracking) {
+        let moment = |m: &LogMoment| {
+            format!(
+                "{:.3} s (scan {}, stamp {})",
+                m.t_s,
+                m.scan,
+                seconds_exact(m.stamp_ns)
+            )
+        };
+        for e in &t.lost_episodes {
+            let regained = match (&e.regained, e.regained_by, e.duration_s) {
+                (Some(r), Some(by), Some(d)) => {
+                    format!("regained ({by}) at {} after {d:.3} s", moment(r))
+                }
+                _ => "not regained by the end".to_owned(),
+            };
+            let _ = writeln!(
+                s,
+                "  track lost at {}, {} scans; {regained}",
+                moment(&e.lost),
+                e.scans
+            );
+        }
+        if t.lost_episodes_total > t.lost_episodes.len() {
+            let _ = writeln!(
+                s,
+                "  ({} more lost episodes not listed)",
+                t.lost_episodes_total - t.lost_episodes.len()
+            );
+        }
+        if !t.relocalizations.is_empty() {
+            let at: Vec<String> = t
+                .relocalizations
+                .iter()
+                .map(|m| format!("{:.3} s", m.t_s))
+                .collect();
+            let more = t.relocalizations_total - t.relocalizations.len();
+            let _ = writeln!(
+                s,
+                "  relocalized at {}{}",
+                at.join(", "),
+                if more > 0 {
+                    format!(" ({more} more)")
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+}
+
+/// A nanosecond time as seconds with all nine digits, for a stamp.
+fn seconds_exact(ns: u64) -> String {
+    format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000)
 }
 
 /// A nanosecond time as seconds with millisecond digits, for messages.
@@ -426,6 +763,236 @@ mod tests {
         assert!(most_pending <= 1, "{most_pending} positions held");
         let (corrected, _) = errors.finish();
         assert_eq!(corrected.map(|c| c.matched), Some(864_000));
+    }
+
+    const START: u64 = 1_700_000_000_000_000_000;
+
+    /// Scan `k` of a log at 10 Hz: its log time 5 ms after its stamp.
+    fn scan_time(k: usize) -> ScanTime {
+        let stamp = START + 13_000_000 + k as u64 * 100_000_000;
+        ScanTime {
+            scan: k,
+            log_time: stamp + 5_000_000,
+            stamp,
+        }
+    }
+
+    fn episodes_of(statuses: &[Status]) -> TrackEpisodes {
+        let mut e = TrackEpisodes::default();
+        for (k, &s) in statuses.iter().enumerate() {
+            e.push(s, scan_time(k));
+        }
+        e
+    }
+
+    #[test]
+    fn lost_episodes_run_from_the_first_lost_scan_to_the_next_corrected_one() {
+        use Status::*;
+        let e = episodes_of(&[
+            Corrected,   // 0
+            Predicted,   // 1: not lost
+            Lost,        // 2: lost
+            Lost,        // 3
+            Predicted,   // 4: still lost
+            Lost,        // 5
+            Relocalized, // 6: regained
+            Corrected,   // 7
+            Relocalized, // 8: a consensus restart, not after a loss
+            Lost,        // 9: lost again, to the end
+            Lost,        // 10
+        ]);
+        assert_eq!(e.lost_episodes(), 2);
+        let r = e.report(START);
+        assert_eq!(r.log_start_ns, START);
+        assert_eq!((r.lost_episodes_total, r.lost_episodes.len()), (2, 2));
+        let first = &r.lost_episodes[0];
+        assert_eq!(first.lost.scan, 2);
+        assert_eq!(first.lost.stamp_ns, START + 213_000_000);
+        assert_eq!(first.lost.log_time_ns, START + 218_000_000);
+        assert_eq!(first.lost.t_s, 0.218);
+        let regained = first.regained.unwrap();
+        assert_eq!((regained.scan, regained.t_s), (6, 0.618));
+        assert_eq!(first.regained_by, Some("relocalized"));
+        assert_eq!(first.scans, 4);
+        assert_eq!(first.duration_s, Some(0.4));
+        // the second is still under way at the end
+        let second = &r.lost_episodes[1];
+        assert_eq!((second.lost.scan, second.scans), (9, 2));
+        assert_eq!(
+            (second.regained, second.regained_by, second.duration_s),
+            (None, None, None)
+        );
+        // every relocalization, after a loss or not
+        let at: Vec<usize> = r.relocalizations.iter().map(|m| m.scan).collect();
+        assert_eq!(at, [6, 8]);
+        assert_eq!(r.relocalizations_total, 2);
+    }
+
+    #[test]
+    fn a_corrected_scan_regains_the_track_too_and_the_lecture_never_loses_it() {
+        use Status::*;
+        let r = episodes_of(&[Lost, Corrected]).report(START);
+        assert_eq!(r.lost_episodes[0].regained_by, Some("corrected"));
+        assert_eq!(
+            (r.lost_episodes[0].lost.scan, r.lost_episodes[0].scans),
+            (0, 1)
+        );
+        // times before the log's start (a scan logged early) are not negative
+        assert_eq!(r.lost_episodes[0].lost.t_s, 0.018);
+        assert_eq!(
+            episodes_of(&[Lost]).report(u64::MAX).lost_episodes[0]
+                .lost
+                .t_s,
+            0.0
+        );
+        let lecture = episodes_of(&[Corrected, TooFewPairs, Degenerate, TooFewPairs, Corrected]);
+        assert_eq!(lecture, TrackEpisodes::default());
+    }
+
+    #[test]
+    fn only_the_first_episodes_are_named_but_all_are_counted() {
+        use Status::*;
+        let statuses: Vec<Status> = (0..3 * 50)
+            .map(|k| [Corrected, Lost, Relocalized][k % 3])
+            .collect();
+        let r = episodes_of(&statuses).report(START);
+        assert_eq!(r.lost_episodes.len(), MAX_EPISODES);
+        assert_eq!(r.lost_episodes_total, 50);
+        assert_eq!(r.relocalizations.len(), MAX_EPISODES);
+        assert_eq!(r.relocalizations_total, 50);
+        assert_eq!(r.lost_episodes[19].lost.scan, 3 * 19 + 1);
+        // an episode under way past the limit is counted, not listed
+        let mut e = episodes_of(&statuses);
+        e.push(Lost, scan_time(150));
+        let r = e.report(START);
+        assert_eq!(
+            (r.lost_episodes.len(), r.lost_episodes_total),
+            (MAX_EPISODES, 51)
+        );
+        let text = Summary {
+            tracking: Some(r),
+            ..Summary::default()
+        }
+        .render();
+        assert!(
+            text.contains("(31 more lost episodes not listed)"),
+            "{text}"
+        );
+        assert!(text.contains("relocalized at 0.218 s, 0.518 s,"), "{text}");
+        assert!(text.contains(" (30 more)\n"), "{text}");
+    }
+
+    /// A scan's result with `status` (the transform as the status says).
+    fn corrected(status: Status) -> Corrected {
+        use crate::core::correct::Alignment;
+        use crate::core::estimate::{NoTransform, Similarity};
+        use crate::core::geometry::Pose2;
+        Corrected {
+            alignment: Alignment {
+                detections: 3,
+                pairs: if status.corrected() { 3 } else { 0 },
+                transform: if status.corrected() {
+                    Ok(Similarity::IDENTITY)
+                } else {
+                    Err(NoTransform::TooFewPairs)
+                },
+                residual_rms: 0.01,
+                spread_sq: 0.0,
+                landmark_centroid: Point::origin(),
+                paired: vec![status.corrected(); 3],
+            },
+            predicted: Pose2::identity(),
+            map_from_child: Pose2::identity(),
+            map_from_odom: Pose2::identity(),
+            detections_map: Vec::new(),
+            status,
+            outliers: 0,
+            covariance: [0.0; 36],
+        }
+    }
+
+    #[test]
+    fn the_summary_counts_scans_by_status_and_names_where_the_track_was_lost() {
+        use Status::*;
+        let mut s = Summary::new("in.mcap", "out.mcap");
+        s.note_log_time(START);
+        for (k, st) in [Corrected, Predicted, Lost, Lost, Relocalized, Corrected]
+            .into_iter()
+            .enumerate()
+        {
+            s.tally(&corrected(st), scan_time(k));
+        }
+        s.scans = 6;
+        assert_eq!(
+            s.statuses,
+            StatusCounts {
+                corrected: 2,
+                too_few_pairs: 0,
+                degenerate: 0,
+                predicted: 1,
+                lost: 2,
+                relocalized: 1,
+            }
+        );
+        assert_eq!((s.scans_corrected, s.scans_uncorrected), (3, 3));
+        s.report_tracking();
+        s.cylinder_offsets = Some(CylinderOffsets {
+            mode: "auto",
+            classes: vec![CylinderOffsetClass {
+                diameter_m: Some(0.11),
+                offset_m: 0.0551,
+                samples: 321,
+            }],
+        });
+        let text = s.render();
+        assert!(
+            text.contains("  status: 2 corrected, 1 predicted, 2 lost, 1 relocalized\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("  track lost at 0.218 s (scan 2, stamp 1700000000.213000000), 2 scans; regained (relocalized) at 0.418 s (scan 4, stamp 1700000000.413000000) after 0.200 s\n"),
+            "{text}"
+        );
+        assert!(text.contains("  relocalized at 0.418 s\n"), "{text}");
+        assert!(
+            text.contains("  cylinder offset (auto): 55.1 mm for diameter 110 mm (321 samples)\n"),
+            "{text}"
+        );
+        let j = serde_json::to_value(&s).unwrap();
+        assert_eq!(j["statuses"]["lost"], 2);
+        assert_eq!(j["tracking"]["lost_episodes"][0]["lost"]["t_s"], 0.218);
+        assert_eq!(
+            j["tracking"]["lost_episodes"][0]["regained_by"],
+            "relocalized"
+        );
+        assert_eq!(j["cylinder_offsets"]["classes"][0]["samples"], 321);
+        assert!(j.get("episodes").is_none() && j.get("log_start").is_none());
+    }
+
+    #[test]
+    fn the_lecture_summary_only_gains_the_status_counts() {
+        use Status::*;
+        let mut s = Summary::new("in.mcap", "out.mcap");
+        for (k, st) in [Corrected, TooFewPairs, Degenerate, Corrected]
+            .into_iter()
+            .enumerate()
+        {
+            s.tally(&corrected(st), scan_time(k));
+        }
+        s.scans = 4;
+        // the pipeline reports tracking and offsets for the robust method only
+        let j = serde_json::to_value(&s).unwrap();
+        assert!(
+            j.get("tracking").is_none() && j.get("cylinder_offsets").is_none(),
+            "{j}"
+        );
+        assert_eq!(j["statuses"]["too_few_pairs"], 1);
+        let text = s.render();
+        assert!(
+            text.contains("  status: 2 corrected, 1 too few pairs, 1 degenerate\n"),
+            "{text}"
+        );
+        assert!(!text.contains("lost") && !text.contains("offset"), "{text}");
     }
 
     #[test]

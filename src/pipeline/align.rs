@@ -189,7 +189,6 @@ impl Aligner {
         out
     }
 
-    #[allow(dead_code)] // reported in the summary next
     /// The robust method's cylinder offsets at the end (per diameter class: diameter,
     /// offset, samples), when it ran.
     pub(super) fn offsets(&self) -> Option<Vec<(f64, f64, u64)>> {

@@ -28,7 +28,7 @@ mod order;
 mod output;
 mod worker;
 
-use crate::config::RunConfig;
+use crate::config::{CylinderOffset, Method, RunConfig};
 use crate::core::geometry::{Point, Pose2};
 use crate::core::model::{ScanOutcome, ScanResult};
 use crate::core::odometry::OdomMiss;
@@ -40,7 +40,10 @@ use crate::io::sink::{Sink, SinkError};
 use crate::io::source::{Source, SourceError, SummaryPeek};
 use crate::landmarks::LandmarkMap;
 use crate::parallel::PoolError;
-use crate::summary::{seconds, Counter, Summary, TrackedPosition, TruthErrors};
+use crate::summary::{
+    seconds, Counter, CylinderOffsetClass, CylinderOffsets, ScanTime, Summary, TrackedPosition,
+    TruthErrors,
+};
 use align::Aligner;
 use catalog::{Catalog, Role};
 use ingest::Ingest;
@@ -250,6 +253,25 @@ fn drive<'a, W: Write>(
     Ok((summary, out))
 }
 
+/// The robust method's offsets for the summary: per diameter class (diameter, offset,
+/// samples) of [`Aligner::offsets`].
+fn cylinder_offsets(mode: CylinderOffset, classes: &[(f64, f64, u64)]) -> CylinderOffsets {
+    CylinderOffsets {
+        mode: match mode {
+            CylinderOffset::Auto => "auto",
+            CylinderOffset::Fixed(_) => "fixed",
+        },
+        classes: classes
+            .iter()
+            .map(|&(diameter, offset, samples)| CylinderOffsetClass {
+                diameter_m: (diameter > 0.0).then_some(diameter),
+                offset_m: offset,
+                samples,
+            })
+            .collect(),
+    }
+}
+
 fn points_of(map: &LandmarkMap) -> Vec<Point> {
     map.landmarks.iter().map(|l| Point::new(l.x, l.y)).collect()
 }
@@ -428,6 +450,7 @@ impl<'a, W: Write> Run<'a, W> {
             }
             Record::Channel(c) => self.catalog.add_channel(c, self.config, &mut self.summary),
             Record::Message { header, data } => {
+                self.summary.note_log_time(header.log_time);
                 if !self.config.only_new {
                     self.sink()?.copy_record(opcode, body, &record)?;
                 }
@@ -462,6 +485,10 @@ impl<'a, W: Write> Run<'a, W> {
                 return Ok(());
             }
         };
+        // the log's start, for the times the summary names (an empty chunk has 0 for both)
+        if header.message_start_time <= header.message_end_time && header.message_end_time > 0 {
+            self.summary.note_log_time(header.message_start_time);
+        }
         for item in items {
             match item {
                 Item::Schema(s) => {
@@ -583,7 +610,12 @@ impl<'a, W: Write> Run<'a, W> {
                 corrected,
                 odometry,
             } => {
-                self.summary.tally(&corrected);
+                let at = ScanTime {
+                    scan: o.ordinal,
+                    log_time: o.log_time,
+                    stamp: o.stamp,
+                };
+                self.summary.tally(&corrected, at);
                 self.truth_errors.push_position(TrackedPosition {
                     stamp: o.stamp,
                     corrected: Point::from(corrected.map_from_child.translation.vector),
@@ -695,6 +727,13 @@ impl<'a, W: Write> Run<'a, W> {
             summary.skip_many(Counter::LateSample, n, why);
         }
         summary.add_truth_errors(std::mem::take(&mut self.truth_errors));
+        if self.config.method == Method::Robust {
+            summary.report_tracking();
+            summary.cylinder_offsets = self
+                .aligner
+                .offsets()
+                .map(|classes| cylinder_offsets(self.config.cylinder_offset, &classes));
+        }
         let sink = self.sink.take().ok_or(PipelineError::NoHeaderAtAll)?;
         let (written, out) = sink.finish_into()?;
         summary.messages_written = written.messages;
