@@ -34,7 +34,8 @@ pub enum Command {
     /// pose error of the corrected poses and of the odometry alone.
     Eval(EvalArgs),
     /// Draw a posefix output as SVG or PNG: the map, the odometry, corrected and true paths, and
-    /// the error and pairs per scan over time.
+    /// the error and pairs per scan over time; where the track was lost and where it was
+    /// relocalized are marked.
     Plot(PlotArgs),
 }
 

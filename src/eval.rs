@@ -23,6 +23,7 @@
 //! first transform undone, or the pose itself when it was not corrected) times the inverse of
 //! its odometry pose; the odometry's map pose is that initial map→odom times the odometry pose.
 
+use crate::core::correct::Status;
 use crate::core::estimate::Similarity;
 use crate::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
 use crate::landmarks::LandmarkMap;
@@ -400,6 +401,41 @@ pub struct ScanCounts {
     pub aligned: usize,
     /// Of those, the corrected ones.
     pub corrected: usize,
+    /// Of those, the robust method's with no usable landmark (status predicted).
+    pub predicted: usize,
+    /// Of those, the robust method's while the track was lost (status lost).
+    pub lost: usize,
+    /// Of those, where the robust method (re)started tracking (status relocalized; corrected
+    /// too).
+    pub relocalized: usize,
+}
+
+impl ScanCounts {
+    fn of(alignments: &[AlignmentRecord]) -> ScanCounts {
+        let with = |s: Status| alignments.iter().filter(|a| a.status == Some(s)).count();
+        ScanCounts {
+            aligned: alignments.len(),
+            corrected: alignments.iter().filter(|a| a.transform.is_some()).count(),
+            predicted: with(Status::Predicted),
+            lost: with(Status::Lost),
+            relocalized: with(Status::Relocalized),
+        }
+    }
+
+    /// ", 12 lost, 1 relocalized": the robust method's statuses that occurred, for messages.
+    pub fn tracking_note(&self) -> String {
+        let mut s = String::new();
+        for (n, what) in [
+            (self.predicted, "predicted"),
+            (self.lost, "lost"),
+            (self.relocalized, "relocalized"),
+        ] {
+            if n > 0 {
+                let _ = write!(s, ", {n} {what}");
+            }
+        }
+        s
+    }
 }
 
 /// The whole evaluation of a run, as printed and as `--json`.
@@ -448,14 +484,7 @@ pub fn evaluate(log: &RunLog, params: &EvalParams) -> Evaluation {
         truth_samples: truth.len(),
         max_dt_s: params.max_dt_ns as f64 * 1e-9,
         delta_m: params.delta,
-        scans: ScanCounts {
-            aligned: log.alignments.len(),
-            corrected: log
-                .alignments
-                .iter()
-                .filter(|a| a.transform.is_some())
-                .count(),
-        },
+        scans: ScanCounts::of(&log.alignments),
         corrected,
         odometry,
         gain,
@@ -510,8 +539,10 @@ impl Evaluation {
         );
         let _ = writeln!(
             s,
-            "  scans: {} aligned, {} corrected",
-            self.scans.aligned, self.scans.corrected
+            "  scans: {} aligned, {} corrected{}",
+            self.scans.aligned,
+            self.scans.corrected,
+            self.scans.tracking_note()
         );
         let rows = self.rows();
         if rows.iter().any(|(_, r)| r.ape.is_some()) {
@@ -840,7 +871,11 @@ mod tests {
             alignments: (0..3)
                 .map(|i| AlignmentRecord {
                     stamp: i,
-                    status: None,
+                    status: Some(if i == 2 {
+                        Status::Lost
+                    } else {
+                        Status::Predicted
+                    }),
                     detections: 0,
                     pairs: 0,
                     inliers: 0,
@@ -859,10 +894,17 @@ mod tests {
             e.scans,
             ScanCounts {
                 aligned: 3,
-                corrected: 0
+                corrected: 0,
+                predicted: 2,
+                lost: 1,
+                relocalized: 0,
             }
         );
         let text = e.render();
+        assert!(
+            text.contains("scans: 3 aligned, 0 corrected, 2 predicted, 1 lost\n"),
+            "{text}"
+        );
         assert!(
             text.contains("APE RMSE 0.100 m corrected vs 0.100 m odometry: 1.0x"),
             "{text}"

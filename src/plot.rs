@@ -2,13 +2,21 @@
 //! corrected path (metres, equal aspect ratio), and under it the position error and the pairs
 //! per scan over time. Pure: values in, SVG text out; [`png_from_svg`] rasterises it.
 //!
+//! The statuses of `/posefix/alignment` are marked where the robust method had them: the path
+//! written while the track was lost (status lost, dead reckoning) gets an orange halo on the
+//! map and its time is shaded on the panels below; each relocalization is a purple diamond on
+//! the map at its pose and a dashed line on the panels. Each mark has a legend entry, and only
+//! marks that occur are drawn (a lecture run looks as before).
+//!
 //! The SVG is a function of its input only (fixed layout, fixed number formatting, no clock,
 //! no randomness): the same run gives the same bytes. The PNG is too, for a given set of fonts
 //! on the machine (the text is drawn with the first of DejaVu Sans, Arial, Helvetica or any
 //! sans-serif font found).
 
+use crate::core::correct::Status;
 use crate::eval::{AlignmentRecord, Evaluation, TimedPose, TruthPose};
 use crate::landmarks::LandmarkMap;
+use std::collections::HashMap;
 use std::fmt::Write as _;
 
 /// Width of the picture, px.
@@ -27,6 +35,10 @@ const ODOMETRY: &str = "#d62728";
 const CORRECTED: &str = "#1f77b4";
 const LANDMARK: &str = "#7f7f7f";
 const GRID: &str = "#e4e4e4";
+/// Stretches where the track was lost (status lost): the path's halo, the time panels' spans.
+const LOST: &str = "#ff7f0e";
+/// Where tracking (re)started (status relocalized).
+const RELOCALIZED: &str = "#9467bd";
 
 /// Everything a plot shows.
 #[derive(Debug, Clone, Copy)]
@@ -59,8 +71,10 @@ pub fn subtitle(e: &Evaluation) -> String {
         parts.push("no ground truth matched".to_string());
     }
     parts.push(format!(
-        "{}/{} scans corrected",
-        e.scans.corrected, e.scans.aligned
+        "{}/{} scans corrected{}",
+        e.scans.corrected,
+        e.scans.aligned,
+        e.scans.tracking_note()
     ));
     parts.join(", ")
 }
@@ -285,6 +299,35 @@ fn legend(s: &mut String, x: f64, y: f64, items: &[(&str, &str, &str)]) {
                     px(y - 6.0)
                 );
             }
+            "span" => {
+                let _ = writeln!(
+                    s,
+                    "<rect x=\"{}\" y=\"{}\" width=\"18\" height=\"12\" fill=\"{colour}\" fill-opacity=\"{LOST_OPACITY}\"/>",
+                    px(cx + 2.0),
+                    px(y - 6.0)
+                );
+            }
+            "halo" => {
+                let _ = writeln!(
+                    s,
+                    "<line x1=\"{}\" y1=\"{2}\" x2=\"{}\" y2=\"{2}\" stroke=\"{colour}\" stroke-width=\"{HALO_WIDTH}\" stroke-opacity=\"{HALO_OPACITY}\" stroke-linecap=\"round\"/>",
+                    px(cx + 2.0),
+                    px(cx + 20.0),
+                    px(y)
+                );
+            }
+            "diamond" => {
+                let _ = writeln!(s, "{}", diamond(cx + 11.0, y, colour));
+            }
+            "vline" => {
+                let _ = writeln!(
+                    s,
+                    "<line x1=\"{0}\" y1=\"{1}\" x2=\"{0}\" y2=\"{2}\" stroke=\"{colour}\" stroke-width=\"1.5\" stroke-dasharray=\"3 2\"/>",
+                    px(cx + 11.0),
+                    px(y - 7.0),
+                    px(y + 7.0)
+                );
+            }
             dash => {
                 let _ = writeln!(
                     s,
@@ -306,6 +349,121 @@ fn legend(s: &mut String, x: f64, y: f64, items: &[(&str, &str, &str)]) {
         cx += 40.0 + 7.0 * label.chars().count() as f64;
     }
     let _ = writeln!(s, "</g>");
+}
+
+/// Opacity of a lost span on the time panels.
+const LOST_OPACITY: &str = "0.25";
+/// Width and opacity of the halo under the path where the track was lost.
+const HALO_WIDTH: f64 = 7.0;
+const HALO_OPACITY: &str = "0.45";
+
+/// A relocalization's marker: a diamond centred on (x, y), px.
+fn diamond(x: f64, y: f64, colour: &str) -> String {
+    let r = 6.0;
+    format!(
+        "<path class=\"relocalized\" d=\"M{} {}L{} {}L{} {}L{} {}Z\" fill=\"{colour}\" stroke=\"#ffffff\" stroke-width=\"1\"/>",
+        px(x),
+        px(y - r),
+        px(x + r),
+        px(y),
+        px(x),
+        px(y + r),
+        px(x - r),
+        px(y)
+    )
+}
+
+/// What the alignments say about tracking: the stretches where it was lost and the scans where
+/// it (re)started, by stamp.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Tracking {
+    /// From the first lost scan of a stretch to the scan after its last one (the last lost
+    /// scan itself when the log ends lost).
+    lost: Vec<(u64, u64)>,
+    /// Stamps of the relocalized scans.
+    relocalized: Vec<u64>,
+    /// The status of each stamp.
+    status: HashMap<u64, Status>,
+}
+
+impl Tracking {
+    fn of(alignments: &[AlignmentRecord]) -> Tracking {
+        let mut t = Tracking::default();
+        let mut open: Option<(u64, u64)> = None;
+        for a in alignments {
+            let lost = a.status == Some(Status::Lost);
+            match (&mut open, lost) {
+                (None, true) => open = Some((a.stamp, a.stamp)),
+                (Some(span), true) => span.1 = a.stamp,
+                (Some((start, _)), false) => {
+                    t.lost.push((*start, a.stamp));
+                    open = None;
+                }
+                (None, false) => {}
+            }
+            if a.status == Some(Status::Relocalized) {
+                t.relocalized.push(a.stamp);
+            }
+            if let Some(s) = a.status {
+                t.status.insert(a.stamp, s);
+            }
+        }
+        t.lost.extend(open);
+        t
+    }
+
+    fn is_lost(&self, stamp: u64) -> bool {
+        self.status.get(&stamp) == Some(&Status::Lost)
+    }
+
+    /// The legend items of the time panels' marks, for the marks there are.
+    fn legend_items(&self) -> Vec<(&'static str, &'static str, &'static str)> {
+        let mut items = Vec::new();
+        if !self.lost.is_empty() {
+            items.push(("lost", LOST, "span"));
+        }
+        if !self.relocalized.is_empty() {
+            items.push(("relocalized", RELOCALIZED, "vline"));
+        }
+        items
+    }
+
+    /// The lost stretches as shaded spans and the relocalizations as dashed lines on a time
+    /// panel (under its data).
+    fn mark_time_panel(&self, s: &mut String, panel: &Panel, secs: impl Fn(u64) -> f64) {
+        let (top, bottom) = (panel.top, panel.top + panel.height);
+        if !self.lost.is_empty() {
+            let _ = writeln!(
+                s,
+                "<g class=\"lost-spans\" fill=\"{LOST}\" fill-opacity=\"{LOST_OPACITY}\">"
+            );
+            for &(from, to) in &self.lost {
+                let (x0, x1) = (panel.x.at(secs(from)), panel.x.at(secs(to)));
+                // a single lost scan at the end still shows
+                let w = (x1 - x0).max(1.5);
+                let _ = writeln!(
+                    s,
+                    "<rect class=\"lost-span\" x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\"/>",
+                    px(x0),
+                    px(top),
+                    px(w),
+                    px(bottom - top)
+                );
+            }
+            let _ = writeln!(s, "</g>");
+        }
+        if !self.relocalized.is_empty() {
+            let mut d = String::new();
+            for &at in &self.relocalized {
+                let x = px(panel.x.at(secs(at)));
+                let _ = write!(d, "M{x} {}V{}", px(top), px(bottom));
+            }
+            let _ = writeln!(
+                s,
+                "<path class=\"relocalized-time\" d=\"{d}\" fill=\"none\" stroke=\"{RELOCALIZED}\" stroke-width=\"1.5\" stroke-dasharray=\"3 2\"/>"
+            );
+        }
+    }
 }
 
 /// Data bounds of the map: landmarks (with their radius) and all paths.
@@ -338,6 +496,32 @@ fn xy(p: &TimedPose) -> (f64, f64) {
     (p.pose.translation.x, p.pose.translation.y)
 }
 
+/// The stretches of the corrected path written while the track was lost, each from the pose
+/// before it (the last one tracked) through its lost poses.
+fn lost_runs(poses: &[TimedPose], tracking: &Tracking) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = Vec::new();
+    if tracking.lost.is_empty() {
+        return runs;
+    }
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    for (k, p) in poses.iter().enumerate() {
+        if tracking.is_lost(p.stamp) {
+            if run.is_empty() {
+                if let Some(before) = k.checked_sub(1).map(|j| &poses[j]) {
+                    run.push(xy(before));
+                }
+            }
+            run.push(xy(p));
+        } else if !run.is_empty() {
+            runs.push(std::mem::take(&mut run));
+        }
+    }
+    if !run.is_empty() {
+        runs.push(run);
+    }
+    runs
+}
+
 /// Renders the plot as SVG text.
 pub fn render_svg(d: &PlotData<'_>) -> String {
     let mut body = String::new();
@@ -358,6 +542,8 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
     );
     y += 62.0;
 
+    let tracking = Tracking::of(d.alignments);
+
     // legend of the map
     let mut items: Vec<(&str, &str, &str)> = Vec::new();
     if !d.truth.is_empty() {
@@ -369,6 +555,13 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
     items.push(("corrected", CORRECTED, "line"));
     if d.landmarks.is_some() {
         items.push(("landmarks", LANDMARK, "circle"));
+    }
+    let lost_runs = lost_runs(d.corrected, &tracking);
+    if !lost_runs.is_empty() {
+        items.push(("lost (dead reckoning)", LOST, "halo"));
+    }
+    if !tracking.relocalized.is_empty() {
+        items.push(("relocalized", RELOCALIZED, "diamond"));
     }
     legend(&mut body, LEFT, y + 6.0, &items);
     y += 22.0;
@@ -446,8 +639,25 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
             " stroke-dasharray=\"6 3\"",
         );
     }
+    // under the corrected path, a halo where it is dead reckoning
+    let halo = format!(" stroke-opacity=\"{HALO_OPACITY}\"");
+    for run in &lost_runs {
+        map.path(&mut body, run, "corrected-lost", LOST, HALO_WIDTH, &halo);
+    }
     let pts: Vec<(f64, f64)> = d.corrected.iter().map(xy).collect();
     map.path(&mut body, &pts, "corrected", CORRECTED, 1.6, "");
+    if !tracking.relocalized.is_empty() {
+        let _ = writeln!(body, "<g class=\"relocalizations\">");
+        for p in d
+            .corrected
+            .iter()
+            .filter(|p| tracking.status.get(&p.stamp) == Some(&Status::Relocalized))
+        {
+            let (rx, ry) = map.point(p.pose.translation.x, p.pose.translation.y);
+            let _ = writeln!(body, "{}", diamond(rx, ry, RELOCALIZED));
+        }
+        let _ = writeln!(body, "</g>");
+    }
     // the end of each path, where the drift shows most
     for (points, colour) in [
         (d.truth.last().map(|t| (t.position.x, t.position.y)), TRUTH),
@@ -516,6 +726,7 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
         if !d.error_odometry.is_empty() {
             items.push(("odometry alone", ODOMETRY, "dash"));
         }
+        items.extend(tracking.legend_items());
         legend(&mut body, LEFT + 260.0, y - 4.0, &items);
         y += 10.0;
         let e_max = d
@@ -539,6 +750,7 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
             height: ERROR_H,
         };
         panel.axes(&mut body, t_step, e_step, "time [s]", "error [m]");
+        tracking.mark_time_panel(&mut body, &panel, secs);
         let series = |e: &[(u64, f64)]| e.iter().map(|&(s, v)| (secs(s), v)).collect::<Vec<_>>();
         panel.path(
             &mut body,
@@ -567,15 +779,12 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
             px(LEFT),
             px(y)
         );
-        legend(
-            &mut body,
-            LEFT + 260.0,
-            y - 4.0,
-            &[
-                ("corrected", CORRECTED, "bar"),
-                ("no transform", ODOMETRY, "bar"),
-            ],
-        );
+        let mut items = vec![
+            ("corrected", CORRECTED, "bar"),
+            ("no transform", ODOMETRY, "bar"),
+        ];
+        items.extend(tracking.legend_items());
+        legend(&mut body, LEFT + 260.0, y - 4.0, &items);
         y += 10.0;
         let p_max = d
             .alignments
@@ -598,6 +807,7 @@ pub fn render_svg(d: &PlotData<'_>) -> String {
             height: PAIRS_H,
         };
         panel.axes(&mut body, t_step, p_step, "time [s]", "pairs");
+        tracking.mark_time_panel(&mut body, &panel, secs);
         let bar_w = (PANEL_W / d.alignments.len() as f64 * 0.7).clamp(0.6, 4.0);
         for (class, colour, corrected) in [
             ("pairs-corrected", CORRECTED, true),
@@ -717,7 +927,7 @@ mod tests {
             .enumerate()
             .map(|(i, p)| AlignmentRecord {
                 stamp: p.stamp,
-                status: None,
+                status: Some(Status::TooFewPairs),
                 detections: 3,
                 pairs: (i % 4) as u32,
                 inliers: (i % 4) as u32,
@@ -742,8 +952,67 @@ mod tests {
             assert!(svg.contains(part), "no {part}");
         }
         assert_eq!(svg, render_svg(&data(&poses, &truth, &errs, &al)));
+        // the lecture's statuses only: no tracking marks, no legend for them
+        for part in ["lost", "relocalized"] {
+            assert!(!svg.contains(part), "{part} in a run that was never lost");
+        }
         let png = png_from_svg(&svg).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    }
+
+    #[test]
+    fn lost_stretches_and_relocalizations_are_marked() {
+        // scans 5..8 lost, 8 relocalized; 14 relocalized by a consensus; the log ends lost
+        let status = |i: u64| match i {
+            5..=7 | 18..=19 => Status::Lost,
+            8 | 14 => Status::Relocalized,
+            _ => Status::Corrected,
+        };
+        let poses: Vec<TimedPose> = (0..20)
+            .map(|i| TimedPose {
+                stamp: i * 100_000_000,
+                pose: pose(0.1 * i as f64, 0.0, 0.0),
+            })
+            .collect();
+        let errs: Vec<(u64, f64)> = poses.iter().map(|p| (p.stamp, 0.01)).collect();
+        let al: Vec<AlignmentRecord> = poses
+            .iter()
+            .enumerate()
+            .map(|(i, p)| AlignmentRecord {
+                stamp: p.stamp,
+                status: Some(status(i as u64)),
+                detections: 3,
+                pairs: 2,
+                inliers: 2,
+                outliers: 1,
+                transform: None,
+                residual_rms: 0.0,
+            })
+            .collect();
+        let tracking = Tracking::of(&al);
+        assert_eq!(
+            tracking.lost,
+            [(500_000_000, 800_000_000), (1_800_000_000, 1_900_000_000)]
+        );
+        assert_eq!(tracking.relocalized, [800_000_000, 1_400_000_000]);
+        // the path's lost stretches start at the last tracked pose
+        let runs = lost_runs(&poses, &tracking);
+        assert_eq!(runs.len(), 2);
+        assert_eq!(runs[0].len(), 4);
+        assert!((runs[0][0].0 - 0.4).abs() < 1e-12 && (runs[0][3].0 - 0.7).abs() < 1e-12);
+        assert_eq!(runs[1].len(), 3);
+        let svg = render_svg(&data(&poses, &[], &errs, &al));
+        let count = |needle: &str| svg.matches(needle).count();
+        assert_eq!(count("class=\"corrected-lost\""), 2, "{svg}");
+        // two on the map and one in its legend
+        assert_eq!(count("class=\"relocalized\""), 2 + 1);
+        // two spans on each time panel
+        assert_eq!(count("class=\"lost-span\""), 2 * 2);
+        assert_eq!(count("class=\"relocalized-time\""), 2);
+        for label in [">lost (dead reckoning)<", ">lost<", ">relocalized<"] {
+            assert!(svg.contains(label), "no legend {label}");
+        }
+        assert!(png_from_svg(&svg).is_ok());
     }
 
     #[test]
