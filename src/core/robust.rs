@@ -819,7 +819,7 @@ impl RobustTracker {
             }
         }
         // a winner: held long enough, and the only one that has
-        next.sort_by(|a, b| b.held.cmp(&a.held));
+        next.sort_by_key(|c| std::cmp::Reverse(c.held));
         let winner = match next.as_slice() {
             [first, rest @ ..]
                 if first.held >= p.confirm_scans
