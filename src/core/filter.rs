@@ -125,7 +125,7 @@ impl Belief {
     /// pose's uncertainty carried through, plus the detection's own).
     pub fn place(&self, detection_child: &Point, variance: f64) -> (Point, Matrix2<f64>) {
         let q = self.mean * detection_child;
-        let (s, c) = yaw(&self.mean).sin_cos();
+        let (s, c) = sin_cos(&self.mean);
         let (px, py) = (detection_child.x, detection_child.y);
         // ∂q/∂(x, y, θ)
         let j = Matrix2x3::new(1.0, 0.0, -s * px - c * py, 0.0, 1.0, c * px - s * py);
@@ -178,13 +178,19 @@ impl Belief {
     }
 }
 
+/// The sine and cosine of the pose's heading, read from its rotation (no `atan2` and `sin_cos`
+/// in the inner loops).
+fn sin_cos(x: &Pose2) -> (f64, f64) {
+    (x.rotation.im, x.rotation.re)
+}
+
 /// Iterations of the iterated update.
 const ITERATIONS: usize = 4;
 
 /// Detection predicted in the child frame by pose `x` for `landmark`, and its Jacobian with
 /// respect to (x, y, θ).
 fn predict_detection(x: &Pose2, landmark: &Point) -> (Vector2<f64>, Matrix2x3<f64>) {
-    let (s, c) = yaw(x).sin_cos();
+    let (s, c) = sin_cos(x);
     let d = landmark - Point::from(x.translation.vector);
     // Rᵀ d
     let h = Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y);
