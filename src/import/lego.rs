@@ -234,7 +234,7 @@ pub enum LegoError {
         LegoLog::FILES.join(", ")
     )]
     Missing { dir: PathBuf, file: &'static str },
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read {}", path.display())]
     Io {
         path: PathBuf,
         #[source]

@@ -46,7 +46,7 @@ pub const DEFAULT_FRAME_ID: &str = "map";
 /// Reading a landmark file failed: either the file could not be read, or its content is wrong.
 #[derive(Debug, thiserror::Error)]
 pub enum LandmarksError {
-    #[error("cannot read landmark file {}: {source}", path.display())]
+    #[error("cannot read landmark file {}", path.display())]
     Io {
         path: PathBuf,
         #[source]
