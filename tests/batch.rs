@@ -85,7 +85,7 @@ fn assert_complete_batch(out: &Path, names: &[String]) {
         assert_eq!(summary["scans"], SCANS);
         corrected += summary["scans_corrected"].as_u64().unwrap();
         let bytes = std::fs::read(out.join(format!("{n}.mcap"))).unwrap();
-        assert!(bytes.ends_with(b"\x89MCAP0\r\n"));
+        assert!(bytes.ends_with(posefix::io::MAGIC));
     }
     assert!(corrected > 0);
     assert_eq!(total["scans"], 6 * SCANS as u64);
