@@ -18,7 +18,8 @@
 //!   limit of the job);
 //! * `decode+detect -j2`: the least a side file does, on two threads: decompress every chunk,
 //!   decode its scans and odometry, detect the cylinders; nothing paired, encoded or written;
-//! * `posefix` with `--threads 1` and `--threads 2` (full output), and `--only-new` (a side file).
+//! * `posefix` with `--threads 1` and `--threads 2` (full output), and `--only-new` (a side file),
+//!   and `--method lecture` at both thread counts (the robust method is the default).
 //!
 //! and prints a table, the ratios issue 4 asks for (ratio 4, the per-scan cost of the large log
 //! over the small one, from rounds that interleave the two, not from the table's rows, which
@@ -381,6 +382,8 @@ fn main() {
             ("posefix -j1", pf(&["--threads", "1"])),
             ("posefix -j2", pf(&["--threads", "2"])),
             ("posefix side", pf(&["--threads", "2", "--only-new"])),
+            ("posefix lecture -j2", pf(&["--threads", "2", "--method", "lecture"])),
+            ("posefix lecture -j1", pf(&["--threads", "1", "--method", "lecture"])),
         ];
         // round-robin, the best of each: a machine whose speed drifts (a shared host) then
         // slows every row alike instead of the rows measured during a slow spell
@@ -443,6 +446,11 @@ fn main() {
     ratio("posefix / read+decode", r2, "<= 2.5", r2 <= 2.5);
     let r3 = get(big, "posefix -j1") / get(big, "posefix -j2");
     ratio("threads 1 / threads 2", r3, ">= 1.7", r3 >= 1.7);
+    // the robust method (the default) against the lecture's, measured in the same rounds
+    let rm = get(big, "posefix -j2") / get(big, "posefix lecture -j2");
+    ratio("robust / lecture (-j2)", rm, "<= 1.10", rm <= 1.10);
+    let r1t = get(big, "posefix -j1") / get(big, "read+decode");
+    ratio("robust -j1 / read+decode", r1t, "<= 1.5", r1t <= 1.5);
     if sizes.len() >= 2 {
         let small = *sizes.iter().min().unwrap();
         let rounds = 2 * runs + 1;

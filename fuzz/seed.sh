@@ -99,6 +99,7 @@ for f in "$work"/l?.*; do add landmarks "$f"; done
 
 printf 'mode = "track"\nmax_pair_distance = 0.3\ninitial_pose = [1.85, 1.897, 3.7175513]\n' >"$work/c1.toml"
 cat >"$work/c2.toml" <<'TOML'
+method = "lecture"
 mode = "estimate"
 similarity = true
 threads = 2

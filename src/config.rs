@@ -227,6 +227,10 @@ macro_rules! parameters {
     };
 }
 
+/// The largest smoothing lag, scans: the smoother holds its window in memory and walks it back
+/// at every scan.
+const MAX_SMOOTHING_LAG: usize = 10_000;
+
 parameters! {
     /// robust: a Kalman filter with outlier-proof association and global relocalization;
     /// lecture: the lecture's nearest-landmark fit, bit for bit.
@@ -274,6 +278,9 @@ parameters! {
     detection_noise: f64 = MeasurementNoise::default().base,
     /// Robust method: how much the detected centre's error grows per metre of range.
     detection_noise_per_metre: f64 = MeasurementNoise::default().per_metre,
+    /// Robust method: each pose is smoothed (fixed-lag Rauch–Tung–Striebel) with this many
+    /// scans after it; 0: the filter's poses as they are.
+    smoothing_lag: usize = 10,
     /// Pair a detection with the closest landmark only within this distance, metres.
     max_pair_distance: f64 = AlignParams::default().max_pair_distance,
     /// Wheel odometry: travel per radian of wheel rotation, metres (the lecture's 0.349 mm per
@@ -594,6 +601,12 @@ impl RunConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{key} must be a number >= 0, found {v}"));
             }
+        }
+        if self.smoothing_lag > MAX_SMOOTHING_LAG {
+            return Err(format!(
+                "smoothing_lag must be at most {MAX_SMOOTHING_LAG} scans (the window is held in memory), found {}",
+                self.smoothing_lag
+            ));
         }
         if self.method == Method::Robust && self.mode == Mode::Estimate {
             return Err(

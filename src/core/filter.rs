@@ -94,8 +94,9 @@ pub fn difference(a: &Pose2, b: &Pose2) -> Vector3<f64> {
 
 impl Belief {
     /// Moves the belief by the odometry increment `step` (the pose of the new child frame in
-    /// the old one): mean ⊕ step, covariance F P Fᵀ + G Q Gᵀ.
-    pub fn predict(&mut self, step: &Pose2, noise: &MotionNoise) {
+    /// the old one): mean ⊕ step, covariance F P Fᵀ + G Q Gᵀ. Returns F, the motion's
+    /// Jacobian (for the smoother).
+    pub fn predict(&mut self, step: &Pose2, noise: &MotionNoise) -> Matrix3<f64> {
         let th = yaw(&self.mean);
         let (s, c) = th.sin_cos();
         let (dx, dy) = (step.translation.x, step.translation.y);
@@ -119,6 +120,7 @@ impl Belief {
         self.mean *= step;
         self.cov = f * self.cov * f.transpose() + g * q * g.transpose();
         self.cov = symmetric(&self.cov);
+        f
     }
 
     /// Where `detection_child` lands in the map, and the covariance of that position (the

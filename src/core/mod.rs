@@ -23,5 +23,6 @@ pub mod odometry;
 pub mod pair;
 pub mod relocalize;
 pub mod robust;
+pub mod smooth;
 pub mod stream;
 pub mod tf;

@@ -33,6 +33,7 @@ use crate::core::estimate::{estimate, Similarity};
 use crate::core::filter::{difference, Belief, MeasurementNoise, MotionNoise, Observation};
 use crate::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
 use crate::core::relocalize::{ambiguity, relocalize, PairTable, RelocalizeParams};
+use crate::core::smooth::FilterStep;
 use nalgebra::{Matrix2, Matrix3, Vector3};
 use smallvec::SmallVec;
 
@@ -239,6 +240,8 @@ pub struct RobustScan<'a> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobustStep {
     pub track: Track,
+    /// The filter's step, for the smoother.
+    pub filter: FilterStep,
     /// The map pose of the child frame before the landmarks were used.
     pub predicted: Pose2,
     /// The belief after the scan (the pose written and its covariance).
@@ -350,9 +353,11 @@ impl RobustTracker {
 
     /// Processes one scan.
     pub fn step(&mut self, scan: &RobustScan<'_>, map: &RobustMap) -> RobustStep {
+        let mut jacobian = Matrix3::identity();
+        let started = self.last_odom.is_some();
         if let Some(last) = self.last_odom {
             let step = last.inverse() * scan.odom_from_child;
-            self.belief.predict(&step, &self.params.motion);
+            jacobian = self.belief.predict(&step, &self.params.motion);
             if let State::Lost { candidates } = &mut self.state {
                 for c in candidates.iter_mut() {
                     c.map_from_child *= step;
@@ -360,6 +365,7 @@ impl RobustTracker {
             }
         }
         self.last_odom = Some(scan.odom_from_child);
+        let prior = self.belief;
         let predicted = self.belief.mean;
         let detections: SmallVec<[Detection; 16]> = scan
             .cyl_laser
@@ -432,8 +438,16 @@ impl RobustTracker {
             belief.cov = belief.cov.zip_map(&floor, |a, b| a.max(b));
             belief.cov = Matrix3::from_diagonal(&belief.cov.diagonal());
         }
+        let filter = FilterStep {
+            prior,
+            filtered: self.belief,
+            jacobian,
+            // a restart or a lost track breaks the chain of the motion model
+            linked: started && !matches!(track, Track::Lost | Track::Relocalized),
+        };
         RobustStep {
             track,
+            filter,
             predicted,
             belief,
             pairs: paired,

@@ -5,11 +5,15 @@
 use crate::config::{CylinderOffset, Method, Mode, RunConfig};
 use crate::core::correct::{Alignment, Corrected, Points, ScanInput, Status, Tracker};
 use crate::core::estimate::{NoTransform, Similarity};
+use crate::core::filter::Belief;
 use crate::core::geometry::{Point, Pose2};
+use crate::core::model::Observation;
 use crate::core::model::{ScanOutcome, ScanResult};
+use crate::core::odometry::OdomMiss;
 use crate::core::robust::{
     OffsetEstimate, RobustMap, RobustScan, RobustStep, RobustTracker, Track,
 };
+use crate::core::smooth::FixedLag;
 use crate::core::stream::{Ready, Stream};
 use rayon::prelude::*;
 
@@ -21,6 +25,8 @@ pub(super) struct Aligner {
     tracker: Option<Tracker>,
     /// The robust method's fold and its view of the map, made at the first scan.
     robust: Option<(RobustTracker, RobustMap)>,
+    /// The robust method's smoother, holding the scans of its lag.
+    smoother: Option<FixedLag<Pending>>,
     /// map→odom at the start (the initial pose's).
     initial_map_from_odom: Pose2,
 }
@@ -30,6 +36,7 @@ impl Aligner {
         Aligner {
             tracker: None,
             robust: None,
+            smoother: None,
             initial_map_from_odom: Pose2::identity(),
         }
     }
@@ -68,12 +75,13 @@ impl Aligner {
         stream: &Stream,
         config: &RunConfig,
         pool: &rayon::ThreadPool,
+        end: bool,
     ) -> Vec<ScanResult> {
         if self.tracker.is_none() {
             self.start(stream, config);
         }
         if config.method == Method::Robust {
-            return self.align_robust(ready, landmarks, diameters, config);
+            return self.align_robust(ready, landmarks, diameters, config, end);
         }
         let params = config.align_params();
         let start = self.initial_map_from_odom;
@@ -139,19 +147,25 @@ impl Aligner {
             .collect()
     }
 
-    /// The robust method: the one fold of [`RobustTracker::step`] over the scans.
+    /// The robust method: the one fold of [`RobustTracker::step`] over the scans, each pose
+    /// then smoothed with the `smoothing_lag` scans after it (so the results come that many
+    /// scans late; `end` flushes the rest).
     fn align_robust(
         &mut self,
         ready: Vec<(Ready, Pose2)>,
         landmarks: &[Point],
         diameters: &[f64],
         config: &RunConfig,
+        end: bool,
     ) -> Vec<ScanResult> {
         let start = self.initial_map_from_odom;
+        let smoother = self
+            .smoother
+            .get_or_insert_with(|| FixedLag::new(config.smoothing_lag));
         let mut out = Vec::with_capacity(ready.len());
         for (r, child_from_laser) in ready {
-            let outcome = match r.odom_from_child {
-                Err(miss) => ScanOutcome::NoOdometry(miss),
+            let (filter, pending) = match r.odom_from_child {
+                Err(miss) => (None, Pending::NoOdometry(r.observation, miss)),
                 Ok(odom_from_child) => {
                     let (tracker, map) = self.robust.get_or_insert_with(|| {
                         let map = RobustMap::new(landmarks, diameters);
@@ -175,18 +189,30 @@ impl Aligner {
                         cyl_laser: &cyl,
                     };
                     let step = tracker.step(&scan, map);
-                    ScanOutcome::Aligned {
-                        corrected: corrected_of(step, &odom_from_child, &child_from_laser),
-                        odometry: start * odom_from_child,
-                    }
+                    (
+                        Some(step.filter),
+                        Pending::Aligned {
+                            observation: r.observation,
+                            step,
+                            odom_from_child,
+                            child_from_laser,
+                        },
+                    )
                 }
             };
-            out.push(ScanResult {
-                observation: r.observation,
-                outcome,
-            });
+            let left = smoother.push(filter, pending);
+            out.extend(left.into_iter().map(|(b, p)| p.result(b, &start)));
+        }
+        if end {
+            let left = smoother.finish();
+            out.extend(left.into_iter().map(|(b, p)| p.result(b, &start)));
         }
         out
+    }
+
+    /// Whether the smoother's window holds scans not yet given out.
+    pub(super) fn holds_scans(&self) -> bool {
+        self.smoother.as_ref().is_some_and(|s| !s.is_empty())
     }
 
     /// The robust method's cylinder offsets at the end (per diameter class: diameter,
@@ -200,6 +226,51 @@ impl Aligner {
                 .map(|(&d, &(o, n))| (d, o, n))
                 .collect(),
         )
+    }
+}
+
+/// A scan inside the smoother's window.
+enum Pending {
+    Aligned {
+        observation: Observation,
+        step: RobustStep,
+        odom_from_child: Pose2,
+        child_from_laser: Pose2,
+    },
+    NoOdometry(Observation, OdomMiss),
+}
+
+impl Pending {
+    /// The scan's result, with the smoothed belief where it has one.
+    fn result(self, smoothed: Option<Belief>, start: &Pose2) -> ScanResult {
+        match self {
+            Pending::NoOdometry(observation, miss) => ScanResult {
+                observation,
+                outcome: ScanOutcome::NoOdometry(miss),
+            },
+            Pending::Aligned {
+                observation,
+                mut step,
+                odom_from_child,
+                child_from_laser,
+            } => {
+                // a lost pose keeps the covariance that says how little is known
+                if let (Some(b), false) = (smoothed, step.track == Track::Lost) {
+                    let shift = b.mean * step.belief.mean.inverse();
+                    for p in &mut step.detections_map {
+                        *p = shift * *p;
+                    }
+                    step.belief = b;
+                }
+                ScanResult {
+                    observation,
+                    outcome: ScanOutcome::Aligned {
+                        corrected: corrected_of(step, &odom_from_child, &child_from_laser),
+                        odometry: start * odom_from_child,
+                    },
+                }
+            }
+        }
     }
 }
 

@@ -568,7 +568,8 @@ impl<'a, W: Write> Run<'a, W> {
         for t in self.ingest.stream.drain_truth() {
             self.truth_errors.push_truth(t);
         }
-        if ready.is_empty() {
+        // at the end, the smoother's window still holds the last scans
+        if ready.is_empty() && !(end && self.aligner.holds_scans()) {
             return Ok(());
         }
         let Some(landmarks) = self.landmarks.take() else {
@@ -595,6 +596,7 @@ impl<'a, W: Write> Run<'a, W> {
             &self.ingest.stream,
             self.config,
             self.pool,
+            end,
         );
         self.landmarks = Some(landmarks);
         for r in results {

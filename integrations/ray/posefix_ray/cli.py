@@ -20,7 +20,7 @@ def parser() -> argparse.ArgumentParser:
         prog="posefix-ray",
         description="Correct many logs with posefix on a Ray cluster: one task per log, "
         "inputs and outputs on a filesystem every worker sees.",
-        epilog="Options after -- go to every `posefix run`, e.g. -- --mode estimate.",
+        epilog="Options after -- go to every `posefix run`, e.g. -- --method lecture --mode estimate.",
     )
     p.add_argument("inputs", nargs="+", help="log files, folders (their *.mcap) or glob patterns")
     p.add_argument("-o", "--out-dir", required=True, help="folder for NAME.mcap and NAME.summary.json (as posefix run names a batch's outputs)")

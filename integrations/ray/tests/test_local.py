@@ -128,7 +128,7 @@ def test_error_reason_drops_paths_and_numbers():
 
 def test_extra_posefix_options_reach_posefix(posefix_bin, one_log, tmp_path):
     r = process_log(str(one_log), str(tmp_path / "ok"), str(posefix_bin), run_id="r",
-                    extra_args=["--mode", "estimate", "--threads", "1"])
+                    extra_args=["--method", "lecture", "--mode", "estimate", "--threads", "1"])
     assert r["status"] == "done", r
     bad = process_log(str(one_log), str(tmp_path / "bad"), str(posefix_bin), run_id="r",
                       extra_args=["--no-such-option"])

@@ -1,0 +1,263 @@
+//! Offline smoothing of the robust method's filter: a fixed-lag Rauch–Tung–Striebel smoother.
+//!
+//! A log is corrected after the fact, so a pose may use the scans after it as well as those
+//! before. [`FixedLag`] holds the last `lag` filtered beliefs; when a new one comes, the
+//! oldest leaves the window smoothed by a backward (RTS) pass over the whole window, so each
+//! pose is smoothed with the `lag` scans after it. Memory is bounded by the lag, never the
+//! log's length; the cost is `lag` small 3×3 steps per scan.
+//!
+//! The chain of the backward pass breaks where a belief does not follow from the one before by
+//! the motion model: where the filter restarted (a relocalization) and across lost stretches.
+//! Entries without a belief (scans without odometry) ride along in order and are not part of
+//! the chain.
+
+use crate::core::filter::{difference, pose_of, vector_of, Belief};
+use nalgebra::Matrix3;
+use std::collections::VecDeque;
+
+/// One filter step as the smoother needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterStep {
+    /// The belief after the prediction, before the scan's observations.
+    pub prior: Belief,
+    /// The belief after the scan.
+    pub filtered: Belief,
+    /// The motion's Jacobian from the previous step's filtered mean to this prior.
+    pub jacobian: Matrix3<f64>,
+    /// Whether `prior` follows from the previous step's `filtered` by the motion model.
+    pub linked: bool,
+}
+
+/// A fixed-lag smoother over items `T` that each carry a [`FilterStep`] or none.
+#[derive(Debug, Clone)]
+pub struct FixedLag<T> {
+    lag: usize,
+    window: VecDeque<(Option<FilterStep>, T)>,
+    /// Entries of the window with a step.
+    stepped: usize,
+}
+
+impl<T> FixedLag<T> {
+    /// A smoother that smooths each belief with the `lag` steps after it (0: none, the
+    /// filter's beliefs as they are).
+    pub fn new(lag: usize) -> FixedLag<T> {
+        FixedLag {
+            lag,
+            window: VecDeque::new(),
+            stepped: 0,
+        }
+    }
+
+    /// Whether the window is empty.
+    pub fn is_empty(&self) -> bool {
+        self.window.is_empty()
+    }
+
+    /// Adds an item; returns the items that leave the window, in order, each with its smoothed
+    /// belief (none for an item without a step).
+    pub fn push(&mut self, step: Option<FilterStep>, item: T) -> Vec<(Option<Belief>, T)> {
+        self.stepped += usize::from(step.is_some());
+        self.window.push_back((step, item));
+        let mut out = Vec::new();
+        while let Some((front, _)) = self.window.front() {
+            match front {
+                None => {
+                    let (_, item) = self.window.pop_front().expect("front");
+                    out.push((None, item));
+                }
+                Some(_) if self.stepped > self.lag => {
+                    let smoothed = self.smooth_front();
+                    let (_, item) = self.window.pop_front().expect("front");
+                    self.stepped -= 1;
+                    out.push((Some(smoothed), item));
+                }
+                Some(_) => break,
+            }
+        }
+        out
+    }
+
+    /// The rest of the window, smoothed with what follows each (the end of the log).
+    pub fn finish(&mut self) -> Vec<(Option<Belief>, T)> {
+        let smoothed = self.backward();
+        self.stepped = 0;
+        self.window
+            .drain(..)
+            .zip(smoothed)
+            .map(|((_, item), b)| (b, item))
+            .collect()
+    }
+
+    /// The front entry's smoothed belief.
+    fn smooth_front(&self) -> Belief {
+        self.backward()[0].expect("the front has a step")
+    }
+
+    /// The backward pass over the window: per entry its smoothed belief.
+    fn backward(&self) -> Vec<Option<Belief>> {
+        let mut out = vec![None; self.window.len()];
+        // the smoothed belief and the step of the next entry with a step
+        let mut next: Option<(Belief, FilterStep)> = None;
+        for (k, (step, _)) in self.window.iter().enumerate().rev() {
+            let Some(step) = step else { continue };
+            let smoothed = match next {
+                Some((s, n)) if n.linked => rts(&step.filtered, &n, &s),
+                _ => step.filtered,
+            };
+            out[k] = Some(smoothed);
+            next = Some((smoothed, *step));
+        }
+        out
+    }
+}
+
+/// One RTS step: `filtered` (at k) smoothed with the next step's prior and its smoothed
+/// belief: C = P Fᵀ P⁻¹(k+1|k), x = x(k|k) + C (x(k+1|N) − x(k+1|k)),
+/// P = P(k|k) + C (P(k+1|N) − P(k+1|k)) Cᵀ.
+fn rts(filtered: &Belief, next: &FilterStep, next_smoothed: &Belief) -> Belief {
+    let Some(prior_inv) = next.prior.cov.try_inverse() else {
+        return *filtered;
+    };
+    let c = filtered.cov * next.jacobian.transpose() * prior_inv;
+    let dx = difference(&next_smoothed.mean, &next.prior.mean);
+    let mean = pose_of(&(vector_of(&filtered.mean) + c * dx));
+    let cov = filtered.cov + c * (next_smoothed.cov - next.prior.cov) * c.transpose();
+    Belief {
+        mean,
+        cov: (cov + cov.transpose()) * 0.5,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::filter::{MotionNoise, Observation};
+    use crate::core::geometry::{pose, Point, Pose2};
+    use nalgebra::Vector3;
+
+    fn belief(x: f64, var: f64) -> Belief {
+        Belief {
+            mean: pose(x, 0.0, 0.0),
+            cov: Matrix3::from_diagonal(&Vector3::new(var, var, var)),
+        }
+    }
+
+    /// A 1-D-like drive along x, a landmark observation every `every` steps, and the filter's
+    /// steps for it.
+    fn drive(n: usize, every: usize) -> (Vec<FilterStep>, Vec<f64>) {
+        let noise = MotionNoise::default();
+        let landmark = Point::new(20.0, 3.0);
+        let mut b = belief(0.0, 1e-4);
+        let mut steps = Vec::new();
+        let mut truth = Vec::new();
+        for k in 0..n {
+            let true_x = 0.1 * k as f64;
+            let mut jacobian = Matrix3::identity();
+            if k > 0 {
+                // odometry 5 % long
+                jacobian = b.predict(&pose(0.105, 0.0, 0.0), &noise);
+            }
+            let prior = b;
+            if k % every == 0 {
+                let seen = Pose2::from_parts(
+                    nalgebra::Translation2::new(true_x, 0.0),
+                    nalgebra::UnitComplex::new(0.0),
+                )
+                .inverse()
+                    * landmark;
+                let obs = Observation {
+                    detection_child: seen,
+                    landmark_map: landmark,
+                    variance: 0.05f64.powi(2),
+                };
+                b.update(&[obs], None);
+            }
+            steps.push(FilterStep {
+                prior,
+                filtered: b,
+                jacobian,
+                linked: k > 0,
+            });
+            truth.push(true_x);
+        }
+        (steps, truth)
+    }
+
+    fn errors(beliefs: &[Belief], truth: &[f64]) -> f64 {
+        beliefs
+            .iter()
+            .zip(truth)
+            .map(|(b, t)| (b.mean.translation.x - t).powi(2))
+            .sum::<f64>()
+    }
+
+    #[test]
+    fn lag_zero_passes_the_filter_through() {
+        let (steps, _) = drive(50, 5);
+        let mut s = FixedLag::new(0);
+        for (k, st) in steps.iter().enumerate() {
+            let out = s.push(Some(*st), k);
+            assert_eq!(out, vec![(Some(st.filtered), k)]);
+        }
+        assert!(s.finish().is_empty());
+    }
+
+    #[test]
+    fn smoothing_brings_the_poses_between_observations_closer_to_the_truth() {
+        let (steps, truth) = drive(200, 10);
+        let filtered: Vec<Belief> = steps.iter().map(|s| s.filtered).collect();
+        // a lag shorter than the gap between observations gains less
+        for (lag, gain) in [(5, 0.9), (20, 0.6)] {
+            let mut s = FixedLag::new(lag);
+            let mut smoothed = Vec::new();
+            for (k, st) in steps.iter().enumerate() {
+                for (b, item) in s.push(Some(*st), k) {
+                    assert_eq!(item, smoothed.len(), "in order");
+                    smoothed.push(b.unwrap());
+                }
+                assert!(s.window.len() <= lag + 1, "bounded by the lag");
+            }
+            smoothed.extend(s.finish().into_iter().map(|(b, _)| b.unwrap()));
+            assert_eq!(smoothed.len(), steps.len());
+            let (f, sm) = (errors(&filtered, &truth), errors(&smoothed, &truth));
+            assert!(sm < gain * f, "lag {lag}: smoothed {sm} filtered {f}");
+            // the covariance shrinks (or stays)
+            for (a, b) in smoothed.iter().zip(&filtered) {
+                assert!(a.cov[(0, 0)] <= b.cov[(0, 0)] + 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn a_break_in_the_chain_keeps_the_filtered_belief_before_it() {
+        let smooth_all = |steps: &[FilterStep]| {
+            let mut s = FixedLag::new(100);
+            for (k, st) in steps.iter().enumerate() {
+                assert!(s.push(Some(*st), k).is_empty());
+            }
+            s.finish()
+        };
+        let (mut steps, _) = drive(40, 10);
+        // the observation at 20 reaches back to 19 ...
+        assert_ne!(smooth_all(&steps)[19].0, Some(steps[19].filtered));
+        // ... unless the chain breaks there
+        steps[20].linked = false;
+        let out = smooth_all(&steps);
+        assert_eq!(out[19].0, Some(steps[19].filtered));
+        assert_ne!(out[9].0, Some(steps[9].filtered));
+    }
+
+    #[test]
+    fn items_without_a_step_keep_their_place() {
+        let (steps, _) = drive(10, 2);
+        let mut s = FixedLag::new(3);
+        let mut order = Vec::new();
+        for (k, st) in steps.iter().enumerate() {
+            let step = (k % 3 != 1).then_some(*st);
+            order.extend(s.push(step, k).into_iter().map(|(b, i)| (i, b.is_some())));
+        }
+        order.extend(s.finish().into_iter().map(|(b, i)| (i, b.is_some())));
+        let want: Vec<(usize, bool)> = (0..10).map(|k| (k, k % 3 != 1)).collect();
+        assert_eq!(order, want);
+    }
+}
