@@ -382,8 +382,14 @@ fn main() {
             ("posefix -j1", pf(&["--threads", "1"])),
             ("posefix -j2", pf(&["--threads", "2"])),
             ("posefix side", pf(&["--threads", "2", "--only-new"])),
-            ("posefix lecture -j2", pf(&["--threads", "2", "--method", "lecture"])),
-            ("posefix lecture -j1", pf(&["--threads", "1", "--method", "lecture"])),
+            (
+                "posefix lecture -j2",
+                pf(&["--threads", "2", "--method", "lecture"]),
+            ),
+            (
+                "posefix lecture -j1",
+                pf(&["--threads", "1", "--method", "lecture"]),
+            ),
         ];
         // round-robin, the best of each: a machine whose speed drifts (a shared host) then
         // slows every row alike instead of the rows measured during a slow spell

@@ -66,12 +66,13 @@ impl Aligner {
         self.tracker = Some(Tracker { map_from_odom });
     }
 
-    /// Aligns released scans, each with the pose of its laser in the odometry's child frame.
+    /// Aligns released scans, each with the pose of its laser in the odometry's child frame,
+    /// against the landmarks and their diameters (0 where unknown); `end` at the end of the
+    /// log.
     pub(super) fn align(
         &mut self,
         ready: Vec<(Ready, Pose2)>,
-        landmarks: &[Point],
-        diameters: &[f64],
+        (landmarks, diameters): (&[Point], &[f64]),
         stream: &Stream,
         config: &RunConfig,
         pool: &rayon::ThreadPool,
@@ -193,7 +194,7 @@ impl Aligner {
                         Some(step.filter),
                         Pending::Aligned {
                             observation: r.observation,
-                            step,
+                            step: Box::new(step),
                             odom_from_child,
                             child_from_laser,
                         },
@@ -233,7 +234,7 @@ impl Aligner {
 enum Pending {
     Aligned {
         observation: Observation,
-        step: RobustStep,
+        step: Box<RobustStep>,
         odom_from_child: Pose2,
         child_from_laser: Pose2,
     },
@@ -265,7 +266,7 @@ impl Pending {
                 ScanResult {
                     observation,
                     outcome: ScanOutcome::Aligned {
-                        corrected: corrected_of(step, &odom_from_child, &child_from_laser),
+                        corrected: corrected_of(*step, &odom_from_child, &child_from_laser),
                         odometry: start * odom_from_child,
                     },
                 }

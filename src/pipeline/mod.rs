@@ -591,8 +591,7 @@ impl<'a, W: Write> Run<'a, W> {
             .unwrap_or_else(|| vec![0.0; landmarks.len()]);
         let results = self.aligner.align(
             mounted,
-            &landmarks,
-            &diameters,
+            (&landmarks, &diameters),
             &self.ingest.stream,
             self.config,
             self.pool,
