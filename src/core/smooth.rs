@@ -11,8 +11,9 @@
 //! Entries without a belief (scans without odometry) ride along in order and are not part of
 //! the chain.
 
-use crate::core::filter::{difference, pose_of, vector_of, Belief};
-use nalgebra::Matrix3;
+use crate::core::filter::{pose_of, vector_of, Belief};
+use crate::core::geometry::wrap_angle;
+use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
 
 /// One filter step as the smoother needs it.
@@ -32,9 +33,23 @@ pub struct FilterStep {
 #[derive(Debug, Clone)]
 pub struct FixedLag<T> {
     lag: usize,
-    window: VecDeque<(Option<FilterStep>, T)>,
+    window: VecDeque<(Option<Kept>, T)>,
     /// Entries of the window with a step.
     stepped: usize,
+}
+
+/// A step as the backward pass uses it, in vector form, with the RTS gain towards the next
+/// step with a belief (computed once, when that step comes).
+#[derive(Debug, Clone, Copy)]
+struct Kept {
+    filtered: Belief,
+    /// x(k|k) and x(k|k-1) as vectors (x, y, θ).
+    xf: Vector3<f64>,
+    xp: Vector3<f64>,
+    prior_cov: Matrix3<f64>,
+    /// C = P(k|k) Fᵀ P⁻¹(k+1|k) towards the next step, none while there is no next step or
+    /// the chain breaks there.
+    gain: Option<Matrix3<f64>>,
 }
 
 impl<T> FixedLag<T> {
@@ -56,8 +71,24 @@ impl<T> FixedLag<T> {
     /// Adds an item; returns the items that leave the window, in order, each with its smoothed
     /// belief (none for an item without a step).
     pub fn push(&mut self, step: Option<FilterStep>, item: T) -> Vec<(Option<Belief>, T)> {
-        self.stepped += usize::from(step.is_some());
-        self.window.push_back((step, item));
+        if let Some(step) = step {
+            self.stepped += 1;
+            if step.linked {
+                if let Some(previous) = self.window.iter_mut().rev().find_map(|e| e.0.as_mut()) {
+                    previous.gain = step.prior.cov.try_inverse().map(|prior_inv| {
+                        previous.filtered.cov * step.jacobian.transpose() * prior_inv
+                    });
+                }
+            }
+        }
+        let kept = step.map(|s| Kept {
+            filtered: s.filtered,
+            xf: vector_of(&s.filtered.mean),
+            xp: vector_of(&s.prior.mean),
+            prior_cov: s.prior.cov,
+            gain: None,
+        });
+        self.window.push_back((kept, item));
         let mut out = Vec::new();
         while let Some((front, _)) = self.window.front() {
             match front {
@@ -66,10 +97,15 @@ impl<T> FixedLag<T> {
                     out.push((None, item));
                 }
                 Some(_) if self.stepped > self.lag => {
-                    let smoothed = self.smooth_front();
+                    let mut smoothed = None;
+                    self.backward(|k, b| {
+                        if k == 0 {
+                            smoothed = Some(b);
+                        }
+                    });
                     let (_, item) = self.window.pop_front().expect("front");
                     self.stepped -= 1;
-                    out.push((Some(smoothed), item));
+                    out.push((smoothed, item));
                 }
                 Some(_) => break,
             }
@@ -79,7 +115,8 @@ impl<T> FixedLag<T> {
 
     /// The rest of the window, smoothed with what follows each (the end of the log).
     pub fn finish(&mut self) -> Vec<(Option<Belief>, T)> {
-        let smoothed = self.backward();
+        let mut smoothed = vec![None; self.window.len()];
+        self.backward(|k, b| smoothed[k] = Some(b));
         self.stepped = 0;
         self.window
             .drain(..)
@@ -88,43 +125,34 @@ impl<T> FixedLag<T> {
             .collect()
     }
 
-    /// The front entry's smoothed belief.
-    fn smooth_front(&self) -> Belief {
-        self.backward()[0].expect("the front has a step")
-    }
-
-    /// The backward pass over the window: per entry its smoothed belief.
-    fn backward(&self) -> Vec<Option<Belief>> {
-        let mut out = vec![None; self.window.len()];
-        // the smoothed belief and the step of the next entry with a step
-        let mut next: Option<(Belief, FilterStep)> = None;
-        for (k, (step, _)) in self.window.iter().enumerate().rev() {
-            let Some(step) = step else { continue };
-            let smoothed = match next {
-                Some((s, n)) if n.linked => rts(&step.filtered, &n, &s),
-                _ => step.filtered,
+    /// The backward pass over the window, newest first: `found(k, smoothed)` for every entry
+    /// with a step. One RTS step is x(k|N) = x(k|k) + C (x(k+1|N) − x(k+1|k)),
+    /// P(k|N) = P(k|k) + C (P(k+1|N) − P(k+1|k)) Cᵀ.
+    fn backward(&self, mut found: impl FnMut(usize, Belief)) {
+        // the next step's smoothed mean and covariance and its prior
+        let mut next: Option<(Vector3<f64>, Matrix3<f64>, &Kept)> = None;
+        for (k, (kept, _)) in self.window.iter().enumerate().rev() {
+            let Some(e) = kept else { continue };
+            let (x, p) = match (next, e.gain) {
+                (Some((xs, ps, n)), Some(c)) => {
+                    let mut d = xs - n.xp;
+                    d.z = wrap_angle(d.z);
+                    let p = e.filtered.cov + c * (ps - n.prior_cov) * c.transpose();
+                    (e.xf + c * d, (p + p.transpose()) * 0.5)
+                }
+                _ => (e.xf, e.filtered.cov),
             };
-            out[k] = Some(smoothed);
-            next = Some((smoothed, *step));
+            let belief = if e.gain.is_some() && next.is_some() {
+                Belief {
+                    mean: pose_of(&x),
+                    cov: p,
+                }
+            } else {
+                e.filtered
+            };
+            found(k, belief);
+            next = Some((x, p, e));
         }
-        out
-    }
-}
-
-/// One RTS step: `filtered` (at k) smoothed with the next step's prior and its smoothed
-/// belief: C = P Fᵀ P⁻¹(k+1|k), x = x(k|k) + C (x(k+1|N) − x(k+1|k)),
-/// P = P(k|k) + C (P(k+1|N) − P(k+1|k)) Cᵀ.
-fn rts(filtered: &Belief, next: &FilterStep, next_smoothed: &Belief) -> Belief {
-    let Some(prior_inv) = next.prior.cov.try_inverse() else {
-        return *filtered;
-    };
-    let c = filtered.cov * next.jacobian.transpose() * prior_inv;
-    let dx = difference(&next_smoothed.mean, &next.prior.mean);
-    let mean = pose_of(&(vector_of(&filtered.mean) + c * dx));
-    let cov = filtered.cov + c * (next_smoothed.cov - next.prior.cov) * c.transpose();
-    Belief {
-        mean,
-        cov: (cov + cov.transpose()) * 0.5,
     }
 }
 
