@@ -248,6 +248,16 @@ fn track_mode_output_matches_its_golden() {
     check_golden("sample.track.golden.txt", &golden_text(&out));
 }
 
+/// The robust method (the default), smoothing included: a change of its poses, statuses or
+/// covariances shows in the diff of this golden.
+#[test]
+fn robust_output_matches_its_golden() {
+    let dir = scratch("robust");
+    let out = dir.join("out.mcap");
+    posefix(&["run", &sample(), "-o", out.to_str().unwrap(), "-q"]);
+    check_golden("sample.robust.golden.txt", &golden_text(&out));
+}
+
 #[test]
 fn estimate_mode_output_matches_its_golden() {
     let dir = scratch("estimate");
@@ -317,7 +327,11 @@ fn every_channel_posefix_writes_is_in_the_goldens() {
     if update() {
         return; // the goldens are being rewritten by the other tests
     }
-    for name in ["sample.track.golden.txt", "sample.estimate.golden.txt"] {
+    for name in [
+        "sample.track.golden.txt",
+        "sample.estimate.golden.txt",
+        "sample.robust.golden.txt",
+    ] {
         let golden = std::fs::read_to_string(testdata(name)).unwrap();
         for topic in POSEFIX_TOPICS {
             assert!(
