@@ -1087,7 +1087,14 @@ mod tests {
 
     /// Runs the case; per scan the position error (metres) and the track.
     fn drive(case: Case, params: RobustParams) -> Vec<(f64, Track)> {
-        let lm = landmarks();
+        drive_among(case, params, &[])
+    }
+
+    /// [`drive`] with `far` landmarks in the map besides the arena's (out of the scanner's
+    /// reach).
+    fn drive_among(case: Case, params: RobustParams, far: &[Point]) -> Vec<(f64, Track)> {
+        let arena = landmarks();
+        let lm: Vec<Point> = arena.iter().chain(far).copied().collect();
         let (radius, detector) = case.offset.unwrap_or((0.1, 0.1));
         // a map without diameters: the estimate starts at the detector's offset
         let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
@@ -1110,7 +1117,7 @@ mod tests {
             }
             let mut cyl: Vec<Point> = Vec::new();
             let hidden = case.people > 0 && k % case.people == 0;
-            for (i, l) in lm.iter().enumerate() {
+            for (i, l) in arena.iter().enumerate() {
                 let c = truth.inverse() * l;
                 let range = c.coords.norm();
                 if range > 6.0 || c.y.atan2(c.x).abs() > 2.0 {
@@ -1253,6 +1260,34 @@ mod tests {
             },
         );
         assert!(off(&without[230..], 0.5) > 300, "without the global search");
+    }
+
+    #[test]
+    fn a_map_of_ten_thousand_landmarks_tracks_and_relocalizes_as_the_small_one() {
+        // a 100 x 100 grid, 3 m apart, far from the arena
+        let far: Vec<Point> = (0..10_000)
+            .map(|k| Point::new(100.0 + 3.0 * (k % 100) as f64, 3.0 * (k / 100) as f64))
+            .collect();
+        for case in [
+            Case::default(),
+            Case {
+                kidnap: true,
+                at: 200,
+                ..Case::default()
+            },
+        ] {
+            let small = drive(case, RobustParams::default());
+            let large = drive_among(case, RobustParams::default(), &far);
+            // tracking queries the index near the robot only: the same poses
+            let n = if case.kidnap { case.at } else { small.len() };
+            assert_eq!(small[..n], large[..n]);
+            // relocalization searches the whole map and still finds the arena
+            let back = large[..]
+                .iter()
+                .rposition(|x| x.0 >= 0.03)
+                .map_or(0, |k| k + 1);
+            assert!(back < 230, "back at scan {back}");
+        }
     }
 
     #[test]
