@@ -97,8 +97,7 @@ impl Belief {
     /// the old one): mean ⊕ step, covariance F P Fᵀ + G Q Gᵀ. Returns F, the motion's
     /// Jacobian (for the smoother).
     pub fn predict(&mut self, step: &Pose2, noise: &MotionNoise) -> Matrix3<f64> {
-        let th = yaw(&self.mean);
-        let (s, c) = th.sin_cos();
+        let (s, c) = sin_cos(&self.mean);
         let (dx, dy) = (step.translation.x, step.translation.y);
         let f = Matrix3::new(
             1.0,
@@ -156,22 +155,26 @@ impl Belief {
         let Some(prior_info) = self.cov.try_inverse() else {
             return f64::INFINITY;
         };
-        let prior = self.mean;
-        let mut x = start.unwrap_or(prior);
+        // the iterate as a vector and as a pose, the prior as a vector: one sin_cos per
+        // iteration and no atan2
+        let prior = vector_of(&self.mean);
+        let mut x = start.unwrap_or(self.mean);
+        let mut xv = vector_of(&x);
         let mut info = prior_info;
         for _ in 0..ITERATIONS {
-            let (a, b) = normal_equations(&x, &prior, &prior_info, observations);
+            let (a, b) = normal_equations(&x, &from_prior(&prior, &xv), &prior_info, observations);
             let Some(a_inv) = a.try_inverse() else {
                 return f64::INFINITY;
             };
             let dx = a_inv * b;
-            x = pose_of(&(vector_of(&x) + dx));
+            xv += dx;
+            x = pose_of(&xv);
             info = a;
             if dx.norm() < 1e-9 {
                 break;
             }
         }
-        let cost = cost(&x, &prior, &prior_info, observations);
+        let cost = cost(&x, &from_prior(&prior, &xv), &prior_info, observations);
         if let Some(cov) = info.try_inverse() {
             self.mean = x;
             self.cov = symmetric(&cov);
@@ -200,15 +203,22 @@ fn predict_detection(x: &Pose2, landmark: &Point) -> (Vector2<f64>, Matrix2x3<f6
     (h, j)
 }
 
-/// The Gauss–Newton system at `x`: A = P⁻¹ + Σ Hᵀ R⁻¹ H, b = P⁻¹ (prior − x) + Σ Hᵀ R⁻¹ ν.
+/// prior − x as vectors, the heading wrapped.
+fn from_prior(prior: &Vector3<f64>, x: &Vector3<f64>) -> Vector3<f64> {
+    let d = prior - x;
+    Vector3::new(d.x, d.y, wrap_angle(d.z))
+}
+
+/// The Gauss–Newton system at `x` (`to_prior`: prior − x): A = P⁻¹ + Σ Hᵀ R⁻¹ H,
+/// b = P⁻¹ (prior − x) + Σ Hᵀ R⁻¹ ν.
 fn normal_equations(
     x: &Pose2,
-    prior: &Pose2,
+    to_prior: &Vector3<f64>,
     prior_info: &Matrix3<f64>,
     observations: &[Observation],
 ) -> (Matrix3<f64>, Vector3<f64>) {
     let mut a = *prior_info;
-    let mut b = prior_info * difference(prior, x);
+    let mut b = prior_info * to_prior;
     for o in observations {
         let (h, j) = predict_detection(x, &o.landmark_map);
         let w = 1.0 / o.variance;
@@ -219,9 +229,13 @@ fn normal_equations(
     (a, b)
 }
 
-fn cost(x: &Pose2, prior: &Pose2, prior_info: &Matrix3<f64>, observations: &[Observation]) -> f64 {
-    let d = difference(x, prior);
-    let mut c = (d.transpose() * prior_info * d)[(0, 0)];
+fn cost(
+    x: &Pose2,
+    to_prior: &Vector3<f64>,
+    prior_info: &Matrix3<f64>,
+    observations: &[Observation],
+) -> f64 {
+    let mut c = (to_prior.transpose() * prior_info * to_prior)[(0, 0)];
     for o in observations {
         let (h, _) = predict_detection(x, &o.landmark_map);
         c += (o.detection_child.coords - h).norm_squared() / o.variance;
