@@ -800,7 +800,9 @@ impl RobustTracker {
                 continue;
             }
             if let Some(h) = self.consensus(detections, scan, map, &c.map_from_child, &radii) {
-                if h.pairs.len() >= p.min_consensus {
+                if h.pairs.len() >= p.min_consensus
+                    && explains(&h.map_from_child, h.pairs.len(), detections, scan, map)
+                {
                     next.push(Candidate {
                         map_from_child: h.map_from_child,
                         held: c.held + 1,
@@ -820,6 +822,9 @@ impl RobustTracker {
             // scans anyway)
             let clear = ambiguity(&found).is_clear(2);
             for h in found.iter().take(if clear { 1 } else { MAX_CANDIDATES }) {
+                if !explains(&h.map_from_laser, h.inliers.len(), detections, scan, map) {
+                    continue;
+                }
                 let fresh = next.iter().all(|c| {
                     let d = difference(&c.map_from_child, &h.map_from_laser);
                     d.x.hypot(d.y) > 0.3 || d.z.abs() > 0.1
@@ -908,6 +913,41 @@ struct Fit {
     belief: Option<(Belief, f64)>,
     dropped: usize,
     cost: f64,
+}
+
+/// Negative information: whether a hypothesis `map_from_child` on which `matched` detections
+/// land on a landmark also explains the landmarks it does not see. The landmarks it places
+/// inside the scan's envelope (the bearings and the range of its detections) should mostly
+/// be detected: a look-alike constellation elsewhere puts landmarks in view that the scan does
+/// not have.
+fn explains(
+    map_from_child: &Pose2,
+    matched: usize,
+    detections: &[Detection],
+    scan: &RobustScan<'_>,
+    map: &RobustMap,
+) -> bool {
+    let (mut lo, mut hi, mut far) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    for d in detections {
+        let b = d.laser.y.atan2(d.laser.x);
+        lo = lo.min(b);
+        hi = hi.max(b);
+        far = far.max(d.range);
+    }
+    let map_from_laser = map_from_child * scan.child_from_laser;
+    let laser_from_map = map_from_laser.inverse();
+    let mut near = crate::core::index::Neighbours::new();
+    let origin = Point::from(map_from_laser.translation.vector);
+    map.pairs.index().within(&origin, far, &mut near);
+    let expected = near
+        .iter()
+        .filter(|&&a| {
+            let l = laser_from_map * map.landmarks[a];
+            let b = l.y.atan2(l.x);
+            b >= lo && b <= hi
+        })
+        .count();
+    2 * matched >= expected
 }
 
 /// Variance of a prior that says nothing (m², rad²): a fit from the observations alone.
@@ -1260,6 +1300,33 @@ mod tests {
             },
         );
         assert!(off(&without[230..], 0.5) > 300, "without the global search");
+    }
+
+    #[test]
+    fn a_pose_that_places_unseen_landmarks_in_view_does_not_explain_the_scan() {
+        let lm = landmarks();
+        let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
+        let truth = truth_at(0, false);
+        let seen: Vec<Detection> = lm
+            .iter()
+            .map(|l| truth.inverse() * l)
+            .filter(|c| c.coords.norm() < 6.0 && c.y.atan2(c.x).abs() < 2.0)
+            .map(|c| Detection {
+                laser: c,
+                range: c.coords.norm(),
+            })
+            .collect();
+        assert!(seen.len() >= 4, "{} landmarks in view", seen.len());
+        let scan = RobustScan {
+            odom_from_child: truth,
+            child_from_laser: Pose2::identity(),
+            cyl_laser: &[],
+        };
+        // every landmark in view matched, or half of them: explained
+        assert!(explains(&truth, seen.len(), &seen, &scan, &map));
+        assert!(explains(&truth, seen.len().div_ceil(2), &seen, &scan, &map));
+        // one of them matched: the others are in view and not there
+        assert!(!explains(&truth, 1, &seen, &scan, &map));
     }
 
     #[test]
