@@ -85,7 +85,7 @@ impl Choice for Method {
         (
             Method::Robust,
             "robust",
-            "A Kalman filter with outlier-proof association and relocalization",
+            "A Kalman filter with outlier-proof association, relocalization and smoothing",
         ),
         (
             Method::Lecture,
@@ -232,8 +232,8 @@ macro_rules! parameters {
 const MAX_SMOOTHING_LAG: usize = 10_000;
 
 parameters! {
-    /// robust: a Kalman filter with outlier-proof association and global relocalization;
-    /// lecture: the lecture's nearest-landmark fit, bit for bit.
+    /// robust: a Kalman filter with outlier-proof association, global relocalization and
+    /// fixed-lag smoothing; lecture: the lecture's nearest-landmark fit, bit for bit.
     method: Method = Method::Robust,
     /// track: corrections feed the next scan; estimate: every scan on its own (the lecture's
     /// method only).
