@@ -550,10 +550,7 @@ impl RobustTracker {
                     self.belief = prior;
                     if !inside {
                         // the prediction is wrong: start again from the consensus alone
-                        self.belief = Belief {
-                            mean: h.map_from_child,
-                            cov: Matrix3::from_diagonal(&Vector3::new(FLAT, FLAT, FLAT)),
-                        };
+                        self.belief = flat;
                     }
                     let mut hp = h.pairs;
                     rejected = h.rejected + self.fuse_checked(detections, &mut hp, scan, map).0;
