@@ -267,8 +267,8 @@ parameters! {
     cylinder_offset: CylinderOffset = CylinderOffset::Auto,
     /// Readings below this are invalid, on top of the scan's range_min, metres.
     min_range: f64 = DetectParams::default().min_range,
-    /// Robust method: odometry's error in distance, along and across the motion, as a
-    /// fraction of the distance driven.
+    /// Robust method: odometry's error in distance along the motion, as a fraction of the
+    /// distance driven (across it, the error follows from the heading's).
     odom_noise_distance: f64 = MotionNoise::default().distance,
     /// Robust method: odometry's heading error as a fraction of the angle turned, rad/rad.
     odom_noise_turn: f64 = MotionNoise::default().turn,

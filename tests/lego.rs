@@ -90,11 +90,15 @@ struct RunOut {
 }
 
 fn run(input: &Path, out: &Path, extra: &[&str]) -> RunOut {
+    run_method("lecture", input, out, extra)
+}
+
+fn run_method(method: &str, input: &Path, out: &Path, extra: &[&str]) -> RunOut {
     let summary_path = out.with_extension("summary.json");
     let mut args: Vec<String> = vec![
         "run".into(),
         "--method".into(),
-        "lecture".into(),
+        method.into(),
         input.display().to_string(),
         "-o".into(),
         out.display().to_string(),
@@ -956,6 +960,50 @@ fn similarity_mode_runs() {
     assert!(
         sim_err < 0.5 * summary_mm(&sim.summary, "error_odometry", "mean"),
         "still much better than odometry"
+    );
+}
+
+// ---------------------------------------------------------------- 4b. the robust method
+
+/// The goal of the robust method on the lecture's log (mean error at most 69 mm, largest
+/// below 150 mm; the lecture's fit gives 81.7 / 235.0 mm, its extended Kalman filter 69.0 /
+/// 152.1 mm), with every default: smoothing, the learnt cylinder offset, the motion model. A
+/// log that is tracked from start to end is never relocalized.
+#[test]
+fn the_robust_method_beats_the_lecture_on_its_own_log() {
+    let Some(dir) = dir_or_skip("the_robust_method_beats_the_lecture_on_its_own_log") else {
+        return;
+    };
+    let tmp = TempDir::new("robust");
+    let input = tmp.join("lego.mcap");
+    import(&dir, &input, None);
+    let r = run_method("robust", &input, &tmp.join("robust.mcap"), &[]);
+    let s = &r.summary;
+    let (mean, max) = (
+        summary_mm(s, "error_corrected", "mean"),
+        summary_mm(s, "error_corrected", "max"),
+    );
+    eprintln!(
+        "robust on the LEGO log: mean {mean:.1} mm, largest {max:.1} mm; {}",
+        s["statuses"]
+    );
+    assert_eq!(
+        s["error_corrected"]["matched"], 278,
+        "every scan has a pose"
+    );
+    assert!(mean <= 69.0, "mean error {mean:.1} mm, goal at most 69 mm");
+    assert!(max < 150.0, "largest error {max:.1} mm, goal below 150 mm");
+    assert_eq!(
+        s["statuses"]["relocalized"].as_u64().unwrap_or(0),
+        0,
+        "no relocalization on a log that never loses the robot: {}",
+        s["statuses"]
+    );
+    assert_eq!(
+        s["statuses"]["lost"].as_u64().unwrap_or(0),
+        0,
+        "{}",
+        s["statuses"]
     );
 }
 

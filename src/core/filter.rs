@@ -22,8 +22,9 @@ pub struct Belief {
 /// How the odometry errs, per increment between two scans.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotionNoise {
-    /// Standard deviation of the travelled distance, along and across the motion, as a
-    /// fraction of the distance (0.05 = 5 %).
+    /// Standard deviation of the travelled distance, along the motion, as a fraction of the
+    /// distance (0.02 = 2 %). Across the motion the error follows from the heading's: the
+    /// heading's error half way through the step, carried over the distance.
     pub distance: f64,
     /// Standard deviation of the heading change as a fraction of the angle turned, rad/rad.
     pub turn: f64,
@@ -35,7 +36,7 @@ pub struct MotionNoise {
 impl Default for MotionNoise {
     fn default() -> Self {
         MotionNoise {
-            distance: 0.1,
+            distance: 0.02,
             turn: 0.1,
             heading_per_metre: 0.1,
         }
@@ -115,7 +116,21 @@ impl Belief {
         let turn = yaw(step).abs();
         let sd = noise.distance * d;
         let sth = noise.turn * turn + noise.heading_per_metre * d;
-        let q = Matrix3::from_diagonal(&Vector3::new(sd * sd, sd * sd, sth * sth));
+        // the lateral error is the heading's error half way through the step carried over the
+        // distance: a wheeled robot does not slide sideways, it drives on a wrong heading
+        let half = d / 2.0;
+        let vth = sth * sth;
+        let q = Matrix3::new(
+            sd * sd,
+            0.0,
+            0.0,
+            0.0,
+            half * half * vth,
+            half * vth,
+            0.0,
+            half * vth,
+            vth,
+        );
         self.mean *= step;
         self.cov = f * self.cov * f.transpose() + g * q * g.transpose();
         self.cov = symmetric(&self.cov);
@@ -298,8 +313,12 @@ mod tests {
         b.predict(&pose(0.0, 0.0, 0.0), &noise);
         assert_eq!(b.cov, Matrix3::zeros(), "standing still adds nothing");
         b.predict(&pose(1.0, 0.0, 0.0), &noise);
-        assert!((b.cov[(0, 0)] - 0.1f64.powi(2)).abs() < 1e-12);
-        assert!((b.cov[(2, 2)] - 0.1f64.powi(2)).abs() < 1e-12);
+        assert!((b.cov[(0, 0)] - noise.distance.powi(2)).abs() < 1e-12);
+        let heading = noise.heading_per_metre.powi(2);
+        assert!((b.cov[(2, 2)] - heading).abs() < 1e-12);
+        // across the motion: the heading's error half way, over the metre, and correlated
+        assert!((b.cov[(1, 1)] - 0.25 * heading).abs() < 1e-12);
+        assert!((b.cov[(1, 2)] - 0.5 * heading).abs() < 1e-12);
         let before = b.cov;
         // driving on: the heading's uncertainty spreads across the motion (y)
         b.predict(&pose(1.0, 0.0, 0.0), &noise);

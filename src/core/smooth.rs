@@ -173,7 +173,11 @@ mod tests {
     /// A 1-D-like drive along x, a landmark observation every `every` steps, and the filter's
     /// steps for it.
     fn drive(n: usize, every: usize) -> (Vec<FilterStep>, Vec<f64>) {
-        let noise = MotionNoise::default();
+        // the model knows how far the odometry errs (5 %)
+        let noise = MotionNoise {
+            distance: 0.05,
+            ..MotionNoise::default()
+        };
         let landmark = Point::new(20.0, 3.0);
         let mut b = belief(0.0, 1e-4);
         let mut steps = Vec::new();
