@@ -278,8 +278,8 @@ parameters! {
     detection_noise: f64 = MeasurementNoise::default().base,
     /// Robust method: how much the detected centre's error grows per metre of range.
     detection_noise_per_metre: f64 = MeasurementNoise::default().per_metre,
-    /// Robust method: each pose is smoothed (fixed-lag Rauch–Tung–Striebel) with this many
-    /// scans after it; 0: the filter's poses as they are.
+    /// Robust method: each pose is smoothed (fixed-lag Rauch–Tung–Striebel) with at least this
+    /// many scans after it (at most twice as many); 0: the filter's poses as they are.
     smoothing_lag: usize = 10,
     /// Pair a detection with the closest landmark only within this distance, metres.
     max_pair_distance: f64 = AlignParams::default().max_pair_distance,

@@ -9,7 +9,7 @@
 //! single linearisation. Everything is 3×3: the information form sums one 3×3 term per
 //! landmark instead of inverting a 2n×2n innovation matrix.
 
-use crate::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
+use crate::core::geometry::{pose, wrap, yaw, Point, Pose2};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 
 /// The state: the mean pose and its covariance (x, y, heading; m², m·rad, rad²).
@@ -90,7 +90,7 @@ pub fn pose_of(v: &Vector3<f64>) -> Pose2 {
 /// `a − b` with the heading difference wrapped.
 pub fn difference(a: &Pose2, b: &Pose2) -> Vector3<f64> {
     let d = vector_of(a) - vector_of(b);
-    Vector3::new(d.x, d.y, wrap_angle(d.z))
+    Vector3::new(d.x, d.y, wrap(d.z))
 }
 
 impl Belief {
@@ -221,7 +221,7 @@ fn predict_detection(x: &Pose2, landmark: &Point) -> (Vector2<f64>, Matrix2x3<f6
 /// prior − x as vectors, the heading wrapped.
 fn from_prior(prior: &Vector3<f64>, x: &Vector3<f64>) -> Vector3<f64> {
     let d = prior - x;
-    Vector3::new(d.x, d.y, wrap_angle(d.z))
+    Vector3::new(d.x, d.y, wrap(d.z))
 }
 
 /// The Gauss–Newton system at `x` (`to_prior`: prior − x): A = P⁻¹ + Σ Hᵀ R⁻¹ H,
@@ -232,15 +232,27 @@ fn normal_equations(
     prior_info: &Matrix3<f64>,
     observations: &[Observation],
 ) -> (Matrix3<f64>, Vector3<f64>) {
-    let mut a = *prior_info;
+    // H = [[-c, -s, p], [s, -c, q]] (`predict_detection`, d = landmark − position), whose
+    // HᵀH is [[1, 0, −d.y], [0, 1, d.x], [−d.y, d.x, |d|²]]: a few products per observation
+    // instead of a general 3×2 by 2×3 one
+    let (s, c) = sin_cos(x);
+    let (mut sw, mut sx, mut sy, mut sdd) = (0.0, 0.0, 0.0, 0.0);
     let mut b = prior_info * to_prior;
     for o in observations {
-        let (h, j) = predict_detection(x, &o.landmark_map);
+        let d = o.landmark_map - Point::from(x.translation.vector);
+        let h = Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y);
         let w = 1.0 / o.variance;
-        let nu = o.detection_child.coords - h;
-        a += j.transpose() * j * w;
-        b += j.transpose() * nu * w;
+        let nu = (o.detection_child.coords - h) * w;
+        sw += w;
+        sx -= d.y * w;
+        sy += d.x * w;
+        sdd += d.norm_squared() * w;
+        // Hᵀ ν w, with p = h.y and q = −h.x
+        b.x += -c * nu.x + s * nu.y;
+        b.y += -s * nu.x - c * nu.y;
+        b.z += h.y * nu.x - h.x * nu.y;
     }
+    let a = prior_info + Matrix3::new(sw, 0.0, sx, 0.0, sw, sy, sx, sy, sdd);
     (a, b)
 }
 

@@ -30,6 +30,17 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
 }
 
+/// Wraps an angle into (-pi, pi], returning one that is already inside unchanged (no
+/// `sin`/`cos`/`atan2` round trip, which may move it by an ulp): the robust method's inner
+/// loops. [`wrap_angle`] stays as it is for the lecture's method, whose bytes depend on it.
+pub fn wrap(a: f64) -> f64 {
+    if a > -std::f64::consts::PI && a <= std::f64::consts::PI {
+        a
+    } else {
+        wrap_angle(a)
+    }
+}
+
 /// Heading of a unit quaternion `(x, y, z, w)` about +z (the 2-D yaw of a 3-D rotation).
 pub fn yaw_from_quaternion(x: f64, y: f64, z: f64, w: f64) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
@@ -61,5 +72,17 @@ mod tests {
         assert!((map_from_base.translation.x - 1.0).abs() < 1e-12);
         assert!((map_from_base.translation.y - 3.0).abs() < 1e-12);
         assert!((wrap_angle(7.0) - (7.0 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);
+        for a in [
+            7.0,
+            -7.0,
+            3.2,
+            -3.2,
+            std::f64::consts::PI,
+            -std::f64::consts::PI,
+            0.3,
+        ] {
+            assert!((wrap(a) - wrap_angle(a)).abs() < 1e-12, "wrap({a})");
+        }
+        assert_eq!(wrap(0.3), 0.3, "an angle inside is returned as it is");
     }
 }

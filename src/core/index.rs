@@ -246,8 +246,9 @@ fn is_finite(p: &Point) -> bool {
 
 /// `floor(u)` clamped to `0..n` (`n >= 1`); NaN and -inf give 0, +inf gives `n - 1`.
 fn clamp_cell(u: f64, n: usize) -> usize {
-    // `as` saturates: negative and NaN → 0, too large → usize::MAX
-    (u.floor().max(0.0) as usize).min(n - 1)
+    // `as` truncates, which is the floor for u >= 0, and saturates: NaN → 0, too large →
+    // usize::MAX; below 0 the max makes it 0 as the floor would (no libm `floor` call)
+    (u.max(0.0) as usize).min(n - 1)
 }
 
 /// The cell side and the grid's columns and rows for a bounding box of `width × height`

@@ -31,7 +31,7 @@
 
 use crate::core::estimate::{estimate, Similarity};
 use crate::core::filter::{difference, Belief, MeasurementNoise, MotionNoise, Observation};
-use crate::core::geometry::{pose, wrap_angle, yaw, Point, Pose2};
+use crate::core::geometry::{pose, wrap, yaw, Point, Pose2};
 use crate::core::relocalize::{ambiguity, relocalize, PairTable, RelocalizeParams};
 use crate::core::smooth::FilterStep;
 use nalgebra::{Matrix2, Matrix3, Vector3};
@@ -367,23 +367,18 @@ impl RobustTracker {
         self.last_odom = Some(scan.odom_from_child);
         let prior = self.belief;
         let predicted = self.belief.mean;
-        let detections: SmallVec<[Detection; 16]> = scan
-            .cyl_laser
-            .iter()
-            .filter(|c| c.x.is_finite() && c.y.is_finite())
-            .map(|c| Detection {
-                laser: *c,
-                range: c.coords.norm(),
-            })
-            .collect();
-        // indices into cyl_laser of the finite detections
-        let finite: SmallVec<[usize; 16]> = scan
-            .cyl_laser
-            .iter()
-            .enumerate()
-            .filter(|(_, c)| c.x.is_finite() && c.y.is_finite())
-            .map(|(i, _)| i)
-            .collect();
+        // the finite detections, and their indices into cyl_laser
+        let mut detections: SmallVec<[Detection; 16]> = SmallVec::new();
+        let mut finite: SmallVec<[usize; 16]> = SmallVec::new();
+        for (i, c) in scan.cyl_laser.iter().enumerate() {
+            if c.x.is_finite() && c.y.is_finite() {
+                detections.push(Detection {
+                    laser: *c,
+                    range: c.coords.norm(),
+                });
+                finite.push(i);
+            }
+        }
         let outcome = match self.state {
             State::Tracking { .. } => self.track(&detections, scan, map),
             State::Lost { .. } => self.search(&detections, scan, map),
@@ -599,7 +594,6 @@ impl RobustTracker {
     ) -> (SmallVec<[(usize, usize); 16]>, usize) {
         let p = self.params;
         let mut candidates: SmallVec<[(f64, usize, usize); 32]> = SmallVec::new();
-        let mut near = crate::core::index::Neighbours::new();
         for (i, d) in detections.iter().enumerate() {
             let child = self.in_child(d, &scan.child_from_laser, None);
             let variance = self.variance(child.coords.norm());
@@ -610,15 +604,14 @@ impl RobustTracker {
             } else {
                 p.max_gate
             };
-            near.clear();
-            map.pairs.index().within(&q, radius, &mut near);
-            for &a in &near {
+            // in grid order: one_to_one orders the candidates fully
+            map.pairs.index().for_each_within(&q, radius, |a, _| {
                 let nu = map.landmarks[a] - q;
                 let m = (nu.transpose() * si * nu)[(0, 0)];
                 if m < p.gate || !p.covariance_gate {
                     candidates.push((m, i, a));
                 }
-            }
+            });
         }
         let with_candidate = {
             let mut seen: SmallVec<[usize; 16]> = candidates.iter().map(|c| c.1).collect();
@@ -987,7 +980,7 @@ fn one_to_one(candidates: &mut [(f64, usize, usize)]) -> SmallVec<[(usize, usize
 fn two_point_pose(ci: &Point, cj: &Point, li: &Point, lj: &Point) -> Pose2 {
     let dc = cj - ci;
     let dl = lj - li;
-    let th = wrap_angle(dl.y.atan2(dl.x) - dc.y.atan2(dc.x));
+    let th = wrap(dl.y.atan2(dl.x) - dc.y.atan2(dc.x));
     let rot = nalgebra::UnitComplex::new(th);
     let mc = nalgebra::center(ci, cj);
     let ml = nalgebra::center(li, lj);
@@ -1011,7 +1004,7 @@ fn closed_form_start(prior: &Pose2, obs: &[Observation]) -> Option<Pose2> {
         .ok()
         .map(|t| compose_fit(&t))?;
     // keep the prior's heading branch
-    let d = wrap_angle(yaw(&fit) - yaw(prior));
+    let d = wrap(yaw(&fit) - yaw(prior));
     Some(pose(fit.translation.x, fit.translation.y, yaw(prior) + d))
 }
 

@@ -1,10 +1,11 @@
 //! Offline smoothing of the robust method's filter: a fixed-lag Rauch–Tung–Striebel smoother.
 //!
 //! A log is corrected after the fact, so a pose may use the scans after it as well as those
-//! before. [`FixedLag`] holds the last `lag` filtered beliefs; when a new one comes, the
-//! oldest leaves the window smoothed by a backward (RTS) pass over the whole window, so each
-//! pose is smoothed with the `lag` scans after it. Memory is bounded by the lag, never the
-//! log's length; the cost is `lag` small 3×3 steps per scan.
+//! before. [`FixedLag`] holds up to `2 lag + 1` filtered beliefs; when it is full, a backward
+//! (RTS) pass over the whole window smooths them and the oldest `lag + 1` leave, so each pose
+//! is smoothed with at least `lag` scans after it (and at most `2 lag`). Memory is bounded by
+//! the lag, never the log's length; the cost is about two small 3×3 steps per scan (a pass
+//! per leaving pose would cost `lag`).
 //!
 //! The chain of the backward pass breaks where a belief does not follow from the one before by
 //! the motion model: where the filter restarted (a relocalization) and across lost stretches.
@@ -12,7 +13,7 @@
 //! the chain.
 
 use crate::core::filter::{pose_of, vector_of, Belief};
-use crate::core::geometry::wrap_angle;
+use crate::core::geometry::wrap;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
 
@@ -53,8 +54,8 @@ struct Kept {
 }
 
 impl<T> FixedLag<T> {
-    /// A smoother that smooths each belief with the `lag` steps after it (0: none, the
-    /// filter's beliefs as they are).
+    /// A smoother that smooths each belief with at least the `lag` steps after it (0: none,
+    /// the filter's beliefs as they are).
     pub fn new(lag: usize) -> FixedLag<T> {
         FixedLag {
             lag,
@@ -90,25 +91,30 @@ impl<T> FixedLag<T> {
         });
         self.window.push_back((kept, item));
         let mut out = Vec::new();
-        while let Some((front, _)) = self.window.front() {
-            match front {
-                None => {
-                    let (_, item) = self.window.pop_front().expect("front");
-                    out.push((None, item));
+        // one backward pass per `lag + 1` steps: once the window holds `2 lag + 1` of them,
+        // the oldest `lag + 1` leave smoothed, each with at least `lag` steps after it
+        if self.stepped > 2 * self.lag {
+            let mut leaving = 0;
+            let mut left = self.stepped;
+            for (kept, _) in &self.window {
+                if left == self.lag {
+                    break;
                 }
-                Some(_) if self.stepped > self.lag => {
-                    let mut smoothed = None;
-                    self.backward(|k, b| {
-                        if k == 0 {
-                            smoothed = Some(b);
-                        }
-                    });
-                    let (_, item) = self.window.pop_front().expect("front");
-                    self.stepped -= 1;
-                    out.push((smoothed, item));
-                }
-                Some(_) => break,
+                leaving += 1;
+                left -= usize::from(kept.is_some());
             }
+            let mut smoothed = vec![None; leaving];
+            self.backward(|k| k < leaving, |k, b| smoothed[k] = Some(b));
+            for b in smoothed {
+                let (_, item) = self.window.pop_front().expect("front");
+                out.push((b, item));
+            }
+            self.stepped = left;
+        }
+        // entries without a step at the front leave at once
+        while matches!(self.window.front(), Some((None, _))) {
+            let (_, item) = self.window.pop_front().expect("front");
+            out.push((None, item));
         }
         out
     }
@@ -116,7 +122,7 @@ impl<T> FixedLag<T> {
     /// The rest of the window, smoothed with what follows each (the end of the log).
     pub fn finish(&mut self) -> Vec<(Option<Belief>, T)> {
         let mut smoothed = vec![None; self.window.len()];
-        self.backward(|k, b| smoothed[k] = Some(b));
+        self.backward(|_| true, |k, b| smoothed[k] = Some(b));
         self.stepped = 0;
         self.window
             .drain(..)
@@ -127,8 +133,9 @@ impl<T> FixedLag<T> {
 
     /// The backward pass over the window, newest first: `found(k, smoothed)` for every entry
     /// with a step. One RTS step is x(k|N) = x(k|k) + C (x(k+1|N) − x(k+1|k)),
-    /// P(k|N) = P(k|k) + C (P(k+1|N) − P(k+1|k)) Cᵀ.
-    fn backward(&self, mut found: impl FnMut(usize, Belief)) {
+    /// P(k|N) = P(k|k) + C (P(k+1|N) − P(k+1|k)) Cᵀ. The smoothed belief is made (a pose of
+    /// the vector) only for the entries `wanted`.
+    fn backward(&self, wanted: impl Fn(usize) -> bool, mut found: impl FnMut(usize, Belief)) {
         // the next step's smoothed mean and covariance and its prior
         let mut next: Option<(Vector3<f64>, Matrix3<f64>, &Kept)> = None;
         for (k, (kept, _)) in self.window.iter().enumerate().rev() {
@@ -136,21 +143,23 @@ impl<T> FixedLag<T> {
             let (x, p) = match (next, e.gain) {
                 (Some((xs, ps, n)), Some(c)) => {
                     let mut d = xs - n.xp;
-                    d.z = wrap_angle(d.z);
+                    d.z = wrap(d.z);
                     let p = e.filtered.cov + c * (ps - n.prior_cov) * c.transpose();
                     (e.xf + c * d, (p + p.transpose()) * 0.5)
                 }
                 _ => (e.xf, e.filtered.cov),
             };
-            let belief = if e.gain.is_some() && next.is_some() {
-                Belief {
-                    mean: pose_of(&x),
-                    cov: p,
-                }
-            } else {
-                e.filtered
-            };
-            found(k, belief);
+            if wanted(k) {
+                let belief = if e.gain.is_some() && next.is_some() {
+                    Belief {
+                        mean: pose_of(&x),
+                        cov: p,
+                    }
+                } else {
+                    e.filtered
+                };
+                found(k, belief);
+            }
             next = Some((x, p, e));
         }
     }
@@ -247,7 +256,7 @@ mod tests {
                     assert_eq!(item, smoothed.len(), "in order");
                     smoothed.push(b.unwrap());
                 }
-                assert!(s.window.len() <= lag + 1, "bounded by the lag");
+                assert!(s.window.len() <= 2 * lag + 1, "bounded by the lag");
             }
             smoothed.extend(s.finish().into_iter().map(|(b, _)| b.unwrap()));
             assert_eq!(smoothed.len(), steps.len());
