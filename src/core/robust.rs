@@ -31,7 +31,7 @@
 
 use crate::core::estimate::{estimate, Similarity};
 use crate::core::filter::{difference, Belief, MeasurementNoise, MotionNoise, Observation};
-use crate::core::geometry::{pose, wrap, yaw, Point, Pose2};
+use crate::core::geometry::{pose, wrap, Point, Pose2};
 use crate::core::relocalize::{ambiguity, relocalize, PairTable, RelocalizeParams};
 use crate::core::smooth::FilterStep;
 use nalgebra::{Matrix2, Matrix3, Vector3};
@@ -291,6 +291,27 @@ struct Detection {
     /// In the laser frame, as detected.
     laser: Point,
     range: f64,
+    /// In the child frame, as detected (placed with the detector's offset).
+    child: Point,
+    /// The beam's direction in the child frame (a unit vector; zero at range 0).
+    beam: nalgebra::Vector2<f64>,
+}
+
+impl Detection {
+    fn new(laser: Point, child_from_laser: &Pose2) -> Detection {
+        let range = laser.coords.norm();
+        let beam = if range > 0.0 {
+            child_from_laser.rotation * (laser.coords / range)
+        } else {
+            nalgebra::Vector2::zeros()
+        };
+        Detection {
+            laser,
+            range,
+            child: child_from_laser * laser,
+            beam,
+        }
+    }
 }
 
 impl RobustTracker {
@@ -337,18 +358,12 @@ impl RobustTracker {
 
     /// The detection in the child frame, placed with the offset of `class` (or the overall
     /// estimate for `None`).
-    fn in_child(&self, d: &Detection, child_from_laser: &Pose2, class: Option<usize>) -> Point {
+    fn in_child(&self, d: &Detection, class: Option<usize>) -> Point {
         let offset = match class {
             Some(c) => self.offset.of(c),
             None => self.offset.overall(),
         };
-        let shift = offset - self.offset.detector;
-        let p = if d.range > 0.0 {
-            d.laser + d.laser.coords * (shift / d.range)
-        } else {
-            d.laser
-        };
-        child_from_laser * p
+        d.child + d.beam * (offset - self.offset.detector)
     }
 
     /// Processes one scan.
@@ -372,15 +387,12 @@ impl RobustTracker {
         let mut finite: SmallVec<[usize; 16]> = SmallVec::new();
         for (i, c) in scan.cyl_laser.iter().enumerate() {
             if c.x.is_finite() && c.y.is_finite() {
-                detections.push(Detection {
-                    laser: *c,
-                    range: c.coords.norm(),
-                });
+                detections.push(Detection::new(*c, &scan.child_from_laser));
                 finite.push(i);
             }
         }
         let outcome = match self.state {
-            State::Tracking { .. } => self.track(&detections, scan, map),
+            State::Tracking { .. } => self.track(&detections, map),
             State::Lost { .. } => self.search(&detections, scan, map),
         };
         let Outcome {
@@ -396,8 +408,7 @@ impl RobustTracker {
         let mean = self.belief.mean;
         let mut ssq = 0.0;
         for &(i, a) in &pairs {
-            let q =
-                mean * self.in_child(&detections[i], &scan.child_from_laser, Some(map.class[a]));
+            let q = mean * self.in_child(&detections[i], Some(map.class[a]));
             ssq += (q - map.landmarks[a]).norm_squared();
         }
         let residual_rms = if pairs.is_empty() {
@@ -416,7 +427,7 @@ impl RobustTracker {
             .map(|(k, c)| {
                 if di < finite.len() && finite[di] == k {
                     let class = paired[k].map(|a| map.class[a]);
-                    let p = self.in_child(&detections[di], &scan.child_from_laser, class);
+                    let p = self.in_child(&detections[di], class);
                     di += 1;
                     mean * p
                 } else {
@@ -456,13 +467,12 @@ impl RobustTracker {
         &self,
         detections: &[Detection],
         pairs: &[(usize, usize)],
-        child_from_laser: &Pose2,
         map: &RobustMap,
     ) -> SmallVec<[Observation; 16]> {
         pairs
             .iter()
             .map(|&(i, a)| {
-                let d = self.in_child(&detections[i], child_from_laser, Some(map.class[a]));
+                let d = self.in_child(&detections[i], Some(map.class[a]));
                 Observation {
                     detection_child: d,
                     landmark_map: map.landmarks[a],
@@ -474,18 +484,13 @@ impl RobustTracker {
 
     /// Tracking: gated pairs, checked jointly; a consensus search when they are too few or
     /// their fusion is inconsistent with the prediction's covariance.
-    fn track(
-        &mut self,
-        detections: &[Detection],
-        scan: &RobustScan<'_>,
-        map: &RobustMap,
-    ) -> Outcome {
+    fn track(&mut self, detections: &[Detection], map: &RobustMap) -> Outcome {
         let p = self.params;
-        let (mut pairs, mut rejected) = self.gated_pairs(detections, scan, map);
+        let (mut pairs, mut rejected) = self.gated_pairs(detections, map);
         let prior = self.belief;
         let mut cost = 0.0;
         if !pairs.is_empty() {
-            let (dropped, c) = self.fuse_checked(detections, &mut pairs, scan, map);
+            let (dropped, c) = self.fuse_checked(detections, &mut pairs, map);
             rejected += dropped;
             cost = c;
         }
@@ -506,7 +511,7 @@ impl RobustTracker {
                 .iter()
                 .map(|d| p.recovery_radius + p.recovery_heading * d.range)
                 .collect();
-            if let Some(h) = self.consensus(detections, scan, map, &prior.mean, &radii) {
+            if let Some(h) = self.consensus(detections, map, &prior.mean, &radii) {
                 let more = if pairs.len() < p.min_consensus {
                     h.pairs.len() > pairs.len()
                 } else {
@@ -520,10 +525,7 @@ impl RobustTracker {
                     cov: Matrix3::from_diagonal(&Vector3::new(FLAT, FLAT, FLAT)),
                 };
                 let mut kept = h.pairs.clone();
-                let outside = match self
-                    .fit_checked(&flat, detections, &mut kept, scan, map)
-                    .belief
-                {
+                let outside = match self.fit_checked(&flat, detections, &mut kept, map).belief {
                     Some((alone, _)) if kept.len() >= p.min_consensus => {
                         let d = difference(&alone.mean, &prior.mean);
                         (prior.cov + alone.cov)
@@ -548,7 +550,7 @@ impl RobustTracker {
                         self.belief = flat;
                     }
                     let mut hp = h.pairs;
-                    rejected = h.rejected + self.fuse_checked(detections, &mut hp, scan, map).0;
+                    rejected = h.rejected + self.fuse_checked(detections, &mut hp, map).0;
                     pairs = hp;
                     track = if inside {
                         Track::Corrected
@@ -589,13 +591,12 @@ impl RobustTracker {
     fn gated_pairs(
         &self,
         detections: &[Detection],
-        scan: &RobustScan<'_>,
         map: &RobustMap,
     ) -> (SmallVec<[(usize, usize); 16]>, usize) {
         let p = self.params;
         let mut candidates: SmallVec<[(f64, usize, usize); 32]> = SmallVec::new();
         for (i, d) in detections.iter().enumerate() {
-            let child = self.in_child(d, &scan.child_from_laser, None);
+            let child = self.in_child(d, None);
             let variance = self.variance(child.coords.norm());
             let (q, s) = self.belief.place(&child, variance);
             let Some(si) = s.try_inverse() else { continue };
@@ -631,10 +632,9 @@ impl RobustTracker {
         &mut self,
         detections: &[Detection],
         pairs: &mut SmallVec<[(usize, usize); 16]>,
-        scan: &RobustScan<'_>,
         map: &RobustMap,
     ) -> (usize, f64) {
-        let fit = self.fit_checked(&self.belief, detections, pairs, scan, map);
+        let fit = self.fit_checked(&self.belief, detections, pairs, map);
         if let Some((belief, ssq)) = fit.belief {
             self.learn_noise(ssq, pairs.len());
             self.belief = belief;
@@ -649,15 +649,16 @@ impl RobustTracker {
         prior: &Belief,
         detections: &[Detection],
         pairs: &mut SmallVec<[(usize, usize); 16]>,
-        scan: &RobustScan<'_>,
         map: &RobustMap,
     ) -> Fit {
         let mut dropped = 0;
         while !pairs.is_empty() {
-            let obs = self.observations(detections, pairs, &scan.child_from_laser, map);
-            let start = closed_form_start(&prior.mean, &obs);
+            let obs = self.observations(detections, pairs, map);
+            // from the prior: the iterated update converges from it in two or three steps, as
+            // it did from a closed-form fit of the same pairs (the same poses on every hard
+            // case, with less work)
             let mut b = *prior;
-            let cost = b.update(&obs, start);
+            let cost = b.update(&obs, None);
             let normalised = |o: &Observation| {
                 (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance
             };
@@ -693,15 +694,12 @@ impl RobustTracker {
     fn consensus(
         &self,
         detections: &[Detection],
-        scan: &RobustScan<'_>,
         map: &RobustMap,
         around: &Pose2,
         radii: &[f64],
     ) -> Option<Hypothesis> {
-        let child: SmallVec<[Point; 16]> = detections
-            .iter()
-            .map(|d| self.in_child(d, &scan.child_from_laser, None))
-            .collect();
+        let child: SmallVec<[Point; 16]> =
+            detections.iter().map(|d| self.in_child(d, None)).collect();
         let mut cands: SmallVec<[(usize, usize); 64]> = SmallVec::new();
         let mut near = crate::core::index::Neighbours::new();
         for (i, c) in child.iter().enumerate() {
@@ -778,10 +776,8 @@ impl RobustTracker {
         }
         let mut kept = std::mem::take(candidates);
         // verification: each candidate's own consensus in a small window
-        let child: SmallVec<[Point; 16]> = detections
-            .iter()
-            .map(|d| self.in_child(d, &scan.child_from_laser, None))
-            .collect();
+        let child: SmallVec<[Point; 16]> =
+            detections.iter().map(|d| self.in_child(d, None)).collect();
         let radii: SmallVec<[f64; 16]> = detections.iter().map(|_| 2.0 * p.inlier_radius).collect();
         let mut next: Vec<Candidate> = Vec::new();
         for c in kept.drain(..) {
@@ -789,7 +785,7 @@ impl RobustTracker {
                 next.push(c); // nothing to test it with: carry it on
                 continue;
             }
-            if let Some(h) = self.consensus(detections, scan, map, &c.map_from_child, &radii) {
+            if let Some(h) = self.consensus(detections, map, &c.map_from_child, &radii) {
                 if h.pairs.len() >= p.min_consensus
                     && explains(&h.map_from_child, h.pairs.len(), detections, scan, map)
                 {
@@ -845,8 +841,8 @@ impl RobustTracker {
                 cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
             };
             self.state = State::Tracking { misses: 0 };
-            let (mut pairs, mut rejected) = self.gated_pairs(detections, scan, map);
-            rejected += self.fuse_checked(detections, &mut pairs, scan, map).0;
+            let (mut pairs, mut rejected) = self.gated_pairs(detections, map);
+            rejected += self.fuse_checked(detections, &mut pairs, map).0;
             return Outcome {
                 track: Track::Relocalized,
                 pairs,
@@ -991,21 +987,6 @@ fn two_point_pose(ci: &Point, cj: &Point, li: &Point, lj: &Point) -> Pose2 {
 /// The pose of a rigid fit (child points → map).
 fn compose_fit(t: &Similarity) -> Pose2 {
     pose(t.tx, t.ty, t.angle())
-}
-
-/// The closed-form rigid fit of the observations as the update's starting point.
-fn closed_form_start(prior: &Pose2, obs: &[Observation]) -> Option<Pose2> {
-    if obs.len() < 2 {
-        return None;
-    }
-    let left: SmallVec<[Point; 16]> = obs.iter().map(|o| o.detection_child).collect();
-    let right: SmallVec<[Point; 16]> = obs.iter().map(|o| o.landmark_map).collect();
-    let fit = estimate(&left, &right, true)
-        .ok()
-        .map(|t| compose_fit(&t))?;
-    // keep the prior's heading branch
-    let d = wrap(yaw(&fit) - yaw(prior));
-    Some(pose(fit.translation.x, fit.translation.y, yaw(prior) + d))
 }
 
 /// One-to-one inliers of hypothesis `h` among the candidate pairs.
@@ -1301,10 +1282,7 @@ mod tests {
             .iter()
             .map(|l| truth.inverse() * l)
             .filter(|c| c.coords.norm() < 6.0 && c.y.atan2(c.x).abs() < 2.0)
-            .map(|c| Detection {
-                laser: c,
-                range: c.coords.norm(),
-            })
+            .map(|c| Detection::new(c, &Pose2::identity()))
             .collect();
         assert!(seen.len() >= 4, "{} landmarks in view", seen.len());
         let scan = RobustScan {
