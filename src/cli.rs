@@ -37,6 +37,9 @@ pub enum Command {
     /// the error and pairs per scan over time; where the track was lost and where it was
     /// relocalized are marked.
     Plot(PlotArgs),
+    /// Write a trajectory of a posefix output as text for evo and other tools: TUM, KITTI or
+    /// CSV, of the corrected poses, the odometry alone or the ground truth.
+    Export(ExportArgs),
 }
 
 /// Flags of `posefix simulate`; defaults in brackets.
@@ -270,6 +273,29 @@ pub struct PlotArgs {
     /// Match a pose with the truth sample of the nearest stamp only within this, seconds.
     #[arg(long, default_value_t = 0.01)]
     pub max_dt: f64,
+}
+
+/// Flags of `posefix export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// A posefix output (MCAP).
+    pub input: PathBuf,
+    /// Text format: TUM (evo's `tum`), KITTI (evo's `kitti`) or CSV.
+    #[arg(long, value_parser = choice::<posefix::export::Format>())]
+    pub format: posefix::export::Format,
+    /// The trajectory: the corrected poses, the odometry alone (in the map frame) or the
+    /// ground truth.
+    #[arg(long, value_parser = choice::<posefix::export::Which>(), default_value = "corrected")]
+    pub which: posefix::export::Which,
+    /// File to write, or `-` for stdout.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Topic of the ground truth (as for eval).
+    #[arg(long, default_value = "/ground_truth")]
+    pub truth: String,
+    /// Topic of the corrected poses (as for eval).
+    #[arg(long, default_value = "/posefix/pose")]
+    pub pose: String,
 }
 
 /// The values of a [`Choice`] (an engine type with named values), with their help, for a flag

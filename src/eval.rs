@@ -63,6 +63,9 @@ pub struct RunLog {
     pub alignments: Vec<AlignmentRecord>,
     /// map→odom transforms of `/tf` whose parent is the poses' frame, in file order.
     pub map_from_odom: Vec<TimedPose>,
+    /// The odometry alone of `/posefix/odometry`, in file order (empty in outputs of a posefix
+    /// before that channel: [`odometry_of`] recovers it from the others).
+    pub odometry: Vec<TimedPose>,
     pub landmarks: Option<LandmarkMap>,
 }
 
@@ -885,6 +888,7 @@ mod tests {
                 })
                 .collect(),
             map_from_odom: (0..3).map(|i| pose_at(i, 0.0)).collect(),
+            odometry: Vec::new(),
             landmarks: None,
         };
         let e = evaluate(&log, &EvalParams::default());

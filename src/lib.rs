@@ -55,6 +55,8 @@ pub mod codec;
 #[doc(hidden)]
 pub mod eval;
 #[doc(hidden)]
+pub mod export;
+#[doc(hidden)]
 pub mod import;
 #[doc(hidden)]
 pub mod one_log;

@@ -263,15 +263,16 @@ fn only_new_writes_a_side_file_with_just_the_new_channels() {
             "/posefix/alignment",
             "/posefix/detections",
             "/posefix/landmarks",
+            "/posefix/odometry",
             "/posefix/path",
             "/posefix/pose",
             "/tf"
         ]
     );
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    // pose, tf, alignment and detections per scan, a path segment from the second scan on,
-    // the landmark map once
-    assert_eq!(summary.stats.unwrap().message_count, 4 * 6 + 5 + 1);
+    // pose, tf, alignment, detections and odometry per scan, a path segment from the second
+    // scan on, the landmark map once
+    assert_eq!(summary.stats.unwrap().message_count, 5 * 6 + 5 + 1);
 }
 
 #[test]

@@ -6,7 +6,8 @@
 mod support;
 
 use posefix::codec::ros2::{
-    Alignment, Header, Marker, MarkerArray, Message, PoseWithCovarianceStamped, TfMessage,
+    Alignment, Header, Marker, MarkerArray, Message, PoseStamped, PoseWithCovarianceStamped,
+    TfMessage,
 };
 use posefix::core::geometry::yaw_from_quaternion;
 use std::fmt::Write as _;
@@ -44,13 +45,14 @@ fn messages(path: &Path) -> Vec<(String, u64, u32, Vec<u8>)> {
 }
 
 /// The topics posefix writes, each in the goldens (`every_channel_posefix_writes_is_in_the_goldens`).
-const POSEFIX_TOPICS: [&str; 6] = [
+const POSEFIX_TOPICS: [&str; 7] = [
     "/posefix/pose",
     "/tf",
     "/posefix/alignment",
     "/posefix/landmarks",
     "/posefix/detections",
     "/posefix/path",
+    "/posefix/odometry",
 ];
 
 fn stamp(h: &Header) -> String {
@@ -112,6 +114,19 @@ fn golden_text(output: &Path) -> String {
                     c[0],
                     c[7],
                     c[35]
+                )
+            }
+            "/posefix/odometry" => {
+                let p = PoseStamped::decode(&data).unwrap();
+                let q = p.pose.orientation;
+                format!(
+                    "stamp={}.{:09} frame={} x={:.6} y={:.6} yaw={:.6}",
+                    p.header.stamp.sec,
+                    p.header.stamp.nanosec,
+                    p.header.frame_id,
+                    p.pose.position.x,
+                    p.pose.position.y,
+                    yaw_from_quaternion(q.x, q.y, q.z, q.w),
                 )
             }
             "/tf" => {

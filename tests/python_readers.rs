@@ -74,9 +74,10 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
     for (topic, has_qos) in s["qos"].as_object().unwrap() {
         assert_eq!(has_qos, true, "{topic} lacks offered_qos_profiles");
     }
-    // input: 12 scans, 12 joint states, 12 truth points; output adds pose, tf, alignment and
-    // detections per scan, a path segment from the second scan on, and the landmark map once
-    assert_eq!(s["message_count"], 36 + 4 * 12 + 11 + 1);
+    // input: 12 scans, 12 joint states, 12 truth points; output adds pose, tf, alignment,
+    // detections and odometry per scan, a path segment from the second scan on, and the
+    // landmark map once
+    assert_eq!(s["message_count"], 36 + 5 * 12 + 11 + 1);
     for topic in [
         "/scan",
         "/joint_states",
@@ -85,6 +86,7 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
         "/tf",
         "/posefix/alignment",
         "/posefix/detections",
+        "/posefix/odometry",
     ] {
         assert_eq!(j["topics"][topic], 12, "{topic}");
     }

@@ -62,20 +62,25 @@ fn same_bytes_for_every_thread_count_on_many_chunks() {
     assert!(bytes[0] == bytes[1], "--threads 1 and 2 differ");
     assert!(bytes[0] == bytes[2], "--threads 1 and 3 differ");
 
-    // everything of the input, and the new channels: per aligned scan pose, tf, alignment and
-    // detections, a path segment from the second on, the landmark map once
+    // everything of the input, and the new channels: per aligned scan pose, tf, alignment,
+    // detections and odometry, a path segment from the second on, the landmark map once
     let (input_topics, full, side) = (topics(&input), topics(&outputs[0]), topics(&outputs[3]));
     let aligned = full["/posefix/pose"];
     assert!(aligned + 5 >= SCANS, "{aligned} of {SCANS} scans aligned");
     for (t, n) in &input_topics {
         assert_eq!(full.get(t), Some(n), "{t}");
     }
-    for t in ["/posefix/alignment", "/posefix/detections", "/tf"] {
+    for t in [
+        "/posefix/alignment",
+        "/posefix/detections",
+        "/tf",
+        "/posefix/odometry",
+    ] {
         assert_eq!(full[t], aligned, "{t}");
     }
     assert_eq!(full["/posefix/path"], aligned - 1);
     assert_eq!(full["/posefix/landmarks"], 1);
-    assert_eq!(full.len(), input_topics.len() + 6);
+    assert_eq!(full.len(), input_topics.len() + 7);
     let new: BTreeMap<String, usize> = full
         .into_iter()
         .filter(|(t, _)| !input_topics.contains_key(t))

@@ -2,6 +2,7 @@
 //! is the one `match`.
 
 mod eval;
+mod export;
 mod import;
 mod plot;
 mod run;
@@ -39,5 +40,6 @@ pub fn dispatch(command: Command) -> anyhow::Result<Outcome> {
         Command::Simulate(args) => simulate::simulate(args),
         Command::Eval(args) => eval::eval(args),
         Command::Plot(args) => plot::plot(args),
+        Command::Export(args) => export::export(args),
     }
 }

@@ -16,6 +16,7 @@ use super::{foxglove, ros2, Family};
 use crate::codec::foxglove as fx;
 use crate::codec::ros2 as msg;
 use crate::core::correct::Corrected;
+use crate::core::geometry::Pose2;
 use crate::io::mcap_writer::ChunkBuilder;
 use crate::landmarks::LandmarkMap;
 use crate::viz::{self, Detection, PathSegment};
@@ -38,6 +39,9 @@ pub enum Output {
     Detections,
     /// The corrected path, a segment per scan.
     Path,
+    /// The odometry alone, placed in the map frame by the initial pose: what the run corrected,
+    /// for evo and Foxglove to compare without posefix.
+    Odometry,
 }
 
 /// One output channel of posefix, the same in every family.
@@ -65,20 +69,22 @@ pub const LANDMARKS_CHANNEL: OutputChannel = channel(Output::Landmarks, viz::LAN
 pub const DETECTIONS_CHANNEL: OutputChannel =
     channel(Output::Detections, viz::DETECTIONS_TOPIC, false);
 pub const PATH_CHANNEL: OutputChannel = channel(Output::Path, viz::PATH_TOPIC, false);
+pub const ODOMETRY_CHANNEL: OutputChannel = channel(Output::Odometry, "/posefix/odometry", false);
 
 /// posefix's output channels, in the order they are added to an output.
-pub const OUTPUT_CHANNELS: [OutputChannel; 6] = [
+pub const OUTPUT_CHANNELS: [OutputChannel; 7] = [
     POSE_CHANNEL,
     TF_CHANNEL,
     ALIGNMENT_CHANNEL,
     LANDMARKS_CHANNEL,
     DETECTIONS_CHANNEL,
     PATH_CHANNEL,
+    ODOMETRY_CHANNEL,
 ];
 
 /// The channel ids of [`OUTPUT_CHANNELS`] in one output, in that order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct ChannelIds(pub [u16; 6]);
+pub struct ChannelIds(pub [u16; 7]);
 
 impl ChannelIds {
     pub fn of(&self, output: Output) -> u16 {
@@ -212,7 +218,8 @@ impl Encoder {
             (Encoder::Ros2, O::Tf) => msg::TF_MESSAGE,
             (Encoder::Ros2, O::Alignment) => msg::ALIGNMENT,
             (Encoder::Ros2, O::Landmarks | O::Detections | O::Path) => msg::MARKER_ARRAY,
-            (_, O::Pose) => fx::POSE_IN_FRAME,
+            (Encoder::Ros2, O::Odometry) => msg::POSE_STAMPED,
+            (_, O::Pose | O::Odometry) => fx::POSE_IN_FRAME,
             (_, O::Tf) => fx::FRAME_TRANSFORM,
             (_, O::Alignment) => fx::ALIGNMENT,
             (_, O::Landmarks | O::Detections | O::Path) => fx::scene::SCENE_UPDATE,
@@ -316,6 +323,9 @@ pub struct ScanMessages<'a> {
     pub corrected: &'a Corrected,
     /// From the second aligned scan on: the path from the previous corrected position.
     pub segment: Option<&'a PathSegment>,
+    /// The odometry alone at the scan's stamp, in the map frame (the initial map→odom times
+    /// the odometry's pose).
+    pub odometry: &'a Pose2,
 }
 
 /// Encodes the messages of aligned scans into chunks, one batch at a time; keeps what it can
@@ -347,7 +357,8 @@ impl<'a> ScanEncoder<'a> {
     }
 
     /// Appends a scan's messages to `chunk`, in this order: pose, map→odom, alignment,
-    /// detections, path segment (when there is one, with the sequence before the scan's).
+    /// detections, path segment (when there is one, with the sequence before the scan's),
+    /// odometry.
     pub fn push(&mut self, chunk: &mut ChunkBuilder, s: &ScanMessages<'_>) {
         let (c, stamp, frames, ids) = (s.corrected, s.stamp, self.frames, self.ids);
         let header = |output, sequence| MessageHeader {
@@ -370,6 +381,13 @@ impl<'a> ScanEncoder<'a> {
                     }),
             );
         let path = || header(Output::Path, s.sequence - 1);
+        let odometry = PlanarPose {
+            stamp,
+            frame_id: frames.map,
+            x: s.odometry.translation.x,
+            y: s.odometry.translation.y,
+            yaw: crate::core::geometry::yaw(s.odometry),
+        };
         match (self.encoder.fox(), &mut self.markers) {
             // CDR straight into the chunk
             (None, Some((detections, path_marker))) => {
@@ -386,6 +404,7 @@ impl<'a> ScanEncoder<'a> {
                     path_marker.set(stamp, seg);
                     chunk.push_with(&path(), |out| path_marker.0.encode_into(out));
                 }
+                chunk.push(&h(Output::Odometry), &ros2::pose_stamped(&odometry));
             }
             (Some(e), _) => {
                 let scene = |update| foxglove::encode_scene(e, &update);
@@ -408,6 +427,8 @@ impl<'a> ScanEncoder<'a> {
                     let data = scene(viz::path_scene(frames.map, stamp, seg));
                     chunk.push(&path(), &data);
                 }
+                let data = foxglove::pose_in_frame(e, &odometry);
+                chunk.push(&h(Output::Odometry), &data);
             }
             (None, None) => unreachable!("a ROS 2 scan encoder has its markers"),
         }
@@ -418,7 +439,6 @@ impl<'a> ScanEncoder<'a> {
 mod tests {
     use super::*;
     use crate::core::correct::Status;
-    use crate::core::geometry::Pose2;
     use crate::family::{Codec, Decoded};
     use prost::Message as _;
 
@@ -438,8 +458,9 @@ mod tests {
         for (k, c) in OUTPUT_CHANNELS.iter().enumerate() {
             assert_eq!(c.output as usize, k, "{c:?}");
         }
-        let ids = ChannelIds([1, 2, 3, 4, 5, 6]);
+        let ids = ChannelIds([1, 2, 3, 4, 5, 6, 7]);
         assert_eq!(ids.of(Output::Path), 6);
+        assert_eq!(ids.of(Output::Odometry), 7);
         assert!(OUTPUT_CHANNELS
             .iter()
             .filter(|c| c.latched)

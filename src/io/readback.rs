@@ -1,6 +1,6 @@
 //! Reading a posefix output back, for `posefix eval` and `posefix plot`: one pass over the file
 //! that decodes the corrected poses, the ground truth, the map→odom transforms of `/tf` and the
-//! `/posefix/alignment` diagnostics of any family through the family [`Codec`]s, and the
+//! `/posefix/alignment` diagnostics and the `/posefix/odometry` of any family through the family [`Codec`]s, and the
 //! landmark map attachment, into a [`RunLog`].
 
 use crate::core::geometry::{pose, yaw, Point};
@@ -82,6 +82,8 @@ pub enum Role {
     Alignment,
     /// `/tf`, for its map→odom transforms.
     Tf,
+    /// `/posefix/odometry`, the odometry alone.
+    Odometry,
 }
 
 /// The types a pose channel may have, by family, for messages naming them.
@@ -193,6 +195,12 @@ impl Reader<'_> {
             self.log.truth_type = Some(codec.type_name().to_owned());
             roles.push((Role::Truth, codec.clone()));
         }
+        if let Some(codec) = codec
+            .as_ref()
+            .filter(|c| topic == encode::ODOMETRY_CHANNEL.topic && carries_pose(c.kind))
+        {
+            roles.push((Role::Odometry, codec.clone()));
+        }
         if let Some(codec) =
             codec.filter(|c| topic == encode::TF_CHANNEL.topic && c.kind.is_transforms())
         {
@@ -212,6 +220,13 @@ impl Reader<'_> {
                     pose: read_back_pose(codec, &p),
                 });
                 self.pose_frame.get_or_insert(p.frame_id);
+            }
+            Role::Odometry => {
+                let p = codec.decode_pose(data)?;
+                self.log.odometry.push(TimedPose {
+                    stamp: p.stamp,
+                    pose: read_back_pose(codec, &p),
+                });
             }
             Role::Truth => {
                 let p = codec.decode_pose(data)?;
@@ -244,6 +259,7 @@ impl Reader<'_> {
             Role::Truth => self.truth_topic,
             Role::Alignment => encode::ALIGNMENT_CHANNEL.topic,
             Role::Tf => encode::TF_CHANNEL.topic,
+            Role::Odometry => encode::ODOMETRY_CHANNEL.topic,
         }
     }
 }

@@ -622,7 +622,10 @@ impl<'a, W: Write> Run<'a, W> {
                     corrected: Point::from(corrected.map_from_child.translation.vector),
                     odometry: Point::from(odometry.translation.vector),
                 });
-                corrected
+                output::AlignedScan {
+                    corrected,
+                    odometry,
+                }
             }
             ScanOutcome::NoOdometry(miss) => {
                 let (counter, why) = match miss {

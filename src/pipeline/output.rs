@@ -4,6 +4,7 @@
 
 use crate::config::RunConfig;
 use crate::core::correct::Corrected;
+use crate::core::geometry::Pose2;
 use crate::family::encode::{ChannelIds, Frames, ScanEncoder, ScanMessages};
 use crate::family::{Encoder, Family, Output, OUTPUT_CHANNELS};
 use crate::io::mcap_writer::{BuiltChunk, ChunkBuilder, Compression, WriteError};
@@ -27,6 +28,8 @@ pub(super) struct ScanOutput {
     sequence: u32,
     corrected: Corrected,
     segment: Option<crate::viz::PathSegment>,
+    /// The odometry alone in the map frame.
+    odometry: Pose2,
 }
 
 /// The new messages of a run of scans: one chunk of posefix's own.
@@ -80,6 +83,13 @@ pub(super) struct Stamps {
     pub stamp: u64,
 }
 
+/// An aligned scan's result: the corrected pose and the odometry alone it started from, in the
+/// map frame.
+pub(super) struct AlignedScan {
+    pub corrected: Corrected,
+    pub odometry: Pose2,
+}
+
 impl Outputs {
     pub(super) fn new() -> Outputs {
         Outputs {
@@ -94,7 +104,7 @@ impl Outputs {
     pub(super) fn push<W: Write>(
         &mut self,
         at: Stamps,
-        corrected: Corrected,
+        result: AlignedScan,
         landmark_map: Option<&LandmarkMap>,
         family: Family,
         tf_channel: Option<u16>,
@@ -105,6 +115,10 @@ impl Outputs {
             self.channels = Some(create_output_channels(sink, family, tf_channel, config)?);
         }
         let out = self.channels.as_mut().expect("created");
+        let AlignedScan {
+            corrected,
+            odometry,
+        } = result;
         let position = corrected.map_from_child.translation.vector;
         let position = [position.x, position.y];
         let segment = out
@@ -135,6 +149,7 @@ impl Outputs {
             sequence: out.sequence,
             corrected,
             segment,
+            odometry,
         });
         Ok(if self.batch.scans.len() >= OUTPUT_BATCH {
             self.cut()
@@ -175,6 +190,7 @@ pub(super) fn encode_batch(
             sequence: s.sequence,
             corrected: &s.corrected,
             segment: s.segment.as_ref(),
+            odometry: &s.odometry,
         };
         encoder.push(&mut chunk, &scan);
     }
