@@ -1,0 +1,121 @@
+//! posefix output opened by the Python `rosbags` library (0.11), as evo and many ROS 2 tools
+//! open bags: every channel, `posefix_msgs/msg/Alignment` included, decodes from the message
+//! definitions posefix embeds, to the values posefix wrote. `.ci/run` installs it and sets
+//! POSEFIX_REQUIRE_ROSBAGS=1; elsewhere the test skips when it is missing.
+
+mod support;
+
+use posefix::codec::ros2::{Alignment, Message, PoseStamped};
+use std::process::Command;
+use support::{posefix_ok, s, scratch};
+
+fn rosbags_available() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import rosbags.rosbag2, rosbags.typesys"])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if !ok {
+        assert!(
+            std::env::var_os("POSEFIX_REQUIRE_ROSBAGS").is_none(),
+            "POSEFIX_REQUIRE_ROSBAGS is set but python3 cannot import rosbags (pip install \"rosbags>=0.11,<0.12\")"
+        );
+        eprintln!("skipping: python3 with rosbags not found (pip install \"rosbags>=0.11,<0.12\")");
+    }
+    ok
+}
+
+#[test]
+fn rosbags_decodes_every_channel_from_the_embedded_definitions() {
+    if !rosbags_available() {
+        return;
+    }
+    let dir = scratch("rosbags", "every-channel");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    posefix_ok(&["simulate", "--scans", "120", "--seed", "2", "-o", s(&input)]);
+    posefix_ok(&["run", s(&input), "-o", s(&output), "-q"]);
+
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/read_rosbags.py");
+    let py = Command::new("python3")
+        .args([script, s(&output)])
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "read_rosbags.py failed: {}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    assert!(
+        j["rosbags"].as_str().unwrap().starts_with("0.11."),
+        "rosbags {}",
+        j["rosbags"]
+    );
+
+    // every channel of the file, each message decoded, as many as the file holds
+    let bytes = std::fs::read(&output).unwrap();
+    let mut counts = std::collections::BTreeMap::<String, u64>::new();
+    let mut alignments = Vec::new();
+    let mut odometry = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        match m.channel.topic.as_str() {
+            "/posefix/alignment" => alignments.push(Alignment::decode(&m.data).unwrap()),
+            "/posefix/odometry" => odometry.push(PoseStamped::decode(&m.data).unwrap()),
+            _ => {}
+        }
+    }
+    let topics = j["topics"].as_object().unwrap();
+    assert_eq!(
+        topics.keys().cloned().collect::<Vec<_>>(),
+        counts.keys().cloned().collect::<Vec<_>>()
+    );
+    for (topic, &n) in &counts {
+        let t = &topics[topic];
+        assert_eq!(t["count"], n, "{topic}: the count rosbags reads");
+        assert_eq!(t["decoded"], n, "{topic}: messages rosbags decoded");
+    }
+    assert_eq!(
+        topics["/posefix/alignment"]["type"],
+        "posefix_msgs/msg/Alignment"
+    );
+    assert_eq!(
+        topics["/posefix/odometry"]["type"],
+        "geometry_msgs/msg/PoseStamped"
+    );
+
+    // the same values posefix wrote
+    let theirs = j["alignment"].as_array().unwrap();
+    assert_eq!(theirs.len(), alignments.len());
+    for (ours, theirs) in alignments.iter().zip(theirs) {
+        let stamp = ours.header.stamp.sec as u64 * 1_000_000_000 + ours.header.stamp.nanosec as u64;
+        assert_eq!(theirs["stamp"], stamp);
+        assert_eq!(theirs["frame"], "map");
+        assert_eq!(theirs["status"], ours.status);
+        assert_eq!(theirs["detections"], ours.detections);
+        assert_eq!(theirs["pairs"], ours.pairs);
+        assert_eq!(theirs["has_transform"], ours.has_transform);
+        for (key, v) in [
+            ("scale", ours.scale),
+            ("cos", ours.cos),
+            ("sin", ours.sin),
+            ("tx", ours.tx),
+            ("ty", ours.ty),
+            ("residual_rms", ours.residual_rms),
+        ] {
+            assert_eq!(theirs[key].as_f64().unwrap(), v, "{key}");
+        }
+        assert_eq!(theirs["inliers"], ours.inliers);
+        assert_eq!(theirs["outliers"], ours.outliers);
+        // the constants of the .msg, from the embedded definition
+        assert_eq!(theirs["STATUS_RELOCALIZED"], 5);
+    }
+    let theirs = j["odometry"].as_array().unwrap();
+    assert_eq!(theirs.len(), odometry.len());
+    for (ours, theirs) in odometry.iter().zip(theirs) {
+        assert_eq!(theirs["frame"], "map");
+        assert_eq!(theirs["x"].as_f64().unwrap(), ours.pose.position.x);
+        assert_eq!(theirs["y"].as_f64().unwrap(), ours.pose.position.y);
+    }
+}
