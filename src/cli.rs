@@ -162,12 +162,18 @@ pub struct RunArgs {
     /// TOML file with any of the parameters below.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Also write the run's summary as JSON to this file.
+    /// Also write the run's summary as JSON to this file, or to stdout with `-` (not with
+    /// `-o -`, whose stdout is the output).
     #[arg(long)]
     pub summary: Option<PathBuf>,
     /// Print nothing on stderr but errors.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Exit 0 when the run finished with warnings (skipped scans or records, a damaged chunk),
+    /// instead of 3, for scripts under `set -e`; the warnings are still printed and in the
+    /// summary. Errors still exit 1.
+    #[arg(long)]
+    pub warnings_ok: bool,
     /// The parameters, one flag each (from `posefix::config::PARAMETERS`).
     #[command(
         flatten,

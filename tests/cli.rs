@@ -224,6 +224,52 @@ fn scans_without_odometry_are_skipped_and_counted() {
     assert_eq!(j["skipped"]["bad_odometry"], 4, "{j}");
     assert_eq!(j["scans_corrected"], 0);
     assert!(output.exists(), "the copy is still written");
+    // --warnings-ok: the same run exits 0 for `set -e` scripts, still saying what was skipped
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--left-joint",
+        "l",
+        "--warnings-ok",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("skipped"), "{}", stderr(&o));
+    // and an error is still an error
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--odom-topic",
+        "/nope",
+        "--warnings-ok",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
+fn summary_dash_writes_the_json_to_stdout() {
+    let dir = scratch("summary-stdout");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 6);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", "-"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["scans_corrected"], 6, "{j}");
+    assert_eq!(j["output"], s(&output));
+    // the log still goes to stderr, and no file named `-` is made
+    assert!(stderr(&o).contains("scans"), "{}", stderr(&o));
+    assert!(!std::path::Path::new("-").exists());
+    // both on stdout: a usage error, before anything is written
+    let o = posefix(&["run", s(&input), "-o", "-", "--summary", "-"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--summary - and -o -"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -5,7 +5,7 @@ use crate::cli::RunArgs;
 use anyhow::{bail, Context, Result};
 use posefix::batch;
 use posefix::config::RunConfig;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::Path;
 
 /// Applies the flags over the config file (or the defaults).
@@ -29,8 +29,26 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
 }
 
 pub fn run(args: RunArgs) -> Result<Outcome> {
-    if batch::is_batch(&args.inputs, &args.output) {
-        return run_many(args);
+    let warnings_ok = args.warnings_ok;
+    let outcome = if batch::is_batch(&args.inputs, &args.output) {
+        run_many(args)?
+    } else {
+        run_one(args)?
+    };
+    // --warnings-ok: a run that finished with warnings counts as done
+    Ok(match outcome {
+        Outcome::Warnings if warnings_ok => Outcome::Ok,
+        outcome => outcome,
+    })
+}
+
+/// `posefix run IN -o OUT`: one log.
+fn run_one(args: RunArgs) -> Result<Outcome> {
+    let stdout = Path::new("-");
+    if args.summary.as_deref() == Some(stdout) && args.output == stdout {
+        return Err(usage_error(
+            "--summary - and -o - would both write to stdout: give one of them a file",
+        ));
     }
     let input = &args.inputs[0];
     let mut config = config_from_args(&args)?;
@@ -42,8 +60,15 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
     let summary = posefix::one_log::correct_log(&config, landmarks, input, &args.output)?;
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)? + "\n";
-        std::fs::write(path, json)
-            .with_context(|| format!("cannot write summary {}", path.display()))?;
+        if path == stdout {
+            let mut out = std::io::stdout().lock();
+            out.write_all(json.as_bytes())
+                .and_then(|()| out.flush())
+                .context("cannot write the summary to stdout")?;
+        } else {
+            std::fs::write(path, json)
+                .with_context(|| format!("cannot write summary {}", path.display()))?;
+        }
     }
     if !args.quiet {
         eprint!("{}", summary.render());
