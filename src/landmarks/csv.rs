@@ -2,7 +2,7 @@
 
 use std::collections::HashMap;
 
-use super::text::{end_column, is_skipped, parse_finite, quoted};
+use super::text::{end_column, parse_finite, quoted};
 use super::{check_landmark, non_empty, Landmark, LandmarkMap, DEFAULT_FRAME_ID};
 use crate::error::ParseError;
 
@@ -14,20 +14,50 @@ enum Column {
     Diameter,
 }
 
-/// Parses CSV in metres. The first line that is neither blank nor a `#` comment is the header,
-/// naming the columns among `id`, `x`, `y`, `diameter` in any order (`x` and `y` required). An
-/// absent or empty `id` defaults to the row's index, an absent or empty `diameter` to 0. Blank
-/// lines and `#` comment lines are skipped anywhere; fields are trimmed; quoting is not supported.
+/// Parses CSV in metres, as a spreadsheet exports it: a UTF-8 byte-order mark, quoted fields
+/// (commas, quotes and line breaks inside them), CRLF or LF line ends, read by the `csv` crate.
+/// The first record that is neither blank nor a `#` comment is the header, naming the columns
+/// among `id`, `x`, `y`, `diameter` in any order (`x` and `y` required). An absent or empty `id`
+/// defaults to the row's index, an absent or empty `diameter` to 0. Blank lines and `#` comment
+/// lines are skipped anywhere; fields are trimmed. Errors name the line and the column (in
+/// characters) of the field at fault.
 pub fn parse_csv(text: &str, source: &str) -> Result<LandmarkMap, ParseError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut reader = ::csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(::csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
     let mut header: Option<Vec<Column>> = None;
     let mut landmarks = Vec::new();
     let mut seen = HashMap::new();
-    for (n, line) in text.lines().enumerate() {
-        let lineno = n + 1;
-        if is_skipped(line) {
+    let mut record = ::csv::StringRecord::new();
+    // lines counted up to `counted`, for the line numbers of records
+    let (mut counted, mut lines_before) = (0, 0);
+    loop {
+        match reader.read_record(&mut record) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => return Err(csv_error(&e, source)),
+        }
+        let at = record.position().expect("a record read has a position");
+        let offset = record_start(text, at.byte() as usize);
+        lines_before += text[counted..offset].matches('\n').count();
+        counted = offset;
+        let lineno = lines_before + 1;
+        // the record's first line as written, for the columns of its fields
+        let line = text[offset..].lines().next().unwrap_or("");
+        let cols = field_columns(line);
+        let cells: Vec<(usize, &str)> = record
+            .iter()
+            .enumerate()
+            .map(|(i, cell)| (cols.get(i).copied().unwrap_or(1), cell))
+            .collect();
+        // a blank line of spaces, or an indented comment
+        if cells.iter().all(|(_, c)| c.is_empty()) || cells[0].1.starts_with('#') {
             continue;
         }
-        let cells = csv_cells(line);
         let Some(columns) = &header else {
             header = Some(csv_header(&cells, line, lineno, source)?);
             continue;
@@ -113,18 +143,50 @@ pub fn parse_csv(text: &str, source: &str) -> Result<LandmarkMap, ParseError> {
     )
 }
 
-/// Splits a CSV line at commas into trimmed cells with the 1-based column of each cell's first
-/// non-blank character (or of the cell's start when it is empty).
-fn csv_cells(line: &str) -> Vec<(usize, &str)> {
+/// The 1-based column (in characters) of each field of a CSV line: its first non-blank
+/// character (the opening quote of a quoted field), or the field's start when it is empty.
+/// Commas inside quotes do not split.
+fn field_columns(line: &str) -> Vec<usize> {
     let mut out = Vec::new();
-    let mut col = 1;
-    for raw in line.split(',') {
-        let lead = raw.chars().take_while(|c| c.is_whitespace()).count();
-        let cell = raw.trim();
-        out.push((if cell.is_empty() { col } else { col + lead }, cell));
-        col += raw.chars().count() + 1;
+    let (mut col, mut start, mut quoted) = (0, 1, false);
+    let mut first = None;
+    for c in line.chars() {
+        col += 1;
+        if c == ',' && !quoted {
+            out.push(first.unwrap_or(start));
+            (start, first) = (col + 1, None);
+            continue;
+        }
+        if c == '"' {
+            quoted = !quoted;
+        }
+        if first.is_none() && !c.is_whitespace() {
+            first = Some(col);
+        }
     }
+    out.push(first.unwrap_or(start));
     out
+}
+
+/// Where a record's first field starts: the `csv` crate's position of a record may be before the
+/// line end (the `\n` of a CRLF), blank lines and `#` comment lines it skipped.
+fn record_start(text: &str, mut at: usize) -> usize {
+    loop {
+        let rest = &text[at..];
+        if rest.starts_with(['\r', '\n']) {
+            at += 1;
+        } else if rest.starts_with('#') {
+            at += rest.find('\n').map_or(rest.len(), |i| i + 1);
+        } else {
+            return at;
+        }
+    }
+}
+
+/// A record the `csv` crate could not read, at its line.
+fn csv_error(e: &::csv::Error, source: &str) -> ParseError {
+    let line = e.position().map_or(0, |p| p.line() as usize);
+    ParseError::new(source, line, 1, format!("invalid CSV: {e}"))
 }
 
 fn csv_header(

@@ -15,6 +15,8 @@ use crate::error::ParseError;
 /// `diameter` to 0; unknown fields are errors. Errors carry serde_json's line and column; a
 /// landmark that fails validation is reported at its closing `}`.
 pub fn parse_json(text: &str, source: &str) -> Result<LandmarkMap, ParseError> {
+    // a spreadsheet's or an editor's UTF-8 byte-order mark is not JSON's
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let raw: RawMap = serde_json::from_str(text).map_err(|e| json_error(&e, source))?;
     Ok(LandmarkMap {
         frame_id: raw.frame_id.0,

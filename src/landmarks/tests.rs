@@ -135,6 +135,50 @@ fn csv_any_column_order() {
     );
 }
 
+/// What a spreadsheet exports (Excel's "CSV UTF-8", LibreOffice with "quote all text cells"):
+/// a byte-order mark, quoted fields, CRLF line ends.
+#[test]
+fn csv_as_a_spreadsheet_exports_it() {
+    let text = "\u{feff}\"id\",\"x\",\"y\",\"diameter\"\r\n\"4\",\"1.291\",\"1.881\",\"0.055\"\r\n1,2.5,\" 3 \",\r\n\r\n";
+    let m = parse_csv(text, "lm.csv").unwrap();
+    assert_eq!(
+        m.landmarks,
+        vec![lm(4, 1.291, 1.881, 0.055), lm(1, 2.5, 3.0, 0.0)]
+    );
+    // by content too (no extension), and a comma or quote inside a quoted field does not split
+    let text = "\u{feff}x,y,id\r\n1,2,0\r\n";
+    assert_eq!(
+        parse_auto(text, "s").unwrap().landmarks,
+        vec![lm(0, 1.0, 2.0, 0.0)]
+    );
+    let e = parse_csv("\u{feff}x,y\r\n\"1,5\",2\r\n", "lm.csv").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "lm.csv:2:1: expected x in metres, found \"1,5\""
+    );
+    // errors still name the line and the column, after quoted fields and CRLF
+    let e = parse_csv("\"x\",\"y\"\r\n\"1\",\"2\"\r\n\"3\",\"abc\"\r\n", "lm.csv").unwrap_err();
+    assert_eq!(at(&e), (3, 5), "{e}");
+    assert!(e.message.contains("\"abc\""), "{e}");
+    let e = parse_csv("# map\r\n\r\nx,y\r\n1\r\n", "lm.csv").unwrap_err();
+    assert_eq!(at(&e), (4, 2), "{e}");
+}
+
+#[test]
+fn json_with_a_byte_order_mark_and_crlf() {
+    let text = "\u{feff}{\r\n  \"landmarks\": [{\"id\": 2, \"x\": 1, \"y\": 2}]\r\n}\r\n";
+    assert_eq!(
+        parse_json(text, "lm.json").unwrap().landmarks,
+        vec![lm(2, 1.0, 2.0, 0.0)]
+    );
+    assert_eq!(
+        parse_auto(text, "s").unwrap().landmarks,
+        vec![lm(2, 1.0, 2.0, 0.0)]
+    );
+    let e = parse_json("\u{feff}{\"landmarks\": [{\"x\": \"a\"}]}", "lm.json").unwrap_err();
+    assert_eq!(e.line, 1, "{e}");
+}
+
 #[test]
 fn csv_errors() {
     let e = parse_csv("id,x,y\n0,1.0,2.0\n1, 1.5a,2\n", "lm.csv").unwrap_err();
