@@ -1,186 +1,79 @@
-//! Glob patterns of the batch's inputs, matched against the file system as a shell would.
+//! Glob patterns of the batch's inputs, matched against the file system as a shell would:
+//! the pattern compiled by `globset`, the folders walked by `walkdir`.
 
-use std::path::{Path, PathBuf};
+use globset::GlobBuilder;
+use std::path::{Component, Path, PathBuf};
+use walkdir::WalkDir;
 
 /// The existing paths matching a pattern, sorted: `*` any characters but `/`, `?` one, `[abc]`,
 /// `[a-z]`, `[!a]` one of (not of) a set, `**` as a whole component any folders (none too).
-/// As in a shell, `*`, `?` and `[` do not match a leading `.`.
+/// As in a shell, wildcards do not match a leading `.`: a hidden file or folder is matched only
+/// by a pattern whose component names it with its dot (`.*`, `logs/.old/*.mcap`). Links to
+/// folders are not followed below the pattern's literal start.
 pub fn glob(pattern: &str) -> Result<Vec<PathBuf>, String> {
-    let absolute = pattern.starts_with('/');
     let parts: Vec<&str> = pattern.split('/').filter(|p| !p.is_empty()).collect();
-    for p in &parts {
-        if p.contains("**") && *p != "**" {
-            return Err("`**` must be a whole path component (as in `logs/**/*.mcap`)".into());
-        }
-        check_brackets(p)?;
+    if parts.iter().any(|p| p.contains("**") && *p != "**") {
+        return Err("`**` must be a whole path component (as in `logs/**/*.mcap`)".into());
     }
-    // candidates as written so far; "" is the current folder of a relative pattern
-    let mut current: Vec<PathBuf> = vec![if absolute {
-        PathBuf::from("/")
+    let matcher = GlobBuilder::new(pattern)
+        .literal_separator(true)
+        .backslash_escape(true)
+        .build()
+        .map_err(|e| e.kind().to_string())?
+        .compile_matcher();
+    // the folder to walk: the components before the first wildcard, as written
+    let wild = |p: &&str| p.contains(['*', '?', '[']);
+    let literal = parts.iter().take_while(|p| !wild(p)).count();
+    let mut base = PathBuf::from(if pattern.starts_with('/') { "/" } else { "" });
+    for p in &parts[..literal] {
+        base.push(p);
+    }
+    let rest = &parts[literal..];
+    if rest.is_empty() {
+        return Ok(if base.exists() {
+            vec![base]
+        } else {
+            Vec::new()
+        });
+    }
+    let depth = if rest.contains(&"**") {
+        usize::MAX
     } else {
-        PathBuf::new()
-    }];
-    let dir_of = |p: &Path| {
-        if p.as_os_str().is_empty() {
-            PathBuf::from(".")
-        } else {
-            p.to_path_buf()
-        }
+        rest.len()
     };
-    for (i, part) in parts.iter().enumerate() {
-        let last = i + 1 == parts.len();
-        let mut next = Vec::new();
-        if *part == "**" {
-            for c in &current {
-                let mut stack = vec![c.clone()];
-                while let Some(d) = stack.pop() {
-                    next.push(d.clone());
-                    if let Ok(entries) = std::fs::read_dir(dir_of(&d)) {
-                        for e in entries.flatten() {
-                            let name = e.file_name().to_string_lossy().into_owned();
-                            if !name.starts_with('.') && e.file_type().is_ok_and(|t| t.is_dir()) {
-                                stack.push(d.join(name));
-                            }
-                        }
-                    }
-                }
-            }
-        } else if !part.contains(['*', '?', '[']) {
-            for c in &current {
-                let p = c.join(part);
-                if last || p.is_dir() {
-                    next.push(p);
-                }
-            }
-        } else {
-            for c in &current {
-                let Ok(entries) = std::fs::read_dir(dir_of(c)) else {
-                    continue;
-                };
-                for e in entries.flatten() {
-                    let name = e.file_name().to_string_lossy().into_owned();
-                    if wildcard_match(part, &name) {
-                        let p = c.join(&name);
-                        if last || p.is_dir() {
-                            next.push(p);
-                        }
-                    }
-                }
-            }
-        }
-        current = next;
-    }
-    let mut out: Vec<PathBuf> = current
+    let hidden_ok = rest.iter().any(|p| p.starts_with('.'));
+    let root = if base.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        base.as_path()
+    };
+    let mut out = Vec::new();
+    let walk = WalkDir::new(root)
+        .min_depth(1)
+        .max_depth(depth)
         .into_iter()
-        .filter(|p| !p.as_os_str().is_empty() && p.exists())
-        .collect();
+        .filter_entry(|e| {
+            e.depth() == 0 || hidden_ok || !e.file_name().to_string_lossy().starts_with('.')
+        });
+    // folders that cannot be read are left out, as a shell leaves them out
+    for entry in walk.flatten() {
+        // the path as the pattern writes it: `logs/a.mcap`, not `./logs/a.mcap`
+        let path: PathBuf = if base.as_os_str().is_empty() {
+            entry
+                .path()
+                .components()
+                .filter(|c| *c != Component::CurDir)
+                .collect()
+        } else {
+            entry.path().to_path_buf()
+        };
+        if matcher.is_match(&path) {
+            out.push(path);
+        }
+    }
     out.sort();
     out.dedup();
     Ok(out)
-}
-
-fn check_brackets(part: &str) -> Result<(), String> {
-    let mut chars = part.chars();
-    while let Some(c) = chars.next() {
-        if c == '[' {
-            let mut closed = false;
-            for (n, d) in chars.by_ref().enumerate() {
-                if d == ']' && n > 0 {
-                    closed = true;
-                    break;
-                }
-            }
-            if !closed {
-                return Err(format!("unclosed `[` in `{part}`"));
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Whether `name` matches one path component `pattern` (`*`, `?`, `[...]`).
-pub fn wildcard_match(pattern: &str, name: &str) -> bool {
-    let p: Vec<char> = pattern.chars().collect();
-    let n: Vec<char> = name.chars().collect();
-    if n.first() == Some(&'.') && p.first() != Some(&'.') {
-        return false;
-    }
-    // iterative match with backtracking to the last `*`
-    let (mut pi, mut ni) = (0usize, 0usize);
-    let mut star: Option<(usize, usize)> = None;
-    while ni < n.len() {
-        if pi < p.len() {
-            match p[pi] {
-                '*' => {
-                    star = Some((pi, ni));
-                    pi += 1;
-                    continue;
-                }
-                '?' => {
-                    pi += 1;
-                    ni += 1;
-                    continue;
-                }
-                '[' => {
-                    if let Some((matched, len)) = class_match(&p[pi..], n[ni]) {
-                        if matched {
-                            pi += len;
-                            ni += 1;
-                            continue;
-                        }
-                    } else if n[ni] == '[' {
-                        pi += 1;
-                        ni += 1;
-                        continue;
-                    }
-                }
-                c if c == n[ni] => {
-                    pi += 1;
-                    ni += 1;
-                    continue;
-                }
-                _ => {}
-            }
-        }
-        match star {
-            Some((sp, sn)) => {
-                pi = sp + 1;
-                ni = sn + 1;
-                star = Some((sp, sn + 1));
-            }
-            None => return false,
-        }
-    }
-    p[pi..].iter().all(|&c| c == '*')
-}
-
-/// A `[...]` class at the start of `p`: whether `c` is in it, and the class's length; `None`
-/// when the bracket is not closed.
-fn class_match(p: &[char], c: char) -> Option<(bool, usize)> {
-    let mut i = 1;
-    let negate = matches!(p.get(i), Some('!') | Some('^'));
-    if negate {
-        i += 1;
-    }
-    let start = i;
-    let mut found = false;
-    while i < p.len() {
-        if p[i] == ']' && i > start {
-            return Some((found != negate, i + 1));
-        }
-        if i + 2 < p.len() && p[i + 1] == '-' && p[i + 2] != ']' {
-            if p[i] <= c && c <= p[i + 2] {
-                found = true;
-            }
-            i += 3;
-        } else {
-            if p[i] == c {
-                found = true;
-            }
-            i += 1;
-        }
-    }
-    None
 }
 
 #[cfg(test)]
@@ -188,18 +81,74 @@ mod tests {
     use super::*;
 
     #[test]
-    fn wildcards() {
-        assert!(wildcard_match("*.mcap", "a.mcap"));
-        assert!(!wildcard_match("*.mcap", "a.mcap.tmp"));
-        assert!(!wildcard_match("*.mcap", ".a.mcap"));
-        assert!(wildcard_match(".*", ".a"));
-        assert!(wildcard_match("run_??.mcap", "run_07.mcap"));
-        assert!(!wildcard_match("run_??.mcap", "run_7.mcap"));
-        assert!(wildcard_match("run_[0-3]*", "run_2x"));
-        assert!(!wildcard_match("run_[!0-3]*", "run_2x"));
-        assert!(wildcard_match("a*b*c", "aXbYbZc"));
-        assert!(wildcard_match("*", "x"));
-        assert!(!wildcard_match("a[", "ab"));
-        assert!(wildcard_match("a[", "a["));
+    fn patterns_match_as_a_shell_matches() {
+        let dir = std::env::temp_dir().join(format!("posefix-glob-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        for f in [
+            "a.mcap",
+            "a.mcap.tmp",
+            ".h.mcap",
+            "run_07.mcap",
+            "run_7.mcap",
+            "run_2x",
+            "run_9x",
+            "a[.mcap",
+            "sub/b.mcap",
+            "sub/deep/c.mcap",
+            ".hidden/d.mcap",
+        ] {
+            let p = dir.join(f);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(p, "").unwrap();
+        }
+        let names = |pattern: &str| -> Vec<String> {
+            glob(&format!("{}/{pattern}", dir.display()))
+                .unwrap()
+                .iter()
+                .map(|p| p.strip_prefix(&dir).unwrap().display().to_string())
+                .collect()
+        };
+        assert_eq!(
+            names("*.mcap"),
+            ["a.mcap", "a[.mcap", "run_07.mcap", "run_7.mcap"]
+        );
+        assert_eq!(names(".*.mcap"), [".h.mcap"]);
+        assert_eq!(names("run_??.mcap"), ["run_07.mcap"]);
+        assert_eq!(names("run_[0-3]*"), ["run_07.mcap", "run_2x"]);
+        assert_eq!(names("run_[!0-3]*"), ["run_7.mcap", "run_9x"]);
+        assert_eq!(names("a[[].mcap"), ["a[.mcap"]);
+        assert_eq!(
+            names("**/*.mcap"),
+            [
+                "a.mcap",
+                "a[.mcap",
+                "run_07.mcap",
+                "run_7.mcap",
+                "sub/b.mcap",
+                "sub/deep/c.mcap"
+            ]
+        );
+        assert_eq!(names("sub/**/*.mcap"), ["sub/b.mcap", "sub/deep/c.mcap"]);
+        assert_eq!(names("s*"), ["sub"]);
+        assert_eq!(names("*/*.mcap"), ["sub/b.mcap"]);
+        assert_eq!(names(".hidden/*"), [".hidden/d.mcap"]);
+        assert!(names("*.nothing").is_empty());
+        assert_eq!(names("sub"), ["sub"]);
+        assert!(glob(&format!("{}/a**.mcap", dir.display()))
+            .unwrap_err()
+            .contains("whole path component"));
+        assert!(glob(&format!("{}/a[.mcap", dir.display()))
+            .unwrap_err()
+            .contains("unclosed"));
+        // relative patterns give relative paths
+        let here = std::env::current_dir().unwrap();
+        let rel = dir.strip_prefix("/").unwrap();
+        let up = here.components().count() - 1;
+        let rel = std::iter::repeat_n("..", up)
+            .collect::<PathBuf>()
+            .join(rel)
+            .join("sub/*.mcap");
+        assert_eq!(glob(&rel.display().to_string()).unwrap().len(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -32,7 +32,7 @@ mod plan;
 mod report;
 mod resume;
 
-pub use glob::{glob, wildcard_match};
+pub use glob::glob;
 pub use plan::{assign, expand, has_glob_chars, is_batch, plan, summary_name, Job, PlanError};
 pub use report::{write_json_atomically, BatchReport, LogReport, ReportError};
 pub use resume::{check_complete, check_mcap_complete, Previous};

@@ -109,36 +109,40 @@ pub fn expand(inputs: &[PathBuf], exclude: Option<&Path>) -> Result<Vec<PathBuf>
     Ok(out)
 }
 
-/// Every `*.mcap` file under `dir`, sorted by path.
+/// Every `*.mcap` file under `dir` (walked by `walkdir`, not through links to folders), sorted
+/// by path.
 fn walk(dir: &Path, exclude: Option<&Path>, out: &mut Vec<PathBuf>) -> Result<(), PlanError> {
     let mut found = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        // the output folder inside an input folder: its outputs are not inputs (the input
-        // folder itself as the output is refused by [`plan`])
-        if let (Some(x), Ok(c), true) = (exclude, std::fs::canonicalize(&d), d != dir) {
-            if c == x {
-                continue;
-            }
-        }
-        let entries = std::fs::read_dir(&d)
-            .map_err(|e| PlanError(format!("cannot read the folder {}: {e}", d.display())))?;
-        for entry in entries {
-            let entry = entry
-                .map_err(|e| PlanError(format!("cannot read the folder {}: {e}", d.display())))?;
-            let path = entry.path();
-            let Ok(kind) = entry.file_type() else {
-                continue;
-            };
-            if kind.is_dir() {
-                stack.push(path);
-            } else if path
+    // the output folder inside an input folder: its outputs are not inputs (the input folder
+    // itself as the output is refused by [`plan`])
+    let excluded = |e: &walkdir::DirEntry| {
+        e.depth() > 0
+            && e.file_type().is_dir()
+            && exclude.is_some_and(|x| std::fs::canonicalize(e.path()).is_ok_and(|c| c == x))
+    };
+    for entry in walkdir::WalkDir::new(dir)
+        .min_depth(1)
+        .into_iter()
+        .filter_entry(|e| !excluded(e))
+    {
+        let entry = entry.map_err(|e| {
+            let folder = e.path().unwrap_or(dir);
+            let why = e
+                .io_error()
+                .map_or_else(|| e.to_string(), |io| io.to_string());
+            PlanError(format!(
+                "cannot read the folder {}: {why}",
+                folder.display()
+            ))
+        })?;
+        let path = entry.path();
+        if !entry.file_type().is_dir()
+            && path
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
-                && path.is_file()
-            {
-                found.push(path);
-            }
+            && path.is_file()
+        {
+            found.push(path.to_path_buf());
         }
     }
     found.sort();
