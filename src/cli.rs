@@ -40,6 +40,10 @@ pub enum Command {
     /// Write a trajectory of a posefix output as text for evo and other tools: TUM, KITTI or
     /// CSV, of the corrected poses, the odometry alone or the ground truth.
     Export(ExportArgs),
+    /// Check that a posefix output is complete (the MCAP magic at both ends, the footer, the
+    /// summary section's CRC, the message count of the run's summary): exit 0 when it is, 1
+    /// naming what is wrong. The check a batch's resume and the Ray integration make.
+    Verify(VerifyArgs),
 }
 
 /// Flags of `posefix simulate`; defaults in brackets.
@@ -302,6 +306,23 @@ pub struct ExportArgs {
     /// Topic of the corrected poses (as for eval).
     #[arg(long, default_value = "/posefix/pose")]
     pub pose: String,
+}
+
+/// Flags of `posefix verify`.
+#[derive(Debug, Args)]
+pub struct VerifyArgs {
+    /// A posefix output (MCAP).
+    pub output: PathBuf,
+    /// The run's summary JSON, whose `messages_written` the output must hold.
+    #[arg(
+        long,
+        required_unless_present = "messages",
+        conflicts_with = "messages"
+    )]
+    pub summary: Option<PathBuf>,
+    /// The number of messages the output must hold.
+    #[arg(long)]
+    pub messages: Option<u64>,
 }
 
 /// The values of a [`Choice`] (an engine type with named values), with their help, for a flag

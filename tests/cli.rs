@@ -515,3 +515,50 @@ fn simulate_flags_for_the_hard_cases() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("kidnap"), "{}", stderr(&o));
 }
+
+/// `posefix verify`: the one definition of a complete output (what a batch's resume and the Ray
+/// integration check), by the run's summary or a message count.
+#[test]
+fn verify_says_whether_an_output_is_complete() {
+    let dir = scratch("verify");
+    let (input, output, summary) = (
+        dir.join("in.mcap"),
+        dir.join("out.mcap"),
+        dir.join("s.json"),
+    );
+    synth::write_log(&input, 5);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = posefix(&["verify", s(&output), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let n = json_file(&summary)["messages_written"].as_u64().unwrap();
+    let o = posefix(&["verify", s(&output), "--messages", &(n + 1).to_string()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains(&format!("holds {n} messages, its summary says {}", n + 1)),
+        "{}",
+        stderr(&o)
+    );
+    let bytes = std::fs::read(&output).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() - 30]).unwrap();
+    let o = posefix(&["verify", s(&cut), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("cut.mcap is truncated or not MCAP"),
+        "{}",
+        stderr(&o)
+    );
+    let mut crc = bytes.clone();
+    let at = crc.len() - 9 - 8;
+    crc[at] ^= 0xff;
+    std::fs::write(&cut, &crc).unwrap();
+    let o = posefix(&["verify", s(&cut), "--messages", &n.to_string()]);
+    assert!(stderr(&o).contains("fails its CRC"), "{}", stderr(&o));
+    let o = posefix(&["verify", s(&output)]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "--summary or --messages is required"
+    );
+}

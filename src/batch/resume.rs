@@ -1,12 +1,8 @@
 //! Resuming a batch: whether a log's previous output and summary are complete, so the log can
 //! be skipped. The summary JSON must parse, name this input and this output, and not be older
-//! than the input; the output must be a whole MCAP file (checked through
-//! [`crate::io::summary_reader`]).
+//! than the input; the output must be complete as [`crate::io::complete`] defines it.
 
 use super::Job;
-use crate::io::source::parse_record;
-use crate::io::summary_reader::{SummaryError, SummarySection};
-use mcap::records::Record;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::SystemTime;
@@ -50,9 +46,7 @@ pub fn check_complete(job: &Job) -> Result<Previous, String> {
             job.output.display()
         ));
     }
-    let messages = v
-        .get("messages_written")
-        .and_then(|x| x.as_u64())
+    let messages = crate::io::complete::messages_written(&v)
         .ok_or_else(|| "the summary has no messages_written".to_string())?;
     let modified = |p: &Path| {
         std::fs::metadata(p)
@@ -88,86 +82,8 @@ pub fn check_complete(job: &Job) -> Result<Previous, String> {
     })
 }
 
-/// Whether `path` is a whole MCAP file: the magic at both ends, a footer pointing at a summary
-/// section that reads back with its CRC, and a Statistics record counting `messages` messages.
-/// Reads the first 8 bytes, the footer and the summary section only
-/// ([`SummarySection::read`]).
+/// Whether `path` is a whole output of `messages` messages: the one definition,
+/// [`crate::io::complete::check_output`], as a message.
 pub fn check_mcap_complete(path: &Path, messages: u64) -> Result<(), String> {
-    let name = path.display();
-    let section = SummarySection::read(path).map_err(|e| match e {
-        SummaryError::Open(e) => format!("cannot open the output {name}: {e}"),
-        SummaryError::Read(e) => format!("{name}: {e}"),
-        SummaryError::Truncated { len } => {
-            format!("the output {name} is truncated ({len} bytes)")
-        }
-        SummaryError::NoFooter => {
-            format!("the output {name} is truncated or not MCAP (no footer and magic at its end)")
-        }
-        SummaryError::NoSummary => format!("the output {name} has no summary section"),
-    })?;
-    if !section.crc_matches() {
-        return Err(format!(
-            "the output {name}: the summary section fails its CRC"
-        ));
-    }
-    let statistics = section
-        .records()
-        .find(|(opcode, _)| *opcode == mcap::records::op::STATISTICS);
-    match statistics.map(|(opcode, body)| parse_record(opcode, body)) {
-        Some(Ok(Record::Statistics(s))) if s.message_count == messages => Ok(()),
-        Some(Ok(Record::Statistics(s))) => Err(format!(
-            "the output {name} holds {} messages, its summary says {messages}",
-            s.message_count
-        )),
-        Some(_) => Err(format!("the output {name} has a bad Statistics record")),
-        None => Err(format!("the output {name} has no Statistics record")),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::io::mcap_writer::McapWriter;
-
-    #[test]
-    fn an_output_is_complete_with_its_footer_crc_and_message_count() {
-        let bytes = McapWriter::new(Vec::new(), "ros2", "test")
-            .unwrap()
-            .finish()
-            .unwrap()
-            .0;
-        let path = std::env::temp_dir().join(format!("posefix-resume-{}.mcap", std::process::id()));
-        let check = |bytes: &[u8], messages| {
-            std::fs::write(&path, bytes).unwrap();
-            check_mcap_complete(&path, messages)
-        };
-        let name = path.display();
-        assert_eq!(check(&bytes, 0), Ok(()));
-        assert_eq!(
-            check(&bytes, 2),
-            Err(format!(
-                "the output {name} holds 0 messages, its summary says 2"
-            ))
-        );
-        assert_eq!(
-            check(&bytes[..bytes.len() - 1], 0),
-            Err(format!(
-                "the output {name} is truncated or not MCAP (no footer and magic at its end)"
-            ))
-        );
-        assert_eq!(
-            check(&bytes[..20], 0),
-            Err(format!("the output {name} is truncated (20 bytes)"))
-        );
-        let mut crc = bytes.clone();
-        let n = crc.len();
-        crc[n - 9] ^= 0xff;
-        assert_eq!(
-            check(&crc, 0),
-            Err(format!(
-                "the output {name}: the summary section fails its CRC"
-            ))
-        );
-        std::fs::remove_file(&path).unwrap();
-    }
+    crate::io::complete::check_output(path, messages).map_err(|e| e.to_string())
 }

@@ -7,6 +7,7 @@ mod import;
 mod plot;
 mod run;
 mod simulate;
+mod verify;
 
 use crate::cli::{Command, ImportFormat};
 
@@ -41,5 +42,6 @@ pub fn dispatch(command: Command) -> anyhow::Result<Outcome> {
         Command::Eval(args) => eval::eval(args),
         Command::Plot(args) => plot::plot(args),
         Command::Export(args) => export::export(args),
+        Command::Verify(args) => verify::verify(args),
     }
 }

@@ -1,9 +1,10 @@
-//! MCAP in and out: [`source`] reads MCAP records,
+//! MCAP in and out: [`source`] reads MCAP records, [`complete`] says whether an output is whole,
 //! [`summary_reader`] reads a file's footer and summary section by seeking to its end,
 //! [`chunk`] opens chunks, [`mcap_writer`] and [`sink`] write the output, [`readback`] reads
 //! an output back.
 
 pub mod chunk;
+pub mod complete;
 pub mod mcap_writer;
 pub mod readback;
 pub mod sink;

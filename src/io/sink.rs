@@ -48,6 +48,9 @@ pub enum SinkError {
     Finish(#[source] WriteError),
     #[error("cannot flush the output")]
     Flush(#[source] std::io::Error),
+    /// The output just written does not read back as complete (a bug or the disk's).
+    #[error("the output written is not complete, not renamed into place")]
+    Incomplete(#[source] super::complete::Incomplete),
     #[error("cannot move {} to {}", from.display(), to.display())]
     Move {
         from: PathBuf,
@@ -297,6 +300,12 @@ impl<W: Write> Sink<W> {
         let (mut out, stats) = writer.finish().map_err(SinkError::Finish)?;
         out.flush().map_err(SinkError::Flush)?;
         if let Target::File { tmp, dest } = &self.target {
+            // the one definition of a complete output, on what was just written, before it
+            // takes the output's name
+            if let Err(e) = super::complete::check_output(tmp, stats.message_count) {
+                let _ = std::fs::remove_file(tmp);
+                return Err(SinkError::Incomplete(e));
+            }
             std::fs::rename(tmp, dest).map_err(|source| SinkError::Move {
                 from: tmp.clone(),
                 to: dest.clone(),

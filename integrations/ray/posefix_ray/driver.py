@@ -192,12 +192,14 @@ def run_batch(
     run_id = uuid.uuid4().hex[:12]
     say = progress or (lambda msg: None)
 
+    # the binary as the workers see it, if it runs here too; else the tasks check the outputs
+    local_posefix = shutil.which(posefix)
     entries: Dict[str, dict] = {}
     todo: List[LogPaths] = []
     redo_reasons: Counter = Counter()
     for p in logs:
         paths = LogPaths.of(p, out)
-        reason = why_incomplete(paths)
+        reason = why_incomplete(paths, local_posefix)
         if reason is None and not force:
             entries[str(p)] = _skipped_entry(paths)
         else:

@@ -17,15 +17,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-FOOTER_OPCODE = b"\x02"
-FOOTER_LEN = 20  # summary_start u64, summary_offset_start u64, summary_crc u32
-# The smallest valid MCAP: magic, header record, footer record (1 + 8 + 20 bytes), magic.
-MIN_MCAP_BYTES = 2 * len(MCAP_MAGIC) + 9 + 9 + FOOTER_LEN
 STAGING_DIR = ".posefix-ray"
 OUTPUT_SUFFIX = ".mcap"
 SUMMARY_SUFFIX = ".summary.json"
@@ -55,27 +52,34 @@ class LogPaths:
         )
 
 
-def mcap_is_whole(path: Path) -> Optional[str]:
-    """None when ``path`` starts with the MCAP magic and ends with a footer record and the
-    magic (what a writer puts last, so a truncated file fails), else why not."""
+def output_incomplete(posefix: Optional[str], output: Path, messages) -> Optional[str]:
+    """None when ``output`` is a complete posefix output of ``messages`` messages, else why not.
+
+    The definition is posefix's own, the one its batch resume and its own runs use (the MCAP
+    magic at both ends, the footer, the summary section's CRC, the Statistics message count):
+    ``posefix verify OUTPUT --messages N``, not a second implementation here. Without a binary
+    that runs here the output counts as not checked, hence not complete (the driver then leaves
+    the check to a task, on a worker that has the binary).
+    """
+    if not isinstance(messages, int) or isinstance(messages, bool):
+        return f"{output.name}: the summary has no messages_written"
+    if not posefix:
+        return f"{output.name}: not checked (no posefix binary here)"
     try:
-        size = path.stat().st_size
-        if size < MIN_MCAP_BYTES:
-            return f"{path.name}: {size} bytes, shorter than any complete MCAP"
-        with open(path, "rb") as f:
-            head = f.read(len(MCAP_MAGIC))
-            f.seek(size - len(MCAP_MAGIC) - 9 - FOOTER_LEN)
-            footer = f.read(9 + FOOTER_LEN)
-            tail = f.read(len(MCAP_MAGIC))
-    except OSError as e:
-        return f"{path.name}: {e.strerror or e}"
-    if head != MCAP_MAGIC:
-        return f"{path.name}: no MCAP magic at the start"
-    if tail != MCAP_MAGIC:
-        return f"{path.name}: no MCAP magic at the end (truncated?)"
-    if footer[:1] != FOOTER_OPCODE or int.from_bytes(footer[1:9], "little") != FOOTER_LEN:
-        return f"{path.name}: no footer record before the closing magic"
-    return None
+        proc = subprocess.run(
+            [posefix, "verify", str(output), "--messages", str(messages)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            timeout=120,
+        )
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"{output.name}: not checked (posefix verify: {e})"
+    if proc.returncode == 0:
+        return None
+    lines = [l.strip() for l in proc.stderr.decode("utf-8", "replace").splitlines() if l.strip()]
+    line = lines[-1] if lines else f"posefix verify exited {proc.returncode}"
+    return re.sub(r"^posefix:\s*(error:\s*)?", "", line)
 
 
 def input_identity(path: Path) -> dict:
@@ -92,12 +96,13 @@ def read_summary(path: Path) -> Optional[dict]:
     return value if isinstance(value, dict) else None
 
 
-def why_incomplete(paths: LogPaths) -> Optional[str]:
+def why_incomplete(paths: LogPaths, posefix: Optional[str]) -> Optional[str]:
     """None when the log's output and summary exist and are complete, else the reason.
 
     Checked, not assumed from the files' presence: the summary parses, names this output,
     records the output's size and the input's size and modification time as they are now,
-    and the output starts and ends with the MCAP magic.
+    and the output is complete by posefix's definition (``output_incomplete``, through the
+    binary ``posefix``).
     """
     summary = read_summary(paths.summary)
     if summary is None:
@@ -124,7 +129,7 @@ def why_incomplete(paths: LogPaths) -> Optional[str]:
         now = None
     if now is not None and any(meta.get(k) != v for k, v in now.items()):
         return f"{paths.input.name}: changed since its output was written"
-    return mcap_is_whole(paths.output)
+    return output_incomplete(posefix, paths.output, summary.get("messages_written"))
 
 
 def fsync_dir(path: Path) -> None:

@@ -26,7 +26,7 @@ from .layout import (
     LogPaths,
     fsync_dir,
     input_identity,
-    mcap_is_whole,
+    output_incomplete,
     read_summary,
     why_incomplete,
     write_json_atomically,
@@ -128,7 +128,7 @@ def process_log(
         # A previous attempt of this same run may have committed and then died before Ray
         # got its result: do not redo it (exactly once per run, even with --force).
         committed = read_summary(paths.summary)
-        if why_incomplete(paths) is None and committed is not None:
+        if why_incomplete(paths, posefix) is None and committed is not None:
             same_run = committed.get("posefix_ray", {}).get("run_id") == run_id
             if same_run or not force:
                 result.update(
@@ -187,7 +187,7 @@ def _run_and_commit(paths, work, posefix, run_id, attempt, extra_args, timeout_s
 
     summary = read_summary(tmp_summary)
     problem = None if summary is not None else "posefix wrote no readable summary"
-    problem = problem or mcap_is_whole(tmp_out)
+    problem = problem or output_incomplete(posefix, tmp_out, summary.get("messages_written"))
     if problem:
         return {**base, "status": "failed", "reason": problem, "stderr": stderr}
 

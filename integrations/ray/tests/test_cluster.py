@@ -27,7 +27,7 @@ def timing(name: str, report: dict) -> None:
     )
 
 
-def assert_exactly_once(logs: Path, out: Path, report: dict) -> None:
+def assert_exactly_once(logs: Path, out: Path, report: dict, posefix_bin: Path) -> None:
     """Every log has one complete output and one summary naming it; nothing else is left."""
     inputs = sorted(logs.glob("*.mcap"))
     entries = report["entries"]
@@ -36,7 +36,7 @@ def assert_exactly_once(logs: Path, out: Path, report: dict) -> None:
     expected = {"posefix-ray-report.json"}
     for p in inputs:
         paths = LogPaths.of(p, out)
-        assert why_incomplete(paths) is None, why_incomplete(paths)
+        assert why_incomplete(paths, str(posefix_bin)) is None, why_incomplete(paths, str(posefix_bin))
         s = json.loads(paths.summary.read_text())
         assert s["input"] == str(p)
         expected |= {paths.output.name, paths.summary.name}
@@ -72,7 +72,7 @@ def test_many_logs_each_processed_exactly_once(cluster, logs, posefix_bin, tmp_p
     assert_all_done(report)
     assert report["retries"] == 0 and report["errors_by_reason"] == {}
     assert report["cluster"]["nodes"] == 2
-    assert_exactly_once(logs, out, report)
+    assert_exactly_once(logs, out, report, posefix_bin)
     assert all(e["attempts"] == 1 for e in report["entries"])
     # SPREAD: both nodes did work
     nodes = {e["node_id"] for e in report["entries"]}
@@ -110,7 +110,7 @@ def test_rerun_skips_complete_force_redoes_corrupt_redone(cluster, logs, posefix
     redone = sorted(Path(e["input"]).name for e in third["entries"] if e["status"] == "done")
     assert redone == names
     assert sum(third["redone_because"].values()) == 3, third["redone_because"]
-    assert_exactly_once(logs, out, third)
+    assert_exactly_once(logs, out, third, posefix_bin)
 
     rc, _, err = cluster.run_driver(logs, "-o", out, "--posefix", posefix_bin, "--force")
     assert ok(rc), err
@@ -219,7 +219,7 @@ def test_second_node_killed_mid_run(cluster, logs, posefix_bin, tmp_path):
     report = read_report(out)
     timing("kill", report)
     assert_all_done(report)
-    assert_exactly_once(logs, out, report)
+    assert_exactly_once(logs, out, report, posefix_bin)
     assert report["retries"] >= 1, "the killed node's task was not retried"
     retried = [e for e in report["entries"] if e["attempts"] > 1]
     assert {Path(e["input"]).name[: -len(".mcap")] for e in retried} >= set(busy)

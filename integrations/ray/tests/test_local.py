@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from posefix_ray.driver import UsageError, check_names, find_inputs
-from posefix_ray.layout import LogPaths, mcap_is_whole, why_incomplete
+from posefix_ray.layout import LogPaths, output_incomplete, why_incomplete
 from posefix_ray.task import error_reason, process_log
 
 
@@ -25,7 +25,7 @@ def test_task_commits_output_then_summary(posefix_bin, one_log, tmp_path):
     r = process_log(str(one_log), str(tmp_path), str(posefix_bin), run_id="r1")
     assert r["status"] == "done", r
     paths = LogPaths.of(one_log, tmp_path)
-    assert why_incomplete(paths) is None
+    assert why_incomplete(paths, str(posefix_bin)) is None
     s = json.loads(paths.summary.read_text())
     assert s["output"] == "a.mcap"
     assert s["posefix_ray"]["run_id"] == "r1"
@@ -65,28 +65,32 @@ def test_missing_binary_is_a_failure_not_a_crash(one_log, tmp_path):
 
 def test_incomplete_results_are_detected(posefix_bin, one_log, tmp_path):
     paths = LogPaths.of(one_log, tmp_path)
-    assert "missing" in why_incomplete(paths)
+    assert "missing" in why_incomplete(paths, str(posefix_bin))
     assert process_log(str(one_log), str(tmp_path), str(posefix_bin), run_id="r")["status"] == "done"
     good = paths.output.read_bytes()
 
     paths.output.write_bytes(good[: len(good) // 2])  # truncated
-    assert why_incomplete(paths) is not None
-    assert mcap_is_whole(paths.output) is not None
+    assert why_incomplete(paths, str(posefix_bin)) is not None
+    written = json.loads(paths.summary.read_text())["messages_written"]
+    assert "truncated" in output_incomplete(str(posefix_bin), paths.output, written)
 
     paths.output.write_bytes(good[:-8] + b"\0" * 8)  # same size, footer magic gone
-    assert "magic" in why_incomplete(paths)
+    assert "magic" in why_incomplete(paths, str(posefix_bin))
 
     paths.output.write_bytes(good)
-    assert why_incomplete(paths) is None
+    assert why_incomplete(paths, str(posefix_bin)) is None
+    # the count of the summary is the output's
+    assert "its summary says" in output_incomplete(str(posefix_bin), paths.output, written + 1)
+    assert "not checked" in output_incomplete(None, paths.output, written)
     s = json.loads(paths.summary.read_text())
     paths.summary.write_text(json.dumps({**s, "output": "other.mcap"}))
-    assert "names output" in why_incomplete(paths)
+    assert "names output" in why_incomplete(paths, str(posefix_bin))
     paths.summary.write_text("{ not json")
-    assert "not a JSON object" in why_incomplete(paths)
+    assert "not a JSON object" in why_incomplete(paths, str(posefix_bin))
     paths.summary.write_text(json.dumps(s))
-    assert why_incomplete(paths) is None
+    assert why_incomplete(paths, str(posefix_bin)) is None
     one_log.touch()  # the input changed after its output was written
-    assert "changed" in why_incomplete(paths)
+    assert "changed" in why_incomplete(paths, str(posefix_bin))
 
 
 def test_find_inputs_files_folders_globs(tmp_path):
