@@ -1,4 +1,5 @@
-//! The `posefix` binary: parse, dispatch, and map the outcome to an exit code. Nothing else.
+//! The `posefix` binary: parse, dispatch, and map the outcome to an exit code; and on Ctrl-C or
+//! SIGTERM, remove the temporary outputs before the signal ends the process.
 //!
 //! Exit codes: 0 ok, 1 error, 2 usage, 3 finished with warnings.
 
@@ -16,6 +17,7 @@ use std::process::ExitCode;
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> ExitCode {
+    remove_temporaries_on_signals();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -41,4 +43,21 @@ fn main() -> ExitCode {
             }
         },
     }
+}
+
+/// Ctrl-C (SIGINT) and SIGTERM: a thread removes the temporary outputs not yet renamed into
+/// place (`.NAME.posefix-PID.tmp`, hundreds of MB for a big log), then ends the process as the
+/// signal would have (the exit status says killed by it). The one thread the binary starts
+/// itself; without the handler (it cannot be installed) a signal ends the process as before.
+fn remove_temporaries_on_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            posefix::io::sink::remove_temporaries();
+            let _ = signal_hook::low_level::emulate_default_handler(signal);
+        }
+    });
 }

@@ -122,6 +122,7 @@ impl Sink {
                     path: dest.to_path_buf(),
                 });
             }
+            let file = Named::new(file, dest.display().to_string());
             (
                 Box::new(BufWriter::with_capacity(OUT_BUFFER, file)),
                 Target::Stream,
@@ -140,6 +141,12 @@ impl Sink {
                 path: tmp.clone(),
                 source,
             })?;
+            // from here until it is renamed or removed, a signal removes it too
+            temporaries::register(&tmp);
+            let file = Named::new(
+                file,
+                format!("{} (as its temporary {})", dest.display(), tmp.display()),
+            );
             (
                 Box::new(BufWriter::with_capacity(OUT_BUFFER, file)),
                 Target::File {
@@ -304,9 +311,12 @@ impl<W: Write> Sink<W> {
             // takes the output's name
             if let Err(e) = super::complete::check_output(tmp, stats.message_count) {
                 let _ = std::fs::remove_file(tmp);
+                temporaries::unregister(tmp);
                 return Err(SinkError::Incomplete(e));
             }
-            std::fs::rename(tmp, dest).map_err(|source| SinkError::Move {
+            let renamed = std::fs::rename(tmp, dest);
+            temporaries::unregister(tmp);
+            renamed.map_err(|source| SinkError::Move {
                 from: tmp.clone(),
                 to: dest.clone(),
                 source,
@@ -328,7 +338,112 @@ impl<W: Write> Drop for Sink<W> {
         if self.writer.take().is_some() {
             if let Target::File { tmp, .. } = &self.target {
                 let _ = std::fs::remove_file(tmp);
+                temporaries::unregister(tmp);
             }
         }
+    }
+}
+
+/// A file that names itself in its write errors: a full disk says which output could not be
+/// written ("cannot write out.mcap (as its temporary .out.mcap.posefix-7.tmp): No space left
+/// on device"), not only the OS error.
+struct Named<F> {
+    file: F,
+    name: String,
+}
+
+impl<F> Named<F> {
+    fn new(file: F, name: String) -> Self {
+        Named { file, name }
+    }
+
+    fn named(&self, e: std::io::Error) -> std::io::Error {
+        std::io::Error::new(e.kind(), format!("cannot write {}: {e}", self.name))
+    }
+}
+
+impl<F: Write> Write for Named<F> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file.write(buf).map_err(|e| self.named(e))
+    }
+
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.file.write_all(buf).map_err(|e| self.named(e))
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush().map_err(|e| self.named(e))
+    }
+}
+
+/// The temporary outputs of this process not yet renamed or removed, for
+/// [`remove_temporaries`] when a signal ends the process.
+mod temporaries {
+    use std::path::{Path, PathBuf};
+    use std::sync::Mutex;
+
+    static FILES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+    pub(super) fn register(path: &Path) {
+        FILES
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(path.to_path_buf());
+    }
+
+    pub(super) fn unregister(path: &Path) {
+        let mut files = FILES.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = files.iter().position(|p| p == path) {
+            files.swap_remove(i);
+        }
+    }
+
+    pub(super) fn remove_all() -> usize {
+        let files = std::mem::take(&mut *FILES.lock().unwrap_or_else(|e| e.into_inner()));
+        files
+            .iter()
+            .filter(|p| std::fs::remove_file(p).is_ok())
+            .count()
+    }
+}
+
+/// Removes every temporary output of this process that is not renamed into place yet (the
+/// `.NAME.posefix-PID.tmp` files), and returns how many. For the binary's signal handler
+/// (Ctrl-C, SIGTERM), which then ends the process as the signal would have; an output already
+/// renamed stays.
+pub fn remove_temporaries() -> usize {
+    temporaries::remove_all()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A writer whose every write fails as a full disk does.
+    struct Full;
+
+    impl Write for Full {
+        fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+            Err(std::io::Error::from_raw_os_error(28))
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_write_error_names_the_output_and_its_temporary() {
+        let mut f = Named::new(
+            Full,
+            "out.mcap (as its temporary ./.out.mcap.posefix-7.tmp)".into(),
+        );
+        let e = f.write_all(b"x").unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::StorageFull);
+        assert!(
+            e.to_string().starts_with(
+                "cannot write out.mcap (as its temporary ./.out.mcap.posefix-7.tmp): No space left on device"
+            ),
+            "{e}"
+        );
     }
 }
