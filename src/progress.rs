@@ -1,5 +1,6 @@
-//! The progress bar of long runs: bytes of input read of the total, scans per second, time
-//! left. Only on a terminal, never with `--quiet` (the command decides).
+//! The progress bars of long runs: of one log, bytes of input read of the total, scans per
+//! second, time left ([`Progress`]); of a batch, logs done of the total and scans per second
+//! ([`BatchProgress`]). Only on a terminal, never with `--quiet` (the command decides).
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::time::{Duration, Instant};
@@ -46,6 +47,51 @@ impl Progress {
         self.bar.set_position(bytes);
         self.bar
             .set_message(format!("{scans} scans, {:.0} scans/s", scans as f64 / secs));
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// The overall bar of a batch: logs done (corrected, skipped or failed) of the total, the scans
+/// of the logs done and their rate since the batch started. Shared by the batch's workers; the
+/// lines a log prints go above it ([`BatchProgress::print`]).
+pub struct BatchProgress {
+    bar: ProgressBar,
+    started: Instant,
+    scans: std::sync::atomic::AtomicU64,
+}
+
+impl BatchProgress {
+    pub fn new(logs: usize) -> BatchProgress {
+        let bar = ProgressBar::with_draw_target(Some(logs as u64), ProgressDrawTarget::stderr());
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} logs, {msg}, eta {eta}")
+                .expect("a valid template"),
+        );
+        bar.set_message("0 scans, 0 scans/s");
+        bar.tick();
+        BatchProgress {
+            bar,
+            started: Instant::now(),
+            scans: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    /// Notes a log done with its `scans`.
+    pub fn log_done(&self, scans: u64) {
+        use std::sync::atomic::Ordering;
+        let total = self.scans.fetch_add(scans, Ordering::Relaxed) + scans;
+        let secs = self.started.elapsed().as_secs_f64().max(1e-3);
+        self.bar
+            .set_message(format!("{total} scans, {:.0} scans/s", total as f64 / secs));
+        self.bar.inc(1);
+    }
+
+    /// Prints `text` on stderr above the bar.
+    pub fn print(&self, text: &str) {
+        self.bar.suspend(|| eprint!("{text}"));
     }
 
     pub fn finish(&self) {

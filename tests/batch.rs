@@ -401,3 +401,49 @@ fn two_inputs_of_the_same_name_are_a_usage_error_before_anything_runs() {
     assert!(stderr(&o).contains("refusing"), "{}", stderr(&o));
     assert!(!out.exists(), "something ran");
 }
+
+/// The overall bar of a batch (logs done of the total, scans per second): drawn under a
+/// terminal only, never with --quiet.
+#[test]
+fn a_batch_progress_bar_only_on_a_terminal() {
+    let dir = scratch("progress");
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    for name in ["a", "b"] {
+        synth::write_log(&logs.join(format!("{name}.mcap")), 10);
+    }
+    let out = dir.join("out");
+    // stderr is a pipe here: no bar
+    let o = posefix(&["run", s(&logs), "-o", s(&out), "--force"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("/2 logs"), "{}", stderr(&o));
+    if std::process::Command::new("script")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("skipping the terminal half: `script` not found");
+        return;
+    }
+    let run = |extra: &str| {
+        let cmd = format!(
+            "{} run {} -o {} --force {extra}",
+            env!("CARGO_BIN_EXE_posefix"),
+            s(&logs),
+            s(&out)
+        );
+        let o = std::process::Command::new("script")
+            .args(["-qec", &cmd, "/dev/null"])
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let shown = run("");
+    assert!(
+        shown.contains("/2 logs") && shown.contains("scans/s"),
+        "{shown}"
+    );
+    // the logs' own lines still come through, above the bar
+    assert!(shown.contains("scans"), "{shown}");
+    assert!(!run("--quiet").contains("/2 logs"));
+}

@@ -75,6 +75,9 @@ pub struct BatchOptions {
     pub force: bool,
     /// Print only errors.
     pub quiet: bool,
+    /// Draw the overall progress bar (logs done of the total, scans per second) on stderr: set
+    /// by the command when stderr is a terminal and not `--quiet`.
+    pub progress: bool,
 }
 
 impl BatchOptions {
@@ -100,6 +103,7 @@ impl BatchOptions {
             threads_per_log: (total / jobs).max(1),
             force,
             quiet,
+            progress: false,
         }
     }
 }
@@ -121,9 +125,24 @@ pub fn run_batch(
     })?;
     let mut config = config.clone();
     config.threads = options.threads_per_log;
+    let progress = options
+        .progress
+        .then(|| crate::progress::BatchProgress::new(jobs.len()));
     let per_log = crate::parallel::for_each_job(jobs, options.jobs, |_, job| {
-        run_job(&config, landmarks, job, options)
+        let report = run_job(&config, landmarks, job, options, progress.as_ref());
+        if let Some(p) = &progress {
+            // the rate counts the scans corrected in this run, not those of skipped logs
+            p.log_done(if report.status == "skipped" {
+                0
+            } else {
+                report.scans
+            });
+        }
+        report
     });
+    if let Some(p) = &progress {
+        p.finish();
+    }
     let mut report = BatchReport::total(dir, &options, per_log);
     report.wall_s = started.elapsed().as_secs_f64();
     write_json_atomically(&dir.join(BATCH_SUMMARY), &report).map_err(BatchError::from)?;
@@ -136,8 +155,14 @@ fn run_job(
     landmarks: Option<&LandmarkMap>,
     job: &Job,
     options: BatchOptions,
+    progress: Option<&crate::progress::BatchProgress>,
 ) -> LogReport {
     let started = Instant::now();
+    // above the batch's bar when there is one
+    let print = |text: String| match progress {
+        Some(p) => p.print(&text),
+        None => eprint!("{text}"),
+    };
     let mut report = LogReport {
         input: job.input.display().to_string(),
         output: job.output.display().to_string(),
@@ -166,10 +191,10 @@ fn run_job(
                 report.scans_corrected = previous.scans_corrected;
                 report.skipped_records = previous.skipped;
                 if !options.quiet {
-                    eprintln!(
-                        "posefix: {}: already complete, skipped ({})",
+                    print(format!(
+                        "posefix: {}: already complete, skipped ({})\n",
                         report.input, report.output
-                    );
+                    ));
                 }
                 return report;
             }
@@ -185,10 +210,10 @@ fn run_job(
         }
         report.reason = Some(reason);
         report.elapsed_s = started.elapsed().as_secs_f64();
-        eprintln!(
-            "posefix: error: {}",
+        print(format!(
+            "posefix: error: {}\n",
             report.message.as_deref().unwrap_or_default()
-        );
+        ));
         report
     };
     // the old summary goes first: from here until the new one is in place, none claims the output
@@ -224,7 +249,7 @@ fn run_job(
         return fail(report, "cannot_write_summary", Chain(&e).to_string());
     }
     if !options.quiet {
-        eprint!("{}", summary.render());
+        print(summary.render());
     }
     let warnings = summary.has_warnings();
     report.status = if warnings { "warnings" } else { "done" };

@@ -99,13 +99,14 @@ fn run_many(args: RunArgs) -> Result<Outcome> {
         Some(path) => Some(posefix::landmarks::from_path(path)?),
         None => None,
     };
-    let options = batch::BatchOptions::new(
+    let mut options = batch::BatchOptions::new(
         jobs.len(),
         args.jobs.map(|n| n as usize),
         config.threads,
         args.force,
         args.quiet,
     );
+    options.progress = !args.quiet && std::io::stderr().is_terminal();
     let dir = std::path::absolute(&args.output)
         .with_context(|| format!("cannot resolve {}", args.output.display()))?;
     let report = batch::run_batch(&config, landmarks.as_ref(), &dir, &jobs, options)?;
