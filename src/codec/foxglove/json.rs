@@ -83,7 +83,40 @@ pub fn decode(schema_name: &str, bytes: &[u8]) -> Result<Message, DecodeError> {
     })
 }
 
+/// A scan's `ranges` and `intensities` are read as they stream by, each number straight into
+/// its `Vec<f64>` ([`streamed::Scan`]), not as a `Value` per number; the other fields go
+/// through the general reader. Any scan the fast path does not take as it is (bare `NaN`
+/// tokens, a wrong type anywhere) is read again by the general path, which decodes it or names
+/// the field at fault: the values are the same either way (`tests::the_fast_path_reads_what_the_general_one_reads`).
 pub fn decode_laser_scan(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
+    if let Ok(scan) = serde_json::from_slice::<streamed::Scan>(bytes) {
+        let o = Obj(&scan.rest);
+        let rest = (|| -> Result<_, DecodeError> {
+            Ok((
+                o.timestamp("timestamp")?,
+                o.string("frame_id")?,
+                o.pose("pose")?,
+                o.f64("start_angle")?,
+                o.f64("end_angle")?,
+            ))
+        })();
+        if let Ok((timestamp, frame_id, pose, start_angle, end_angle)) = rest {
+            return Ok(LaserScan {
+                timestamp,
+                frame_id,
+                pose,
+                start_angle,
+                end_angle,
+                ranges: scan.ranges,
+                intensities: scan.intensities,
+            });
+        }
+    }
+    decode_laser_scan_general(bytes)
+}
+
+/// The general reader of a scan: every field through a `Value`, with the errors naming it.
+fn decode_laser_scan_general(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
     top(LASER_SCAN, bytes, |o| {
         Ok(LaserScan {
             timestamp: o.timestamp("timestamp")?,
@@ -152,6 +185,117 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
             outliers: o.u32("outliers")?,
         })
     })
+}
+
+/// The fast path of a scan: a JSON object whose `ranges` and `intensities` are number lists read
+/// element by element, the other fields kept as values. The numbers are read as the general
+/// path reads them: a JSON number as serde_json parses it, `null` as NaN, the strings `"NaN"`,
+/// `"Infinity"`, `"-Infinity"` and a number in a string.
+mod streamed {
+    use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
+    use serde_json::{Map, Value};
+    use std::fmt;
+
+    pub(super) struct Scan {
+        pub ranges: Vec<f64>,
+        pub intensities: Vec<f64>,
+        pub rest: Map<String, Value>,
+    }
+
+    impl<'de> Deserialize<'de> for Scan {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct ScanVisitor;
+            impl<'de> Visitor<'de> for ScanVisitor {
+                type Value = Scan;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("a foxglove.LaserScan object")
+                }
+                fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Scan, A::Error> {
+                    let mut scan = Scan {
+                        ranges: Vec::new(),
+                        intensities: Vec::new(),
+                        rest: Map::new(),
+                    };
+                    while let Some(key) = map.next_key::<String>()? {
+                        match key.as_str() {
+                            "ranges" => scan.ranges = map.next_value::<Numbers>()?.0,
+                            "intensities" => scan.intensities = map.next_value::<Numbers>()?.0,
+                            _ => {
+                                let v: Value = map.next_value()?;
+                                scan.rest.insert(key, v);
+                            }
+                        }
+                    }
+                    Ok(scan)
+                }
+            }
+            d.deserialize_map(ScanVisitor)
+        }
+    }
+
+    /// A list of numbers (`null`: none).
+    struct Numbers(Vec<f64>);
+
+    impl<'de> Deserialize<'de> for Numbers {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct NumbersVisitor;
+            impl<'de> Visitor<'de> for NumbersVisitor {
+                type Value = Numbers;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("an array of numbers")
+                }
+                fn visit_unit<E>(self) -> Result<Numbers, E> {
+                    Ok(Numbers(Vec::new()))
+                }
+                fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Numbers, A::Error> {
+                    let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0).max(512));
+                    while let Some(Number(x)) = seq.next_element()? {
+                        out.push(x);
+                    }
+                    Ok(Numbers(out))
+                }
+            }
+            d.deserialize_any(NumbersVisitor)
+        }
+    }
+
+    /// One element of a number list.
+    struct Number(f64);
+
+    impl<'de> Deserialize<'de> for Number {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct NumberVisitor;
+            impl Visitor<'_> for NumberVisitor {
+                type Value = Number;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("a number")
+                }
+                fn visit_f64<E>(self, x: f64) -> Result<Number, E> {
+                    Ok(Number(x))
+                }
+                fn visit_u64<E>(self, x: u64) -> Result<Number, E> {
+                    Ok(Number(x as f64))
+                }
+                fn visit_i64<E>(self, x: i64) -> Result<Number, E> {
+                    Ok(Number(x as f64))
+                }
+                fn visit_unit<E>(self) -> Result<Number, E> {
+                    Ok(Number(f64::NAN))
+                }
+                fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<Number, E> {
+                    match s {
+                        "NaN" => Ok(Number(f64::NAN)),
+                        "Infinity" => Ok(Number(f64::INFINITY)),
+                        "-Infinity" => Ok(Number(f64::NEG_INFINITY)),
+                        _ => serde_json::from_str::<f64>(s)
+                            .map(Number)
+                            .map_err(|_| E::custom("not a number")),
+                    }
+                }
+            }
+            d.deserialize_any(NumberVisitor)
+        }
+    }
 }
 
 /// Parses `bytes` as a JSON object and hands it to `f`; every error is prefixed with `name`.
@@ -667,6 +811,73 @@ mod tests {
 
     fn bits(xs: &[f64]) -> Vec<u64> {
         xs.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_fast_path_reads_what_the_general_one_reads() {
+        let same = |text: &[u8]| {
+            let what = String::from_utf8_lossy(text).into_owned();
+            match (decode_laser_scan(text), decode_laser_scan_general(text)) {
+                (Ok(a), Ok(b)) => {
+                    assert_eq!(bits(&a.ranges), bits(&b.ranges), "{what}");
+                    assert_eq!(bits(&a.intensities), bits(&b.intensities), "{what}");
+                    let (mut a, mut b) = (a, b);
+                    (a.ranges, a.intensities, b.ranges, b.intensities) =
+                        (vec![], vec![], vec![], vec![]);
+                    // NaN is not equal to itself: the fields as printed
+                    assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+                }
+                (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{what}"),
+                (a, b) => panic!("{what}: fast {a:?}, general {b:?}"),
+            }
+        };
+        // what posefix and Foxglove write, with every kind of double
+        let mut scan = LaserScan {
+            timestamp: Timestamp {
+                sec: 1_700_000_000,
+                nsec: 13_000_000,
+            },
+            frame_id: "laser".into(),
+            start_angle: -3.1,
+            end_angle: 3.1,
+            ..LaserScan::default()
+        };
+        scan.ranges = vec![
+            1.0,
+            2.5,
+            f64::INFINITY,
+            f64::NAN,
+            -0.0,
+            5e-324,
+            1e308,
+            0.1 + 0.2,
+        ];
+        scan.ranges
+            .extend((0..400).map(|i| (i as f32 * 0.013_7) as f64));
+        scan.intensities = vec![100.0, 0.0];
+        let text = encode_laser_scan(&scan);
+        same(&text);
+        assert_eq!(
+            bits(&decode_laser_scan(&text).unwrap().ranges),
+            bits(&scan.ranges)
+        );
+        for text in [
+            &br#"{"ranges": [1, 2.5, -3, 18446744073709551615, -9223372036854775809, 1e400]}"#[..],
+            br#"{"ranges": null, "intensities": [null, "NaN", "-Infinity", "2.5", " 3"]}"#,
+            br#"{"startAngle": "-1.5", "frameId": "x", "ranges": ["Infinity"], "ranges": [7]}"#,
+            br#"{"ranges": [Infinity, NaN, -Infinity, 1.0], "end_angle": NaN}"#,
+            br#"{"ranges": [1, "x", 3]}"#,
+            br#"{"ranges": [[1]]}"#,
+            br#"{"ranges": 5}"#,
+            br#"{"ranges": [1, 2], "timestamp": 3}"#,
+            br#"{"ranges": [1, 2], "pose": {"position": {"x": "a"}}}"#,
+            br#"{"message_id": 4, "lineage": {"a": [1, 2]}, "ranges": [0.5]}"#,
+            br#"[1, 2]"#,
+            br#"{"ranges": [1, 2"#,
+            b"",
+        ] {
+            same(text);
+        }
     }
 
     #[test]
