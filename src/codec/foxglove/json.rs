@@ -84,7 +84,7 @@ pub fn decode(schema_name: &str, bytes: &[u8]) -> Result<Message, DecodeError> {
 }
 
 /// A scan's `ranges` and `intensities` are read as they stream by, each number straight into
-/// its `Vec<f64>` ([`streamed::Scan`]), not as a `Value` per number; the other fields go
+/// its `Vec<f64>` (`streamed::Scan`), not as a `Value` per number; the other fields go
 /// through the general reader. Any scan the fast path does not take as it is (bare `NaN`
 /// tokens, a wrong type anywhere) is read again by the general path, which decodes it or names
 /// the field at fault: the values are the same either way (`tests::the_fast_path_reads_what_the_general_one_reads`).
