@@ -447,3 +447,35 @@ fn a_batch_progress_bar_only_on_a_terminal() {
     assert!(shown.contains("scans"), "{shown}");
     assert!(!run("--quiet").contains("/2 logs"));
 }
+
+/// A batch that finished with warnings exits 3, or 0 with --warnings-ok (for `set -e`).
+#[test]
+fn warnings_ok_makes_a_batch_with_warnings_exit_0() {
+    let dir = scratch("warnings-ok");
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    for name in ["a", "b"] {
+        synth::write_log(&logs.join(format!("{name}.mcap")), 4);
+    }
+    let out = dir.join("out");
+    // joint names that are not in the messages: every scan skipped, a warning per log
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            s(&logs),
+            "-o",
+            s(&out),
+            "--force",
+            "-q",
+            "--left-joint",
+            "l",
+        ];
+        args.extend(extra);
+        posefix(&args)
+    };
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let o = run(&["--warnings-ok"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(json_file(&out.join("posefix-batch.json"))["exit_code"], 3);
+}
