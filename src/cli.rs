@@ -37,6 +37,13 @@ pub enum Command {
     /// the error and pairs per scan over time; where the track was lost and where it was
     /// relocalized are marked.
     Plot(PlotArgs),
+    /// Write a trajectory of a posefix output as text for evo and other tools: TUM, KITTI or
+    /// CSV, of the corrected poses, the odometry alone or the ground truth.
+    Export(ExportArgs),
+    /// Check that a posefix output is complete (the MCAP magic at both ends, the footer, the
+    /// summary section's CRC, the message count of the run's summary): exit 0 when it is, 1
+    /// naming what is wrong. The check a batch's resume and the Ray integration make.
+    Verify(VerifyArgs),
 }
 
 /// Flags of `posefix simulate`; defaults in brackets.
@@ -159,12 +166,18 @@ pub struct RunArgs {
     /// TOML file with any of the parameters below.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Also write the run's summary as JSON to this file.
+    /// Also write the run's summary as JSON to this file, or to stdout with `-` (not with
+    /// `-o -`, whose stdout is the output).
     #[arg(long)]
     pub summary: Option<PathBuf>,
     /// Print nothing on stderr but errors.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Exit 0 when the run finished with warnings (skipped scans or records, a damaged chunk),
+    /// instead of 3, for scripts under `set -e`; the warnings are still printed and in the
+    /// summary. Errors still exit 1.
+    #[arg(long)]
+    pub warnings_ok: bool,
     /// The parameters, one flag each (from `posefix::config::PARAMETERS`).
     #[command(
         flatten,
@@ -270,6 +283,46 @@ pub struct PlotArgs {
     /// Match a pose with the truth sample of the nearest stamp only within this, seconds.
     #[arg(long, default_value_t = 0.01)]
     pub max_dt: f64,
+}
+
+/// Flags of `posefix export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// A posefix output (MCAP).
+    pub input: PathBuf,
+    /// Text format: TUM (evo's `tum`), KITTI (evo's `kitti`) or CSV.
+    #[arg(long, value_parser = choice::<posefix::export::Format>())]
+    pub format: posefix::export::Format,
+    /// The trajectory: the corrected poses, the odometry alone (in the map frame) or the
+    /// ground truth.
+    #[arg(long, value_parser = choice::<posefix::export::Which>(), default_value = "corrected")]
+    pub which: posefix::export::Which,
+    /// File to write, or `-` for stdout.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Topic of the ground truth (as for eval).
+    #[arg(long, default_value = "/ground_truth")]
+    pub truth: String,
+    /// Topic of the corrected poses (as for eval).
+    #[arg(long, default_value = "/posefix/pose")]
+    pub pose: String,
+}
+
+/// Flags of `posefix verify`.
+#[derive(Debug, Args)]
+pub struct VerifyArgs {
+    /// A posefix output (MCAP).
+    pub output: PathBuf,
+    /// The run's summary JSON, whose `messages_written` the output must hold.
+    #[arg(
+        long,
+        required_unless_present = "messages",
+        conflicts_with = "messages"
+    )]
+    pub summary: Option<PathBuf>,
+    /// The number of messages the output must hold.
+    #[arg(long)]
+    pub messages: Option<u64>,
 }
 
 /// The values of a [`Choice`] (an engine type with named values), with their help, for a flag

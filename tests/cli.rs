@@ -224,6 +224,52 @@ fn scans_without_odometry_are_skipped_and_counted() {
     assert_eq!(j["skipped"]["bad_odometry"], 4, "{j}");
     assert_eq!(j["scans_corrected"], 0);
     assert!(output.exists(), "the copy is still written");
+    // --warnings-ok: the same run exits 0 for `set -e` scripts, still saying what was skipped
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--left-joint",
+        "l",
+        "--warnings-ok",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("skipped"), "{}", stderr(&o));
+    // and an error is still an error
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--odom-topic",
+        "/nope",
+        "--warnings-ok",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
+fn summary_dash_writes_the_json_to_stdout() {
+    let dir = scratch("summary-stdout");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 6);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", "-"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["scans_corrected"], 6, "{j}");
+    assert_eq!(j["output"], s(&output));
+    // the log still goes to stderr, and no file named `-` is made
+    assert!(stderr(&o).contains("scans"), "{}", stderr(&o));
+    assert!(!std::path::Path::new("-").exists());
+    // both on stdout: a usage error, before anything is written
+    let o = posefix(&["run", s(&input), "-o", "-", "--summary", "-"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--summary - and -o -"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -263,15 +309,16 @@ fn only_new_writes_a_side_file_with_just_the_new_channels() {
             "/posefix/alignment",
             "/posefix/detections",
             "/posefix/landmarks",
+            "/posefix/odometry",
             "/posefix/path",
             "/posefix/pose",
             "/tf"
         ]
     );
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    // pose, tf, alignment and detections per scan, a path segment from the second scan on,
-    // the landmark map once
-    assert_eq!(summary.stats.unwrap().message_count, 4 * 6 + 5 + 1);
+    // pose, tf, alignment, detections and odometry per scan, a path segment from the second
+    // scan on, the landmark map once
+    assert_eq!(summary.stats.unwrap().message_count, 5 * 6 + 5 + 1);
 }
 
 #[test]
@@ -467,4 +514,51 @@ fn simulate_flags_for_the_hard_cases() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("kidnap"), "{}", stderr(&o));
+}
+
+/// `posefix verify`: the one definition of a complete output (what a batch's resume and the Ray
+/// integration check), by the run's summary or a message count.
+#[test]
+fn verify_says_whether_an_output_is_complete() {
+    let dir = scratch("verify");
+    let (input, output, summary) = (
+        dir.join("in.mcap"),
+        dir.join("out.mcap"),
+        dir.join("s.json"),
+    );
+    synth::write_log(&input, 5);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = posefix(&["verify", s(&output), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let n = json_file(&summary)["messages_written"].as_u64().unwrap();
+    let o = posefix(&["verify", s(&output), "--messages", &(n + 1).to_string()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains(&format!("holds {n} messages, its summary says {}", n + 1)),
+        "{}",
+        stderr(&o)
+    );
+    let bytes = std::fs::read(&output).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() - 30]).unwrap();
+    let o = posefix(&["verify", s(&cut), "--summary", s(&summary)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("cut.mcap is truncated or not MCAP"),
+        "{}",
+        stderr(&o)
+    );
+    let mut crc = bytes.clone();
+    let at = crc.len() - 9 - 8;
+    crc[at] ^= 0xff;
+    std::fs::write(&cut, &crc).unwrap();
+    let o = posefix(&["verify", s(&cut), "--messages", &n.to_string()]);
+    assert!(stderr(&o).contains("fails its CRC"), "{}", stderr(&o));
+    let o = posefix(&["verify", s(&output)]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "--summary or --messages is required"
+    );
 }

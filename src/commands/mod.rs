@@ -2,10 +2,12 @@
 //! is the one `match`.
 
 mod eval;
+mod export;
 mod import;
 mod plot;
 mod run;
 mod simulate;
+mod verify;
 
 use crate::cli::{Command, ImportFormat};
 
@@ -39,5 +41,7 @@ pub fn dispatch(command: Command) -> anyhow::Result<Outcome> {
         Command::Simulate(args) => simulate::simulate(args),
         Command::Eval(args) => eval::eval(args),
         Command::Plot(args) => plot::plot(args),
+        Command::Export(args) => export::export(args),
+        Command::Verify(args) => verify::verify(args),
     }
 }
