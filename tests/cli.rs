@@ -22,7 +22,18 @@ fn corrects_a_synthetic_log_and_exits_0() {
         dir.join("s.json"),
     );
     synth::write_log(&input, 20);
-    let o = posefix(&["run", s(&input), "-o", s(&output), "--summary", s(&summary)]);
+    // the odometry errs by 5 %, beyond the 2 % the robust method's motion model assumes by
+    // default: the run says so
+    let o = posefix(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&output),
+        "--summary",
+        s(&summary),
+        "--odom-noise-distance",
+        "0.05",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let j = json_file(&summary);
     assert_eq!(j["scans"], 20);
