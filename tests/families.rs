@@ -308,15 +308,16 @@ print(json.dumps(counts))
         String::from_utf8_lossy(&o.stderr)
     );
     let counts: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // one per scan; PoseInFrame twice, the corrected pose and the odometry alone
     for enc in ["json", "protobuf"] {
-        for schema in [
-            "foxglove.PoseInFrame",
-            "posefix.Alignment",
-            "foxglove.FrameTransform",
+        for (schema, per_scan) in [
+            ("foxglove.PoseInFrame", 2),
+            ("posefix.Alignment", 1),
+            ("foxglove.FrameTransform", 1),
         ] {
             assert_eq!(
                 counts[format!("{enc} {schema}")],
-                278,
+                278 * per_scan,
                 "{enc} {schema}: {counts}"
             );
         }
