@@ -26,6 +26,9 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(Outcome::Ok) => ExitCode::SUCCESS,
         Ok(Outcome::Warnings) => ExitCode::from(3),
+        // a closed pipe (`posefix eval OUT | head`, `posefix run IN -o - | head -c 100`): the
+        // reader has what it wanted, so end quietly, as ripgrep and other tools do
+        Err(e) if closed_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => match e.downcast_ref::<UsageError>() {
             Some(UsageError(message)) => {
                 let _ = clap::Error::raw(
@@ -41,4 +44,15 @@ fn main() -> ExitCode {
             }
         },
     }
+}
+
+/// Whether an error comes from writing into a pipe whose reader has gone.
+fn closed_pipe(e: &anyhow::Error) -> bool {
+    use posefix::io::mcap_writer::WriteError;
+    let broken = |io: &std::io::Error| io.kind() == std::io::ErrorKind::BrokenPipe;
+    e.chain().any(|cause| {
+        // WriteError::Io is transparent: the chain holds it, not the io::Error inside
+        cause.downcast_ref::<std::io::Error>().is_some_and(broken)
+            || matches!(cause.downcast_ref::<WriteError>(), Some(WriteError::Io(io)) if broken(io))
+    })
 }

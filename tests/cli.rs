@@ -468,3 +468,38 @@ fn simulate_flags_for_the_hard_cases() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("kidnap"), "{}", stderr(&o));
 }
+
+/// A stdout whose reader has gone, for good: one end of a socket pair with the other closed,
+/// so every write fails with EPIPE at once (a pipe closed by `head` does the same, only later).
+fn closed_stdout() -> std::process::Stdio {
+    let (ours, theirs) = std::os::unix::net::UnixStream::pair().unwrap();
+    drop(ours);
+    std::process::Stdio::from(std::os::fd::OwnedFd::from(theirs))
+}
+
+#[test]
+fn a_closed_stdout_ends_every_command_quietly() {
+    let dir = scratch("closed-pipe");
+    let (input, output) = (dir.join("in.mcap"), dir.join("out.mcap"));
+    synth::write_log(&input, 8);
+    let o = posefix(&["run", s(&input), "-o", s(&output), "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for args in [
+        vec!["eval", s(&output)],
+        vec!["eval", s(&output), "--json"],
+        vec!["run", s(&input), "-o", "-", "-q"],
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_posefix"))
+            .args(&args)
+            .stdout(closed_stdout())
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        // before: "failed printing to stdout: Broken pipe" and a panic's exit code 101
+        assert_eq!(o.status.code(), Some(0), "posefix {args:?}: {err}");
+        assert!(
+            !err.contains("panicked") && !err.contains("Broken pipe"),
+            "posefix {args:?}: {err}"
+        );
+    }
+}

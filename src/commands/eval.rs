@@ -3,9 +3,10 @@
 
 use super::Outcome;
 use crate::cli::EvalArgs;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use posefix::eval::EvalParams;
 use posefix::io::readback::read_run;
+use std::io::Write;
 
 pub fn eval(args: EvalArgs) -> Result<Outcome> {
     let params = eval_params(args.max_dt, args.delta)?;
@@ -27,11 +28,16 @@ pub fn eval(args: EvalArgs) -> Result<Outcome> {
             args.max_dt
         );
     }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&evaluation)?);
+    let text = if args.json {
+        serde_json::to_string_pretty(&evaluation)? + "\n"
     } else {
-        print!("{}", evaluation.render());
-    }
+        evaluation.render()
+    };
+    // not print!: it panics on a closed pipe (`posefix eval OUT | head`); main ends quietly
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .context("cannot write to stdout")?;
     Ok(Outcome::Ok)
 }
 
