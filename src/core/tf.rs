@@ -71,7 +71,21 @@ impl TfTree {
         true
     }
 
-    fn knows(&self, frame: &str) -> bool {
+    /// Every frame of the tree, sorted.
+    pub fn frames(&self) -> Vec<String> {
+        let mut frames: Vec<String> = self
+            .parent_of
+            .iter()
+            .flat_map(|(child, (parent, _))| [child.clone(), parent.clone()])
+            .collect();
+        frames.sort();
+        frames.dedup();
+        frames
+    }
+
+    /// Whether an edge names the frame (as parent or child).
+    pub fn knows(&self, frame: &str) -> bool {
+        let frame = normalize_frame(frame);
         self.parent_of.contains_key(frame) || self.parent_of.values().any(|(p, _)| p == frame)
     }
 
@@ -191,6 +205,16 @@ mod tests {
             t.lookup("base_link", "laser2"),
             Err(LookupError::NotConnected { .. })
         ));
+    }
+
+    #[test]
+    fn the_frames_it_knows_for_messages() {
+        let mut t = TfTree::new();
+        assert!(t.frames().is_empty());
+        t.insert("base_footprint", "base_link", Pose2::identity());
+        t.insert("base_link", "/base_scan", Pose2::identity());
+        assert_eq!(t.frames(), ["base_footprint", "base_link", "base_scan"]);
+        assert!(t.knows("/base_scan") && t.knows("base_footprint") && !t.knows("laser"));
     }
 
     #[test]

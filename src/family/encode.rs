@@ -111,6 +111,8 @@ pub enum Input {
     Truth,
     /// The start pose (ROS 2 PoseWithCovarianceStamped; Foxglove PoseInFrame).
     InitialPose,
+    /// A static transform, the laser's mount (ROS 2 TFMessage; Foxglove FrameTransform).
+    StaticTransform,
 }
 
 /// A laser scan's values, in the ROS 2 LaserScan's types (Foxglove carries the angles from
@@ -226,7 +228,9 @@ impl Encoder {
             (Encoder::Ros2, Input::Odometry) => msg::ODOMETRY,
             (Encoder::Ros2, Input::Truth) => msg::POSE_STAMPED,
             (Encoder::Ros2, Input::InitialPose) => msg::POSE_WITH_COVARIANCE_STAMPED,
+            (Encoder::Ros2, Input::StaticTransform) => msg::TF_MESSAGE,
             (_, Input::LaserScan) => fx::LASER_SCAN,
+            (_, Input::StaticTransform) => fx::FRAME_TRANSFORM,
             (_, _) => fx::POSE_IN_FRAME,
         }
     }
@@ -294,6 +298,15 @@ impl Encoder {
         match self.fox() {
             None => ros2::pose_with_covariance_stamped(p, covariance),
             Some(e) => foxglove::pose_in_frame(e, p),
+        }
+    }
+
+    /// A transform: the pose `p` of `child` in `p.frame_id` (ROS 2 a TFMessage of one
+    /// transform, Foxglove a FrameTransform).
+    pub fn transform(self, p: &PlanarPose<'_>, child: &str) -> Vec<u8> {
+        match self.fox() {
+            None => ros2::transform(p, child),
+            Some(e) => foxglove::transform(e, p, child),
         }
     }
 

@@ -311,6 +311,22 @@ pub fn laser_scan(encoding: Encoding, stamp: u64, frame_id: &str, s: &ScanValues
 }
 
 /// A foxglove.PoseInFrame of a planar pose.
+/// A foxglove.FrameTransform: the pose `p` of `child` in `p.frame_id`.
+pub fn transform(encoding: Encoding, p: &PlanarPose<'_>, child: &str) -> Vec<u8> {
+    let m = fx::FrameTransform {
+        timestamp: fx::Timestamp::from_nanos(p.stamp),
+        parent_frame_id: p.frame_id.into(),
+        child_frame_id: child.into(),
+        translation: fx::Vector3 {
+            x: p.x,
+            y: p.y,
+            z: 0.0,
+        },
+        rotation: fx::Quaternion::from_yaw(p.yaw),
+    };
+    encode(encoding, &fx::Message::FrameTransform(m))
+}
+
 pub fn pose_in_frame(encoding: Encoding, p: &PlanarPose<'_>) -> Vec<u8> {
     let m = fx::PoseInFrame {
         timestamp: fx::Timestamp::from_nanos(p.stamp),

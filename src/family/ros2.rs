@@ -454,6 +454,26 @@ pub fn laser_scan(stamp: u64, frame_id: &str, s: &ScanValues) -> Vec<u8> {
     .encode()
 }
 
+/// A tf2_msgs/TFMessage of one transform: the pose `p` of `child` in `p.frame_id`.
+pub fn transform(p: &PlanarPose<'_>, child: &str) -> Vec<u8> {
+    let pose = planar_pose(p);
+    TfMessage {
+        transforms: vec![TransformStamped {
+            header: header(p.stamp, p.frame_id),
+            child_frame_id: child.into(),
+            transform: Transform {
+                translation: Vector3 {
+                    x: pose.position.x,
+                    y: pose.position.y,
+                    z: 0.0,
+                },
+                rotation: pose.orientation,
+            },
+        }],
+    }
+    .encode()
+}
+
 /// A geometry_msgs/PoseStamped.
 pub fn pose_stamped(p: &PlanarPose<'_>) -> Vec<u8> {
     PoseStamped {

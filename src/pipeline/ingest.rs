@@ -204,10 +204,24 @@ impl Ingest {
         match self.tree.lookup(config.base_frame(), &o.frame_id) {
             Ok(base_from_frame) => base_from_frame * o.frame_from_laser,
             Err(e) => {
-                if !self.tree.is_empty() && !self.mount_warned {
+                // with no frame tree at all as with one that lacks the frame: the mount is
+                // unknown, and a laser taken to sit at the base may make the poses worse than
+                // the odometry's
+                if !self.mount_warned {
                     self.mount_warned = true;
+                    let frames = self.tree.frames();
+                    let known = if frames.is_empty() {
+                        "the log has no static transforms (/tf_static)".to_owned()
+                    } else {
+                        format!("the static transforms name {}", quoted(&frames))
+                    };
+                    let why = if self.tree.knows(&o.frame_id) {
+                        e.to_string()
+                    } else {
+                        "no static transform names it".to_owned()
+                    };
                     summary.warn(format!(
-                        "laser frame `{}`: {e} (base frame `{}`); the laser is taken to sit at the base frame",
+                        "laser frame `{}`: {why} ({known}); the laser is taken to sit at the base frame `{}`, which can make the poses worse than the odometry's: give the laser's mount on /tf_static",
                         o.frame_id,
                         config.base_frame()
                     ));
@@ -216,4 +230,13 @@ impl Ingest {
             }
         }
     }
+}
+
+/// Frame names as a list for a message: `a`, `b`, `c`.
+pub(super) fn quoted(frames: &[String]) -> String {
+    frames
+        .iter()
+        .map(|f| format!("`{f}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

@@ -80,7 +80,7 @@ pub struct Simulation {
     odom_v: f64,
     odom_w: f64,
     bias: f64,
-    sequence: [u32; 4],
+    sequence: [u32; 5],
     order: u64,
     pending: BinaryHeap<Reverse<Pending>>,
     ready: VecDeque<SimMessage>,
@@ -189,7 +189,7 @@ impl Simulation {
             odom_v: 0.0,
             odom_w: 0.0,
             bias: 0.0,
-            sequence: [0; 4],
+            sequence: [0; 5],
             order: 0,
             pending: BinaryHeap::new(),
             ready: VecDeque::new(),
@@ -259,6 +259,13 @@ impl Simulation {
         if k == 0 {
             let start = SimValue::InitialPose(sim_pose(self.start));
             self.push(SimChannel::InitialPose, t0, t0, start);
+            // where the laser sits, as a robot's log says it (the scans are in `laser`)
+            let mount = SimValue::LaserMount(SimPose {
+                x: 0.0,
+                y: 0.0,
+                yaw: 0.0,
+            });
+            self.push(SimChannel::TfStatic, t0, t0, mount);
         }
         if self.opts.kidnap_at == Some(k as usize) {
             self.kidnap(t0 + k * SCAN_PERIOD_NS);

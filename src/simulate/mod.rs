@@ -162,6 +162,8 @@ pub const TOPIC_ODOM: &str = "/odom";
 pub const TOPIC_GROUND_TRUTH: &str = "/ground_truth";
 /// Topic of the true start pose (`geometry_msgs/msg/PoseWithCovarianceStamped`, latched).
 pub const TOPIC_INITIALPOSE: &str = "/initialpose";
+/// Topic of the laser's mount, once at the start (`tf2_msgs/msg/TFMessage`, latched).
+pub const TOPIC_TF_STATIC: &str = "/tf_static";
 /// Name of the landmark map attachment.
 pub const LANDMARKS_ATTACHMENT: &str = "landmarks.json";
 
@@ -171,7 +173,7 @@ pub const FRAME_MAP: &str = "map";
 pub const FRAME_ODOM: &str = "odom";
 /// The odometry's child frame, the robot base.
 pub const FRAME_BASE: &str = "base_link";
-/// Frame of the scans; mounted at `base_link` with the identity.
+/// Frame of the scans; mounted at `base_link` with the identity (on `/tf_static`).
 pub const FRAME_LASER: &str = "laser";
 
 /// Time between scans (10 Hz).
@@ -193,15 +195,18 @@ pub enum SimChannel {
     Odom,
     GroundTruth,
     InitialPose,
+    /// The laser's mount (`base_link` → `laser`, the identity), once at the start.
+    TfStatic,
 }
 
 impl SimChannel {
     /// Every channel, in the order [`write_simulation`] adds them.
-    pub const ALL: [SimChannel; 4] = [
+    pub const ALL: [SimChannel; 5] = [
         SimChannel::Scan,
         SimChannel::Odom,
         SimChannel::GroundTruth,
         SimChannel::InitialPose,
+        SimChannel::TfStatic,
     ];
 
     pub fn topic(self) -> &'static str {
@@ -210,6 +215,7 @@ impl SimChannel {
             SimChannel::Odom => TOPIC_ODOM,
             SimChannel::GroundTruth => TOPIC_GROUND_TRUTH,
             SimChannel::InitialPose => TOPIC_INITIALPOSE,
+            SimChannel::TfStatic => TOPIC_TF_STATIC,
         }
     }
 
@@ -220,12 +226,13 @@ impl SimChannel {
             SimChannel::Odom => Input::Odometry,
             SimChannel::GroundTruth => Input::Truth,
             SimChannel::InitialPose => Input::InitialPose,
+            SimChannel::TfStatic => Input::StaticTransform,
         }
     }
 
     /// Whether the topic is latched (QoS durability transient_local).
     pub fn transient_local(self) -> bool {
-        self == SimChannel::InitialPose
+        matches!(self, SimChannel::InitialPose | SimChannel::TfStatic)
     }
 
     pub(super) fn index(self) -> usize {
@@ -270,6 +277,8 @@ pub enum SimValue {
     Truth(SimPose),
     /// The true start pose in `map`.
     InitialPose(SimPose),
+    /// The laser's pose in `base_link`.
+    LaserMount(SimPose),
 }
 
 /// Diagonal 6x6 covariance (x, y, z, roll, pitch, yaw).
@@ -311,6 +320,7 @@ impl SimMessage {
             SimValue::InitialPose(p) => {
                 encoder.initial_pose(&at(FRAME_MAP, p), INITIAL_POSE_COVARIANCE)
             }
+            SimValue::LaserMount(p) => encoder.transform(&at(FRAME_BASE, p), FRAME_LASER),
         }
     }
 }

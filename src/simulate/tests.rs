@@ -100,7 +100,8 @@ fn message_counts_and_log_order() {
     assert_eq!(of(&log, SimChannel::GroundTruth).len(), 7);
     assert_eq!(of(&log, SimChannel::Odom).len(), 35);
     assert_eq!(of(&log, SimChannel::InitialPose).len(), 1);
-    assert_eq!(log.messages.len(), 50);
+    assert_eq!(of(&log, SimChannel::TfStatic).len(), 1);
+    assert_eq!(log.messages.len(), 51);
     assert_eq!(log.messages[0].channel, SimChannel::InitialPose);
     assert!(log
         .messages
@@ -132,7 +133,7 @@ fn stamps_are_staggered_and_logged_late() {
     }
     for m in &log.messages {
         assert!(m.log_time >= m.stamp);
-        if m.channel != SimChannel::InitialPose {
+        if !matches!(m.channel, SimChannel::InitialPose | SimChannel::TfStatic) {
             assert!(m.log_time > m.stamp);
         }
     }
@@ -360,7 +361,7 @@ fn writes_a_readable_mcap() {
     let out = dir.join("sim.mcap");
     let o = small(20);
     let report = write_simulation(&o, &out).unwrap();
-    assert_eq!(report.written.messages, 20 * 7 + 1);
+    assert_eq!(report.written.messages, 20 * 7 + 2);
     assert_eq!(report.written.attachments, 1);
     let bytes = std::fs::read(&out).unwrap();
     let log = simulate(&o);
@@ -407,7 +408,8 @@ fn timing() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// FNV-1a over every message's channel, sequence, times and ROS 2 bytes.
+/// FNV-1a over every message's channel, sequence, times and ROS 2 bytes, but the laser's
+/// mount on `/tf_static` (added after these fingerprints, one message that changes no other).
 fn fingerprint(log: &SimLog) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
@@ -416,7 +418,11 @@ fn fingerprint(log: &SimLog) -> u64 {
             h = h.wrapping_mul(0x0100_0000_01b3);
         }
     };
-    for m in &log.messages {
+    for m in log
+        .messages
+        .iter()
+        .filter(|m| m.channel != SimChannel::TfStatic)
+    {
         eat(m.topic.as_bytes());
         eat(&m.sequence.to_le_bytes());
         eat(&m.stamp.to_le_bytes());

@@ -19,7 +19,7 @@ pub fn write_simulation(
     let landmarks = sim.landmarks().clone();
     let encoder = options.family.encoder();
     let mut sink = Sink::create(output, encoder.profile())?;
-    let mut channel_ids = [0u16; 4];
+    let mut channel_ids = [0u16; SimChannel::ALL.len()];
     for channel in SimChannel::ALL {
         let schema = encoder.schema(encoder.input_type(channel.input()));
         let schema_id = sink.add_schema(schema.name, schema.encoding, &schema.data)?;

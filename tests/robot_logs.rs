@@ -1,0 +1,100 @@
+//! Logs laid out as real robots' (issue 16), written by an independent writer: Python's
+//! `mcap-ros2-support` through `tests/python/write_robot.py` (TurtleBot-style by default: odometry
+//! odom→base_footprint, the static tree base_footprint→base_link→base_scan with the scanner
+//! mounted backwards, a full-circle scan). `.ci/run` sets POSEFIX_REQUIRE_PYTHON=1; elsewhere
+//! the tests skip when the writer is missing.
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use support::{json_file, posefix_outcome, s, Outcome};
+
+fn python_writer_available() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import mcap_ros2.writer"])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if !ok {
+        assert!(
+            std::env::var_os("POSEFIX_REQUIRE_PYTHON").is_none(),
+            "POSEFIX_REQUIRE_PYTHON is set but python3 cannot import mcap_ros2.writer"
+        );
+        eprintln!(
+            "skipping: python3 with mcap-ros2-support not found (pip install mcap-ros2-support)"
+        );
+    }
+    ok
+}
+
+/// Writes `dir/NAME.mcap` with the writer's flags.
+fn write_robot(dir: &Path, name: &str, flags: &[&str]) -> PathBuf {
+    let path = dir.join(format!("{name}.mcap"));
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/write_robot.py");
+    let o = Command::new("python3")
+        .arg(script)
+        .arg(&path)
+        .args(flags)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "write_robot.py {flags:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    path
+}
+
+/// `posefix run IN -o DIR/NAME.out.mcap --summary ... FLAGS`: the outcome and the summary.
+fn run(input: &Path, flags: &[&str]) -> (Outcome, serde_json::Value, PathBuf) {
+    let output = input.with_extension("out.mcap");
+    let summary = input.with_extension("summary.json");
+    let _ = std::fs::remove_file(&summary);
+    let mut args = vec!["run", s(input), "-o", s(&output), "--summary", s(&summary)];
+    args.extend_from_slice(flags);
+    let o = posefix_outcome(&args);
+    assert!(
+        o.code == 0 || o.code == 3,
+        "posefix {args:?} exited {}: {}",
+        o.code,
+        o.stderr
+    );
+    (o, json_file(&summary), output)
+}
+
+fn mean_error(summary: &serde_json::Value) -> f64 {
+    summary["error_corrected"]["mean"].as_f64().unwrap()
+}
+
+#[test]
+fn a_scan_frame_that_no_transform_names_is_a_warning_and_exit_3() {
+    if !python_writer_available() {
+        return;
+    }
+    let dir = support::scratch("robot-logs", "no-tf-static");
+    let without = write_robot(&dir, "without", &["--no-tf-static"]);
+    for method in ["lecture", "robust"] {
+        let (o, summary, _) = run(&without, &["--method", method]);
+        // before: silent, exit 0, and the poses metres off (the laser taken at the base)
+        assert_eq!(o.code, 3, "{method}: {}", o.stderr);
+        assert!(
+            o.stderr
+                .contains("laser frame `base_scan`: no static transform names it")
+                && o.stderr
+                    .contains("the log has no static transforms (/tf_static)"),
+            "{method}: {}",
+            o.stderr
+        );
+        assert_eq!(
+            summary["warnings"].as_array().unwrap().len(),
+            1,
+            "{summary}"
+        );
+    }
+    // the same log with its mount: no warning, and centimetre poses
+    let with = write_robot(&dir, "with", &[]);
+    let (o, summary, _) = run(&with, &["--method", "lecture"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(mean_error(&summary) < 0.02, "{summary}");
+}
