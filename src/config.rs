@@ -301,8 +301,10 @@ parameters! {
     map_frame: String = "map".into(),
     /// Frame of the odometry.
     odom_frame: String = "odom".into(),
-    /// Frame of the robot: the child of odom in /tf odometry, the parent of the laser mount.
-    base_frame: String = "base_link".into(),
+    /// Frame of the robot: the child of odom in /tf odometry, the parent of the laser mount
+    /// (default: from the log: the Odometry's child_frame_id, or the child of odom on /tf;
+    /// base_link when the log names none).
+    base_frame: Option<String> = None,
     /// Family of posefix's output channels (default: the family of the scans).
     output_family: Option<crate::family::Family> = None,
     /// A chunk that does not decompress or fails its CRC is an error (default: skipped,
@@ -620,16 +622,17 @@ impl RunConfig {
             ));
         }
         for (key, frame) in [
-            ("map_frame", &self.map_frame),
-            ("odom_frame", &self.odom_frame),
-            ("base_frame", &self.base_frame),
+            ("map_frame", Some(&self.map_frame)),
+            ("odom_frame", Some(&self.odom_frame)),
+            ("base_frame", self.base_frame.as_ref()),
         ] {
-            if crate::core::tf::normalize_frame(frame).is_empty() {
+            if frame.is_some_and(|f| crate::core::tf::normalize_frame(f).is_empty()) {
                 return Err(format!("{key} must name a frame, found {frame:?}"));
             }
         }
-        let (map, odom, base) = (self.map_frame(), self.odom_frame(), self.base_frame());
-        if map == odom || odom == base || map == base {
+        let (map, odom) = (self.map_frame(), self.odom_frame());
+        let base = self.base_frame();
+        if map == odom || base.is_some_and(|b| b == odom || b == map) {
             return Err(format!("map_frame, odom_frame and base_frame must differ, found {map:?}, {odom:?}, {base:?}"));
         }
         if let Some(p) = self.initial_pose {
@@ -691,9 +694,11 @@ impl RunConfig {
         crate::core::tf::normalize_frame(&self.odom_frame)
     }
 
-    /// `base_frame` without a leading `/`.
-    pub fn base_frame(&self) -> &str {
-        crate::core::tf::normalize_frame(&self.base_frame)
+    /// `base_frame` without a leading `/`, when given (else the run takes it from the log).
+    pub fn base_frame(&self) -> Option<&str> {
+        self.base_frame
+            .as_deref()
+            .map(crate::core::tf::normalize_frame)
     }
 
     /// `max_odom_gap` in nanoseconds.
@@ -780,7 +785,8 @@ mod tests {
             "c.toml",
         )
         .unwrap();
-        assert_eq!(c.base_frame(), "base_footprint");
+        assert_eq!(c.base_frame(), Some("base_footprint"));
+        assert_eq!(RunConfig::default().base_frame(), None, "from the log");
         assert_eq!(
             c.output_family,
             Some(crate::family::Family::FoxgloveProtobuf)

@@ -403,6 +403,9 @@ pub struct Summary {
     pub scan_topic: Option<String>,
     pub odometry_topic: Option<String>,
     pub truth_topic: Option<String>,
+    /// The robot's base frame: `--base-frame`, or the one the log names (the child of the
+    /// odometry's odom frame); `None` with wheel odometry, which tracks the scanner.
+    pub base_frame: Option<String>,
     /// Scan messages in the log.
     pub scans: usize,
     /// Scans aligned whose pose was corrected.

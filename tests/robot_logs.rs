@@ -98,3 +98,50 @@ fn a_scan_frame_that_no_transform_names_is_a_warning_and_exit_3() {
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert!(mean_error(&summary) < 0.02, "{summary}");
 }
+
+#[test]
+fn the_base_frame_comes_from_the_log_and_a_missing_one_names_what_the_log_has() {
+    if !python_writer_available() {
+        return;
+    }
+    let dir = support::scratch("robot-logs", "base-frame");
+    // odometry only as /tf odom→base_footprint (before: with the default base_link every scan
+    // was skipped as "before the first or after the last odometry message")
+    let tf = write_robot(&dir, "tf", &["--odom", "tf"]);
+    for method in ["lecture", "robust"] {
+        let (o, summary, _) = run(&tf, &["--method", method]);
+        assert_eq!(o.code, 0, "{method}: {}", o.stderr);
+        assert_eq!(summary["base_frame"], "base_footprint");
+        assert_eq!(summary["scans_corrected"], 150, "{summary}");
+        assert!(mean_error(&summary) < 0.02, "{summary}");
+    }
+    // a base frame the log does not have: the warning names the one it has
+    let (o, summary, _) = run(&tf, &["--base-frame", "base_link"]);
+    assert_eq!(o.code, 3);
+    assert_eq!(summary["scans_corrected"], 0);
+    assert!(
+        o.stderr.contains("to `base_link` (--base-frame) on /tf")
+            && o.stderr.contains("the log's /tf has `odom→base_footprint`"),
+        "{}",
+        o.stderr
+    );
+
+    // nav_msgs/Odometry with child base_footprint, the laser mounted on it directly: before,
+    // the mount was looked up from base_link, which no transform names (exit 3)
+    let odometry = write_robot(&dir, "odometry", &["--no-base-link"]);
+    let (o, summary, _) = run(&odometry, &["--method", "lecture"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(summary["base_frame"], "base_footprint");
+    assert!(mean_error(&summary) < 0.02, "{summary}");
+    // the wrong one given: the mount's warning names the frames of the static tree
+    let (o, _, _) = run(&odometry, &["--base-frame", "base_link"]);
+    assert_eq!(o.code, 3);
+    assert!(
+        o.stderr
+            .contains("no static transform names frame `base_link`")
+            && o.stderr
+                .contains("the static transforms name `base_footprint`, `base_scan`"),
+        "{}",
+        o.stderr
+    );
+}

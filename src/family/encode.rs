@@ -528,7 +528,10 @@ mod tests {
             let o = codec(e, e.input_type(Input::Odometry));
             let data = e.odometry(&odometry);
             match o.decode(&data, ("", "")).unwrap() {
-                Decoded::Odometry(s) => assert_eq!(s.stamp, at.stamp),
+                Decoded::Odometry(s, child) => {
+                    assert_eq!(s.stamp, at.stamp);
+                    assert_eq!(child, "base_link");
+                }
                 Decoded::Pose(p) => assert_eq!(p.frame_id, "odom"),
                 other => panic!("{other:?}"),
             }

@@ -117,8 +117,9 @@ pub struct Codec {
 /// A decoded message of a type posefix reads, family-independent.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Decoded {
-    /// nav_msgs/Odometry: the odom pose of its child frame.
-    Odometry(OdomSample),
+    /// nav_msgs/Odometry: the odom pose of its child frame, and that frame (without a
+    /// leading `/`).
+    Odometry(OdomSample, String),
     Wheels(WheelSample),
     /// foxglove.PoseInFrame (or the last pose of a PosesInFrame).
     Pose(PoseInFrame),
@@ -329,7 +330,10 @@ impl Codec {
             return foxglove::decode(self.fox(), self.kind, data);
         }
         Ok(match self.kind {
-            K::Odometry => Decoded::Odometry(ros2::decode_odometry(data)?),
+            K::Odometry => {
+                let (sample, child) = ros2::decode_odometry_of(data)?;
+                Decoded::Odometry(sample, child)
+            }
             K::JointState => Decoded::Wheels(ros2::decode_wheels(data, wheels.0, wheels.1)?),
             K::PoseWithCovarianceStamped => {
                 Decoded::InitialPose(ros2::decode_pose_with_covariance(data)?)

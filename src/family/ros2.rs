@@ -153,10 +153,20 @@ pub fn decode_scan(data: &[u8]) -> Result<Scan, DecodeError> {
 
 /// Decodes an Odometry message into the odom-frame pose of its child frame.
 pub fn decode_odometry(data: &[u8]) -> Result<OdomSample, DecodeError> {
-    match odometry_in_place(data) {
-        Some(fields) => odom_sample(fields),
-        None => odom_sample(odometry_by_reader(data)?),
-    }
+    Ok(decode_odometry_of(data)?.0)
+}
+
+/// [`decode_odometry`], and the child frame (without a leading `/`): the base frame of the
+/// robot, when the command line does not name it.
+pub fn decode_odometry_of(data: &[u8]) -> Result<(OdomSample, String), DecodeError> {
+    let (stamp, pose, child) = match odometry_in_place(data) {
+        Some(fields) => fields,
+        None => odometry_by_reader(data)?,
+    };
+    Ok((
+        odom_sample((stamp, pose))?,
+        normalize_frame(child).to_owned(),
+    ))
 }
 
 fn odom_sample((stamp, pose): (Time, Pose)) -> Result<OdomSample, DecodeError> {
@@ -169,7 +179,7 @@ fn odom_sample((stamp, pose): (Time, Pose)) -> Result<OdomSample, DecodeError> {
 /// The stamp and pose of a well-formed little-endian Odometry, read at their offsets: a
 /// payload is read this way several times per scan. Anything else (`None`) goes through
 /// [`odometry_by_reader`], which names what is wrong; the two agree wherever this one answers.
-fn odometry_in_place(data: &[u8]) -> Option<(Time, Pose)> {
+fn odometry_in_place(data: &[u8]) -> Option<(Time, Pose, &str)> {
     // offsets and alignment count from the end of the encapsulation header
     let body = data.strip_prefix(&msg::CDR_LE_HEADER)?;
     let word = |at: usize| -> Option<[u8; 4]> { body.get(at..at + 4)?.try_into().ok() };
@@ -179,13 +189,15 @@ fn odometry_in_place(data: &[u8]) -> Option<(Time, Pose)> {
     };
     // frame_id, child_frame_id: a length, then that many bytes ending in NUL, UTF-8
     let mut at = 8;
+    let mut child = "";
     for _ in 0..2 {
         let len = u32::from_le_bytes(word(at)?) as usize;
         let bytes = body.get(at + 4..(at + 4).checked_add(len)?)?;
         let (&nul, text) = bytes.split_last()?;
-        if nul != 0 || std::str::from_utf8(text).is_err() {
+        if nul != 0 {
             return None;
         }
+        child = std::str::from_utf8(text).ok()?;
         at = (at + 4 + len).next_multiple_of(4);
     }
     let at = at.next_multiple_of(8);
@@ -206,17 +218,17 @@ fn odometry_in_place(data: &[u8]) -> Option<(Time, Pose)> {
             w: f(6)?,
         },
     };
-    Some((stamp, pose))
+    Some((stamp, pose, child))
 }
 
 /// The leading fields posefix uses, by the general reader: header, child frame, pose (not its
 /// covariance, not the twist).
-fn odometry_by_reader(data: &[u8]) -> Result<(Time, Pose), DecodeError> {
+fn odometry_by_reader(data: &[u8]) -> Result<(Time, Pose, &str), DecodeError> {
     let mut r = msg::CdrReader::new(data, "Odometry")?;
     let (stamp, _) = header_in_place(&mut r)?;
-    r.field("child_frame_id", |r| r.str())?;
+    let child = r.field("child_frame_id", |r| r.str())?;
     let pose: Pose = r.field("pose", |r| r.value("pose"))?;
-    Ok((stamp, pose))
+    Ok((stamp, pose, child))
 }
 
 /// Decodes a TFMessage into its transforms (frame ids without a leading `/`).
@@ -563,8 +575,10 @@ mod tests {
                 _ => data[..4].copy_from_slice(&msg::CDR_BE_HEADER),
             }
             proptest::prop_assert_eq!(
-                decode_odometry(&data),
-                odometry_by_reader(&data).and_then(odom_sample)
+                decode_odometry_of(&data),
+                odometry_by_reader(&data).and_then(|(stamp, pose, child)| {
+                    Ok((odom_sample((stamp, pose))?, normalize_frame(child).to_owned()))
+                })
             );
         }
     }

@@ -13,7 +13,13 @@ use crate::core::tf::TfTree;
 use crate::family::{DecodeError, Decoded};
 use crate::summary::{seconds, Counter, Summary};
 use mcap::records::MessageHeader;
-use std::collections::HashSet;
+use std::collections::{BTreeSet, HashSet};
+
+/// The base frame when neither the command line nor the log names one.
+pub(super) const DEFAULT_BASE_FRAME: &str = "base_link";
+/// Frames of `/tf` kept for the messages that name what a log has (bounded: a log may name
+/// thousands).
+const MAX_FRAMES_KEPT: usize = 32;
 
 /// The intake's state: the stream the scans line up in, and the static frame tree.
 pub(super) struct Ingest {
@@ -27,6 +33,13 @@ pub(super) struct Ingest {
     pub tf_odom_topic: Option<String>,
     /// The Foxglove truth and initial-pose channels warned of a pose outside the map frame.
     off_map_warned: HashSet<u16>,
+    /// The first Odometry message's child frame: the base frame when none is given.
+    odometry_child: Option<String>,
+    /// The children of the odom frame on `/tf` (not static), in the order they came: without
+    /// `--base-frame`, the first is the base frame of `/tf` odometry.
+    tf_odom_children: Vec<String>,
+    /// Every frame the transforms off `/tf_static` name (up to [`MAX_FRAMES_KEPT`]).
+    tf_frames: BTreeSet<String>,
 }
 
 impl Ingest {
@@ -38,7 +51,54 @@ impl Ingest {
             pose_channel: None,
             tf_odom_topic: None,
             off_map_warned: HashSet::new(),
+            odometry_child: None,
+            tf_odom_children: Vec::new(),
+            tf_frames: BTreeSet::new(),
         }
+    }
+
+    /// The robot's base frame: `--base-frame`, else the one the log names for the odometry
+    /// used (the Odometry's child frame, or the first child of odom on `/tf`), else
+    /// [`DEFAULT_BASE_FRAME`]. With wheel odometry it does not matter.
+    pub(super) fn base_frame<'a>(&'a self, config: &'a RunConfig) -> &'a str {
+        if let Some(base) = config.base_frame() {
+            return base;
+        }
+        let from_log = match self.stream.odom_source() {
+            Some(OdomSource::Poses) => self.odometry_child.as_deref(),
+            Some(OdomSource::Tf) => self.tf_odom_children.first().map(String::as_str),
+            _ => None,
+        };
+        from_log.unwrap_or(DEFAULT_BASE_FRAME)
+    }
+
+    /// What the log's `/tf` says of the odom frame, for the messages about missing frames:
+    /// the children of `odom`, else the frames it does name.
+    pub(super) fn tf_report(&self, config: &RunConfig) -> String {
+        let odom = config.odom_frame();
+        if !self.tf_odom_children.is_empty() {
+            let to: Vec<String> = self
+                .tf_odom_children
+                .iter()
+                .map(|c| format!("{odom}→{c}"))
+                .collect();
+            format!("the log's /tf has {}", quoted(&to))
+        } else if self.tf_frames.is_empty() {
+            "the log has no /tf transforms".into()
+        } else {
+            let frames: Vec<String> = self.tf_frames.iter().cloned().collect();
+            format!("the log's /tf names no `{odom}` but {}", quoted(&frames))
+        }
+    }
+
+    /// The odom frame's children on `/tf` beyond the one used as the base, for a warning.
+    pub(super) fn other_odom_children(&self, config: &RunConfig) -> Vec<String> {
+        let base = self.base_frame(config);
+        self.tf_odom_children
+            .iter()
+            .filter(|c| c.as_str() != base)
+            .cloned()
+            .collect()
     }
 
     /// A scan, counted whether or not it decoded.
@@ -96,7 +156,12 @@ impl Ingest {
             }
         };
         match (role, decoded) {
-            (Role::Odometry, Decoded::Odometry(o)) => self.stream.push_odometry(o),
+            (Role::Odometry, Decoded::Odometry(o, child)) => {
+                if self.odometry_child.is_none() && !child.is_empty() {
+                    self.odometry_child = Some(child);
+                }
+                self.stream.push_odometry(o)
+            }
             (Role::PoseOdometry, Decoded::Pose(p)) => {
                 if p.frame_id != config.odom_frame() {
                     return; // a pose in another frame is not odometry
@@ -120,11 +185,24 @@ impl Ingest {
                 },
                 Decoded::Transforms(ts),
             ) => {
-                let (map, odom, base) =
-                    (config.map_frame(), config.odom_frame(), config.base_frame());
+                let (map, odom) = (config.map_frame(), config.odom_frame());
                 for t in ts {
-                    if !static_topic && t.parent == odom && t.child == base {
-                        if odometry {
+                    if !static_topic && self.tf_frames.len() < MAX_FRAMES_KEPT {
+                        self.tf_frames.insert(t.parent.clone());
+                        self.tf_frames.insert(t.child.clone());
+                    }
+                    if !static_topic && t.parent == odom {
+                        if !self.tf_odom_children.contains(&t.child)
+                            && self.tf_odom_children.len() < MAX_FRAMES_KEPT
+                        {
+                            self.tf_odom_children.push(t.child.clone());
+                        }
+                        // odom→base is the odometry: the given base frame, else the first
+                        // child of odom (REP-105: base_footprint or base_link)
+                        let base = config
+                            .base_frame()
+                            .or(self.tf_odom_children.first().map(String::as_str));
+                        if odometry && base == Some(t.child.as_str()) {
                             if self.tf_odom_topic.is_none() {
                                 self.tf_odom_topic = Some(topic.to_owned());
                             }
@@ -201,7 +279,8 @@ impl Ingest {
         {
             return o.frame_from_laser;
         }
-        match self.tree.lookup(config.base_frame(), &o.frame_id) {
+        let found = self.tree.lookup(self.base_frame(config), &o.frame_id);
+        match found {
             Ok(base_from_frame) => base_from_frame * o.frame_from_laser,
             Err(e) => {
                 // with no frame tree at all as with one that lacks the frame: the mount is
@@ -223,7 +302,7 @@ impl Ingest {
                     summary.warn(format!(
                         "laser frame `{}`: {why} ({known}); the laser is taken to sit at the base frame `{}`, which can make the poses worse than the odometry's: give the laser's mount on /tf_static",
                         o.frame_id,
-                        config.base_frame()
+                        self.base_frame(config)
                     ));
                 }
                 o.frame_from_laser

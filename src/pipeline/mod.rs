@@ -713,10 +713,23 @@ impl<'a, W: Write> Run<'a, W> {
                     .unwrap_or_default()
             ));
         } else if stream.odom_source().is_none() {
+            let base = match self.config.base_frame() {
+                Some(base) => format!("`{base}` (--base-frame)"),
+                None => "the base frame".into(),
+            };
             summary.warn(format!(
-                "no odometry in the input (nav_msgs/msg/Odometry, foxglove.PoseInFrame(s) in frame `{odom}`, a {odom}→{base} transform, or sensor_msgs/msg/JointState): every scan is skipped",
+                "no odometry in the input (nav_msgs/msg/Odometry, foxglove.PoseInFrame(s) in frame `{odom}`, a transform from `{odom}` to {base} on /tf, or sensor_msgs/msg/JointState; {tf}): every scan is skipped",
                 odom = self.config.odom_frame(),
-                base = self.config.base_frame()
+                tf = self.ingest.tf_report(self.config),
+            ));
+        }
+        let others = self.ingest.other_odom_children(self.config);
+        if stream.odom_source() == Some(OdomSource::Tf) && !others.is_empty() {
+            summary.warn(format!(
+                "/tf has more than one child of `{odom}`: the odometry is {odom}→{base}, not {}; choose with --base-frame",
+                ingest::quoted(&others),
+                odom = self.config.odom_frame(),
+                base = self.ingest.base_frame(self.config),
             ));
         }
         if stream.late_samples > 0 {
@@ -740,6 +753,12 @@ impl<'a, W: Write> Run<'a, W> {
         summary.messages_written = written.messages;
         summary.profile = self.profile;
         summary.scan_topic = chosen.scan_topic;
+        summary.base_frame = match self.ingest.stream.odom_source() {
+            Some(OdomSource::Poses | OdomSource::Tf) => {
+                Some(self.ingest.base_frame(self.config).to_owned())
+            }
+            Some(OdomSource::Wheels) | None => None,
+        };
         summary.odometry_topic = match self.ingest.stream.odom_source() {
             Some(OdomSource::Poses) => chosen
                 .odom_topic
