@@ -145,3 +145,71 @@ fn the_base_frame_comes_from_the_log_and_a_missing_one_names_what_the_log_has() 
         o.stderr
     );
 }
+
+/// Every `/posefix/pose` covariance of an output, with its scan's alignment.
+fn covariances(output: &Path) -> Vec<([f64; 36], posefix::codec::ros2::Alignment)> {
+    use posefix::codec::ros2::{Alignment, PoseWithCovarianceStamped};
+    use support::mcap_out::{decode_topic, read_bytes};
+    let bytes = read_bytes(output);
+    let poses: Vec<(u64, PoseWithCovarianceStamped)> = decode_topic(&bytes, "/posefix/pose");
+    let alignments: Vec<(u64, Alignment)> = decode_topic(&bytes, "/posefix/alignment");
+    assert_eq!(poses.len(), alignments.len());
+    poses
+        .into_iter()
+        .zip(alignments)
+        .map(|((t, p), (u, a))| {
+            assert_eq!(t, u, "one alignment per pose");
+            (p.pose.covariance, a)
+        })
+        .collect()
+}
+
+#[test]
+fn every_published_covariance_is_symmetric_psd_and_says_what_is_unknown() {
+    if !python_writer_available() {
+        return;
+    }
+    let dir = support::scratch("robot-logs", "covariance");
+    // a narrow scanner: some scans see too few landmarks to be corrected
+    let input = write_robot(&dir, "narrow", &["--fov-deg", "60", "--beams", "120"]);
+    for method in ["lecture", "robust"] {
+        let (o, summary, output) = run(&input, &["--method", method]);
+        let all = covariances(&output);
+        assert_eq!(all.len(), 150, "{method}: {}", o.stderr);
+        let mut uncorrected = 0;
+        for (k, (c, a)) in all.iter().enumerate() {
+            let m = nalgebra::Matrix6::from_row_slice(c);
+            assert_eq!(m, m.transpose(), "{method}: scan {k}: not symmetric: {c:?}");
+            let eig = m.symmetric_eigen().eigenvalues;
+            assert!(
+                eig.min() >= -1e-12 * eig.max().max(1.0),
+                "{method}: scan {k}: not positive semi-definite, eigenvalues {eig:?}"
+            );
+            // before: z, roll and pitch 0 (an EKF reads "perfectly known")
+            for i in [2, 3, 4] {
+                assert!(
+                    c[i * 7] >= 1e6,
+                    "{method}: scan {k}: variance {i} = {}",
+                    c[i * 7]
+                );
+            }
+            if !a.has_transform {
+                uncorrected += 1;
+                if method == "lecture" {
+                    // before: all zeros
+                    for i in [0, 1, 5] {
+                        assert!(c[i * 7] >= 1e6, "{method}: scan {k}: {c:?}");
+                    }
+                }
+            } else {
+                for i in [0, 1, 5] {
+                    assert!(
+                        c[i * 7] > 0.0 && c[i * 7] < 1.0,
+                        "{method}: scan {k}: {c:?}"
+                    );
+                }
+            }
+        }
+        assert!(uncorrected > 0, "{method}: every scan corrected: {summary}");
+    }
+}

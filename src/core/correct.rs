@@ -96,19 +96,41 @@ fn centroid(points: &[Point]) -> Point {
     )
 }
 
+/// The variance written for what a pose does not know: z, roll and pitch of a planar pose
+/// always, and x, y and heading of a pose the lecture's method could not correct. 1e6 (m² or
+/// rad²) is what 2-D drivers publish for the dimensions they do not estimate (ros2_control's
+/// diff_drive_controller: 1e6 for z, roll and pitch), which EKFs such as robot_localization
+/// read as "unknown"; a 0 would read as "perfectly known".
+pub const UNKNOWN_VARIANCE: f64 = 1e6;
+
+/// A 6×6 covariance (row-major x y z roll pitch yaw) with `UNKNOWN_VARIANCE` on the diagonal
+/// of `unknown` and zeros elsewhere.
+pub fn unknown_covariance(unknown: &[usize]) -> [f64; 36] {
+    let mut cov = [0.0; 36];
+    for &i in unknown {
+        cov[i * 7] = UNKNOWN_VARIANCE;
+    }
+    cov
+}
+
+/// The dimensions of a 6×6 pose covariance a planar pose does not estimate: z, roll, pitch.
+pub const UNESTIMATED: [usize; 3] = [2, 3, 4];
+
 impl Alignment {
     /// First-order covariance (6×6, row-major x y z roll pitch yaw, as in
     /// geometry_msgs/PoseWithCovariance) of a pose corrected by this alignment: the residual
     /// variance per coordinate σ² = Σ r² / (2n − dof) (dof 3 rigid, 4 similarity) gives the
     /// centroid's variance σ²/n per axis and the heading's σ²/Σ|lᵢ − l̄|²; the heading error moves
-    /// the pose by its lever arm from the landmarks' centroid. All zeros when there is no
-    /// transform or no redundancy (2 pairs for a similarity).
+    /// the pose by its lever arm from the landmarks' centroid. z, roll and pitch are
+    /// [`UNKNOWN_VARIANCE`]; so are x, y and heading when there is no transform or no
+    /// redundancy (2 pairs for a similarity). Symmetric positive semi-definite: σ²/n · I plus
+    /// var(yaw) · v vᵀ with v = (−a_y, a_x, 1) in x, y, yaw.
     pub fn covariance(&self, map_from_child: &Pose2, similarity: bool) -> [f64; 36] {
-        let mut cov = [0.0; 36];
+        let mut cov = unknown_covariance(&UNESTIMATED);
         let dof = if similarity { 4 } else { 3 };
         let redundancy = 2 * self.pairs as i64 - dof;
         if self.transform.is_err() || redundancy <= 0 || self.spread_sq <= 0.0 {
-            return cov;
+            return unknown_covariance(&[0, 1, 2, 3, 4, 5]);
         }
         let n = self.pairs as f64;
         let sigma_sq = self.residual_rms * self.residual_rms * n / redundancy as f64;
@@ -371,6 +393,28 @@ mod tests {
         }
         for (r, c) in [(0, 1), (0, 5), (1, 5)] {
             assert_eq!(cov[r * 6 + c], cov[c * 6 + r], "symmetric at ({r}, {c})");
+        }
+        // z, roll and pitch are unknown, and uncorrelated with the rest
+        for i in UNESTIMATED {
+            assert_eq!(cov[i * 7], UNKNOWN_VARIANCE);
+            for j in (0..6).filter(|&j| j != i) {
+                assert_eq!((cov[i * 6 + j], cov[j * 6 + i]), (0.0, 0.0));
+            }
+        }
+        // without a transform, or without redundancy, nothing is known
+        let none = Alignment {
+            transform: Err(NoTransform::TooFewPairs),
+            ..alignment.clone()
+        };
+        let two = Alignment {
+            pairs: 2,
+            ..alignment.clone()
+        };
+        for cov in [
+            none.covariance(&pose(3.0, 5.0, 0.0), false),
+            two.covariance(&pose(3.0, 5.0, 0.0), true),
+        ] {
+            assert_eq!(cov, unknown_covariance(&[0, 1, 2, 3, 4, 5]));
         }
         // the similarity's extra degree of freedom leaves less redundancy: larger variances
         assert!(alignment.covariance(&pose(3.0, 5.0, 0.0), true)[35] > cov[35]);

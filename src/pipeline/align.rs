@@ -3,7 +3,9 @@
 //! alone, in parallel on the run's pool. The results are in the scans' order either way.
 
 use crate::config::{CylinderOffset, Method, Mode, RunConfig};
-use crate::core::correct::{Alignment, Corrected, Points, ScanInput, Status, Tracker};
+use crate::core::correct::{
+    unknown_covariance, Alignment, Corrected, Points, ScanInput, Status, Tracker, UNESTIMATED,
+};
 use crate::core::estimate::{NoTransform, Similarity};
 use crate::core::filter::Belief;
 use crate::core::geometry::{Point, Pose2};
@@ -318,15 +320,14 @@ fn corrected_of(step: RobustStep, odom_from_child: &Pose2, child_from_laser: &Po
         Err(NoTransform::TooFewPairs)
     };
     let c = step.belief.cov;
-    let mut covariance = [0.0; 36];
+    // z, roll and pitch are not estimated: as unknown as a 2-D driver says they are
+    let mut covariance = unknown_covariance(&UNESTIMATED);
     for (r, i) in [(0, 0), (1, 1), (2, 5)] {
         for (k, j) in [(0, 0), (1, 1), (2, 5)] {
-            covariance[i * 6 + j] = c[(r, k)];
+            // the mean of the two triangles: symmetric to the bit, whatever rounding the
+            // filter's updates left
+            covariance[i * 6 + j] = 0.5 * (c[(r, k)] + c[(k, r)]);
         }
-    }
-    // z, roll and pitch are not estimated: as unknown as a 2-D driver says they are
-    for i in [2, 3, 4] {
-        covariance[i * 6 + i] = UNUSED_VARIANCE;
     }
     Corrected {
         alignment: Alignment {
@@ -347,6 +348,3 @@ fn corrected_of(step: RobustStep, odom_from_child: &Pose2, child_from_laser: &Po
         covariance,
     }
 }
-
-/// Variance written for the dimensions a planar pose does not estimate (z, roll, pitch).
-const UNUSED_VARIANCE: f64 = 1e6;
