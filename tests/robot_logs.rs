@@ -213,3 +213,52 @@ fn every_published_covariance_is_symmetric_psd_and_says_what_is_unknown() {
         assert!(uncorrected > 0, "{method}: every scan corrected: {summary}");
     }
 }
+
+#[test]
+fn a_scanner_mounted_upside_down_or_tilted_is_projected_into_the_plane() {
+    if !python_writer_available() {
+        return;
+    }
+    let dir = support::scratch("robot-logs", "mounts");
+    // roll π (upside down) and turned by 1 rad, 10 cm ahead: before, only the yaw of the mount
+    // was used and the mirrored scan put the robot metres off
+    let upside_down = write_robot(
+        &dir,
+        "upside-down",
+        &[
+            "--mount=0.1,0,0.2,3.141592653589793,0,1.0",
+            "--fov-deg",
+            "270",
+            "--beams",
+            "540",
+        ],
+    );
+    for method in ["lecture", "robust"] {
+        let (o, summary, _) = run(&upside_down, &["--method", method]);
+        assert_eq!(o.code, 0, "{method}: {}", o.stderr);
+        assert!(mean_error(&summary) < 0.01, "{method}: {summary}");
+    }
+    // tilted by 6.4° (roll 0.1, pitch 0.05): projected, and warned of
+    let tilted = write_robot(
+        &dir,
+        "tilted",
+        &[
+            "--mount=0,0,0.2,0.1,0.05,3.14159",
+            "--fov-deg",
+            "270",
+            "--beams",
+            "540",
+        ],
+    );
+    for method in ["lecture", "robust"] {
+        let (o, summary, _) = run(&tilted, &["--method", method]);
+        assert_eq!(o.code, 3, "{method}: {}", o.stderr);
+        assert!(
+            o.stderr
+                .contains("laser frame `base_scan`: its scan plane is tilted by 6.4°"),
+            "{method}: {}",
+            o.stderr
+        );
+        assert!(mean_error(&summary) < 0.01, "{method}: {summary}");
+    }
+}

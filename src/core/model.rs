@@ -55,6 +55,17 @@ pub struct StampedTransform {
     pub parent: String,
     pub child: String,
     pub parent_from_child: Pose2,
+    /// The whole 3-D transform (`parent_from_child` is its x, y and yaw): a laser's mount may
+    /// be tilted or upside down.
+    pub parent_from_child_3d: nalgebra::Isometry3<f64>,
+}
+
+/// The 3-D transform of a translation and a rotation quaternion `(x, y, z, w)`, normalized (a
+/// zero quaternion is taken as no rotation).
+pub fn isometry_3d(t: [f64; 3], q: [f64; 4]) -> nalgebra::Isometry3<f64> {
+    let q = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
+    let rotation = nalgebra::UnitQuaternion::try_new(q, 1e-12).unwrap_or_default();
+    nalgebra::Isometry3::from_parts(nalgebra::Translation3::new(t[0], t[1], t[2]), rotation)
 }
 
 /// A stamped pose in a named frame (foxglove.PoseInFrame, the last pose of a PosesInFrame).

@@ -5,8 +5,15 @@
 //! frames of one tree (up from both to their common ancestor), so a laser mounted through a
 //! chain of frames (base → mount → laser) is found as well as a direct one. Frame names are
 //! compared without a leading `/` (`/base_link` is `base_link`). Pure: no time, no I/O.
+//!
+//! Each edge keeps its planar part (x, y, yaw: what a scanner mounted level needs, composed in
+//! 2-D exactly as before there were 3-D edges) and its whole 3-D transform, for a scanner
+//! mounted upside down or tilted: [`Projection`] takes each beam's direction through the
+//! mount's 3-D rotation onto the base's x-y plane.
 
-use crate::core::geometry::Pose2;
+use crate::core::detect::Cylinder;
+use crate::core::geometry::{pose, Point, Pose2};
+use nalgebra::{Isometry3, Matrix2, Vector2};
 use std::collections::HashMap;
 
 /// A frame id without its leading `/` (tf2 ignores it, old bags write it).
@@ -17,7 +24,8 @@ pub fn normalize_frame(frame: &str) -> &str {
 /// A tree of frames: for each child, its parent and `parent_from_child`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TfTree {
-    parent_of: HashMap<String, (String, Pose2)>,
+    /// child → (parent, planar parent_from_child, 3-D parent_from_child)
+    parent_of: HashMap<String, (String, Pose2, Isometry3<f64>)>,
 }
 
 /// Why a lookup found no transform.
@@ -55,19 +63,35 @@ impl TfTree {
         self.parent_of.is_empty()
     }
 
-    /// Sets (or replaces: the newest wins, as in tf2) the pose of `child` in `parent`.
-    /// Returns false, and changes nothing, when the edge would close a loop (a frame would
-    /// become its own ancestor) or names one frame twice.
+    /// Sets (or replaces: the newest wins, as in tf2) the pose of `child` in `parent`, a
+    /// rotation about z. Returns false, and changes nothing, when the edge would close a loop
+    /// (a frame would become its own ancestor) or names one frame twice.
     pub fn insert(&mut self, parent: &str, child: &str, parent_from_child: Pose2) -> bool {
+        let t = parent_from_child.translation;
+        let full = Isometry3::new(
+            nalgebra::Vector3::new(t.x, t.y, 0.0),
+            nalgebra::Vector3::z() * parent_from_child.rotation.angle(),
+        );
+        self.insert_3d(parent, child, parent_from_child, full)
+    }
+
+    /// [`TfTree::insert`] with the whole 3-D transform too (`planar` is its x, y and yaw).
+    pub fn insert_3d(
+        &mut self,
+        parent: &str,
+        child: &str,
+        planar: Pose2,
+        full: Isometry3<f64>,
+    ) -> bool {
         let (parent, child) = (normalize_frame(parent), normalize_frame(child));
         if parent == child || parent.is_empty() || child.is_empty() {
             return false;
         }
-        if self.ancestors(parent).iter().any(|(f, _)| f == child) {
+        if self.ancestors(parent).iter().any(|(f, _, _)| f == child) {
             return false;
         }
         self.parent_of
-            .insert(child.to_owned(), (parent.to_owned(), parent_from_child));
+            .insert(child.to_owned(), (parent.to_owned(), planar, full));
         true
     }
 
@@ -76,7 +100,7 @@ impl TfTree {
         let mut frames: Vec<String> = self
             .parent_of
             .iter()
-            .flat_map(|(child, (parent, _))| [child.clone(), parent.clone()])
+            .flat_map(|(child, (parent, _, _))| [child.clone(), parent.clone()])
             .collect();
         frames.sort();
         frames.dedup();
@@ -86,19 +110,21 @@ impl TfTree {
     /// Whether an edge names the frame (as parent or child).
     pub fn knows(&self, frame: &str) -> bool {
         let frame = normalize_frame(frame);
-        self.parent_of.contains_key(frame) || self.parent_of.values().any(|(p, _)| p == frame)
+        self.parent_of.contains_key(frame) || self.parent_of.values().any(|(p, _, _)| p == frame)
     }
 
-    /// The frame and its ancestors up to the root, each with the pose of `frame` in it; the
-    /// first entry is (frame, identity).
-    fn ancestors(&self, frame: &str) -> Vec<(String, Pose2)> {
-        let mut out = vec![(frame.to_owned(), Pose2::identity())];
+    /// The frame and its ancestors up to the root, each with the pose of `frame` in it (planar
+    /// and 3-D); the first entry is (frame, identity).
+    fn ancestors(&self, frame: &str) -> Vec<(String, Pose2, Isometry3<f64>)> {
+        let mut out = vec![(frame.to_owned(), Pose2::identity(), Isometry3::identity())];
         let mut current = frame.to_owned();
         let mut ancestor_from_frame = Pose2::identity();
-        while let Some((parent, parent_from_current)) = self.parent_of.get(&current) {
-            ancestor_from_frame = parent_from_current * ancestor_from_frame;
+        let mut ancestor_from_frame_3d = Isometry3::identity();
+        while let Some((parent, planar, full)) = self.parent_of.get(&current) {
+            ancestor_from_frame = planar * ancestor_from_frame;
+            ancestor_from_frame_3d = full * ancestor_from_frame_3d;
             current = parent.clone();
-            out.push((current.clone(), ancestor_from_frame));
+            out.push((current.clone(), ancestor_from_frame, ancestor_from_frame_3d));
             if out.len() > self.parent_of.len() + 1 {
                 break; // cannot happen: insert refuses loops
             }
@@ -106,11 +132,21 @@ impl TfTree {
         out
     }
 
-    /// `target_from_source`: the pose of frame `source` in frame `target`.
+    /// `target_from_source`: the pose of frame `source` in frame `target`, from the edges'
+    /// planar parts (x, y, yaw).
     pub fn lookup(&self, target: &str, source: &str) -> Result<Pose2, LookupError> {
+        self.lookup_both(target, source).map(|(planar, _)| planar)
+    }
+
+    /// [`TfTree::lookup`], planar and 3-D: the chain composed both ways.
+    pub fn lookup_both(
+        &self,
+        target: &str,
+        source: &str,
+    ) -> Result<(Pose2, Isometry3<f64>), LookupError> {
         let (target, source) = (normalize_frame(target), normalize_frame(source));
         if target == source {
-            return Ok(Pose2::identity());
+            return Ok((Pose2::identity(), Isometry3::identity()));
         }
         for f in [target, source] {
             if !self.knows(f) {
@@ -119,14 +155,80 @@ impl TfTree {
         }
         let up_source = self.ancestors(source);
         let up_target = self.ancestors(target);
-        for (name, ancestor_from_source) in &up_source {
-            if let Some((_, ancestor_from_target)) = up_target.iter().find(|(n, _)| n == name) {
-                return Ok(ancestor_from_target.inverse() * ancestor_from_source);
+        for (name, ancestor_from_source, full_source) in &up_source {
+            if let Some((_, ancestor_from_target, full_target)) =
+                up_target.iter().find(|(n, _, _)| n == name)
+            {
+                return Ok((
+                    ancestor_from_target.inverse() * ancestor_from_source,
+                    full_target.inverse() * full_source,
+                ));
             }
         }
         Err(LookupError::NotConnected {
             target: target.to_owned(),
             source: source.to_owned(),
+        })
+    }
+}
+
+/// A scan plane tilted by more than this from the base's x-y plane is warned of, radians (3°).
+pub const TILT_WARNING: f64 = 3.0 * std::f64::consts::PI / 180.0;
+
+/// How the beams of a laser whose mount is not a rotation about z (upside down, tilted) land
+/// in the base's x-y plane: each beam's direction goes through the mount's 3-D rotation and is
+/// projected onto the plane. The cylinders are then re-expressed in a planar "virtual laser"
+/// at [`Projection::base_from_laser`] (the laser's position, heading along its projected x
+/// axis), so the rest of the run works in 2-D as for a level scanner. Upside down (roll π)
+/// mirrors the scan: a bearing `a` becomes `-a`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Projection {
+    /// The top-left 2×2 of the mount's rotation: a laser-frame direction in the plane onto the
+    /// base's x-y plane.
+    linear: Matrix2<f64>,
+    /// The virtual laser's pose in the base frame.
+    pub base_from_laser: Pose2,
+    /// Angle between the scan plane and the base's x-y plane, radians (0 upside down).
+    pub tilt: f64,
+}
+
+impl Projection {
+    /// The projection of a mount, or `None` when the mount is a rotation about z (the scan
+    /// plane is the base's, face up): then its planar pose is the mount, as before.
+    pub fn of(base_from_laser: &Isometry3<f64>) -> Option<Projection> {
+        let r = base_from_laser.rotation.to_rotation_matrix();
+        let r = r.matrix();
+        if r[(0, 2)] == 0.0 && r[(1, 2)] == 0.0 && r[(2, 2)] > 0.0 {
+            return None;
+        }
+        let t = base_from_laser.translation.vector;
+        let linear = Matrix2::new(r[(0, 0)], r[(0, 1)], r[(1, 0)], r[(1, 1)]);
+        Some(Projection {
+            linear,
+            base_from_laser: pose(t.x, t.y, r[(1, 0)].atan2(r[(0, 0)])),
+            tilt: r[(2, 2)].abs().min(1.0).acos(),
+        })
+    }
+
+    /// A cylinder of the laser frame re-expressed in the virtual laser's: the bearing of its
+    /// beam through the rotation onto the plane, its depth the reading's horizontal extent, the
+    /// centre `offset` further along that bearing. `None` for a beam that points straight up or
+    /// down (nothing of it lies in the plane).
+    pub fn cylinder(&self, c: &Cylinder, offset: f64) -> Option<Cylinder> {
+        let in_base = self.linear * Vector2::new(c.bearing.cos(), c.bearing.sin());
+        let h = in_base.norm();
+        if h < 1e-6 {
+            return None;
+        }
+        let v = self.base_from_laser.rotation.inverse() * in_base;
+        let bearing = v.y.atan2(v.x);
+        let depth = c.depth * h;
+        let dist = depth + offset;
+        Some(Cylinder {
+            beam: c.beam,
+            bearing,
+            depth,
+            cyl_laser: Point::new(dist * bearing.cos(), dist * bearing.sin()),
         })
     }
 }
@@ -205,6 +307,66 @@ mod tests {
             t.lookup("base_link", "laser2"),
             Err(LookupError::NotConnected { .. })
         ));
+    }
+
+    fn cylinder(bearing: f64, depth: f64) -> Cylinder {
+        Cylinder {
+            beam: 7.0,
+            bearing,
+            depth,
+            cyl_laser: Point::new((depth + 0.1) * bearing.cos(), (depth + 0.1) * bearing.sin()),
+        }
+    }
+
+    #[test]
+    fn a_level_mount_has_no_projection_and_upside_down_mirrors_the_scan() {
+        let level = Isometry3::new(
+            nalgebra::Vector3::new(0.1, 0.2, 0.3),
+            nalgebra::Vector3::z() * 2.0,
+        );
+        assert_eq!(Projection::of(&level), None);
+        // roll π, then yaw 0.5 (R = Rz Rx): a beam at bearing a points at 0.5 - a in the base
+        let upside_down = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.1, 0.2, 0.3),
+            nalgebra::UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.5),
+        );
+        let p = Projection::of(&upside_down).unwrap();
+        assert!(
+            p.tilt.abs() < 1e-7,
+            "upside down, the plane is level: {}",
+            p.tilt
+        );
+        assert!((p.base_from_laser.translation.vector - Vector2::new(0.1, 0.2)).norm() < 1e-12);
+        let c = p.cylinder(&cylinder(0.3, 2.0), 0.1).unwrap();
+        assert!((c.bearing + 0.3).abs() < 1e-12, "{c:?}");
+        assert!((c.depth - 2.0).abs() < 1e-12);
+        // the centre lands where the 3-D mount puts the beam's point, 2.1 m out
+        let base = p.base_from_laser * c.cyl_laser;
+        let expected =
+            upside_down * nalgebra::Point3::new(2.1 * 0.3f64.cos(), 2.1 * 0.3f64.sin(), 0.0);
+        assert!(
+            (base - Point::new(expected.x, expected.y)).norm() < 1e-12,
+            "{base} {expected}"
+        );
+    }
+
+    #[test]
+    fn a_tilted_mount_foreshortens_the_beams_onto_the_plane() {
+        // pitched down by 0.2 rad: a beam straight ahead reaches cos(0.2) of its range in the
+        // plane, a beam to the side all of it
+        let pitched = Isometry3::from_parts(
+            nalgebra::Translation3::identity(),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.2, 0.0),
+        );
+        let p = Projection::of(&pitched).unwrap();
+        assert!((p.tilt - 0.2).abs() < 1e-12);
+        let ahead = p.cylinder(&cylinder(0.0, 3.0), 0.0).unwrap();
+        assert!((ahead.depth - 3.0 * 0.2f64.cos()).abs() < 1e-12 && ahead.bearing.abs() < 1e-12);
+        let side = p
+            .cylinder(&cylinder(std::f64::consts::FRAC_PI_2, 3.0), 0.0)
+            .unwrap();
+        assert!((side.depth - 3.0).abs() < 1e-12);
+        assert!((side.bearing - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
     }
 
     #[test]

@@ -14,7 +14,7 @@ use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
 use crate::core::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
-use crate::core::model::{PoseInFrame, Scan, StampedTransform};
+use crate::core::model::{isometry_3d, PoseInFrame, Scan, StampedTransform};
 use crate::core::tf::normalize_frame;
 
 /// The kind of a Foxglove schema name (exact spelling); `None` for others, posefix.Alignment
@@ -126,6 +126,10 @@ fn transform_of(t: &fx::FrameTransform) -> StampedTransform {
             t.translation.x,
             t.translation.y,
             yaw_from_quaternion(q.x, q.y, q.z, q.w),
+        ),
+        parent_from_child_3d: isometry_3d(
+            [t.translation.x, t.translation.y, t.translation.z],
+            [q.x, q.y, q.z, q.w],
         ),
     }
 }

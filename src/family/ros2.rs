@@ -12,7 +12,9 @@ use crate::codec::ros2::{
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
 use crate::core::geometry::{pose, quaternion_from_yaw, yaw, yaw_from_quaternion, Point, Pose2};
-use crate::core::model::{PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample};
+use crate::core::model::{
+    isometry_3d, PoseInFrame, Scan, StampedPose, StampedTransform, TruthSample,
+};
 use crate::core::odometry::{OdomSample, WheelSample};
 use crate::core::tf::normalize_frame;
 
@@ -246,6 +248,14 @@ pub fn decode_tf(data: &[u8]) -> Result<Vec<StampedTransform>, DecodeError> {
                     t.transform.translation.x,
                     t.transform.translation.y,
                     yaw_from_quaternion(q.x, q.y, q.z, q.w),
+                ),
+                parent_from_child_3d: isometry_3d(
+                    [
+                        t.transform.translation.x,
+                        t.transform.translation.y,
+                        t.transform.translation.z,
+                    ],
+                    [q.x, q.y, q.z, q.w],
                 ),
             })
         })

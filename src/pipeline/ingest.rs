@@ -9,7 +9,7 @@ use crate::core::geometry::Pose2;
 use crate::core::model::{Observation, StampedPose, TruthSample};
 use crate::core::odometry::OdomSample;
 use crate::core::stream::{OdomSource, Stream};
-use crate::core::tf::TfTree;
+use crate::core::tf::{Projection, TfTree, TILT_WARNING};
 use crate::family::{DecodeError, Decoded};
 use crate::summary::{seconds, Counter, Summary};
 use mcap::records::MessageHeader;
@@ -27,6 +27,7 @@ pub(super) struct Ingest {
     /// The static frame tree (laser mount).
     tree: TfTree,
     mount_warned: bool,
+    tilt_warned: bool,
     /// The Foxglove pose channel used as odometry (the first with a pose in the odom frame).
     pub pose_channel: Option<(u16, String)>,
     /// The first topic with an odom→base transform.
@@ -48,6 +49,7 @@ impl Ingest {
             stream,
             tree: TfTree::new(),
             mount_warned: false,
+            tilt_warned: false,
             pose_channel: None,
             tf_odom_topic: None,
             off_map_warned: HashSet::new(),
@@ -214,7 +216,12 @@ impl Ingest {
                     } else if static_topic
                         || ![map, odom].iter().any(|f| *f == t.parent || *f == t.child)
                     {
-                        self.tree.insert(&t.parent, &t.child, t.parent_from_child);
+                        self.tree.insert_3d(
+                            &t.parent,
+                            &t.child,
+                            t.parent_from_child,
+                            t.parent_from_child_3d,
+                        );
                     }
                 }
             }
@@ -267,21 +274,45 @@ impl Ingest {
 
     /// Pose of the scan's origin in the odometry's child frame: the static mount from the frame
     /// tree (base frame → the scan's frame), then the scan's own origin in its frame. With wheel
-    /// odometry the tracked frame is the scanner itself, as in the lecture.
+    /// odometry the tracked frame is the scanner itself, as in the lecture. A mount that is not
+    /// a rotation about z (upside down, tilted) comes with its [`Projection`], and the pose is
+    /// then the projection's virtual laser (a tilt of more than [`TILT_WARNING`] is warned of).
     pub(super) fn mount(
         &mut self,
         o: &Observation,
         config: &RunConfig,
         summary: &mut Summary,
-    ) -> Pose2 {
+    ) -> (Pose2, Option<Projection>) {
         if matches!(self.stream.odom_source(), Some(OdomSource::Wheels) | None)
             || o.frame_id.is_empty()
         {
-            return o.frame_from_laser;
+            return (o.frame_from_laser, None);
         }
-        let found = self.tree.lookup(self.base_frame(config), &o.frame_id);
+        let found = self.tree.lookup_both(self.base_frame(config), &o.frame_id);
         match found {
-            Ok(base_from_frame) => base_from_frame * o.frame_from_laser,
+            Ok((base_from_frame, base_from_frame_3d)) => {
+                // the scan's own origin (a foxglove.LaserScan's pose) as a turn in its plane
+                let origin = o.frame_from_laser;
+                let base_from_laser_3d = base_from_frame_3d
+                    * nalgebra::Isometry3::new(
+                        nalgebra::Vector3::new(origin.translation.x, origin.translation.y, 0.0),
+                        nalgebra::Vector3::z() * origin.rotation.angle(),
+                    );
+                let Some(p) = Projection::of(&base_from_laser_3d) else {
+                    // level and face up: the planar chain, as it always was
+                    return (base_from_frame * o.frame_from_laser, None);
+                };
+                if p.tilt > TILT_WARNING && !self.tilt_warned {
+                    self.tilt_warned = true;
+                    summary.warn(format!(
+                        "laser frame `{}`: its scan plane is tilted by {:.1}° from the x-y plane of the base frame `{}`: each beam is projected onto the plane, which holds for upright cylinders but not for the ground or a ramp the tilted beams may hit",
+                        o.frame_id,
+                        p.tilt.to_degrees(),
+                        self.base_frame(config)
+                    ));
+                }
+                (p.base_from_laser, Some(p))
+            }
             Err(e) => {
                 // with no frame tree at all as with one that lacks the frame: the mount is
                 // unknown, and a laser taken to sit at the base may make the poses worse than
@@ -305,7 +336,7 @@ impl Ingest {
                         self.base_frame(config)
                     ));
                 }
-                o.frame_from_laser
+                (o.frame_from_laser, None)
             }
         }
     }

@@ -575,12 +575,22 @@ impl<'a, W: Write> Run<'a, W> {
         let Some(landmarks) = self.landmarks.take() else {
             return Err(PipelineError::NoLandmarks);
         };
+        let offset = self.params.detect.cylinder_offset;
         let mounted: Vec<_> = ready
             .into_iter()
-            .map(|r| {
-                let mount = self
-                    .ingest
-                    .mount(&r.observation, self.config, &mut self.summary);
+            .map(|mut r| {
+                let (mount, projection) =
+                    self.ingest
+                        .mount(&r.observation, self.config, &mut self.summary);
+                if let Some(p) = projection {
+                    // an upside-down or tilted laser: its cylinders as a level laser at
+                    // `mount` would see them
+                    let cylinders = std::mem::take(&mut r.observation.cylinders);
+                    r.observation.cylinders = cylinders
+                        .iter()
+                        .filter_map(|c| p.cylinder(c, offset))
+                        .collect();
+                }
                 (r, mount)
             })
             .collect::<Vec<(_, Pose2)>>();
