@@ -650,6 +650,8 @@ impl RunConfig {
             depth_jump: self.depth_jump,
             cylinder_offset: self.cylinder_offset.detector(),
             min_range: self.min_range,
+            // the lecture's detector has ends; the robust method's wraps a full circle
+            wrap: self.method == Method::Robust,
         }
     }
 

@@ -552,6 +552,7 @@ fn detection_error(scans: usize, offset: f64) -> f64 {
         depth_jump: 0.1,
         cylinder_offset: offset,
         min_range: 0.05,
+        wrap: false,
     };
     let inc = (2.0 * std::f64::consts::PI / BEAMS as f64) as f32;
     let beams = posefix::core::detect::BeamGeometry {

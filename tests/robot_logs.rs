@@ -262,3 +262,40 @@ fn a_scanner_mounted_upside_down_or_tilted_is_projected_into_the_plane() {
         assert!(mean_error(&summary) < 0.01, "{method}: {summary}");
     }
 }
+
+/// The detections of every scan of an output, from `/posefix/alignment`.
+fn detections(output: &Path) -> Vec<u32> {
+    covariances(output)
+        .into_iter()
+        .map(|(_, a)| a.detections)
+        .collect()
+}
+
+#[test]
+fn a_full_circle_scan_finds_the_cylinder_across_its_first_and_last_beam() {
+    if !python_writer_available() {
+        return;
+    }
+    let dir = support::scratch("robot-logs", "full-circle");
+    // the same drive without noise, its 360 beams starting at 0 (ahead of the laser, as the
+    // TurtleBot's LDS) and at π: cylinders cross the end of one where the other has none
+    let at_0 = write_robot(&dir, "at-0", &["--noise", "0"]);
+    let at_pi = write_robot(
+        &dir,
+        "at-pi",
+        &["--noise", "0", "--angle-min", "3.141592653589793"],
+    );
+    let per_scan = |input: &Path, method: &str| {
+        let (o, _, output) = run(input, &["--method", method]);
+        assert_eq!(o.code, 0, "{method}: {}", o.stderr);
+        detections(&output)
+    };
+    // the robust method's detector wraps around: every scan finds the same cylinders wherever
+    // its circle starts (without the wrap, as the lecture's below: 16 of 150 scans differ by a
+    // cylinder)
+    let (a, b) = (per_scan(&at_0, "robust"), per_scan(&at_pi, "robust"));
+    assert_eq!(a, b);
+    // the lecture's has ends, as the lecture's: where a cylinder crosses them it is not seen
+    let (a, b) = (per_scan(&at_0, "lecture"), per_scan(&at_pi, "lecture"));
+    assert_ne!(a, b, "the test's log has cylinders across an end");
+}

@@ -4,6 +4,12 @@
 //! opens a cylinder, a rising edge closes it, and the valid readings in between are averaged in
 //! beam index and depth. The cylinder's centre lies `cylinder_offset` behind its front surface
 //! along the mean beam.
+//!
+//! A scan that closes the circle (its beams cover 2π: the beam after the last is the first,
+//! [`closes_circle`]) is circular with [`DetectParams::wrap`]: the derivative wraps around, so
+//! a cylinder across the last and the first beam is found (its mean beam index taken modulo
+//! the beam count). Any other scan, and every scan without `wrap` (the lecture's method, bit
+//! for bit), has ends, which are never edges, as in the lecture.
 
 use crate::core::geometry::Point;
 
@@ -16,6 +22,9 @@ pub struct DetectParams {
     pub cylinder_offset: f64,
     /// Readings below this are invalid, in addition to the scan's own `range_min`.
     pub min_range: f64,
+    /// A scan that closes the circle is circular (the robust method); off, every scan has two
+    /// ends that are never edges, as in the lecture.
+    pub wrap: bool,
 }
 
 impl Default for DetectParams {
@@ -24,6 +33,7 @@ impl Default for DetectParams {
             depth_jump: 0.1,
             cylinder_offset: 0.09,
             min_range: 0.0,
+            wrap: false,
         }
     }
 }
@@ -48,6 +58,13 @@ pub struct Cylinder {
     pub depth: f64,
     /// The estimated centre, laser frame: `(depth + cylinder_offset)` along `bearing`.
     pub cyl_laser: Point,
+}
+
+/// Whether `n` beams `angle_increment` apart close the circle: `n` increments make 2π, to
+/// half an increment (a sensor_msgs/LaserScan stores the increment as float32).
+pub fn closes_circle(n: usize, angle_increment: f64) -> bool {
+    let inc = angle_increment.abs();
+    n >= 3 && inc > 0.0 && (n as f64 * inc - std::f64::consts::TAU).abs() <= 0.5 * inc
 }
 
 /// How one reading enters the derivative, as a number: a range inside `[min, range_max]` as
@@ -84,9 +101,12 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
     );
     let class = |r: f32| classify(r, min, max);
     let n = ranges.len();
+    let wrap = params.wrap && closes_circle(n, beams.angle_increment);
     let mut cylinders = Vec::new();
     // the last falling edge with no edge after it yet
     let mut open: Option<usize> = None;
+    // the first edge of the scan (beam, rising), for a cylinder across the end of a circle
+    let mut first_edge: Option<(usize, bool)> = None;
     // classes of the beams t - 1 ..= t + TILE; NaN before the first and after the last beam,
     // so that the end beams are never edges
     let mut c = [f64::NAN; TILE + 2];
@@ -97,6 +117,15 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
         for (c, &r) in c[first..first + (hi - lo)].iter_mut().zip(&ranges[lo..hi]) {
             *c = class(r);
         }
+        if wrap {
+            // around the circle: the beam before the first is the last, after the last the first
+            if t == 0 {
+                c[0] = class(ranges[n - 1]);
+            }
+            if t + TILE >= n {
+                c[n - t + 1] = class(ranges[0]);
+            }
+        }
         let derivative = |k: usize| (c[k + 2] - c[k]) * 0.5;
         let mut edges = 0u64;
         for k in 0..TILE {
@@ -106,12 +135,18 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
         while edges != 0 {
             let k = edges.trailing_zeros() as usize;
             edges &= edges - 1;
-            if derivative(k) < -jump {
+            let rising = derivative(k) > jump;
+            first_edge.get_or_insert((t + k, rising));
+            if !rising {
                 open = Some(t + k);
             } else if let Some(from) = open.take() {
                 cylinders.extend(cylinder(ranges, from, t + k, beams, params, &class));
             }
         }
+    }
+    // a circle: the cylinder opened last closes at the scan's first edge, if that one rises
+    if let (true, Some(from), Some((to, true))) = (wrap, open, first_edge) {
+        cylinders.extend(cylinder(ranges, from, to + n, beams, params, &class));
     }
     cylinders
 }
@@ -120,7 +155,9 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
 const TILE: usize = 64;
 
 /// The cylinder between a falling edge at beam `from` and a rising one at `to`: the mean beam
-/// index and depth of the valid readings strictly between them (none: no cylinder).
+/// index and depth of the valid readings strictly between them (none: no cylinder). On a
+/// circle `to` may pass the last beam (`to - n` is then the beam), and the mean beam index is
+/// taken modulo `n`.
 fn cylinder(
     ranges: &[f32],
     from: usize,
@@ -130,8 +167,9 @@ fn cylinder(
     class: &impl Fn(f32) -> f64,
 ) -> Option<Cylinder> {
     let (mut sum_beam, mut sum_depth, mut count) = (0.0, 0.0, 0u32);
-    for (i, &r) in ranges.iter().enumerate().take(to).skip(from + 1) {
-        let r = class(r);
+    let n = ranges.len();
+    for i in from + 1..to {
+        let r = class(ranges[i % n]);
         if r.is_finite() {
             sum_beam += i as f64;
             sum_depth += r;
@@ -141,7 +179,10 @@ fn cylinder(
     if count == 0 {
         return None;
     }
-    let beam = sum_beam / f64::from(count);
+    let mut beam = sum_beam / f64::from(count);
+    if beam >= n as f64 {
+        beam -= n as f64;
+    }
     let depth = sum_depth / f64::from(count);
     let bearing = beams.angle_min + beam * beams.angle_increment;
     let dist = depth + params.cylinder_offset;
@@ -302,6 +343,86 @@ mod tests {
                 detect(&ranges, &BEAMS, &params),
                 reference(&ranges, &BEAMS, &params)
             );
+        }
+    }
+
+    /// A full circle of `n` beams: a wall at 3 m and a cylinder at 1 m on `on`.
+    fn circle(n: usize, on: &[usize]) -> (Vec<f32>, BeamGeometry) {
+        let mut ranges = vec![3.0f32; n];
+        for &i in on {
+            ranges[i] = 1.0;
+        }
+        let beams = BeamGeometry {
+            angle_min: -std::f64::consts::PI,
+            angle_increment: f64::from((std::f64::consts::TAU / n as f64) as f32),
+            range_min: 0.02,
+            range_max: 10.0,
+        };
+        (ranges, beams)
+    }
+
+    #[test]
+    fn a_cylinder_across_the_end_of_a_full_circle_is_found() {
+        let wrap = DetectParams {
+            wrap: true,
+            ..DetectParams::default()
+        };
+        let (ranges, beams) = circle(360, &[357, 358, 359, 0, 1]);
+        assert!(closes_circle(360, beams.angle_increment));
+        let found = detect(&ranges, &beams, &wrap);
+        assert_eq!(found.len(), 1, "{found:?}");
+        // beams 357..=361 unwrapped: the mean is 359
+        assert!((found[0].beam - 359.0).abs() < 1e-9, "{found:?}");
+        assert!((found[0].depth - 1.0).abs() < 1e-9);
+        let bearing = -std::f64::consts::PI + 359.0 * beams.angle_increment;
+        assert!((found[0].bearing - bearing).abs() < 1e-12);
+        // the lecture's detector has ends: not found
+        assert!(detect(&ranges, &beams, &DetectParams::default()).is_empty());
+        // nor on a scan that does not close the circle, wrap or not
+        let (open_ranges, mut open) = circle(360, &[357, 358, 359, 0, 1]);
+        open.angle_increment *= 0.9;
+        assert!(!closes_circle(360, open.angle_increment));
+        assert!(detect(&open_ranges, &open, &wrap).is_empty());
+        // the mean beam wraps too: 358, 359, 0, 1, 2 give 0
+        let (ranges, beams) = circle(360, &[358, 359, 0, 1, 2]);
+        let found = detect(&ranges, &beams, &wrap);
+        assert_eq!(found.len(), 1);
+        assert!(found[0].beam.abs() < 1e-9, "{found:?}");
+    }
+
+    proptest::proptest! {
+        /// On a full circle the cylinders do not depend on where the scan starts: the scan
+        /// turned by `shift` beams (its angle_min with it) gives the same cylinders, as bearings
+        /// and depths.
+        #[test]
+        fn a_circle_gives_the_same_cylinders_wherever_it_starts(
+            readings in proptest::collection::vec(0u8..16, 3..150),
+            shift in 0usize..150,
+        ) {
+            let n = readings.len();
+            let shift = shift % n;
+            let ranges: Vec<f32> = readings
+                .iter()
+                .map(|&k| match k {
+                    0 => f32::INFINITY,
+                    1 => f32::NAN,
+                    k => 0.5 + 0.3 * f32::from(k),
+                })
+                .collect();
+            let inc = std::f64::consts::TAU / n as f64;
+            let beams = BeamGeometry { angle_min: 0.0, angle_increment: inc, range_min: 0.02, range_max: 10.0 };
+            let turned: Vec<f32> = (0..n).map(|i| ranges[(i + shift) % n]).collect();
+            let turned_beams = BeamGeometry { angle_min: shift as f64 * inc, ..beams };
+            let params = DetectParams { wrap: true, ..DetectParams::default() };
+            let key = |c: &Cylinder| {
+                let b = c.bearing.rem_euclid(std::f64::consts::TAU);
+                ((b * 1e6).round() as i64 % (std::f64::consts::TAU * 1e6).round() as i64, (c.depth * 1e6).round() as i64)
+            };
+            let mut a: Vec<_> = detect(&ranges, &beams, &params).iter().map(key).collect();
+            let mut b: Vec<_> = detect(&turned, &turned_beams, &params).iter().map(key).collect();
+            a.sort_unstable();
+            b.sort_unstable();
+            proptest::prop_assert_eq!(a, b);
         }
     }
 

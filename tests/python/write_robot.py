@@ -150,6 +150,7 @@ def main():
                    help="default: 0 for a full circle, -fov/2 otherwise")
     p.add_argument("--foreign-map-odom", default=None,
                    help="also log map->odom on this topic every scan, as a localizer would")
+    p.add_argument("--noise", type=float, default=0.005, help="range noise (m, standard deviation)")
     p.add_argument("--chunk-size", type=int, default=1024 * 1024)
     p.add_argument("--landmarks-out", default=None)
     a = p.parse_args()
@@ -232,7 +233,7 @@ def main():
             dby = rot[1][0] * d[0] + rot[1][1] * d[1]
             h = math.hypot(dbx, dby)
             ux, uy = (c * dbx - s * dby) / h, (s * dbx + c * dby) / h
-            r = cast(lx, ly, ux, uy) / h + rng.gauss(0.0, 0.005)
+            r = cast(lx, ly, ux, uy) / h + rng.gauss(0.0, a.noise)
             ranges.append(r if r < 8.0 else math.inf)
         add(t + 5_000_000, "/scan", "sensor_msgs/msg/LaserScan", {
             "header": {"stamp": ros_time(t), "frame_id": a.laser_frame},
