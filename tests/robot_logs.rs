@@ -299,3 +299,71 @@ fn a_full_circle_scan_finds_the_cylinder_across_its_first_and_last_beam() {
     let (a, b) = (per_scan(&at_0, "lecture"), per_scan(&at_pi, "lecture"));
     assert_ne!(a, b, "the test's log has cylinders across an end");
 }
+
+/// The poses and statuses of an output, exactly: every `/posefix/pose` message's bytes with
+/// its log time, and every alignment's status.
+fn poses_and_statuses(output: &Path) -> Vec<(u64, Vec<u8>, u8)> {
+    use support::mcap_out::{read_bytes, topic_messages};
+    let bytes = read_bytes(output);
+    let poses = topic_messages(&bytes, "/posefix/pose");
+    let statuses = covariances(output);
+    assert_eq!(poses.len(), statuses.len());
+    poses
+        .into_iter()
+        .zip(statuses)
+        .map(|(p, (_, a))| (p.log_time, p.data, a.status))
+        .collect()
+}
+
+#[test]
+fn the_same_poses_whatever_the_chunk_size_with_a_late_tf_static() {
+    if !python_writer_available() {
+        return;
+    }
+    let dir = support::scratch("robot-logs", "chunk-size");
+    // /tf_static 3 s late (within the 5 s a scan waits for its mount: every scan uses it) and
+    // 8 s late (the scans of the first 3 s go without it, with a warning): before, with 32 KiB
+    // chunks the mount came late or never (a channel declared in a later chunk than its
+    // schema lost its messages), with 768 KiB it was there from the first scan
+    for (delay, all_mounted) in [("3", true), ("8", false)] {
+        for method in ["lecture", "robust"] {
+            let mut outcomes = Vec::new();
+            for chunk in ["32768", "262144", "786432", "4194304"] {
+                let name = format!("late-{delay}-{chunk}");
+                let input = write_robot(
+                    &dir,
+                    &name,
+                    &[
+                        "--tf-static-delay",
+                        delay,
+                        "--chunk-size",
+                        chunk,
+                        "--fov-deg",
+                        "270",
+                        "--beams",
+                        "540",
+                    ],
+                );
+                let (o, summary, output) = run(&input, &["--method", method]);
+                assert_eq!(o.code == 0, all_mounted, "{name} {method}: {}", o.stderr);
+                if all_mounted {
+                    assert!(mean_error(&summary) < 0.01, "{name} {method}: {summary}");
+                }
+                outcomes.push((
+                    chunk,
+                    poses_and_statuses(&output),
+                    summary["warnings"].clone(),
+                ));
+            }
+            let (_, first, warnings) = &outcomes[0];
+            assert_eq!(first.len(), 150);
+            for (chunk, poses, w) in &outcomes[1..] {
+                assert!(
+                    poses == first,
+                    "delay {delay} {method}: chunks of {chunk} give other poses"
+                );
+                assert_eq!(w, warnings, "delay {delay} {method}: chunks of {chunk}");
+            }
+        }
+    }
+}

@@ -154,6 +154,11 @@ impl Stream {
         self.horizon_log_time = self.horizon_log_time.max(log_time);
     }
 
+    /// The latest log time seen: the log has been read up to here.
+    pub fn horizon(&self) -> u64 {
+        self.horizon_log_time
+    }
+
     pub fn push_scan(&mut self, o: Observation) {
         self.scans.insert((o.stamp, o.ordinal), o);
     }

@@ -24,8 +24,9 @@ pub fn normalize_frame(frame: &str) -> &str {
 /// A tree of frames: for each child, its parent and `parent_from_child`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TfTree {
-    /// child → (parent, planar parent_from_child, 3-D parent_from_child)
-    parent_of: HashMap<String, (String, Pose2, Isometry3<f64>)>,
+    /// child → (parent, planar parent_from_child, 3-D parent_from_child, since): `since` is
+    /// the log time the child was first given this parent (a newer value keeps it)
+    parent_of: HashMap<String, (String, Pose2, Isometry3<f64>, u64)>,
 }
 
 /// Why a lookup found no transform.
@@ -72,26 +73,32 @@ impl TfTree {
             nalgebra::Vector3::new(t.x, t.y, 0.0),
             nalgebra::Vector3::z() * parent_from_child.rotation.angle(),
         );
-        self.insert_3d(parent, child, parent_from_child, full)
+        self.insert_3d(parent, child, parent_from_child, full, 0)
     }
 
-    /// [`TfTree::insert`] with the whole 3-D transform too (`planar` is its x, y and yaw).
+    /// [`TfTree::insert`] with the whole 3-D transform too (`planar` is its x, y and yaw),
+    /// logged at `log_time`.
     pub fn insert_3d(
         &mut self,
         parent: &str,
         child: &str,
         planar: Pose2,
         full: Isometry3<f64>,
+        log_time: u64,
     ) -> bool {
         let (parent, child) = (normalize_frame(parent), normalize_frame(child));
         if parent == child || parent.is_empty() || child.is_empty() {
             return false;
         }
-        if self.ancestors(parent).iter().any(|(f, _, _)| f == child) {
+        if self.ancestors(parent).iter().any(|(f, ..)| f == child) {
             return false;
         }
+        let since = match self.parent_of.get(child) {
+            Some((p, _, _, since)) if p == parent => (*since).min(log_time),
+            _ => log_time,
+        };
         self.parent_of
-            .insert(child.to_owned(), (parent.to_owned(), planar, full));
+            .insert(child.to_owned(), (parent.to_owned(), planar, full, since));
         true
     }
 
@@ -100,7 +107,7 @@ impl TfTree {
         let mut frames: Vec<String> = self
             .parent_of
             .iter()
-            .flat_map(|(child, (parent, _, _))| [child.clone(), parent.clone()])
+            .flat_map(|(child, (parent, ..))| [child.clone(), parent.clone()])
             .collect();
         frames.sort();
         frames.dedup();
@@ -110,21 +117,34 @@ impl TfTree {
     /// Whether an edge names the frame (as parent or child).
     pub fn knows(&self, frame: &str) -> bool {
         let frame = normalize_frame(frame);
-        self.parent_of.contains_key(frame) || self.parent_of.values().any(|(p, _, _)| p == frame)
+        self.parent_of.contains_key(frame) || self.parent_of.values().any(|(p, ..)| p == frame)
     }
 
     /// The frame and its ancestors up to the root, each with the pose of `frame` in it (planar
-    /// and 3-D); the first entry is (frame, identity).
-    fn ancestors(&self, frame: &str) -> Vec<(String, Pose2, Isometry3<f64>)> {
-        let mut out = vec![(frame.to_owned(), Pose2::identity(), Isometry3::identity())];
+    /// and 3-D) and since when the chain up to it exists; the first entry is (frame, identity,
+    /// identity, 0).
+    fn ancestors(&self, frame: &str) -> Vec<(String, Pose2, Isometry3<f64>, u64)> {
+        let mut out = vec![(
+            frame.to_owned(),
+            Pose2::identity(),
+            Isometry3::identity(),
+            0,
+        )];
         let mut current = frame.to_owned();
         let mut ancestor_from_frame = Pose2::identity();
         let mut ancestor_from_frame_3d = Isometry3::identity();
-        while let Some((parent, planar, full)) = self.parent_of.get(&current) {
+        let mut chain_since = 0;
+        while let Some((parent, planar, full, since)) = self.parent_of.get(&current) {
             ancestor_from_frame = planar * ancestor_from_frame;
             ancestor_from_frame_3d = full * ancestor_from_frame_3d;
+            chain_since = chain_since.max(*since);
             current = parent.clone();
-            out.push((current.clone(), ancestor_from_frame, ancestor_from_frame_3d));
+            out.push((
+                current.clone(),
+                ancestor_from_frame,
+                ancestor_from_frame_3d,
+                chain_since,
+            ));
             if out.len() > self.parent_of.len() + 1 {
                 break; // cannot happen: insert refuses loops
             }
@@ -135,18 +155,19 @@ impl TfTree {
     /// `target_from_source`: the pose of frame `source` in frame `target`, from the edges'
     /// planar parts (x, y, yaw).
     pub fn lookup(&self, target: &str, source: &str) -> Result<Pose2, LookupError> {
-        self.lookup_both(target, source).map(|(planar, _)| planar)
+        self.lookup_both(target, source).map(|(planar, ..)| planar)
     }
 
-    /// [`TfTree::lookup`], planar and 3-D: the chain composed both ways.
+    /// [`TfTree::lookup`], planar and 3-D (the chain composed both ways), and the log time
+    /// since when the chain exists (the latest of its edges' first `log_time`).
     pub fn lookup_both(
         &self,
         target: &str,
         source: &str,
-    ) -> Result<(Pose2, Isometry3<f64>), LookupError> {
+    ) -> Result<(Pose2, Isometry3<f64>, u64), LookupError> {
         let (target, source) = (normalize_frame(target), normalize_frame(source));
         if target == source {
-            return Ok((Pose2::identity(), Isometry3::identity()));
+            return Ok((Pose2::identity(), Isometry3::identity(), 0));
         }
         for f in [target, source] {
             if !self.knows(f) {
@@ -155,13 +176,14 @@ impl TfTree {
         }
         let up_source = self.ancestors(source);
         let up_target = self.ancestors(target);
-        for (name, ancestor_from_source, full_source) in &up_source {
-            if let Some((_, ancestor_from_target, full_target)) =
-                up_target.iter().find(|(n, _, _)| n == name)
+        for (name, ancestor_from_source, full_source, since_source) in &up_source {
+            if let Some((_, ancestor_from_target, full_target, since_target)) =
+                up_target.iter().find(|(n, ..)| n == name)
             {
                 return Ok((
                     ancestor_from_target.inverse() * ancestor_from_source,
                     full_target.inverse() * full_source,
+                    (*since_source).max(*since_target),
                 ));
             }
         }
@@ -367,6 +389,22 @@ mod tests {
             .unwrap();
         assert!((side.depth - 3.0).abs() < 1e-12);
         assert!((side.bearing - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_chain_exists_since_its_latest_edge_first_came() {
+        let mut t = TfTree::new();
+        let (i2, i3) = (Pose2::identity(), Isometry3::identity());
+        t.insert_3d("base", "mount", i2, i3, 5);
+        t.insert_3d("mount", "laser", i2, i3, 9);
+        // the same edge again, later (a /tf_static republished): the chain is as old as before
+        t.insert_3d("base", "mount", pose(0.1, 0.0, 0.0), i3, 20);
+        assert_eq!(t.lookup_both("base", "laser").unwrap().2, 9);
+        assert_eq!(t.lookup_both("laser", "mount").unwrap().2, 9);
+        assert_eq!(t.lookup_both("base", "mount").unwrap().2, 5);
+        // another parent: a new edge
+        t.insert_3d("other", "mount", i2, i3, 30);
+        assert_eq!(t.lookup_both("other", "laser").unwrap().2, 30);
     }
 
     #[test]

@@ -68,6 +68,12 @@ impl Codecs {
         codec.accepts(&c.message_encoding).then(|| codec.clone())
     }
 
+    /// Whether a schema id is known: from the chunk's own records (`local`) or those seen
+    /// before.
+    pub(super) fn knows_schema(&self, local: &HashMap<u16, SchemaCodec>, schema_id: u16) -> bool {
+        local.contains_key(&schema_id) || self.schemas.contains_key(&schema_id)
+    }
+
     /// A worker's view of a chunk's own schema records.
     pub(super) fn local_schema(local: &mut HashMap<u16, SchemaCodec>, schema: &SchemaRecord) {
         local.insert(schema.id, schema_codec(schema));

@@ -15,18 +15,34 @@ use crate::summary::{seconds, Counter, Summary};
 use mcap::records::MessageHeader;
 use std::collections::{BTreeSet, HashSet};
 
+/// How long a scan waits for its laser's mount, in log time: a static transform logged up to
+/// this long after a scan is used for it (a late `/tf_static`, as a recorder started before
+/// the robot's state publisher logs it), one logged later is not. The rule depends on log
+/// times only, so the poses do not depend on how the input is chunked.
+pub const MOUNT_WAIT_NS: u64 = 5_000_000_000;
+
 /// The base frame when neither the command line nor the log names one.
 pub(super) const DEFAULT_BASE_FRAME: &str = "base_link";
 /// Frames of `/tf` kept for the messages that name what a log has (bounded: a log may name
 /// thousands).
 const MAX_FRAMES_KEPT: usize = 32;
 
+/// The scans aligned without their laser's mount: the laser frame (of the first), how many,
+/// and the first.
+struct Unmounted {
+    frame: String,
+    scans: usize,
+    first_scan: usize,
+    first_log_time: u64,
+}
+
 /// The intake's state: the stream the scans line up in, and the static frame tree.
 pub(super) struct Ingest {
     pub stream: Stream,
     /// The static frame tree (laser mount).
     tree: TfTree,
-    mount_warned: bool,
+    /// The scans aligned without their laser's mount.
+    unmounted: Option<Unmounted>,
     tilt_warned: bool,
     /// The Foxglove pose channel used as odometry (the first with a pose in the odom frame).
     pub pose_channel: Option<(u16, String)>,
@@ -48,7 +64,7 @@ impl Ingest {
         Ingest {
             stream,
             tree: TfTree::new(),
-            mount_warned: false,
+            unmounted: None,
             tilt_warned: false,
             pose_channel: None,
             tf_odom_topic: None,
@@ -221,6 +237,7 @@ impl Ingest {
                             &t.child,
                             t.parent_from_child,
                             t.parent_from_child_3d,
+                            h.log_time,
                         );
                     }
                 }
@@ -272,6 +289,25 @@ impl Ingest {
         self.stream.push_initial_pose(p);
     }
 
+    /// Whether the scan's pose in the base frame comes from the frame tree (not with wheel
+    /// odometry, which tracks the scanner, nor for a scan without a frame).
+    fn needs_mount(&self, o: &Observation) -> bool {
+        !(matches!(self.stream.odom_source(), Some(OdomSource::Wheels) | None)
+            || o.frame_id.is_empty())
+    }
+
+    /// Whether a scan can be aligned now as far as its mount goes: it needs none, the frame
+    /// tree has it (logged in time), or the scan has waited [`MOUNT_WAIT_NS`] of log time.
+    pub(super) fn mount_settled(&self, o: &Observation, config: &RunConfig) -> bool {
+        let wait_until = o.log_time.saturating_add(MOUNT_WAIT_NS);
+        !self.needs_mount(o)
+            || self.stream.horizon() >= wait_until
+            || self
+                .tree
+                .lookup_both(self.base_frame(config), &o.frame_id)
+                .is_ok_and(|(_, _, since)| since <= wait_until)
+    }
+
     /// Pose of the scan's origin in the odometry's child frame: the static mount from the frame
     /// tree (base frame → the scan's frame), then the scan's own origin in its frame. With wheel
     /// odometry the tracked frame is the scanner itself, as in the lecture. A mount that is not
@@ -283,14 +319,14 @@ impl Ingest {
         config: &RunConfig,
         summary: &mut Summary,
     ) -> (Pose2, Option<Projection>) {
-        if matches!(self.stream.odom_source(), Some(OdomSource::Wheels) | None)
-            || o.frame_id.is_empty()
-        {
+        if !self.needs_mount(o) {
             return (o.frame_from_laser, None);
         }
         let found = self.tree.lookup_both(self.base_frame(config), &o.frame_id);
+        let wait_until = o.log_time.saturating_add(MOUNT_WAIT_NS);
         match found {
-            Ok((base_from_frame, base_from_frame_3d)) => {
+            Ok((_, _, since)) if since > wait_until => self.unmounted(o),
+            Ok((base_from_frame, base_from_frame_3d, _)) => {
                 // the scan's own origin (a foxglove.LaserScan's pose) as a turn in its plane
                 let origin = o.frame_from_laser;
                 let base_from_laser_3d = base_from_frame_3d
@@ -313,32 +349,58 @@ impl Ingest {
                 }
                 (p.base_from_laser, Some(p))
             }
-            Err(e) => {
-                // with no frame tree at all as with one that lacks the frame: the mount is
-                // unknown, and a laser taken to sit at the base may make the poses worse than
-                // the odometry's
-                if !self.mount_warned {
-                    self.mount_warned = true;
-                    let frames = self.tree.frames();
-                    let known = if frames.is_empty() {
-                        "the log has no static transforms (/tf_static)".to_owned()
-                    } else {
-                        format!("the static transforms name {}", quoted(&frames))
-                    };
-                    let why = if self.tree.knows(&o.frame_id) {
-                        e.to_string()
-                    } else {
-                        "no static transform names it".to_owned()
-                    };
-                    summary.warn(format!(
-                        "laser frame `{}`: {why} ({known}); the laser is taken to sit at the base frame `{}`, which can make the poses worse than the odometry's: give the laser's mount on /tf_static",
-                        o.frame_id,
-                        self.base_frame(config)
-                    ));
-                }
-                (o.frame_from_laser, None)
-            }
+            Err(_) => self.unmounted(o),
         }
+    }
+
+    /// A scan aligned without its mount (none in time): the laser at the base frame, counted
+    /// for [`Ingest::mount_warnings`].
+    fn unmounted(&mut self, o: &Observation) -> (Pose2, Option<Projection>) {
+        let u = self.unmounted.get_or_insert_with(|| Unmounted {
+            frame: o.frame_id.clone(),
+            first_scan: o.ordinal,
+            first_log_time: o.log_time,
+            scans: 0,
+        });
+        u.scans += 1;
+        (o.frame_from_laser, None)
+    }
+
+    /// The warning for the scans aligned without their laser's mount, from the frame tree at
+    /// the end of the log (so it does not depend on when in the run the scans were aligned):
+    /// what the tree lacks and the frames it does name, or when the mount came.
+    pub(super) fn mount_warnings(&self, config: &RunConfig, summary: &mut Summary) {
+        let Some(u) = &self.unmounted else {
+            return;
+        };
+        let base = self.base_frame(config);
+        let what = match self.tree.lookup_both(base, &u.frame) {
+            Ok((_, _, since)) => format!(
+                "its mount was logged at log time {}, more than {} s after those scans",
+                seconds(since),
+                MOUNT_WAIT_NS / 1_000_000_000
+            ),
+            Err(e) => {
+                let frames = self.tree.frames();
+                let known = if frames.is_empty() {
+                    "the log has no static transforms (/tf_static)".to_owned()
+                } else {
+                    format!("the static transforms name {}", quoted(&frames))
+                };
+                if self.tree.knows(&u.frame) {
+                    format!("{e} ({known})")
+                } else {
+                    format!("no static transform names it ({known})")
+                }
+            }
+        };
+        summary.warn(format!(
+            "laser frame `{}`: {what}; {} scans (the first scan {} at log time {}) were taken to sit at the base frame `{base}`, which can make the poses worse than the odometry's: give the laser's mount on /tf_static",
+            u.frame,
+            u.scans,
+            u.first_scan,
+            seconds(u.first_log_time),
+        ));
     }
 }
 

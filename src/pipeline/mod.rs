@@ -317,6 +317,8 @@ struct Run<'a, W: Write> {
     catalog: Catalog,
     ingest: Ingest,
     aligner: Aligner,
+    /// Scans released by the stream, waiting for their laser's mount.
+    waiting: VecDeque<crate::core::stream::Ready>,
     outputs: Outputs,
     own_chunks: OwnChunks,
     truth_errors: TruthErrors,
@@ -355,6 +357,7 @@ impl<'a, W: Write> Run<'a, W> {
             bad_chunk: None,
             ingest: Ingest::new(stream),
             aligner: Aligner::new(),
+            waiting: VecDeque::new(),
             outputs: Outputs::new(),
             own_chunks: OwnChunks::new(),
             truth_errors: TruthErrors::new(config.max_odom_gap_ns()),
@@ -564,7 +567,15 @@ impl<'a, W: Write> Run<'a, W> {
         if self.landmarks.is_none() && !end {
             return Ok(()); // the map may still come as an attachment
         }
-        let ready = self.ingest.stream.release(end);
+        // scans wait, in order, until their mount is settled (ingest::MOUNT_WAIT_NS)
+        self.waiting.extend(self.ingest.stream.release(end));
+        let mut ready = Vec::new();
+        while let Some(r) = self.waiting.front() {
+            if !(end || self.ingest.mount_settled(&r.observation, self.config)) {
+                break;
+            }
+            ready.extend(self.waiting.pop_front());
+        }
         for t in self.ingest.stream.drain_truth() {
             self.truth_errors.push_truth(t);
         }
@@ -733,6 +744,7 @@ impl<'a, W: Write> Run<'a, W> {
                 tf = self.ingest.tf_report(self.config),
             ));
         }
+        self.ingest.mount_warnings(self.config, &mut summary);
         let others = self.ingest.other_odom_children(self.config);
         if stream.odom_source() == Some(OdomSource::Tf) && !others.is_empty() {
             summary.warn(format!(

@@ -143,7 +143,13 @@ fn chunk_items(
                 items.push(Item::Schema(s));
             }
             Record::Channel(c) => {
-                local_channels.insert(c.id, codecs.channel_codec(&local_schemas, &c));
+                // a channel whose schema came in an earlier chunk that the main thread had not
+                // handled when this one was sent: its messages go to the main thread, which
+                // knows the schema by then (before, they were dropped as of a type posefix
+                // does not read, so what was used depended on the chunk size)
+                if codecs.knows_schema(&local_schemas, c.schema_id) {
+                    local_channels.insert(c.id, codecs.channel_codec(&local_schemas, &c));
+                }
                 items.push(Item::Channel(c));
             }
             Record::Message { header: h, data } => {
