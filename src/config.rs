@@ -305,6 +305,9 @@ parameters! {
     /// (default: from the log: the Odometry's child_frame_id, or the child of odom on /tf;
     /// base_link when the log names none).
     base_frame: Option<String> = None,
+    /// Topic of posefix's map→odom transform: /tf, or a topic of its own when the log's /tf
+    /// already carries another localizer's map→odom.
+    tf_topic: String = "/tf".into(),
     /// Family of posefix's output channels (default: the family of the scans).
     output_family: Option<crate::family::Family> = None,
     /// A chunk that does not decompress or fails its CRC is an error (default: skipped,
@@ -634,6 +637,20 @@ impl RunConfig {
         let base = self.base_frame();
         if map == odom || base.is_some_and(|b| b == odom || b == map) {
             return Err(format!("map_frame, odom_frame and base_frame must differ, found {map:?}, {odom:?}, {base:?}"));
+        }
+        let own = crate::family::OUTPUT_CHANNELS
+            .iter()
+            .filter(|c| c.output != crate::family::Output::Tf)
+            .map(|c| c.topic);
+        if self.tf_topic.is_empty()
+            || crate::core::tf::normalize_frame(&self.tf_topic) == "tf_static"
+            || own.clone().any(|t| t == self.tf_topic)
+        {
+            return Err(format!(
+                "tf_topic must be a topic of its own (not /tf_static nor one of {}), found {:?}",
+                own.collect::<Vec<_>>().join(", "),
+                self.tf_topic
+            ));
         }
         if let Some(p) = self.initial_pose {
             if p.iter().any(|v| !v.is_finite()) {

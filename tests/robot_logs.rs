@@ -367,3 +367,58 @@ fn the_same_poses_whatever_the_chunk_size_with_a_late_tf_static() {
         }
     }
 }
+
+#[test]
+fn a_second_map_to_odom_is_named_and_tf_topic_writes_posefix_s_elsewhere() {
+    if !python_writer_available() {
+        return;
+    }
+    use posefix::codec::ros2::TfMessage;
+    use support::mcap_out::{decode_topic, read_bytes};
+    let dir = support::scratch("robot-logs", "second-map-odom");
+    // a log recorded with a localizer running: map→odom on /tf at every scan
+    let input = write_robot(&dir, "amcl", &["--foreign-map-odom", "/tf"]);
+    let map_odom = |output: &Path, topic: &str| -> usize {
+        decode_topic::<TfMessage>(&read_bytes(output), topic)
+            .iter()
+            .flat_map(|(_, m)| &m.transforms)
+            .filter(|t| t.header.frame_id == "map" && t.child_frame_id == "odom")
+            .count()
+    };
+    // before: posefix appended its own map→odom to the same /tf, silently
+    let (o, _, output) = run(&input, &[]);
+    assert_eq!(o.code, 3, "{}", o.stderr);
+    assert!(
+        o.stderr
+            .contains("channel /tf already carries map→odom from another publisher")
+            && o.stderr.contains("--tf-topic"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(
+        map_odom(&output, "/tf"),
+        2 * 150,
+        "the localizer's and posefix's"
+    );
+    // --tf-topic: posefix's on a channel of its own, the log's /tf as it was, no warning
+    let (o, summary, output) = run(&input, &["--tf-topic", "/posefix/tf"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(mean_error(&summary) < 0.02, "{summary}");
+    assert_eq!(map_odom(&output, "/tf"), 150);
+    assert_eq!(map_odom(&output, "/posefix/tf"), 150);
+    // a topic posefix writes already is refused
+    let o = posefix_outcome(&[
+        "run",
+        s(&input),
+        "-o",
+        s(&dir.join("x.mcap")),
+        "--tf-topic",
+        "/posefix/pose",
+    ]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("tf_topic must be a topic of its own"),
+        "{}",
+        o.stderr
+    );
+}

@@ -268,7 +268,7 @@ impl Catalog {
             k if k.is_transforms() => {
                 let static_topic = normalize_frame(topic) == "tf_static";
                 if rejected.is_none()
-                    && topic == crate::family::encode::TF_CHANNEL.topic
+                    && topic == config.tf_topic
                     && matches!(k, MessageKind::TfMessage | MessageKind::FrameTransform)
                 {
                     chosen.tf_channels.entry(family).or_insert(c.id);

@@ -57,6 +57,9 @@ pub(super) struct Ingest {
     tf_odom_children: Vec<String>,
     /// Every frame the transforms off `/tf_static` name (up to [`MAX_FRAMES_KEPT`]).
     tf_frames: BTreeSet<String>,
+    /// The topics of the input that carry a map→odom of another publisher, each with the log
+    /// time of its first.
+    pub foreign_map_odom: Vec<(String, u64)>,
 }
 
 impl Ingest {
@@ -72,6 +75,7 @@ impl Ingest {
             odometry_child: None,
             tf_odom_children: Vec::new(),
             tf_frames: BTreeSet::new(),
+            foreign_map_odom: Vec::new(),
         }
     }
 
@@ -208,6 +212,14 @@ impl Ingest {
                     if !static_topic && self.tf_frames.len() < MAX_FRAMES_KEPT {
                         self.tf_frames.insert(t.parent.clone());
                         self.tf_frames.insert(t.child.clone());
+                    }
+                    if !static_topic
+                        && t.parent == map
+                        && t.child == odom
+                        && !self.foreign_map_odom.iter().any(|(c, _)| c == topic)
+                        && self.foreign_map_odom.len() < MAX_FRAMES_KEPT
+                    {
+                        self.foreign_map_odom.push((topic.to_owned(), h.log_time));
                     }
                     if !static_topic && t.parent == odom {
                         if !self.tf_odom_children.contains(&t.child)

@@ -745,6 +745,16 @@ impl<'a, W: Write> Run<'a, W> {
             ));
         }
         self.ingest.mount_warnings(self.config, &mut summary);
+        for (topic, first) in &self.ingest.foreign_map_odom {
+            if *topic == self.config.tf_topic {
+                summary.warn(format!(
+                    "channel {topic} already carries {map}→{odom} from another publisher (a localizer such as amcl; first at log time {}): posefix's {map}→{odom} on the same channel contradicts it in the TF tree; write posefix's elsewhere with --tf-topic /posefix/tf (see the README's frames section for Foxglove and RViz)",
+                    seconds(*first),
+                    map = self.config.map_frame(),
+                    odom = self.config.odom_frame(),
+                ));
+            }
+        }
         let others = self.ingest.other_odom_children(self.config);
         if stream.odom_source() == Some(OdomSource::Tf) && !others.is_empty() {
             summary.warn(format!(

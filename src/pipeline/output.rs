@@ -210,12 +210,12 @@ fn create_output_channels<W: Write>(
             }
         };
         let metadata = encoder.channel_metadata(channel.latched);
-        ids.0[k] = sink.add_channel(
-            schema_id,
-            channel.topic,
-            encoder.message_encoding(),
-            &metadata,
-        )?;
+        // map→odom on /tf, or where --tf-topic says
+        let topic = match channel.output {
+            Output::Tf => config.tf_topic.as_str(),
+            _ => channel.topic,
+        };
+        ids.0[k] = sink.add_channel(schema_id, topic, encoder.message_encoding(), &metadata)?;
     }
     Ok(OutputChannels {
         encode: Arc::new(EncodeContext {
