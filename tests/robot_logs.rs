@@ -406,6 +406,18 @@ fn a_second_map_to_odom_is_named_and_tf_topic_writes_posefix_s_elsewhere() {
     assert!(mean_error(&summary) < 0.02, "{summary}");
     assert_eq!(map_odom(&output, "/tf"), 150);
     assert_eq!(map_odom(&output, "/posefix/tf"), 150);
+    // posefix eval recovers the odometry from posefix's map→odom, not the localizer's
+    let e = posefix_outcome(&["eval", s(&output), "--json"]);
+    assert_eq!(e.code, 0, "{}", e.stderr);
+    let e: serde_json::Value = serde_json::from_str(&e.stdout).unwrap();
+    let eval_odometry = e["odometry"]["ape"]["translation_m"]["mean"]
+        .as_f64()
+        .unwrap();
+    let run_odometry = summary["error_odometry"]["mean"].as_f64().unwrap();
+    assert!(
+        (eval_odometry - run_odometry).abs() < 1e-6,
+        "eval {eval_odometry} run {run_odometry}"
+    );
     // a topic posefix writes already is refused
     let o = posefix_outcome(&[
         "run",

@@ -152,7 +152,7 @@ impl Reader<'_> {
                 None => {}
             }
         }
-        let read = [self.pose_topic, self.truth_topic, encode::TF_CHANNEL.topic].contains(&topic);
+        let read = [self.pose_topic, self.truth_topic].contains(&topic) || is_tf_topic(topic);
         let codec = match Codec::of_schema(schema, encoding, data) {
             Some(Ok(codec)) => Some(codec),
             // a channel eval does not read may have a schema posefix cannot decode
@@ -193,9 +193,7 @@ impl Reader<'_> {
             self.log.truth_type = Some(codec.type_name().to_owned());
             roles.push((Role::Truth, codec.clone()));
         }
-        if let Some(codec) =
-            codec.filter(|c| topic == encode::TF_CHANNEL.topic && c.kind.is_transforms())
-        {
+        if let Some(codec) = codec.filter(|c| is_tf_topic(topic) && c.kind.is_transforms()) {
             roles.push((Role::Tf, codec));
         }
         self.roles.insert(c.id, roles);
@@ -339,4 +337,11 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
         .map(|(stamp, _, pose)| TimedPose { stamp, pose })
         .collect();
     Ok(log)
+}
+
+/// Whether posefix may have written its map→odom on `topic`: `/tf`, or a topic of its own
+/// under `/posefix/` (`--tf-topic`, when the log's `/tf` carries another localizer's; posefix
+/// writes its own after the input's, so the last of equal stamps is posefix's either way).
+fn is_tf_topic(topic: &str) -> bool {
+    topic == encode::TF_CHANNEL.topic || topic.starts_with("/posefix/")
 }
