@@ -301,8 +301,13 @@ parameters! {
     map_frame: String = "map".into(),
     /// Frame of the odometry.
     odom_frame: String = "odom".into(),
-    /// Frame of the robot: the child of odom in /tf odometry, the parent of the laser mount.
-    base_frame: String = "base_link".into(),
+    /// Frame of the robot: the child of odom in /tf odometry, the parent of the laser mount
+    /// (default: from the log: the Odometry's child_frame_id, or the child of odom on /tf;
+    /// base_link when the log names none).
+    base_frame: Option<String> = None,
+    /// Topic of posefix's map→odom transform: /tf, or a topic of its own when the log's /tf
+    /// already carries another localizer's map→odom.
+    tf_topic: String = "/tf".into(),
     /// Family of posefix's output channels (default: the family of the scans).
     output_family: Option<crate::family::Family> = None,
     /// A chunk that does not decompress or fails its CRC is an error (default: skipped,
@@ -620,17 +625,32 @@ impl RunConfig {
             ));
         }
         for (key, frame) in [
-            ("map_frame", &self.map_frame),
-            ("odom_frame", &self.odom_frame),
-            ("base_frame", &self.base_frame),
+            ("map_frame", Some(&self.map_frame)),
+            ("odom_frame", Some(&self.odom_frame)),
+            ("base_frame", self.base_frame.as_ref()),
         ] {
-            if crate::core::tf::normalize_frame(frame).is_empty() {
+            if frame.is_some_and(|f| crate::core::tf::normalize_frame(f).is_empty()) {
                 return Err(format!("{key} must name a frame, found {frame:?}"));
             }
         }
-        let (map, odom, base) = (self.map_frame(), self.odom_frame(), self.base_frame());
-        if map == odom || odom == base || map == base {
+        let (map, odom) = (self.map_frame(), self.odom_frame());
+        let base = self.base_frame();
+        if map == odom || base.is_some_and(|b| b == odom || b == map) {
             return Err(format!("map_frame, odom_frame and base_frame must differ, found {map:?}, {odom:?}, {base:?}"));
+        }
+        let own = crate::family::OUTPUT_CHANNELS
+            .iter()
+            .filter(|c| c.output != crate::family::Output::Tf)
+            .map(|c| c.topic);
+        if self.tf_topic.is_empty()
+            || crate::core::tf::normalize_frame(&self.tf_topic) == "tf_static"
+            || own.clone().any(|t| t == self.tf_topic)
+        {
+            return Err(format!(
+                "tf_topic must be a topic of its own (not /tf_static nor one of {}), found {:?}",
+                own.collect::<Vec<_>>().join(", "),
+                self.tf_topic
+            ));
         }
         if let Some(p) = self.initial_pose {
             if p.iter().any(|v| !v.is_finite()) {
@@ -647,6 +667,8 @@ impl RunConfig {
             depth_jump: self.depth_jump,
             cylinder_offset: self.cylinder_offset.detector(),
             min_range: self.min_range,
+            // the lecture's detector has ends; the robust method's wraps a full circle
+            wrap: self.method == Method::Robust,
         }
     }
 
@@ -691,9 +713,11 @@ impl RunConfig {
         crate::core::tf::normalize_frame(&self.odom_frame)
     }
 
-    /// `base_frame` without a leading `/`.
-    pub fn base_frame(&self) -> &str {
-        crate::core::tf::normalize_frame(&self.base_frame)
+    /// `base_frame` without a leading `/`, when given (else the run takes it from the log).
+    pub fn base_frame(&self) -> Option<&str> {
+        self.base_frame
+            .as_deref()
+            .map(crate::core::tf::normalize_frame)
     }
 
     /// `max_odom_gap` in nanoseconds.
@@ -780,7 +804,8 @@ mod tests {
             "c.toml",
         )
         .unwrap();
-        assert_eq!(c.base_frame(), "base_footprint");
+        assert_eq!(c.base_frame(), Some("base_footprint"));
+        assert_eq!(RunConfig::default().base_frame(), None, "from the log");
         assert_eq!(
             c.output_family,
             Some(crate::family::Family::FoxgloveProtobuf)

@@ -14,7 +14,7 @@ use crate::codec::foxglove::{self as fx, json, proto::ProtoDecoder};
 use crate::core::correct::Corrected;
 use crate::core::detect::BeamGeometry;
 use crate::core::geometry::{pose, yaw, yaw_from_quaternion, Pose2};
-use crate::core::model::{PoseInFrame, Scan, StampedTransform};
+use crate::core::model::{isometry_3d, PoseInFrame, Scan, StampedTransform};
 use crate::core::tf::normalize_frame;
 
 /// The kind of a Foxglove schema name (exact spelling); `None` for others, posefix.Alignment
@@ -126,6 +126,10 @@ fn transform_of(t: &fx::FrameTransform) -> StampedTransform {
             t.translation.x,
             t.translation.y,
             yaw_from_quaternion(q.x, q.y, q.z, q.w),
+        ),
+        parent_from_child_3d: isometry_3d(
+            [t.translation.x, t.translation.y, t.translation.z],
+            [q.x, q.y, q.z, q.w],
         ),
     }
 }
@@ -311,6 +315,22 @@ pub fn laser_scan(encoding: Encoding, stamp: u64, frame_id: &str, s: &ScanValues
 }
 
 /// A foxglove.PoseInFrame of a planar pose.
+/// A foxglove.FrameTransform: the pose `p` of `child` in `p.frame_id`.
+pub fn transform(encoding: Encoding, p: &PlanarPose<'_>, child: &str) -> Vec<u8> {
+    let m = fx::FrameTransform {
+        timestamp: fx::Timestamp::from_nanos(p.stamp),
+        parent_frame_id: p.frame_id.into(),
+        child_frame_id: child.into(),
+        translation: fx::Vector3 {
+            x: p.x,
+            y: p.y,
+            z: 0.0,
+        },
+        rotation: fx::Quaternion::from_yaw(p.yaw),
+    };
+    encode(encoding, &fx::Message::FrameTransform(m))
+}
+
 pub fn pose_in_frame(encoding: Encoding, p: &PlanarPose<'_>) -> Vec<u8> {
     let m = fx::PoseInFrame {
         timestamp: fx::Timestamp::from_nanos(p.stamp),

@@ -317,6 +317,8 @@ struct Run<'a, W: Write> {
     catalog: Catalog,
     ingest: Ingest,
     aligner: Aligner,
+    /// Scans released by the stream, waiting for their laser's mount.
+    waiting: VecDeque<crate::core::stream::Ready>,
     outputs: Outputs,
     own_chunks: OwnChunks,
     truth_errors: TruthErrors,
@@ -355,6 +357,7 @@ impl<'a, W: Write> Run<'a, W> {
             bad_chunk: None,
             ingest: Ingest::new(stream),
             aligner: Aligner::new(),
+            waiting: VecDeque::new(),
             outputs: Outputs::new(),
             own_chunks: OwnChunks::new(),
             truth_errors: TruthErrors::new(config.max_odom_gap_ns()),
@@ -564,7 +567,15 @@ impl<'a, W: Write> Run<'a, W> {
         if self.landmarks.is_none() && !end {
             return Ok(()); // the map may still come as an attachment
         }
-        let ready = self.ingest.stream.release(end);
+        // scans wait, in order, until their mount is settled (ingest::MOUNT_WAIT_NS)
+        self.waiting.extend(self.ingest.stream.release(end));
+        let mut ready = Vec::new();
+        while let Some(r) = self.waiting.front() {
+            if !(end || self.ingest.mount_settled(&r.observation, self.config)) {
+                break;
+            }
+            ready.extend(self.waiting.pop_front());
+        }
         for t in self.ingest.stream.drain_truth() {
             self.truth_errors.push_truth(t);
         }
@@ -575,12 +586,22 @@ impl<'a, W: Write> Run<'a, W> {
         let Some(landmarks) = self.landmarks.take() else {
             return Err(PipelineError::NoLandmarks);
         };
+        let offset = self.params.detect.cylinder_offset;
         let mounted: Vec<_> = ready
             .into_iter()
-            .map(|r| {
-                let mount = self
-                    .ingest
-                    .mount(&r.observation, self.config, &mut self.summary);
+            .map(|mut r| {
+                let (mount, projection) =
+                    self.ingest
+                        .mount(&r.observation, self.config, &mut self.summary);
+                if let Some(p) = projection {
+                    // an upside-down or tilted laser: its cylinders as a level laser at
+                    // `mount` would see them
+                    let cylinders = std::mem::take(&mut r.observation.cylinders);
+                    r.observation.cylinders = cylinders
+                        .iter()
+                        .filter_map(|c| p.cylinder(c, offset))
+                        .collect();
+                }
                 (r, mount)
             })
             .collect::<Vec<(_, Pose2)>>();
@@ -716,10 +737,34 @@ impl<'a, W: Write> Run<'a, W> {
                     .unwrap_or_default()
             ));
         } else if stream.odom_source().is_none() {
+            let base = match self.config.base_frame() {
+                Some(base) => format!("`{base}` (--base-frame)"),
+                None => "the base frame".into(),
+            };
             summary.warn(format!(
-                "no odometry in the input (nav_msgs/msg/Odometry, foxglove.PoseInFrame(s) in frame `{odom}`, a {odom}→{base} transform, or sensor_msgs/msg/JointState): every scan is skipped",
+                "no odometry in the input (nav_msgs/msg/Odometry, foxglove.PoseInFrame(s) in frame `{odom}`, a transform from `{odom}` to {base} on /tf, or sensor_msgs/msg/JointState; {tf}): every scan is skipped",
                 odom = self.config.odom_frame(),
-                base = self.config.base_frame()
+                tf = self.ingest.tf_report(self.config),
+            ));
+        }
+        self.ingest.mount_warnings(self.config, &mut summary);
+        for (topic, first) in &self.ingest.foreign_map_odom {
+            if *topic == self.config.tf_topic {
+                summary.warn(format!(
+                    "channel {topic} already carries {map}→{odom} from another publisher (a localizer such as amcl; first at log time {}): posefix's {map}→{odom} on the same channel contradicts it in the TF tree; write posefix's elsewhere with --tf-topic /posefix/tf (see the README's frames section for Foxglove and RViz)",
+                    seconds(*first),
+                    map = self.config.map_frame(),
+                    odom = self.config.odom_frame(),
+                ));
+            }
+        }
+        let others = self.ingest.other_odom_children(self.config);
+        if stream.odom_source() == Some(OdomSource::Tf) && !others.is_empty() {
+            summary.warn(format!(
+                "/tf has more than one child of `{odom}`: the odometry is {odom}→{base}, not {}; choose with --base-frame",
+                ingest::quoted(&others),
+                odom = self.config.odom_frame(),
+                base = self.ingest.base_frame(self.config),
             ));
         }
         if stream.late_samples > 0 {
@@ -743,6 +788,12 @@ impl<'a, W: Write> Run<'a, W> {
         summary.messages_written = written.messages;
         summary.profile = self.profile;
         summary.scan_topic = chosen.scan_topic;
+        summary.base_frame = match self.ingest.stream.odom_source() {
+            Some(OdomSource::Poses | OdomSource::Tf) => {
+                Some(self.ingest.base_frame(self.config).to_owned())
+            }
+            Some(OdomSource::Wheels) | None => None,
+        };
         summary.odometry_topic = match self.ingest.stream.odom_source() {
             Some(OdomSource::Poses) => chosen
                 .odom_topic
