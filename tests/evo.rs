@@ -17,19 +17,12 @@ use std::process::Command;
 use support::{posefix_ok, s, scratch, stdout};
 
 fn evo_available() -> bool {
-    let ok = Command::new("evo_ape")
-        .arg("--help")
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    if !ok {
-        assert!(
-            std::env::var_os("POSEFIX_REQUIRE_EVO").is_none(),
-            "POSEFIX_REQUIRE_EVO is set but evo_ape does not run (pip install evo)"
-        );
-        eprintln!("skipping: evo_ape not found (pip install evo)");
-    }
-    ok
+    support::tool_available(
+        "evo_ape",
+        &["--help"],
+        "POSEFIX_REQUIRE_EVO",
+        "pip install evo",
+    )
 }
 
 /// `evo_ape ARGS --save_results`: the statistics evo computed, as it stored them.

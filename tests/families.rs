@@ -113,20 +113,13 @@ fn max_diff(a: &[Stamped], b: &[Stamped]) -> (f64, f64) {
 }
 
 fn python_available(test: &str) -> bool {
-    let ok = Command::new("python3")
-        .args([
-            "-c",
-            "import mcap, mcap_ros2.writer, foxglove_schemas_protobuf, google.protobuf, jsonschema",
-        ])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
+    let ok = support::python_imports(
+        "mcap, mcap_ros2.writer, foxglove_schemas_protobuf, google.protobuf, jsonschema",
+        "POSEFIX_REQUIRE_PYTHON",
+        "pip install mcap mcap-ros2-support foxglove-schemas-protobuf jsonschema",
+    );
     if !ok {
-        assert!(
-            std::env::var_os("POSEFIX_REQUIRE_PYTHON").is_none(),
-            "POSEFIX_REQUIRE_PYTHON is set but python3 cannot import mcap, mcap_ros2, foxglove_schemas_protobuf, jsonschema"
-        );
-        eprintln!("skipping {test}: python3 with mcap, mcap-ros2-support, foxglove-schemas-protobuf and jsonschema not found");
+        eprintln!("{test}: skipped");
     }
     ok
 }

@@ -10,6 +10,8 @@
 //! Skips when python3 cannot import `foxglove_schemas_protobuf` (`pip install
 //! foxglove-schemas-protobuf`), unless POSEFIX_REQUIRE_FOXGLOVE_PYTHON is set.
 
+mod support;
+
 use posefix::codec::foxglove::{
     proto, FrameTransform, FrameTransforms, LaserScan, Message, Pose, PoseInFrame, PosesInFrame,
     Quaternion, Timestamp, Vector3,
@@ -111,19 +113,11 @@ print(json.dumps(result))
 "#;
 
 fn available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import foxglove_schemas_protobuf.LaserScan_pb2"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !ok {
-        assert!(
-            std::env::var_os("POSEFIX_REQUIRE_FOXGLOVE_PYTHON").is_none(),
-            "POSEFIX_REQUIRE_FOXGLOVE_PYTHON is set but python3 cannot import foxglove_schemas_protobuf"
-        );
-        eprintln!("skipping: python3 with foxglove-schemas-protobuf not found (pip install foxglove-schemas-protobuf)");
-    }
-    ok
+    support::python_imports(
+        "foxglove_schemas_protobuf.LaserScan_pb2",
+        "POSEFIX_REQUIRE_FOXGLOVE_PYTHON",
+        "pip install foxglove-schemas-protobuf",
+    )
 }
 
 fn pose(x: f64, yaw: f64) -> Pose {

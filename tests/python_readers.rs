@@ -12,19 +12,11 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn python_readers_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import mcap, mcap_ros2.decoder"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !ok {
-        assert!(
-            std::env::var_os("POSEFIX_REQUIRE_PYTHON").is_none(),
-            "POSEFIX_REQUIRE_PYTHON is set but python3 cannot import mcap and mcap_ros2"
-        );
-        eprintln!("skipping: python3 with mcap and mcap-ros2-support not found (pip install mcap mcap-ros2-support)");
-    }
-    ok
+    support::python_imports(
+        "mcap, mcap_ros2.decoder",
+        "POSEFIX_REQUIRE_PYTHON",
+        "pip install mcap mcap-ros2-support",
+    )
 }
 
 #[test]

@@ -11,21 +11,11 @@ use std::process::Command;
 use support::{json_file, posefix_outcome, s, Outcome};
 
 fn python_writer_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import mcap_ros2.writer"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !ok {
-        assert!(
-            std::env::var_os("POSEFIX_REQUIRE_PYTHON").is_none(),
-            "POSEFIX_REQUIRE_PYTHON is set but python3 cannot import mcap_ros2.writer"
-        );
-        eprintln!(
-            "skipping: python3 with mcap-ros2-support not found (pip install mcap-ros2-support)"
-        );
-    }
-    ok
+    support::python_imports(
+        "mcap_ros2.writer",
+        "POSEFIX_REQUIRE_PYTHON",
+        "pip install mcap-ros2-support",
+    )
 }
 
 /// Writes `dir/NAME.mcap` with the writer's flags.

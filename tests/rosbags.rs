@@ -10,19 +10,11 @@ use std::process::Command;
 use support::{posefix_ok, s, scratch};
 
 fn rosbags_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import rosbags.rosbag2, rosbags.typesys"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if !ok {
-        assert!(
-            std::env::var_os("POSEFIX_REQUIRE_ROSBAGS").is_none(),
-            "POSEFIX_REQUIRE_ROSBAGS is set but python3 cannot import rosbags (pip install \"rosbags>=0.11,<0.12\")"
-        );
-        eprintln!("skipping: python3 with rosbags not found (pip install \"rosbags>=0.11,<0.12\")");
-    }
-    ok
+    support::python_imports(
+        "rosbags.rosbag2, rosbags.typesys",
+        "POSEFIX_REQUIRE_ROSBAGS",
+        "pip install \"rosbags>=0.11,<0.12\"",
+    )
 }
 
 #[test]
