@@ -117,7 +117,7 @@ def test_rerun_skips_complete_force_redoes_corrupt_redone(cluster, logs, posefix
     forced = read_report(out)
     timing("force", forced)
     assert forced["logs"]["done"] == N_LOGS and forced["logs"]["skipped"] == 0
-    assert_exactly_once(logs, out, forced)
+    assert_exactly_once(logs, out, forced, posefix_bin)
     assert all(p.stat().st_mtime_ns != mtimes[p.name] for p in out.glob("*.mcap"))
 
 
@@ -254,4 +254,4 @@ def test_node_killed_without_retries_fails_the_log_and_a_rerun_completes_it(
     again = read_report(out)
     assert again["logs"]["done"] == len(failed)
     assert again["logs"]["skipped"] == N_LOGS - len(failed)
-    assert_exactly_once(logs, out, again)
+    assert_exactly_once(logs, out, again, posefix_bin)
