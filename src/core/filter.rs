@@ -159,11 +159,10 @@ impl Belief {
         }
     }
 
-    /// Fuses the observations (iterated EKF, starting from `start` when given, e.g. the
-    /// closed-form fit on the same pairs). Returns the normalised innovation squared of the
+    /// Fuses the observations (iterated EKF, from the prior's mean). Returns the normalised innovation squared of the
     /// result (the posterior's Σ residualᵀ R⁻¹ residual + its distance from the prior), whose
     /// expectation is about 2n for n consistent observations.
-    pub fn update(&mut self, observations: &[Observation], start: Option<Pose2>) -> f64 {
+    pub fn update(&mut self, observations: &[Observation]) -> f64 {
         if observations.is_empty() {
             return 0.0;
         }
@@ -173,8 +172,8 @@ impl Belief {
         // the iterate as a vector and as a pose, the prior as a vector: one sin_cos per
         // iteration and no atan2
         let prior = vector_of(&self.mean);
-        let mut x = start.unwrap_or(self.mean);
-        let mut xv = vector_of(&x);
+        let mut x = self.mean;
+        let mut xv = prior;
         let mut info = prior_info;
         for _ in 0..ITERATIONS {
             let (a, b) = normal_equations(&x, &from_prior(&prior, &xv), &prior_info, observations);
@@ -316,6 +315,31 @@ mod tests {
     }
 
     #[test]
+    fn the_normal_equations_summed_by_hand_equal_the_jacobians_product() {
+        let x = pose(1.0, 2.0, 0.7);
+        let to_prior = Vector3::new(0.01, -0.02, 0.003);
+        let prior_info = Matrix3::new(400.0, 10.0, 1.0, 10.0, 300.0, 2.0, 1.0, 2.0, 900.0);
+        let obs: Vec<Observation> = [(3.0, -1.0), (-2.0, 4.0), (0.5, 0.2)]
+            .iter()
+            .enumerate()
+            .map(|(k, &(lx, ly))| Observation {
+                detection_child: Point::new(0.3 * k as f64, 1.0 - 0.2 * k as f64),
+                landmark_map: Point::new(lx, ly),
+                variance: 0.02 + 0.01 * k as f64,
+            })
+            .collect();
+        let (a, b) = normal_equations(&x, &to_prior, &prior_info, &obs);
+        let (mut a_ref, mut b_ref) = (prior_info, prior_info * to_prior);
+        for o in &obs {
+            let (h, j) = predict_detection(&x, &o.landmark_map);
+            a_ref += j.transpose() * j / o.variance;
+            b_ref += j.transpose() * (o.detection_child.coords - h) / o.variance;
+        }
+        assert!((a - a_ref).norm() < 1e-9 * a_ref.norm(), "{a} {a_ref}");
+        assert!((b - b_ref).norm() < 1e-9 * b_ref.norm(), "{b} {b_ref}");
+    }
+
+    #[test]
     fn the_prediction_grows_the_covariance_with_distance_and_turn() {
         let mut b = Belief {
             mean: pose(0.0, 0.0, 0.0),
@@ -347,7 +371,7 @@ mod tests {
             cov: Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.01)),
         };
         let before = b.cov;
-        let nis = b.update(&observe(&truth), None);
+        let nis = b.update(&observe(&truth));
         let e = difference(&b.mean, &truth);
         // the prior (σ 0.1 m) still pulls a little against four 2 cm observations
         assert!(e.norm() < 3e-3, "{e:?}");
@@ -369,7 +393,7 @@ mod tests {
             landmark_map: Point::new(2.0, 0.0),
             variance: 1e-4,
         };
-        b.update(&[o], None);
+        b.update(&[o]);
         assert!(
             b.cov[(0, 0)] < 2e-4,
             "along the line of sight: {}",

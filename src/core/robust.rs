@@ -658,7 +658,7 @@ impl RobustTracker {
             // it did from a closed-form fit of the same pairs (the same poses on every hard
             // case, with less work)
             let mut b = *prior;
-            let cost = b.update(&obs, None);
+            let cost = b.update(&obs);
             let normalised = |o: &Observation| {
                 (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance
             };

@@ -211,7 +211,7 @@ mod tests {
                     landmark_map: landmark,
                     variance: 0.05f64.powi(2),
                 };
-                b.update(&[obs], None);
+                b.update(&[obs]);
             }
             steps.push(FilterStep {
                 prior,
