@@ -248,13 +248,8 @@ fn flag(p: &Parameter) -> clap::Arg {
 pub struct EvalArgs {
     /// A posefix output (MCAP).
     pub input: PathBuf,
-    /// Topic of the ground truth: PointStamped, PoseStamped, PoseWithCovarianceStamped or
-    /// Odometry (the heading errors need one with a heading).
-    #[arg(long, default_value = "/ground_truth")]
-    pub truth: String,
-    /// Topic of the poses to evaluate: PoseWithCovarianceStamped, PoseStamped or Odometry.
-    #[arg(long, default_value = "/posefix/pose")]
-    pub pose: String,
+    #[command(flatten)]
+    pub topics: Topics,
     /// Match a pose with the truth sample of the nearest stamp only within this, seconds.
     #[arg(long, default_value_t = 0.01)]
     pub max_dt: f64,
@@ -266,6 +261,18 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
+/// The topics `eval`, `plot` and `export` read a posefix output by.
+#[derive(Debug, Args)]
+pub struct Topics {
+    /// Topic of the ground truth: PointStamped, PoseStamped, PoseWithCovarianceStamped or
+    /// Odometry (the heading errors need one with a heading).
+    #[arg(long, default_value = "/ground_truth")]
+    pub truth: String,
+    /// Topic of the poses to evaluate: PoseWithCovarianceStamped, PoseStamped or Odometry.
+    #[arg(long, default_value = "/posefix/pose")]
+    pub pose: String,
+}
+
 /// Flags of `posefix plot`.
 #[derive(Debug, Args)]
 pub struct PlotArgs {
@@ -274,12 +281,8 @@ pub struct PlotArgs {
     /// Picture to write: SVG, or PNG when the name ends in `.png`.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Topic of the ground truth (as for eval).
-    #[arg(long, default_value = "/ground_truth")]
-    pub truth: String,
-    /// Topic of the corrected poses (as for eval).
-    #[arg(long, default_value = "/posefix/pose")]
-    pub pose: String,
+    #[command(flatten)]
+    pub topics: Topics,
     /// Match a pose with the truth sample of the nearest stamp only within this, seconds.
     #[arg(long, default_value_t = 0.01)]
     pub max_dt: f64,
@@ -300,12 +303,8 @@ pub struct ExportArgs {
     /// File to write, or `-` for stdout.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Topic of the ground truth (as for eval).
-    #[arg(long, default_value = "/ground_truth")]
-    pub truth: String,
-    /// Topic of the corrected poses (as for eval).
-    #[arg(long, default_value = "/posefix/pose")]
-    pub pose: String,
+    #[command(flatten)]
+    pub topics: Topics,
 }
 
 /// Flags of `posefix verify`.

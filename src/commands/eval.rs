@@ -10,7 +10,7 @@ use std::io::Write;
 
 pub fn eval(args: EvalArgs) -> Result<Outcome> {
     let params = eval_params(args.max_dt, args.delta)?;
-    let log = read_run(&args.input, &args.pose, &args.truth)?;
+    let log = read_run(&args.input, &args.topics.pose, &args.topics.truth)?;
     if log.truth.is_empty() {
         bail!(
             "{}: no ground truth on {} (PointStamped, PoseStamped or Odometry); name the topic with --truth TOPIC",

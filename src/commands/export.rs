@@ -10,7 +10,7 @@ use std::io::Write;
 use std::path::Path;
 
 pub fn export(args: ExportArgs) -> Result<Outcome> {
-    let log = read_run(&args.input, &args.pose, &args.truth)?;
+    let log = read_run(&args.input, &args.topics.pose, &args.topics.truth)?;
     let poses = trajectory(&log, args.which)?;
     let text = render(args.format, &poses);
     if args.output == Path::new("-") {

@@ -10,7 +10,7 @@ use posefix::plot::{png_from_svg, render_svg, subtitle, PlotData};
 
 pub fn plot(args: PlotArgs) -> Result<Outcome> {
     let params = eval_params(args.max_dt, 1.0)?;
-    let log = read_run(&args.input, &args.pose, &args.truth)?;
+    let log = read_run(&args.input, &args.topics.pose, &args.topics.truth)?;
     let evaluation = posefix::eval::evaluate(&log, &params);
     let odometry = posefix::eval::odometry_of(&log);
     let mut truth = log.truth.clone();
