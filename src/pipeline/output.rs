@@ -168,13 +168,25 @@ impl Outputs {
     }
 }
 
+/// About what one scan's new messages take in `encoder`'s family (pose, transform, odometry,
+/// alignment, detections and path; measured on simulated logs with about ten detections a
+/// scan: 1.6 KiB, 1.5 KiB and 3.7 KiB), rounded up so that a batch's chunk is not copied to a
+/// buffer twice its size on the way.
+fn bytes_per_scan(encoder: Encoder) -> usize {
+    match encoder {
+        Encoder::Ros2 | Encoder::FoxgloveProtobuf => 2048,
+        Encoder::FoxgloveJson => 4608,
+    }
+}
+
 /// Encodes a batch's messages and compresses them into a chunk (on a worker): the landmark
 /// map first when the batch has it, then each scan's ([`ScanEncoder::push`]).
 pub(super) fn encode_batch(
     batch: OutputBatch,
     cx: &EncodeContext,
 ) -> Result<BuiltChunk, WriteError> {
-    let mut chunk = ChunkBuilder::with_capacity(batch.scans.len() * 1536 + 4096);
+    let mut chunk =
+        ChunkBuilder::with_capacity(batch.scans.len() * bytes_per_scan(cx.encoder) + 4096);
     if let Some((header, data)) = &batch.landmarks {
         chunk.push(header, data);
     }
