@@ -9,7 +9,7 @@ use crate::core::geometry::Pose2;
 use crate::core::model::{Observation, StampedPose, TruthSample};
 use crate::core::odometry::OdomSample;
 use crate::core::stream::{OdomSource, Stream};
-use crate::core::tf::{Projection, TfTree, TILT_WARNING};
+use crate::core::tf::{LookupError, Projection, TfTree, TILT_WARNING};
 use crate::family::{DecodeError, Decoded};
 use crate::summary::{seconds, Counter, Summary};
 use mcap::records::MessageHeader;
@@ -41,6 +41,10 @@ pub(super) struct Ingest {
     pub stream: Stream,
     /// The static frame tree (laser mount).
     tree: TfTree,
+    /// Counts the edges the tree has taken: a cached mount holds while it is unchanged.
+    tree_version: u64,
+    /// The last mount looked up in the tree (every scan of a log asks for the same one).
+    mount_cache: Option<MountLookup>,
     /// The scans aligned without their laser's mount.
     unmounted: Option<Unmounted>,
     tilt_warned: bool,
@@ -62,11 +66,24 @@ pub(super) struct Ingest {
     pub foreign_map_odom: Vec<(String, u64)>,
 }
 
+/// A mount found in the frame tree: planar, 3-D, and the log time since when it exists.
+type MountFound = Result<(Pose2, nalgebra::Isometry3<f64>, u64), LookupError>;
+
+/// A mount lookup kept for the next scan.
+struct MountLookup {
+    base: String,
+    laser: String,
+    version: u64,
+    found: MountFound,
+}
+
 impl Ingest {
     pub(super) fn new(stream: Stream) -> Ingest {
         Ingest {
             stream,
             tree: TfTree::new(),
+            tree_version: 0,
+            mount_cache: None,
             unmounted: None,
             tilt_warned: false,
             pose_channel: None,
@@ -251,6 +268,7 @@ impl Ingest {
                             t.parent_from_child_3d,
                             h.log_time,
                         );
+                        self.tree_version += 1;
                     }
                 }
             }
@@ -310,14 +328,32 @@ impl Ingest {
 
     /// Whether a scan can be aligned now as far as its mount goes: it needs none, the frame
     /// tree has it (logged in time), or the scan has waited [`MOUNT_WAIT_NS`] of log time.
-    pub(super) fn mount_settled(&self, o: &Observation, config: &RunConfig) -> bool {
+    pub(super) fn mount_settled(&mut self, o: &Observation, config: &RunConfig) -> bool {
         let wait_until = o.log_time.saturating_add(MOUNT_WAIT_NS);
         !self.needs_mount(o)
             || self.stream.horizon() >= wait_until
             || self
-                .tree
-                .lookup_both(self.base_frame(config), &o.frame_id)
+                .lookup_mount(o, config)
                 .is_ok_and(|(_, _, since)| since <= wait_until)
+    }
+
+    /// The base frame → laser frame chain of the tree ([`TfTree::lookup_both`]), cached while
+    /// the tree and both frames stay the same.
+    fn lookup_mount(&mut self, o: &Observation, config: &RunConfig) -> MountFound {
+        let base = self.base_frame(config);
+        if let Some(c) = &self.mount_cache {
+            if c.version == self.tree_version && c.laser == o.frame_id && c.base == base {
+                return c.found.clone();
+            }
+        }
+        let found = self.tree.lookup_both(base, &o.frame_id);
+        self.mount_cache = Some(MountLookup {
+            base: base.to_owned(),
+            laser: o.frame_id.clone(),
+            version: self.tree_version,
+            found: found.clone(),
+        });
+        found
     }
 
     /// Pose of the scan's origin in the odometry's child frame: the static mount from the frame
@@ -334,7 +370,7 @@ impl Ingest {
         if !self.needs_mount(o) {
             return (o.frame_from_laser, None);
         }
-        let found = self.tree.lookup_both(self.base_frame(config), &o.frame_id);
+        let found = self.lookup_mount(o, config);
         let wait_until = o.log_time.saturating_add(MOUNT_WAIT_NS);
         match found {
             Ok((_, _, since)) if since > wait_until => self.unmounted(o),
