@@ -156,6 +156,12 @@ pub struct RunArgs {
     /// the output folder: `DIR/<input file name>`, `DIR/<stem>.summary.json`, DIR/posefix-batch.json.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Write the output as a rosbag2 bag folder, as `ros2 bag record -s mcap` does: -o names the
+    /// folder, which holds OUTPUT_0.mcap and metadata.yaml (for `ros2 bag play OUTPUT` and the
+    /// tools that open a bag by its folder); an existing bag folder there is replaced. ROS 2
+    /// logs only. For a batch, DIR/<input stem>/ per log.
+    #[arg(long)]
+    pub bag: bool,
     /// Batch: redo every log, also those whose output and summary are already complete.
     #[arg(long)]
     pub force: bool,

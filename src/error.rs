@@ -14,6 +14,7 @@ use std::fmt;
 use crate::batch::BatchError;
 use crate::config::ConfigError;
 use crate::import::ImportError;
+use crate::io::bag::BagError;
 use crate::io::readback::ReadbackError;
 use crate::io::source::SourceError;
 use crate::landmarks::LandmarksError;
@@ -34,6 +35,8 @@ pub enum Error {
     Overwrite(OverwriteError),
     /// The run stopped.
     Pipeline(PipelineError),
+    /// The output's bag folder (`--bag`).
+    Bag(BagError),
     /// A batch could not run or write its total.
     Batch(BatchError),
     /// `posefix import`.
@@ -53,6 +56,7 @@ impl Error {
             Error::Source(e) => e,
             Error::Overwrite(e) => e,
             Error::Pipeline(e) => e,
+            Error::Bag(e) => e,
             Error::Batch(e) => e,
             Error::Import(e) => e,
             Error::Readback(e) => e,
@@ -95,6 +99,7 @@ from_module_errors!(
     Source(SourceError),
     Overwrite(OverwriteError),
     Pipeline(PipelineError),
+    Bag(BagError),
     Batch(BatchError),
     Import(ImportError),
     Readback(ReadbackError),

@@ -1,6 +1,6 @@
 //! One log: [`correct_log`] opens the input, reads what its summary says up front (ids in use,
 //! the landmark attachment) and runs the pipeline into the output. The call `posefix run IN -o
-//! OUT` makes (`commands/run.rs`), and the one [`crate::batch`] makes for each log.
+//! OUT` makes (`commands/run.rs`; [`correct_log_to_bag`] with `--bag`), and the one [`crate::batch`] makes for each log.
 
 use crate::config::RunConfig;
 use crate::io::source::{peek_summary, Source};
@@ -41,6 +41,22 @@ pub fn correct_log(
         &mut source,
         output,
     )?)
+}
+
+/// Corrects one log into the rosbag2 bag folder `folder` (`--bag`): `folder/NAME_0.mcap` and
+/// `folder/metadata.yaml`, the folder renamed into place when both are written (see
+/// [`crate::io::bag`]). The summary's `output` is the folder.
+pub fn correct_log_to_bag(
+    config: &RunConfig,
+    landmarks: Option<LandmarkMap>,
+    input: &Path,
+    folder: &Path,
+) -> Result<Summary, crate::Error> {
+    let mut summary = crate::io::bag::write_bag(folder, Some(input), |mcap| {
+        correct_log(config, landmarks, input, mcap)
+    })?;
+    summary.output = folder.display().to_string();
+    Ok(summary)
 }
 
 /// The output must not be the input: not the same path, nor a link to the same file.

@@ -10,7 +10,8 @@
 //!
 //! **Naming.** A log `…/NAME.mcap` gives `DIR/NAME.mcap` (the input's file name) and
 //! `DIR/NAME.summary.json` (the file name without its `.mcap` extension, plus
-//! `.summary.json`). Two inputs with the same file name are refused before anything starts,
+//! `.summary.json`); with `--bag`, the bag folder `DIR/NAME/` (`NAME/NAME_0.mcap` and
+//! `NAME/metadata.yaml`, see [`crate::io::bag`]) instead of `DIR/NAME.mcap`. Two inputs with the same file name are refused before anything starts,
 //! as is an output that would be its own input.
 //!
 //! **Resuming.** A log is skipped when its summary parses, names this input and this output,
@@ -33,7 +34,10 @@ mod report;
 mod resume;
 
 pub use glob::glob;
-pub use plan::{assign, expand, has_glob_chars, is_batch, plan, summary_name, Job, PlanError};
+pub use plan::{
+    assign, assign_with, expand, has_glob_chars, is_batch, plan, plan_with, stem, summary_name,
+    Job, PlanError,
+};
 pub use report::{write_json_atomically, BatchReport, LogReport, ReportError};
 pub use resume::{check_complete, check_mcap_complete, Previous};
 
@@ -41,7 +45,7 @@ use crate::config::RunConfig;
 use crate::error::Chain;
 use crate::io::MAGIC;
 use crate::landmarks::LandmarkMap;
-use crate::one_log::correct_log;
+use crate::one_log::{correct_log, correct_log_to_bag};
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -231,7 +235,11 @@ fn run_job(
         _ => {}
     }
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        correct_log(config, landmarks.cloned(), &job.input, &job.output)
+        if job.bag {
+            correct_log_to_bag(config, landmarks.cloned(), &job.input, &job.output)
+        } else {
+            correct_log(config, landmarks.cloned(), &job.input, &job.output)
+        }
     }));
     let summary = match outcome {
         Ok(Ok(summary)) => summary,

@@ -23,8 +23,11 @@ impl std::error::Error for PlanError {}
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Job {
     pub input: PathBuf,
+    /// The output MCAP file; with [`Job::bag`], the bag folder.
     pub output: PathBuf,
     pub summary: PathBuf,
+    /// The output is a rosbag2 bag folder (`--bag`, see [`crate::io::bag`]).
+    pub bag: bool,
 }
 
 /// Whether a glob character (`*`, `?`, `[`) is in the path.
@@ -153,7 +156,12 @@ fn walk(dir: &Path, exclude: Option<&Path>, out: &mut Vec<PathBuf>) -> Result<()
 /// The summary file name of an input file name: without a `.mcap` extension, plus
 /// `.summary.json`.
 pub fn summary_name(file_name: &str) -> String {
-    let stem = match file_name.len().checked_sub(5) {
+    format!("{}.summary.json", stem(file_name))
+}
+
+/// An input file name without its `.mcap` extension (the name of its bag folder).
+pub fn stem(file_name: &str) -> &str {
+    match file_name.len().checked_sub(5) {
         Some(i)
             if i > 0
                 && file_name.is_char_boundary(i)
@@ -162,14 +170,18 @@ pub fn summary_name(file_name: &str) -> String {
             &file_name[..i]
         }
         _ => file_name,
-    };
-    format!("{stem}.summary.json")
+    }
 }
 
 /// Names the output and summary of every input under `dir` (pure: no file is looked at).
 /// Refuses two inputs that would write the same file, and an input that would overwrite the
 /// batch's total.
 pub fn assign(files: &[PathBuf], dir: &Path) -> Result<Vec<Job>, PlanError> {
+    assign_with(files, dir, false)
+}
+
+/// [`assign`], the outputs bag folders with `bag` (`DIR/NAME/`, for an input `NAME.mcap`).
+pub fn assign_with(files: &[PathBuf], dir: &Path, bag: bool) -> Result<Vec<Job>, PlanError> {
     let mut claimed: HashMap<String, &Path> = HashMap::new();
     let mut jobs = Vec::new();
     let mut conflicts = Vec::new();
@@ -178,6 +190,7 @@ pub fn assign(files: &[PathBuf], dir: &Path) -> Result<Vec<Job>, PlanError> {
             return Err(PlanError(format!("{} has no file name", input.display())));
         };
         let summary = summary_name(&name);
+        let name = if bag { stem(&name).to_owned() } else { name };
         // one conflict per input is enough to name it
         for claim in [&name, &summary] {
             if claim == BATCH_SUMMARY {
@@ -206,6 +219,7 @@ pub fn assign(files: &[PathBuf], dir: &Path) -> Result<Vec<Job>, PlanError> {
             input: input.clone(),
             output: dir.join(&name),
             summary: dir.join(summary),
+            bag,
         });
     }
     if !conflicts.is_empty() {
@@ -220,6 +234,11 @@ pub fn assign(files: &[PathBuf], dir: &Path) -> Result<Vec<Job>, PlanError> {
 /// [`expand`], then [`assign`] under `dir` (made absolute), then refuses an output that is its
 /// input (the output folder being an input's folder).
 pub fn plan(inputs: &[PathBuf], dir: &Path) -> Result<Vec<Job>, PlanError> {
+    plan_with(inputs, dir, false)
+}
+
+/// [`plan`], the outputs bag folders with `bag` (see [`assign_with`]).
+pub fn plan_with(inputs: &[PathBuf], dir: &Path, bag: bool) -> Result<Vec<Job>, PlanError> {
     if dir.exists() && !dir.is_dir() {
         return Err(PlanError(format!(
             "the output {} is a file: with several inputs, a folder or a pattern, -o names a folder",
@@ -228,7 +247,7 @@ pub fn plan(inputs: &[PathBuf], dir: &Path) -> Result<Vec<Job>, PlanError> {
     }
     let dir = std::path::absolute(dir).map_err(|e| PlanError(format!("{}: {e}", dir.display())))?;
     let files = expand(inputs, Some(&dir))?;
-    let jobs = assign(&files, &dir)?;
+    let jobs = assign_with(&files, &dir, bag)?;
     for job in &jobs {
         if job.output.exists() && crate::one_log::same_file(&job.input, &job.output) {
             return Err(PlanError(format!(
@@ -274,5 +293,22 @@ mod tests {
         // a.mcap and `a` would share a.summary.json
         assert!(assign(&[PathBuf::from("/x/a.mcap"), PathBuf::from("/y/a")], dir).is_err());
         assert!(assign(&[PathBuf::from("/x/posefix-batch.json")], dir).is_err());
+    }
+
+    #[test]
+    fn bag_outputs_are_folders_named_after_the_stem() {
+        let dir = Path::new("/out");
+        let jobs = assign_with(&[PathBuf::from("/x/a.mcap")], dir, true).unwrap();
+        assert_eq!(jobs[0].output, Path::new("/out/a"));
+        assert_eq!(jobs[0].summary, Path::new("/out/a.summary.json"));
+        assert!(jobs[0].bag);
+        // a.mcap and a.MCAP would share the folder a/
+        let e = assign_with(
+            &[PathBuf::from("/x/a.mcap"), PathBuf::from("/y/a.MCAP")],
+            dir,
+            true,
+        )
+        .unwrap_err();
+        assert!(e.0.contains("/out/a"), "{e}");
     }
 }

@@ -1,6 +1,7 @@
 //! Resuming a batch: whether a log's previous output and summary are complete, so the log can
 //! be skipped. The summary JSON must parse, name this input and this output, and not be older
-//! than the input; the output must be complete as [`crate::io::complete`] defines it.
+//! than the input; the output must be complete as [`crate::io::complete`] defines it (with
+//! `--bag`, the bag folder's MCAP, beside its metadata.yaml).
 
 use super::Job;
 use std::collections::BTreeMap;
@@ -59,7 +60,18 @@ pub fn check_complete(job: &Job) -> Result<Previous, String> {
             job.input.display()
         ));
     }
-    check_mcap_complete(&job.output, messages)?;
+    if job.bag {
+        // the folder is renamed into place with both files in it
+        let mcap = crate::io::bag::mcap_path(&job.output)
+            .ok_or_else(|| format!("{} has no folder name", job.output.display()))?;
+        let metadata = job.output.join(crate::io::bag::METADATA_FILE);
+        if !metadata.is_file() {
+            return Err(format!("the bag has no {}", metadata.display()));
+        }
+        check_mcap_complete(&mcap, messages)?;
+    } else {
+        check_mcap_complete(&job.output, messages)?;
+    }
     let count = |k: &str| v.get(k).and_then(|x| x.as_u64()).unwrap_or(0);
     let skipped: BTreeMap<String, u64> = v
         .get("skipped")

@@ -30,7 +30,17 @@ pub fn config_from_args(args: &RunArgs) -> Result<RunConfig> {
 
 pub fn run(args: RunArgs) -> Result<Outcome> {
     let warnings_ok = args.warnings_ok;
-    let outcome = if batch::is_batch(&args.inputs, &args.output) {
+    // with --bag, an existing bag folder as -o is the output of one log, replaced
+    let one_bag = args.bag
+        && args.inputs.len() == 1
+        && args.inputs[0].is_file()
+        && posefix::io::bag::is_bag_folder(&args.output);
+    if args.bag && args.output == Path::new("-") {
+        return Err(usage_error(
+            "--bag writes a folder (the MCAP and metadata.yaml): give -o FOLDER, not -o -",
+        ));
+    }
+    let outcome = if !one_bag && batch::is_batch(&args.inputs, &args.output) {
         run_many(args)?
     } else {
         run_one(args)?
@@ -52,12 +62,17 @@ fn run_one(args: RunArgs) -> Result<Outcome> {
     }
     let input = &args.inputs[0];
     let mut config = config_from_args(&args)?;
+    refuse_foxglove_bag(&args, &config)?;
     config.progress = !args.quiet && std::io::stderr().is_terminal();
     let landmarks = match &config.landmarks {
         Some(path) => Some(posefix::landmarks::from_path(path)?),
         None => None,
     };
-    let summary = posefix::one_log::correct_log(&config, landmarks, input, &args.output)?;
+    let summary = if args.bag {
+        posefix::one_log::correct_log_to_bag(&config, landmarks, input, &args.output)?
+    } else {
+        posefix::one_log::correct_log(&config, landmarks, input, &args.output)?
+    };
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)? + "\n";
         if path == stdout {
@@ -93,8 +108,10 @@ fn run_many(args: RunArgs) -> Result<Outcome> {
             "a batch writes into a folder: give -o DIR, not -o -",
         ));
     }
-    let jobs = batch::plan(&args.inputs, &args.output).map_err(|e| usage_error(&e.0))?;
+    let jobs =
+        batch::plan_with(&args.inputs, &args.output, args.bag).map_err(|e| usage_error(&e.0))?;
     let config = config_from_args(&args)?;
+    refuse_foxglove_bag(&args, &config)?;
     let landmarks = match &config.landmarks {
         Some(path) => Some(posefix::landmarks::from_path(path)?),
         None => None,
@@ -122,6 +139,17 @@ fn run_many(args: RunArgs) -> Result<Outcome> {
             report.logs,
             dir.join(batch::BATCH_SUMMARY).display()
         ),
+    }
+}
+
+/// `--bag` with a Foxglove output family: a rosbag2 bag holds ROS 2 topics only (see
+/// `posefix::io::bag`), refused before anything runs.
+fn refuse_foxglove_bag(args: &RunArgs, config: &RunConfig) -> Result<()> {
+    match config.output_family {
+        Some(family) if args.bag && family != posefix::Family::Ros2 => Err(usage_error(
+            "--bag writes a rosbag2 bag, which holds ROS 2 topics only: drop --bag or --output-family",
+        )),
+        _ => Ok(()),
     }
 }
 

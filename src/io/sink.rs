@@ -400,19 +400,31 @@ mod temporaries {
 
     pub(super) fn remove_all() -> usize {
         let files = std::mem::take(&mut *FILES.lock().unwrap_or_else(|e| e.into_inner()));
+        // a file, or a bag's temporary folder with what is in it
         files
             .iter()
-            .filter(|p| std::fs::remove_file(p).is_ok())
+            .filter(|p| std::fs::remove_file(p).is_ok() || std::fs::remove_dir_all(p).is_ok())
             .count()
     }
 }
 
 /// Removes every temporary output of this process that is not renamed into place yet (the
-/// `.NAME.posefix-PID.tmp` files), and returns how many. For the binary's signal handler
+/// `.NAME.posefix-PID.tmp` files and bag folders), and returns how many. For the binary's signal handler
 /// (Ctrl-C, SIGTERM), which then ends the process as the signal would have; an output already
 /// renamed stays.
 pub fn remove_temporaries() -> usize {
     temporaries::remove_all()
+}
+
+/// Registers a temporary output of another kind (a bag's temporary folder, see
+/// [`super::bag`]) for [`remove_temporaries`] until [`unregister_temporary`].
+pub(crate) fn register_temporary(path: &Path) {
+    temporaries::register(path)
+}
+
+/// Takes back a path [`register_temporary`] registered (renamed into place, or removed).
+pub(crate) fn unregister_temporary(path: &Path) {
+    temporaries::unregister(path)
 }
 
 #[cfg(test)]
