@@ -1,4 +1,5 @@
-//! ROS 2 message definitions (`ros2msg`): the embedded `.msg` files under `schemas/ros2/`, the
+//! ROS 2 message definitions (`ros2msg`): the embedded `.msg` files under `schemas/ros2/` (and
+//! posefix's own, `ros2/posefix_msgs/msg/Alignment.msg` of the ament package), the
 //! concatenated full text rosbag2 stores in MCAP Schema records, and checks that an input's
 //! definition of a type matches the standard one.
 
@@ -92,7 +93,15 @@ const MSG_FILES: &[(&str, &str)] = &[
     msg_file!("sensor_msgs", "JointState"),
     msg_file!("nav_msgs", "Odometry"),
     msg_file!("tf2_msgs", "TFMessage"),
-    msg_file!("posefix_msgs", "Alignment"),
+    // posefix's own type: the message file of the ament package ros2/posefix_msgs itself, so
+    // that the type a ROS 2 workspace builds and the definition in posefix's logs are one text
+    (
+        ALIGNMENT,
+        include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/ros2/posefix_msgs/msg/Alignment.msg"
+        )),
+    ),
     msg_file!("builtin_interfaces", "Duration"),
     msg_file!("std_msgs", "ColorRGBA"),
     msg_file!("visualization_msgs", "Marker"),

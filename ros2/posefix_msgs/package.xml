@@ -1,0 +1,26 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>posefix_msgs</name>
+  <version>0.1.0</version>
+  <description>
+    The message types of posefix's output logs: posefix_msgs/msg/Alignment, the per-scan result
+    of the landmark alignment on /posefix/alignment. Build it in a workspace to echo, play and
+    record that topic with the ROS 2 tools.
+  </description>
+  <maintainer email="maintainers@posefix.invalid">posefix maintainers</maintainer>
+  <license>MIT OR Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>std_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
