@@ -24,9 +24,9 @@
 //! **Atomic.** The folder is built under a temporary name beside it (`.NAME.posefix-PID.tmp/`,
 //! removed on failure and by the signal handler, like the MCAP's temporary) and renamed into
 //! place when the MCAP is complete and metadata.yaml written. An existing bag folder at the
-//! destination (one holding metadata.yaml and nothing but `*.mcap` and `metadata.yaml`) is
-//! replaced, as `posefix run` replaces an existing output file; any other existing folder or
-//! file is refused.
+//! destination (one holding metadata.yaml and nothing but `*.mcap` files besides, or nothing but
+//! the files posefix writes there) is replaced, as `posefix run` replaces an existing output
+//! file; any other existing folder or file is refused.
 
 use super::source::parse_record;
 use super::summary_reader::SummarySection;
@@ -136,6 +136,20 @@ pub fn is_bag_folder(folder: &Path) -> bool {
         }
     }
     has_metadata
+}
+
+/// Whether every entry of `folder` is one posefix writes there (`NAME_0.mcap`,
+/// metadata.yaml): a bag of posefix's that lost its metadata.yaml, or an empty folder.
+fn holds_only_own_files(folder: &Path) -> bool {
+    let (Some(mcap), Ok(entries)) = (mcap_name(folder), std::fs::read_dir(folder)) else {
+        return false;
+    };
+    entries.into_iter().all(|e| {
+        e.is_ok_and(|e| {
+            let name = e.file_name();
+            e.file_type().is_ok_and(|t| t.is_file()) && (name == *METADATA_FILE || name == *mcap)
+        })
+    })
 }
 
 impl BagMetadata {
@@ -381,7 +395,7 @@ fn check_destination(folder: &Path, input: Option<&Path>) -> Result<bool, BagErr
             }
         });
     }
-    if !is_bag_folder(folder) {
+    if !is_bag_folder(folder) && !holds_only_own_files(folder) {
         return Err(BagError::NotABag {
             path: folder.to_path_buf(),
         });
@@ -565,8 +579,18 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         assert!(!is_bag_folder(&dir), "empty: no metadata.yaml");
+        assert!(check_destination(&dir, None).unwrap(), "empty: replaced");
+        let own = dir.join(mcap_name(&dir).unwrap());
+        std::fs::write(&own, b"").unwrap();
+        assert!(!is_bag_folder(&dir));
+        assert!(
+            check_destination(&dir, None).unwrap(),
+            "posefix's MCAP only"
+        );
+        std::fs::remove_file(&own).unwrap();
         std::fs::write(dir.join("x_0.mcap"), b"").unwrap();
         assert!(!is_bag_folder(&dir));
+        assert!(check_destination(&dir, None).is_err(), "another MCAP only");
         std::fs::write(dir.join(METADATA_FILE), b"").unwrap();
         assert!(is_bag_folder(&dir));
         assert!(check_destination(&dir, None).unwrap());
