@@ -14,7 +14,7 @@
 //! for every version from 4 on; version 9 made it a YAML list, which Humble cannot read), and
 //! Jazzy and later read every version. The QoS string is the one `ros2 bag record` stored in the
 //! channel's metadata (`offered_qos_profiles`) when the input has it, else the profile posefix
-//! gives its own channels ([`crate::codec::ros2::qos`]).
+//! gives its own channels ([`crate::codec::ros2::qos_profiles_yaml`]).
 //!
 //! **Only ROS 2 channels.** rosbag2 keeps a serialization format per topic, but plays a topic
 //! by loading its type (`pkg/msg/Type`) and converts only between formats it has a plugin for;

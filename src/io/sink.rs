@@ -409,9 +409,9 @@ mod temporaries {
 }
 
 /// Removes every temporary output of this process that is not renamed into place yet (the
-/// `.NAME.posefix-PID.tmp` files and bag folders), and returns how many. For the binary's signal handler
-/// (Ctrl-C, SIGTERM), which then ends the process as the signal would have; an output already
-/// renamed stays.
+/// `.NAME.posefix-PID.tmp` files and bag folders), and returns how many. For the binary's
+/// signal handler (Ctrl-C, SIGTERM), which then ends the process as the signal would have; an
+/// output already renamed stays.
 pub fn remove_temporaries() -> usize {
     temporaries::remove_all()
 }
