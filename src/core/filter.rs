@@ -143,10 +143,14 @@ impl Belief {
         let q = self.mean * detection_child;
         let (s, c) = sin_cos(&self.mean);
         let (px, py) = (detection_child.x, detection_child.y);
-        // ∂q/∂(x, y, θ)
-        let j = Matrix2x3::new(1.0, 0.0, -s * px - c * py, 0.0, 1.0, c * px - s * py);
-        let cov = j * self.cov * j.transpose() + Matrix2::identity() * variance;
-        (q, cov)
+        // ∂q/∂(x, y, θ) is [[1, 0, a], [0, 1, b]]: J P Jᵀ in a few products (P is symmetric)
+        let (a, b) = (-s * px - c * py, c * px - s * py);
+        let p = &self.cov;
+        let (p02, p12, p22) = (p[(0, 2)], p[(1, 2)], p[(2, 2)]);
+        let s00 = p[(0, 0)] + a * (2.0 * p02 + a * p22) + variance;
+        let s11 = p[(1, 1)] + b * (2.0 * p12 + b * p22) + variance;
+        let s01 = p[(0, 1)] + a * p12 + b * (p02 + a * p22);
+        (q, Matrix2::new(s00, s01, s01, s11))
     }
 
     /// The squared Mahalanobis distance of `landmark_map` from where the detection lands.
@@ -174,7 +178,8 @@ impl Belief {
         let prior = vector_of(&self.mean);
         let mut x = self.mean;
         let mut xv = prior;
-        let mut info = prior_info;
+        // the covariance is the inverse of the last iteration's information matrix
+        let mut cov = self.cov;
         for _ in 0..ITERATIONS {
             let (a, b) = normal_equations(&x, &from_prior(&prior, &xv), &prior_info, observations);
             let Some(a_inv) = a.try_inverse() else {
@@ -183,16 +188,14 @@ impl Belief {
             let dx = a_inv * b;
             xv += dx;
             x = pose_of(&xv);
-            info = a;
-            if dx.norm() < 1e-9 {
+            cov = a_inv;
+            if dx.norm() < CONVERGED {
                 break;
             }
         }
         let cost = cost(&x, &from_prior(&prior, &xv), &prior_info, observations);
-        if let Some(cov) = info.try_inverse() {
-            self.mean = x;
-            self.cov = symmetric(&cov);
-        }
+        self.mean = x;
+        self.cov = symmetric(&cov);
         cost
     }
 }
@@ -203,8 +206,12 @@ fn sin_cos(x: &Pose2) -> (f64, f64) {
     (x.rotation.im, x.rotation.re)
 }
 
-/// Iterations of the iterated update.
+/// Iterations of the iterated update, at most.
 const ITERATIONS: usize = 4;
+
+/// The iterated update stops after a step shorter than this (10 µm and 10 µrad together): the
+/// step after it would be smaller still, far below any detection's noise.
+const CONVERGED: f64 = 1e-5;
 
 /// Detection predicted in the child frame by pose `x` for `landmark`, and its Jacobian with
 /// respect to (x, y, θ).
@@ -312,6 +319,30 @@ mod tests {
                 assert!((numeric[r] - j[(r, k)]).abs() < 1e-5, "∂h{r}/∂x{k}");
             }
         }
+    }
+
+    #[test]
+    fn a_placed_detections_covariance_is_the_jacobians_product() {
+        let cov = Matrix3::new(4e-4, 1e-5, 2e-5, 1e-5, 3e-4, -3e-5, 2e-5, -3e-5, 9e-4);
+        let b = Belief {
+            mean: pose(1.0, 2.0, 0.7),
+            cov,
+        };
+        let d = Point::new(3.0, -1.5);
+        let (q, s) = b.place(&d, 0.02 * 0.02);
+        assert_eq!(q, b.mean * d);
+        let (sn, cs) = (0.7f64.sin(), 0.7f64.cos());
+        let j = Matrix2x3::new(
+            1.0,
+            0.0,
+            -sn * d.x - cs * d.y,
+            0.0,
+            1.0,
+            cs * d.x - sn * d.y,
+        );
+        let expected = j * cov * j.transpose() + Matrix2::identity() * (0.02 * 0.02);
+        assert!((s - expected).norm() < 1e-15, "{s} against {expected}");
+        assert_eq!(s[(0, 1)], s[(1, 0)]);
     }
 
     #[test]

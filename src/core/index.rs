@@ -136,13 +136,12 @@ impl LandmarkIndex {
         let (x0, x1) = (self.col(p.x - radius), self.col(p.x + radius));
         let (y0, y1) = (self.row(p.y - radius), self.row(p.y + radius));
         for cy in y0..=y1 {
+            // the cells x0..=x1 of a row lie side by side in `entries`: one run of landmarks
             let row = cy * self.nx;
-            for c in row + x0..=row + x1 {
-                for &i in &self.entries[self.starts[c]..self.starts[c + 1]] {
-                    let d_sq = (self.points[i] - p).norm_squared();
-                    if d_sq < r_sq {
-                        f(i, d_sq);
-                    }
+            for &i in &self.entries[self.starts[row + x0]..self.starts[row + x1 + 1]] {
+                let d_sq = (self.points[i] - p).norm_squared();
+                if d_sq < r_sq {
+                    f(i, d_sq);
                 }
             }
         }
@@ -247,8 +246,14 @@ fn is_finite(p: &Point) -> bool {
 /// `floor(u)` clamped to `0..n` (`n >= 1`); NaN and -inf give 0, +inf gives `n - 1`.
 fn clamp_cell(u: f64, n: usize) -> usize {
     // `as` truncates, which is the floor for u >= 0, and saturates: NaN → 0, too large →
-    // usize::MAX; below 0 the max makes it 0 as the floor would (no libm `floor` call)
-    (u.max(0.0) as usize).min(n - 1)
+    // i64::MAX; below 0 the clamp makes it 0 as the floor would (no libm `floor` call, and a
+    // signed conversion, one instruction on x86-64 where an unsigned one takes several)
+    let i = u as i64;
+    if i <= 0 {
+        0
+    } else {
+        (i as usize).min(n - 1)
+    }
 }
 
 /// The cell side and the grid's columns and rows for a bounding box of `width × height`

@@ -363,6 +363,11 @@ impl RobustTracker {
             Some(c) => self.offset.of(c),
             None => self.offset.overall(),
         };
+        self.placed(d, offset)
+    }
+
+    /// The detection in the child frame, placed with `offset`.
+    fn placed(&self, d: &Detection, offset: f64) -> Point {
         d.child + d.beam * (offset - self.offset.detector)
     }
 
@@ -595,31 +600,35 @@ impl RobustTracker {
     ) -> (SmallVec<[(usize, usize); 16]>, usize) {
         let p = self.params;
         let mut candidates: SmallVec<[(f64, usize, usize); 32]> = SmallVec::new();
+        let offset = self.offset.overall();
+        let mut with_candidate = 0;
         for (i, d) in detections.iter().enumerate() {
-            let child = self.in_child(d, None);
+            let child = self.placed(d, offset);
             let variance = self.variance(child.coords.norm());
             let (q, s) = self.belief.place(&child, variance);
-            let Some(si) = s.try_inverse() else { continue };
+            // S⁻¹ of the symmetric 2×2 S, for the Mahalanobis distances
+            let (s00, s01, s11) = (s[(0, 0)], s[(0, 1)], s[(1, 1)]);
+            let det = s00 * s11 - s01 * s01;
+            if det == 0.0 || !det.is_finite() {
+                continue;
+            }
+            let inv_det = 1.0 / det;
             let radius = if p.covariance_gate {
                 (p.gate * largest_eigenvalue(&s)).sqrt().min(p.max_gate)
             } else {
                 p.max_gate
             };
+            let before = candidates.len();
             // in grid order: one_to_one orders the candidates fully
             map.pairs.index().for_each_within(&q, radius, |a, _| {
                 let nu = map.landmarks[a] - q;
-                let m = (nu.transpose() * si * nu)[(0, 0)];
+                let m = (s11 * nu.x * nu.x - 2.0 * s01 * nu.x * nu.y + s00 * nu.y * nu.y) * inv_det;
                 if m < p.gate || !p.covariance_gate {
                     candidates.push((m, i, a));
                 }
             });
+            with_candidate += usize::from(candidates.len() > before);
         }
-        let with_candidate = {
-            let mut seen: SmallVec<[usize; 16]> = candidates.iter().map(|c| c.1).collect();
-            seen.sort_unstable();
-            seen.dedup();
-            seen.len()
-        };
         let pairs = one_to_one(&mut candidates);
         let lost_out = with_candidate - pairs.len();
         (pairs, lost_out)
@@ -698,8 +707,9 @@ impl RobustTracker {
         around: &Pose2,
         radii: &[f64],
     ) -> Option<Hypothesis> {
+        let offset = self.offset.overall();
         let child: SmallVec<[Point; 16]> =
-            detections.iter().map(|d| self.in_child(d, None)).collect();
+            detections.iter().map(|d| self.placed(d, offset)).collect();
         let mut cands: SmallVec<[(usize, usize); 64]> = SmallVec::new();
         let mut near = crate::core::index::Neighbours::new();
         for (i, c) in child.iter().enumerate() {
@@ -960,6 +970,17 @@ struct Hypothesis {
 
 /// Chooses pairs one-to-one, the smallest distance first (ties by detection, then landmark).
 fn one_to_one(candidates: &mut [(f64, usize, usize)]) -> SmallVec<[(usize, usize); 16]> {
+    let conflict = candidates
+        .iter()
+        .enumerate()
+        .any(|(x, c)| candidates[x + 1..].iter().any(|o| o.1 == c.1 || o.2 == c.2));
+    if !conflict {
+        // no detection or landmark twice (the common case): the greedy choice takes them all
+        let mut pairs: SmallVec<[(usize, usize); 16]> =
+            candidates.iter().map(|&(_, i, a)| (i, a)).collect();
+        pairs.sort_unstable();
+        return pairs;
+    }
     candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     let mut pairs: SmallVec<[(usize, usize); 16]> = SmallVec::new();
     for &(_, i, a) in candidates.iter() {
