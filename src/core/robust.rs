@@ -668,20 +668,20 @@ impl RobustTracker {
             // case, with less work)
             let mut b = *prior;
             let cost = b.update(&obs);
-            let normalised = |o: &Observation| {
-                (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance
-            };
-            // the worst residual, normalised by its noise
-            let worst = obs
-                .iter()
-                .enumerate()
-                .map(|(k, o)| (normalised(o), k))
-                .fold((0.0, 0), |acc, x| if x.0 > acc.0 { x } else { acc });
+            // the residuals normalised by their noise: their sum, and the worst
+            let mut ssq = 0.0;
+            let mut worst = (0.0, 0);
+            for (k, o) in obs.iter().enumerate() {
+                let r = (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance;
+                ssq += r;
+                if r > worst.0 {
+                    worst = (r, k);
+                }
+            }
             if !self.params.reject
                 || worst.0 <= self.params.gate
                 || pairs.len() == 1 && worst.0 <= self.params.gate * 4.0
             {
-                let ssq = obs.iter().map(normalised).sum();
                 return Fit {
                     belief: Some((b, ssq)),
                     dropped,
@@ -877,7 +877,7 @@ impl RobustTracker {
         if !self.offset.adapt || pairs.len() < self.params.min_consensus {
             return;
         }
-        let map_from_laser = self.belief.mean * scan.child_from_laser;
+        let laser_from_map = (self.belief.mean * scan.child_from_laser).inverse();
         for &(i, a) in pairs {
             let d = &detections[i];
             if d.range <= 0.0 {
@@ -886,7 +886,7 @@ impl RobustTracker {
             let class = map.class[a];
             let used = self.offset.of(class);
             let placed = d.range + used - self.offset.detector;
-            let landmark_laser = map_from_laser.inverse() * map.landmarks[a];
+            let landmark_laser = laser_from_map * map.landmarks[a];
             // the landmark's distance along the detection's beam
             let along = landmark_laser.coords.dot(&d.laser.coords) / d.range;
             self.offset.push(class, used + (along - placed));
