@@ -8,9 +8,7 @@
 mod support;
 
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::process::Command;
-use support::{posefix_exits, posefix_ok, s, scratch};
+use support::{listing, posefix_exits, posefix_ok, python_json, s, scratch};
 
 fn rosbags_available() -> bool {
     support::python_imports(
@@ -18,16 +16,6 @@ fn rosbags_available() -> bool {
         "POSEFIX_REQUIRE_ROSBAGS",
         "pip install \"rosbags>=0.11,<0.12\"",
     )
-}
-
-/// The entries of a folder, sorted.
-fn entries(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 #[test]
@@ -39,8 +27,8 @@ fn rosbags_opens_the_folder_and_agrees_with_the_mcap() {
     let (input, bag) = (dir.join("in.mcap"), dir.join("out_bag"));
     posefix_ok(&["simulate", "--scans", "80", "--seed", "3", "-o", s(&input)]);
     posefix_ok(&["run", s(&input), "-o", s(&bag), "--bag", "-q"]);
-    assert_eq!(entries(&bag), ["metadata.yaml", "out_bag_0.mcap"]);
-    assert_eq!(entries(&dir), ["in.mcap", "out_bag"], "no temporary left");
+    assert_eq!(listing(&bag), ["metadata.yaml", "out_bag_0.mcap"]);
+    assert_eq!(listing(&dir), ["in.mcap", "out_bag"], "no temporary left");
 
     // the MCAP's own summary
     let bytes = std::fs::read(bag.join("out_bag_0.mcap")).unwrap();
@@ -60,16 +48,7 @@ fn rosbags_opens_the_folder_and_agrees_with_the_mcap() {
         env!("CARGO_MANIFEST_DIR"),
         "/tests/python/read_bag_folder.py"
     );
-    let py = Command::new("python3")
-        .args([script, s(&bag)])
-        .output()
-        .unwrap();
-    assert!(
-        py.status.success(),
-        "read_bag_folder.py failed: {}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    let j = python_json(&[script, s(&bag)]);
 
     // what rosbags' reader says, from metadata.yaml
     assert_eq!(j["message_count"], stats.message_count);
@@ -152,7 +131,7 @@ fn the_folder_is_replaced_only_when_a_bag_and_foxglove_logs_are_refused() {
     // an existing bag folder is replaced, by a complete one
     std::fs::write(bag.join("old_0.mcap"), b"stale").unwrap();
     posefix_ok(&["run", s(&input), "-o", s(&bag), "--bag", "-q"]);
-    assert_eq!(entries(&bag), ["b_0.mcap", "metadata.yaml"]);
+    assert_eq!(listing(&bag), ["b_0.mcap", "metadata.yaml"]);
     assert_eq!(std::fs::read(bag.join("metadata.yaml")).unwrap(), first);
     let summary = dir.join("b.json");
     posefix_ok(&[
@@ -214,7 +193,7 @@ fn the_folder_is_replaced_only_when_a_bag_and_foxglove_logs_are_refused() {
     assert!(o.stderr.contains("is not a ROS 2 topic"), "{}", o.stderr);
     assert!(o.stderr.contains("run without --bag"), "{}", o.stderr);
     assert_eq!(
-        entries(&dir),
+        listing(&dir),
         ["b", "b.json", "f", "fox.mcap", "in.mcap"],
         "nothing left of the refused runs"
     );
@@ -239,7 +218,7 @@ fn a_batch_writes_one_bag_per_log_and_resumes() {
     let out = dir.join("out");
     posefix_ok(&["run", s(&logs), "-o", s(&out), "--bag", "-q"]);
     assert_eq!(
-        entries(&out),
+        listing(&out),
         [
             "a",
             "a.summary.json",
@@ -248,7 +227,7 @@ fn a_batch_writes_one_bag_per_log_and_resumes() {
             "posefix-batch.json"
         ]
     );
-    assert_eq!(entries(&out.join("a")), ["a_0.mcap", "metadata.yaml"]);
+    assert_eq!(listing(&out.join("a")), ["a_0.mcap", "metadata.yaml"]);
     let report = support::json_file(&out.join("posefix-batch.json"));
     assert_eq!(report["logs"], 2);
     // the second run finds both complete

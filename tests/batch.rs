@@ -7,7 +7,7 @@ mod support;
 use support::synth;
 
 use std::path::{Path, PathBuf};
-use support::{json_file, posefix, s, stderr};
+use support::{json_file, listing, posefix, s, stderr};
 
 fn scratch(name: &str) -> PathBuf {
     support::scratch("batch", name)
@@ -38,16 +38,6 @@ fn six_logs(dir: &Path) -> (PathBuf, Vec<String>) {
 
 fn mtime(p: &Path) -> SystemTime {
     std::fs::metadata(p).unwrap().modified().unwrap()
-}
-
-/// Files in `dir` (not hidden), sorted.
-fn listing(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
 }
 
 fn expected_listing(names: &[String]) -> Vec<String> {

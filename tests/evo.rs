@@ -43,20 +43,11 @@ fn evo_ape(dir: &Path, name: &str, args: &[&str]) -> serde_json::Value {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    let read = Command::new("python3")
-        .args([
-            "-c",
-            "import sys, zipfile; sys.stdout.write(zipfile.ZipFile(sys.argv[1]).read('stats.json').decode())",
-            s(&zip),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    serde_json::from_slice(&read.stdout).unwrap()
+    support::python_json(&[
+        "-c",
+        "import sys, zipfile; sys.stdout.write(zipfile.ZipFile(sys.argv[1]).read('stats.json').decode())",
+        s(&zip),
+    ])
 }
 
 fn assert_same_ape(what: &str, evo: &serde_json::Value, eval: &serde_json::Value) {

@@ -47,16 +47,7 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
     );
 
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/read_ros2.py");
-    let py = Command::new("python3")
-        .args([script, output.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        py.status.success(),
-        "{}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    let j = support::python_json(&[script, output.to_str().unwrap()]);
 
     let s = &j["summary"];
     assert_eq!(s["profile"], "ros2");

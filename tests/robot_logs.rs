@@ -7,7 +7,6 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use support::{json_file, posefix_outcome, s, Outcome};
 
 fn python_writer_available() -> bool {
@@ -22,17 +21,9 @@ fn python_writer_available() -> bool {
 fn write_robot(dir: &Path, name: &str, flags: &[&str]) -> PathBuf {
     let path = dir.join(format!("{name}.mcap"));
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/write_robot.py");
-    let o = Command::new("python3")
-        .arg(script)
-        .arg(&path)
-        .args(flags)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "write_robot.py {flags:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let mut args = vec![script, s(&path)];
+    args.extend_from_slice(flags);
+    support::python_ok(&args);
     path
 }
 

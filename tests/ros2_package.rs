@@ -10,7 +10,6 @@ mod support;
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use support::{posefix_ok, s, scratch};
 
 fn package() -> PathBuf {
@@ -232,17 +231,8 @@ def el(e):
             "children": [el(c) for c in e]}
 print(json.dumps(el(root)))
 "#;
-    let out = Command::new("python3")
-        .args(["-c", script])
-        .arg(package().join("package.xml"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "package.xml does not parse: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let root: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let xml = package().join("package.xml");
+    let root = support::python_json(&["-c", script, s(&xml)]);
     assert_eq!(root["tag"], "package");
     assert_eq!(root["attrib"]["format"], "3");
     let children = root["children"].as_array().unwrap();

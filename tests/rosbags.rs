@@ -6,8 +6,7 @@
 mod support;
 
 use posefix::codec::ros2::{Alignment, Message, PoseStamped};
-use std::process::Command;
-use support::{posefix_ok, s, scratch};
+use support::{posefix_ok, python_json, s, scratch};
 
 fn rosbags_available() -> bool {
     support::python_imports(
@@ -28,16 +27,7 @@ fn rosbags_decodes_every_channel_from_the_embedded_definitions() {
     posefix_ok(&["run", s(&input), "-o", s(&output), "-q"]);
 
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/read_rosbags.py");
-    let py = Command::new("python3")
-        .args([script, s(&output)])
-        .output()
-        .unwrap();
-    assert!(
-        py.status.success(),
-        "read_rosbags.py failed: {}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    let j = python_json(&[script, s(&output)]);
     assert!(
         j["rosbags"].as_str().unwrap().starts_with("0.11."),
         "rosbags {}",

@@ -47,6 +47,35 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// Runs `python3 ARGS` and requires it to succeed (its stderr in the message): a script of
+/// `tests/python` or a `-c` one-liner, as an independent reader or writer.
+pub fn python_ok<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
+    let o = Command::new("python3")
+        .args(args)
+        .output()
+        .expect("run python3");
+    let shown: Vec<_> = args.iter().map(|a| a.as_ref().to_string_lossy()).collect();
+    assert!(o.status.success(), "python3 {shown:?}: {}", stderr(&o));
+    o
+}
+
+/// [`python_ok`], its stdout parsed as JSON (what the independent readers print).
+pub fn python_json<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> serde_json::Value {
+    let o = python_ok(args);
+    serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("python3 printed no JSON ({e}): {}", stdout(&o)))
+}
+
+/// The names in a folder, sorted.
+pub fn listing(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
 // ---------------------------------------------------------------- exit code and text
 
 /// How a run of the binary ended: exit code, stdout and stderr as text.

@@ -66,6 +66,6 @@ pub fn angle_diff(a: f64, b: f64) -> f64 {
 // each test file uses a few of them
 #[allow(unused_imports)]
 pub use cli::{
-    json_file, posefix, posefix_exits, posefix_ok, posefix_outcome, s, scratch, stderr, stdout,
-    Outcome, TempDir,
+    json_file, listing, posefix, posefix_exits, posefix_ok, posefix_outcome, python_json,
+    python_ok, s, scratch, stderr, stdout, Outcome, TempDir,
 };
