@@ -10,7 +10,13 @@ use crate::io::mcap_writer::SchemaRecord;
 use crate::io::source::SummaryPeek;
 use crate::summary::Summary;
 use mcap::records::Channel;
-use std::collections::{HashMap, HashSet};
+use rustc_hash::{FxHashMap, FxHashSet};
+use std::collections::HashMap;
+
+/// A map by channel or schema id (looked up for every message: a fast hasher).
+pub(super) type IdMap<V> = FxHashMap<u16, V>;
+/// A set of channel or schema ids.
+pub(super) type IdSet = FxHashSet<u16>;
 use std::sync::Arc;
 
 /// The role a channel plays in the run.
@@ -43,22 +49,18 @@ fn schema_codec(schema: &SchemaRecord) -> SchemaCodec {
 /// built once per schema). Shared read-only; replaced when a channel is added.
 #[derive(Debug, Default, Clone)]
 pub(super) struct Codecs {
-    schemas: HashMap<u16, SchemaCodec>,
-    channels: HashMap<u16, Option<Codec>>,
+    schemas: IdMap<SchemaCodec>,
+    channels: IdMap<Option<Codec>>,
     /// The channels posefix reads as the summary section declares them: for the first chunks,
     /// read before the main thread has handled the records that declare their channels, so
     /// that workers decode their messages too. The main thread uses such a message's decoding
     /// only once the data section has declared its channel and schema exactly so.
-    from_summary: HashMap<u16, Codec>,
+    from_summary: IdMap<Codec>,
 }
 
 impl Codecs {
     /// The codec of a channel, by the schemas of its chunk (`local`) or those seen before.
-    pub(super) fn channel_codec(
-        &self,
-        local: &HashMap<u16, SchemaCodec>,
-        c: &Channel,
-    ) -> Option<Codec> {
+    pub(super) fn channel_codec(&self, local: &IdMap<SchemaCodec>, c: &Channel) -> Option<Codec> {
         let codec = local
             .get(&c.schema_id)
             .or_else(|| self.schemas.get(&c.schema_id))?
@@ -70,12 +72,12 @@ impl Codecs {
 
     /// Whether a schema id is known: from the chunk's own records (`local`) or those seen
     /// before.
-    pub(super) fn knows_schema(&self, local: &HashMap<u16, SchemaCodec>, schema_id: u16) -> bool {
+    pub(super) fn knows_schema(&self, local: &IdMap<SchemaCodec>, schema_id: u16) -> bool {
         local.contains_key(&schema_id) || self.schemas.contains_key(&schema_id)
     }
 
     /// A worker's view of a chunk's own schema records.
-    pub(super) fn local_schema(local: &mut HashMap<u16, SchemaCodec>, schema: &SchemaRecord) {
+    pub(super) fn local_schema(local: &mut IdMap<SchemaCodec>, schema: &SchemaRecord) {
         local.insert(schema.id, schema_codec(schema));
     }
 
@@ -110,14 +112,14 @@ pub(super) struct Chosen {
 pub(super) struct Catalog {
     codecs: Arc<Codecs>,
     /// The summary section's channels, each with its schema record.
-    summary_channels: HashMap<u16, (Channel, Option<SchemaRecord>)>,
+    summary_channels: IdMap<(Channel, Option<SchemaRecord>)>,
     /// The channels the data section declared as the summary does.
-    confirmed_from_summary: HashSet<u16>,
-    schemas: HashMap<u16, SchemaRecord>,
-    seen_channels: HashSet<u16>,
-    roles: HashMap<u16, Role>,
+    confirmed_from_summary: IdSet,
+    schemas: IdMap<SchemaRecord>,
+    seen_channels: IdSet,
+    roles: IdMap<Role>,
     /// Topics of the channels, by id.
-    topics: HashMap<u16, String>,
+    topics: IdMap<String>,
     pub chosen: Chosen,
 }
 
@@ -128,7 +130,7 @@ impl Catalog {
         let Some(p) = peek else {
             return catalog;
         };
-        let mut schemas: HashMap<u16, &SchemaRecord> = HashMap::new();
+        let mut schemas: IdMap<&SchemaRecord> = IdMap::default();
         for s in &p.schemas {
             schemas.entry(s.id).or_insert(s);
         }
@@ -192,7 +194,7 @@ impl Catalog {
                 self.confirmed_from_summary.insert(c.id);
             }
         }
-        let codec = self.codecs.channel_codec(&HashMap::new(), c);
+        let codec = self.codecs.channel_codec(&IdMap::default(), c);
         Arc::make_mut(&mut self.codecs).channels.insert(c.id, codec);
         self.topics.insert(c.id, c.topic.clone());
         if let Some(role) = self.choose_role(c, config, summary) {

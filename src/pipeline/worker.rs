@@ -3,13 +3,13 @@
 //! the worker's reused buffers; the results go back to the main thread in file order.
 
 use super::catalog::Codecs;
+use super::catalog::IdMap;
 use crate::core::detect::{detect, Cylinder, DetectParams};
 use crate::core::geometry::Pose2;
 use crate::family::{Codec, DecodeError, Decoded, MessageKind};
 use crate::io::chunk::{self, ChunkError};
 use crate::io::mcap_writer::{ChunkMessageIndex, SchemaRecord};
 use mcap::records::{op, Channel, ChunkHeader, MessageHeader, Record};
-use std::collections::HashMap;
 
 /// Why a worker could not open a chunk: its record does not parse, or its content does not
 /// decompress or parse.
@@ -127,8 +127,8 @@ fn chunk_items(
     params: &WorkerParams,
 ) -> Result<(ChunkMessageIndex, Vec<Item>)> {
     let parsed = chunk::parse(content)?;
-    let mut local_schemas = HashMap::new();
-    let mut local_channels = HashMap::new();
+    let mut local_schemas = IdMap::default();
+    let mut local_channels = IdMap::default();
     let mut items = Vec::with_capacity(parsed.records.len());
     for record in parsed.records {
         match record {
