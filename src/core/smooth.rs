@@ -104,6 +104,7 @@ impl<T> FixedLag<T> {
                 left -= usize::from(kept.is_some());
             }
             let mut smoothed = vec![None; leaving];
+            out.reserve(leaving);
             self.backward(|k| k < leaving, |k, b| smoothed[k] = Some(b));
             for b in smoothed {
                 let (_, item) = self.window.pop_front().expect("front");

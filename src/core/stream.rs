@@ -277,7 +277,8 @@ impl Stream {
             let at_initial = self.initial.and_then(|p| track.at_clamped(p.stamp));
             self.anchors = Some((track.first().map(|s| s.odom_from_child), at_initial));
         }
-        let mut out = Vec::new();
+        // at most every scan held: no regrowth of a vector of large values
+        let mut out = Vec::with_capacity(self.scans.len());
         while let Some((&(stamp, _), _)) = self.scans.first_key_value() {
             let covered = self.track_until.is_some_and(|t| t >= stamp);
             let hopeless = horizon >= stamp.saturating_add(self.params.max_gap);

@@ -165,7 +165,8 @@ impl Aligner {
         let smoother = self
             .smoother
             .get_or_insert_with(|| FixedLag::new(config.smoothing_lag));
-        let mut out = Vec::with_capacity(ready.len());
+        // the smoother lets scans go a block of up to lag + 1 at a time
+        let mut out = Vec::with_capacity(ready.len() + config.smoothing_lag.min(1024) + 1);
         for (r, child_from_laser) in ready {
             let (filter, pending) = match r.odom_from_child {
                 Err(miss) => (None, Pending::NoOdometry(r.observation, miss)),

@@ -569,7 +569,7 @@ impl<'a, W: Write> Run<'a, W> {
         }
         // scans wait, in order, until their mount is settled (ingest::MOUNT_WAIT_NS)
         self.waiting.extend(self.ingest.stream.release(end));
-        let mut ready = Vec::new();
+        let mut ready = Vec::with_capacity(self.waiting.len());
         while let Some(r) = self.waiting.front() {
             if !(end || self.ingest.mount_settled(&r.observation, self.config)) {
                 break;
