@@ -978,7 +978,10 @@ fn one_to_one(candidates: &mut [(f64, usize, usize)]) -> SmallVec<[(usize, usize
         // no detection or landmark twice (the common case): the greedy choice takes them all
         let mut pairs: SmallVec<[(usize, usize); 16]> =
             candidates.iter().map(|&(_, i, a)| (i, a)).collect();
-        pairs.sort_unstable();
+        // the candidates come detection by detection, so usually in order already
+        if !pairs.is_sorted() {
+            pairs.sort_unstable();
+        }
         return pairs;
     }
     candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
