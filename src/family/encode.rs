@@ -419,29 +419,30 @@ impl<'a> ScanEncoder<'a> {
                 }
                 chunk.push(&h(Output::Odometry), &ros2::pose_stamped(&odometry));
             }
+            // JSON straight into the chunk too
             (Some(e), _) => {
-                let scene = |update| foxglove::encode_scene(e, &update);
-                let messages = [
-                    (Output::Pose, foxglove::encode_pose(e, stamp, c, frames.map)),
-                    (Output::Tf, foxglove::encode_tf(e, stamp, c, &frames)),
-                    (
-                        Output::Alignment,
-                        foxglove::encode_alignment(e, stamp, frames.map, c),
-                    ),
-                    (
-                        Output::Detections,
-                        scene(viz::detections_scene(frames.map, stamp, &self.detections)),
-                    ),
-                ];
-                for (output, data) in &messages {
-                    chunk.push(&h(*output), data);
-                }
+                let mut message = |header, m: fx::Message| {
+                    chunk.push_with(&header, |out| foxglove::encode_into(e, &m, out));
+                };
+                message(
+                    h(Output::Pose),
+                    foxglove::pose_message(stamp, c, frames.map),
+                );
+                message(h(Output::Tf), foxglove::tf_message(stamp, c, &frames));
+                let alignment = foxglove::alignment_message(stamp, frames.map, c);
+                message(h(Output::Alignment), alignment);
+                let detections = viz::detections_scene(frames.map, stamp, &self.detections);
+                chunk.push_with(&h(Output::Detections), |out| {
+                    foxglove::encode_scene_into(e, &detections, out)
+                });
                 if let Some(seg) = s.segment {
-                    let data = scene(viz::path_scene(frames.map, stamp, seg));
-                    chunk.push(&path(), &data);
+                    let update = viz::path_scene(frames.map, stamp, seg);
+                    chunk.push_with(&path(), |out| foxglove::encode_scene_into(e, &update, out));
                 }
-                let data = foxglove::pose_in_frame(e, &odometry);
-                chunk.push(&h(Output::Odometry), &data);
+                let odometry = foxglove::pose_in_frame_message(&odometry);
+                chunk.push_with(&h(Output::Odometry), |out| {
+                    foxglove::encode_into(e, &odometry, out)
+                });
             }
             (None, None) => unreachable!("a ROS 2 scan encoder has its markers"),
         }

@@ -223,6 +223,23 @@ pub fn encode(encoding: Encoding, m: &fx::Message) -> Vec<u8> {
     }
 }
 
+/// Appends a Foxglove message in `encoding` to `out` (the bytes of [`encode`]; JSON is
+/// written in place).
+pub fn encode_into(encoding: Encoding, m: &fx::Message, out: &mut Vec<u8>) {
+    match encoding {
+        Encoding::Protobuf => out.extend_from_slice(&fx::proto::encode(m)),
+        Encoding::Json => json::encode_into(m, out),
+    }
+}
+
+/// Appends a SceneUpdate in `encoding` to `out` (the bytes of [`encode_scene`]).
+pub fn encode_scene_into(encoding: Encoding, update: &SceneUpdate, out: &mut Vec<u8>) {
+    match encoding {
+        Encoding::Protobuf => out.extend_from_slice(&scene::encode_proto(update)),
+        Encoding::Json => scene::encode_json_into(update, out),
+    }
+}
+
 /// A SceneUpdate in `encoding`.
 pub fn encode_scene(encoding: Encoding, update: &SceneUpdate) -> Vec<u8> {
     match encoding {
@@ -253,29 +270,42 @@ fn fox_pose(p: &Pose2) -> fx::Pose {
 
 /// `/posefix/pose`: the corrected map pose of the odometry's child frame.
 pub fn encode_pose(encoding: Encoding, stamp: u64, c: &Corrected, map_frame: &str) -> Vec<u8> {
-    let m = fx::PoseInFrame {
+    encode(encoding, &pose_message(stamp, c, map_frame))
+}
+
+/// [`encode_pose`]'s message.
+pub fn pose_message(stamp: u64, c: &Corrected, map_frame: &str) -> fx::Message {
+    fx::Message::PoseInFrame(fx::PoseInFrame {
         timestamp: fx::Timestamp::from_nanos(stamp),
         frame_id: map_frame.into(),
         pose: fox_pose(&c.map_from_child),
-    };
-    encode(encoding, &fx::Message::PoseInFrame(m))
+    })
 }
 
 /// `/tf`: map→odom after the scan.
 pub fn encode_tf(encoding: Encoding, stamp: u64, c: &Corrected, frames: &Frames<'_>) -> Vec<u8> {
+    encode(encoding, &tf_message(stamp, c, frames))
+}
+
+/// [`encode_tf`]'s message.
+pub fn tf_message(stamp: u64, c: &Corrected, frames: &Frames<'_>) -> fx::Message {
     let p = fox_pose(&c.map_from_odom);
-    let m = fx::FrameTransform {
+    fx::Message::FrameTransform(fx::FrameTransform {
         timestamp: fx::Timestamp::from_nanos(stamp),
         parent_frame_id: frames.map.into(),
         child_frame_id: frames.odom.into(),
         translation: p.position,
         rotation: p.orientation,
-    };
-    encode(encoding, &fx::Message::FrameTransform(m))
+    })
 }
 
 /// `/posefix/alignment`: the per-scan diagnostics.
 pub fn encode_alignment(encoding: Encoding, stamp: u64, frame_id: &str, c: &Corrected) -> Vec<u8> {
+    encode(encoding, &alignment_message(stamp, frame_id, c))
+}
+
+/// [`encode_alignment`]'s message.
+pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> fx::Message {
     let a = &c.alignment;
     let status = c.status.code();
     let t = a.transform.ok();
@@ -297,7 +327,7 @@ pub fn encode_alignment(encoding: Encoding, stamp: u64, frame_id: &str, c: &Corr
         inliers: a.pairs as u32,
         outliers: c.outliers as u32,
     };
-    encode(encoding, &fx::Message::Alignment(m))
+    fx::Message::Alignment(m)
 }
 
 /// A foxglove.LaserScan with the identity pose, from `angle_min` to `angle_max`.
@@ -314,7 +344,6 @@ pub fn laser_scan(encoding: Encoding, stamp: u64, frame_id: &str, s: &ScanValues
     encode(encoding, &fx::Message::LaserScan(m))
 }
 
-/// A foxglove.PoseInFrame of a planar pose.
 /// A foxglove.FrameTransform: the pose `p` of `child` in `p.frame_id`.
 pub fn transform(encoding: Encoding, p: &PlanarPose<'_>, child: &str) -> Vec<u8> {
     let m = fx::FrameTransform {
@@ -331,8 +360,14 @@ pub fn transform(encoding: Encoding, p: &PlanarPose<'_>, child: &str) -> Vec<u8>
     encode(encoding, &fx::Message::FrameTransform(m))
 }
 
+/// A foxglove.PoseInFrame of a planar pose.
 pub fn pose_in_frame(encoding: Encoding, p: &PlanarPose<'_>) -> Vec<u8> {
-    let m = fx::PoseInFrame {
+    encode(encoding, &pose_in_frame_message(p))
+}
+
+/// [`pose_in_frame`]'s message.
+pub fn pose_in_frame_message(p: &PlanarPose<'_>) -> fx::Message {
+    fx::Message::PoseInFrame(fx::PoseInFrame {
         timestamp: fx::Timestamp::from_nanos(p.stamp),
         frame_id: p.frame_id.into(),
         pose: fx::Pose {
@@ -343,8 +378,7 @@ pub fn pose_in_frame(encoding: Encoding, p: &PlanarPose<'_>) -> Vec<u8> {
             },
             orientation: fx::Quaternion::from_yaw(p.yaw),
         },
-    };
-    encode(encoding, &fx::Message::PoseInFrame(m))
+    })
 }
 
 #[cfg(test)]

@@ -598,118 +598,117 @@ fn camel_case(name: &str) -> String {
 
 /// Encodes a [`Message`] of any schema.
 pub fn encode(message: &Message) -> Vec<u8> {
+    let mut out = Vec::with_capacity(256);
+    encode_into(message, &mut out);
+    out
+}
+
+/// Appends the encoding of a [`Message`] to `out` (the same bytes as [`encode`]).
+pub fn encode_into(message: &Message, out: &mut Vec<u8>) {
+    let w = &mut Writer(out);
     match message {
-        Message::LaserScan(m) => encode_laser_scan(m),
-        Message::PoseInFrame(m) => encode_pose_in_frame(m),
-        Message::PosesInFrame(m) => encode_poses_in_frame(m),
-        Message::FrameTransform(m) => encode_frame_transform(m),
-        Message::FrameTransforms(m) => encode_frame_transforms(m),
-        Message::Alignment(m) => encode_alignment(m),
-    }
+        Message::LaserScan(m) => w.laser_scan(m),
+        Message::PoseInFrame(m) => w.pose_in_frame(m),
+        Message::PosesInFrame(m) => w.poses_in_frame(m),
+        Message::FrameTransform(m) => w.frame_transform(m),
+        Message::FrameTransforms(m) => w.frame_transforms(m),
+        Message::Alignment(m) => w.alignment(m),
+    };
+}
+
+fn written(f: impl FnOnce(&mut Writer<'_>), capacity: usize) -> Vec<u8> {
+    let mut out = Vec::with_capacity(capacity);
+    f(&mut Writer(&mut out));
+    out
 }
 
 pub fn encode_laser_scan(m: &LaserScan) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("pose").pose(&m.pose);
-        w.key("start_angle").number(m.start_angle);
-        w.key("end_angle").number(m.end_angle);
-        w.key("ranges").numbers(&m.ranges);
-        w.key("intensities").numbers(&m.intensities);
-    });
-    w.0
+    let n = m.ranges.len() + m.intensities.len();
+    written(
+        |w| {
+            w.laser_scan(m);
+        },
+        256 + m.frame_id.len() + 8 * n,
+    )
 }
 
 pub fn encode_pose_in_frame(m: &PoseInFrame) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("pose").pose(&m.pose);
-    });
-    w.0
+    written(
+        |w| {
+            w.pose_in_frame(m);
+        },
+        256,
+    )
 }
 
 pub fn encode_poses_in_frame(m: &PosesInFrame) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("poses").list(&m.poses, |w, p| {
-            w.pose(p);
-        });
-    });
-    w.0
+    written(
+        |w| {
+            w.poses_in_frame(m);
+        },
+        128 + 160 * m.poses.len(),
+    )
 }
 
 pub fn encode_frame_transform(m: &FrameTransform) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.frame_transform(m);
-    w.0
+    written(
+        |w| {
+            w.frame_transform(m);
+        },
+        256,
+    )
 }
 
 pub fn encode_frame_transforms(m: &FrameTransforms) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("transforms").list(&m.transforms, |w, t| {
-            w.frame_transform(t);
-        });
-    });
-    w.0
+    written(
+        |w| {
+            w.frame_transforms(m);
+        },
+        256 * m.transforms.len().max(1),
+    )
 }
 
 pub fn encode_alignment(m: &Alignment) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("status").integer(u64::from(m.status));
-        w.key("detections").integer(u64::from(m.detections));
-        w.key("pairs").integer(u64::from(m.pairs));
-        w.key("has_transform")
-            .raw(if m.has_transform { "true" } else { "false" });
-        w.key("scale").number(m.scale);
-        w.key("cos").number(m.cos);
-        w.key("sin").number(m.sin);
-        w.key("tx").number(m.tx);
-        w.key("ty").number(m.ty);
-        w.key("residual_rms").number(m.residual_rms);
-        w.key("inliers").integer(u64::from(m.inliers));
-        w.key("outliers").integer(u64::from(m.outliers));
-    });
-    w.0
+    written(
+        |w| {
+            w.alignment(m);
+        },
+        320,
+    )
 }
 
-/// A compact JSON writer: commas between members and elements are placed by `key` / `list`.
-#[derive(Default)]
-struct Writer(Vec<u8>);
+/// A compact JSON writer appending to a buffer: commas between members and elements are
+/// placed by `key` / `list`. Numbers are written by serde_json's own formatter (the bytes
+/// `serde_json::to_vec` writes for them).
+pub(super) struct Writer<'a>(pub(super) &'a mut Vec<u8>);
 
-impl Writer {
-    fn raw(&mut self, s: &str) -> &mut Self {
+impl Writer<'_> {
+    pub(super) fn raw(&mut self, s: &str) -> &mut Self {
         self.0.extend_from_slice(s.as_bytes());
         self
     }
 
-    fn object(&mut self, f: impl FnOnce(&mut Writer)) -> &mut Self {
+    pub(super) fn object(&mut self, f: impl FnOnce(&mut Self)) -> &mut Self {
         self.0.push(b'{');
         f(self);
         self.0.push(b'}');
         self
     }
 
-    /// Starts a member: a comma unless it is the object's first, then `"name":`.
-    fn key(&mut self, name: &str) -> &mut Self {
+    /// Starts a member: a comma unless it is the object's first, then `"name":` (`name` is
+    /// one of the schemas' field names: nothing in it to escape).
+    pub(super) fn key(&mut self, name: &str) -> &mut Self {
+        debug_assert!(!needs_escape(name), "{name}");
         if self.0.last() != Some(&b'{') {
             self.0.push(b',');
         }
-        self.string(name);
-        self.0.push(b':');
+        self.0.push(b'"');
+        self.0.extend_from_slice(name.as_bytes());
+        self.0.extend_from_slice(b"\":");
         self
     }
 
-    fn list<T>(&mut self, items: &[T], f: impl Fn(&mut Writer, &T)) -> &mut Self {
+    pub(super) fn list<T>(&mut self, items: &[T], mut f: impl FnMut(&mut Self, &T)) -> &mut Self {
         self.0.push(b'[');
         for (i, item) in items.iter().enumerate() {
             if i > 0 {
@@ -722,6 +721,12 @@ impl Writer {
     }
 
     fn string(&mut self, s: &str) -> &mut Self {
+        if !needs_escape(s) {
+            self.0.push(b'"');
+            self.0.extend_from_slice(s.as_bytes());
+            self.0.push(b'"');
+            return self;
+        }
         self.0.push(b'"');
         for c in s.chars() {
             match c {
@@ -741,14 +746,47 @@ impl Writer {
         self
     }
 
-    /// A double: the shortest text that reads back to the same value; non-finite values as the
-    /// strings `"NaN"`, `"Infinity"`, `"-Infinity"`.
+    /// A string as serde_json writes it (its escapes: `\b` and `\f` too).
+    pub(super) fn serde_string(&mut self, s: &str) -> &mut Self {
+        if needs_escape(s) {
+            serde_json::to_writer(&mut *self.0, s).expect("writing to a Vec");
+        } else {
+            self.0.push(b'"');
+            self.0.extend_from_slice(s.as_bytes());
+            self.0.push(b'"');
+        }
+        self
+    }
+
+    /// A finite double: the shortest text that reads back to the same value, as serde_json
+    /// writes it.
+    fn finite(&mut self, x: f64) -> &mut Self {
+        use serde_json::ser::Formatter as _;
+        serde_json::ser::CompactFormatter
+            .write_f64(&mut *self.0, x)
+            .expect("writing to a Vec");
+        self
+    }
+
+    /// A double; non-finite values as the strings `"NaN"`, `"Infinity"`, `"-Infinity"`.
     fn number(&mut self, x: f64) -> &mut Self {
-        match serde_json::Number::from_f64(x) {
-            Some(n) => self.raw(&n.to_string()),
-            None if x.is_nan() => self.raw("\"NaN\""),
-            None if x > 0.0 => self.raw("\"Infinity\""),
-            None => self.raw("\"-Infinity\""),
+        if x.is_finite() {
+            self.finite(x)
+        } else if x.is_nan() {
+            self.raw("\"NaN\"")
+        } else if x > 0.0 {
+            self.raw("\"Infinity\"")
+        } else {
+            self.raw("\"-Infinity\"")
+        }
+    }
+
+    /// A double as serde_json writes it: non-finite values as `null`.
+    pub(super) fn number_or_null(&mut self, x: f64) -> &mut Self {
+        if x.is_finite() {
+            self.finite(x)
+        } else {
+            self.raw("null")
         }
     }
 
@@ -758,8 +796,24 @@ impl Writer {
         })
     }
 
-    fn integer(&mut self, n: u64) -> &mut Self {
-        self.raw(&n.to_string())
+    pub(super) fn integer(&mut self, n: u64) -> &mut Self {
+        use serde_json::ser::Formatter as _;
+        serde_json::ser::CompactFormatter
+            .write_u64(&mut *self.0, n)
+            .expect("writing to a Vec");
+        self
+    }
+
+    pub(super) fn signed(&mut self, n: i64) -> &mut Self {
+        use serde_json::ser::Formatter as _;
+        serde_json::ser::CompactFormatter
+            .write_i64(&mut *self.0, n)
+            .expect("writing to a Vec");
+        self
+    }
+
+    pub(super) fn boolean(&mut self, b: bool) -> &mut Self {
+        self.raw(if b { "true" } else { "false" })
     }
 
     fn timestamp(&mut self, t: Timestamp) -> &mut Self {
@@ -793,6 +847,36 @@ impl Writer {
         })
     }
 
+    fn laser_scan(&mut self, m: &LaserScan) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("pose").pose(&m.pose);
+            w.key("start_angle").number(m.start_angle);
+            w.key("end_angle").number(m.end_angle);
+            w.key("ranges").numbers(&m.ranges);
+            w.key("intensities").numbers(&m.intensities);
+        })
+    }
+
+    fn pose_in_frame(&mut self, m: &PoseInFrame) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("pose").pose(&m.pose);
+        })
+    }
+
+    fn poses_in_frame(&mut self, m: &PosesInFrame) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("poses").list(&m.poses, |w, p| {
+                w.pose(p);
+            });
+        })
+    }
+
     fn frame_transform(&mut self, t: &FrameTransform) -> &mut Self {
         self.object(|w| {
             w.key("timestamp").timestamp(t.timestamp);
@@ -802,6 +886,38 @@ impl Writer {
             w.key("rotation").quaternion(&t.rotation);
         })
     }
+
+    fn frame_transforms(&mut self, m: &FrameTransforms) -> &mut Self {
+        self.object(|w| {
+            w.key("transforms").list(&m.transforms, |w, t| {
+                w.frame_transform(t);
+            });
+        })
+    }
+
+    fn alignment(&mut self, m: &Alignment) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("status").integer(u64::from(m.status));
+            w.key("detections").integer(u64::from(m.detections));
+            w.key("pairs").integer(u64::from(m.pairs));
+            w.key("has_transform").boolean(m.has_transform);
+            w.key("scale").number(m.scale);
+            w.key("cos").number(m.cos);
+            w.key("sin").number(m.sin);
+            w.key("tx").number(m.tx);
+            w.key("ty").number(m.ty);
+            w.key("residual_rms").number(m.residual_rms);
+            w.key("inliers").integer(u64::from(m.inliers));
+            w.key("outliers").integer(u64::from(m.outliers));
+        })
+    }
+}
+
+/// Whether a string has a character JSON escapes (a quote, a backslash, a control character).
+fn needs_escape(s: &str) -> bool {
+    s.bytes().any(|b| b < 0x20 || b == b'"' || b == b'\\')
 }
 
 #[cfg(test)]
@@ -877,6 +993,80 @@ mod tests {
             b"",
         ] {
             same(text);
+        }
+    }
+
+    #[test]
+    fn numbers_are_written_as_serde_json_writes_them() {
+        // the bytes the writer wrote before it used serde_json's formatter itself
+        let old = |x: f64| match serde_json::Number::from_f64(x) {
+            Some(n) => n.to_string(),
+            None if x.is_nan() => "\"NaN\"".into(),
+            None if x > 0.0 => "\"Infinity\"".into(),
+            None => "\"-Infinity\"".into(),
+        };
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            1.0,
+            0.1 + 0.2,
+            5e-324,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            1e21,
+            1e-7,
+            123456789.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for _ in 0..20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            xs.push(f64::from_bits(state));
+            xs.push(f64::from(f32::from_bits(state as u32)));
+            xs.push((state % 100_000) as f64 / 1000.0);
+        }
+        for x in xs {
+            let mut out = Vec::new();
+            Writer(&mut out).number(x);
+            assert_eq!(String::from_utf8(out).unwrap(), old(x), "{x:e}");
+        }
+        for n in [0, 1, 9, 10, u64::from(u32::MAX), u64::MAX] {
+            let mut out = Vec::new();
+            Writer(&mut out).integer(n);
+            assert_eq!(String::from_utf8(out).unwrap(), n.to_string());
+        }
+    }
+
+    #[test]
+    fn strings_are_escaped_as_before() {
+        for s in [
+            "",
+            "map",
+            "a \"b\" \\ c\n\r\t\u{1}\u{8}\u{c}\u{1f} é ✓ \u{7f}",
+        ] {
+            let mut out = Vec::new();
+            Writer(&mut out).string(s);
+            let mut expected = String::from("\"");
+            for c in s.chars() {
+                match c {
+                    '"' => expected.push_str("\\\""),
+                    '\\' => expected.push_str("\\\\"),
+                    '\n' => expected.push_str("\\n"),
+                    '\r' => expected.push_str("\\r"),
+                    '\t' => expected.push_str("\\t"),
+                    c if (c as u32) < 0x20 => expected.push_str(&format!("\\u{:04x}", c as u32)),
+                    c => expected.push(c),
+                }
+            }
+            expected.push('"');
+            assert_eq!(String::from_utf8(out).unwrap(), expected);
+            let mut out = Vec::new();
+            Writer(&mut out).serde_string(s);
+            assert_eq!(out, serde_json::to_vec(s).unwrap());
         }
     }
 

@@ -13,9 +13,10 @@
 //!
 //! [`proto::schema_data`]: super::proto::schema_data
 
+use super::json::Writer;
 use super::{DecodeError, DecodeErrorKind, Pose, Quaternion, Timestamp, Vector3};
 use prost::encoding::{decode_key, decode_varint, WireType};
-use serde_json::{json, Value};
+use serde_json::Value;
 
 /// Schema name of `foxglove.SceneUpdate`.
 pub const SCENE_UPDATE: &str = "foxglove.SceneUpdate";
@@ -190,87 +191,156 @@ pub struct SceneUpdate {
 // JSON
 // ---------------------------------------------------------------------------------------------
 
-fn j_time(t: Timestamp) -> Value {
-    let t = Timestamp::from_nanos(t.to_nanos());
-    json!({"sec": t.sec, "nsec": t.nsec})
-}
-
-fn j_vec(v: &Vector3) -> Value {
-    json!({"x": v.x, "y": v.y, "z": v.z})
-}
-
-fn j_pose(p: &Pose) -> Value {
-    let q = &p.orientation;
-    json!({"position": j_vec(&p.position), "orientation": {"x": q.x, "y": q.y, "z": q.z, "w": q.w}})
-}
-
-fn j_color(c: &Color) -> Value {
-    json!({"r": c.r, "g": c.g, "b": c.b, "a": c.a})
-}
-
-fn j_entity(e: &SceneEntity) -> Value {
-    json!({
-        "timestamp": j_time(e.timestamp),
-        "frame_id": e.frame_id,
-        "id": e.id,
-        "lifetime": {"sec": e.lifetime.sec, "nsec": e.lifetime.nsec},
-        "frame_locked": e.frame_locked,
-        "metadata": e.metadata.iter().map(|m| json!({"key": m.key, "value": m.value})).collect::<Vec<_>>(),
-        "arrows": e.arrows.iter().map(|a| json!({
-            "pose": j_pose(&a.pose),
-            "shaft_length": a.shaft_length,
-            "shaft_diameter": a.shaft_diameter,
-            "head_length": a.head_length,
-            "head_diameter": a.head_diameter,
-            "color": j_color(&a.color),
-        })).collect::<Vec<_>>(),
-        "cubes": e.cubes.iter().map(|c| json!({
-            "pose": j_pose(&c.pose), "size": j_vec(&c.size), "color": j_color(&c.color),
-        })).collect::<Vec<_>>(),
-        "spheres": e.spheres.iter().map(|s| json!({
-            "pose": j_pose(&s.pose), "size": j_vec(&s.size), "color": j_color(&s.color),
-        })).collect::<Vec<_>>(),
-        "cylinders": e.cylinders.iter().map(|c| json!({
-            "pose": j_pose(&c.pose),
-            "size": j_vec(&c.size),
-            "bottom_scale": c.bottom_scale,
-            "top_scale": c.top_scale,
-            "color": j_color(&c.color),
-        })).collect::<Vec<_>>(),
-        "lines": e.lines.iter().map(|l| json!({
-            "type": l.r#type as u8,
-            "pose": j_pose(&l.pose),
-            "thickness": l.thickness,
-            "scale_invariant": l.scale_invariant,
-            "points": l.points.iter().map(j_vec).collect::<Vec<_>>(),
-            "color": j_color(&l.color),
-            "colors": [],
-            "indices": [],
-        })).collect::<Vec<_>>(),
-        "triangles": [],
-        "texts": e.texts.iter().map(|t| json!({
-            "pose": j_pose(&t.pose),
-            "billboard": t.billboard,
-            "font_size": t.font_size,
-            "scale_invariant": t.scale_invariant,
-            "color": j_color(&t.color),
-            "text": t.text,
-        })).collect::<Vec<_>>(),
-        "models": [],
-    })
-}
-
-/// The `json` message bytes of a SceneUpdate: every field of the schema, compact.
+/// The `json` message bytes of a SceneUpdate: every field of the schema, compact, the members
+/// of every object in the order of their names (as serde_json writes a `Value`'s), non-finite
+/// numbers as `null`.
 pub fn encode_json(m: &SceneUpdate) -> Vec<u8> {
-    let v = json!({
-        "deletions": m.deletions.iter().map(|d| json!({
-            "timestamp": j_time(d.timestamp),
-            "type": d.r#type as u8,
-            "id": d.id,
-        })).collect::<Vec<_>>(),
-        "entities": m.entities.iter().map(j_entity).collect::<Vec<_>>(),
+    let mut out = Vec::with_capacity(512);
+    encode_json_into(m, &mut out);
+    out
+}
+
+/// Appends [`encode_json`]'s bytes to `out`.
+pub fn encode_json_into(m: &SceneUpdate, out: &mut Vec<u8>) {
+    let w = &mut Writer(out);
+    w.object(|w| {
+        w.key("deletions").list(&m.deletions, |w, d| {
+            w.object(|w| {
+                w.key("id").serde_string(&d.id);
+                w.key("timestamp");
+                j_time(w, d.timestamp);
+                w.key("type").integer(d.r#type as u64);
+            });
+        });
+        w.key("entities").list(&m.entities, j_entity);
     });
-    serde_json::to_vec(&v).expect("a JSON value always serialises")
+}
+
+fn j_time(w: &mut Writer<'_>, t: Timestamp) {
+    let t = Timestamp::from_nanos(t.to_nanos());
+    w.object(|w| {
+        w.key("nsec").integer(u64::from(t.nsec));
+        w.key("sec").integer(u64::from(t.sec));
+    });
+}
+
+fn j_vec(w: &mut Writer<'_>, v: &Vector3) {
+    w.object(|w| {
+        w.key("x").number_or_null(v.x);
+        w.key("y").number_or_null(v.y);
+        w.key("z").number_or_null(v.z);
+    });
+}
+
+fn j_pose(w: &mut Writer<'_>, p: &Pose) {
+    let q = &p.orientation;
+    w.object(|w| {
+        w.key("orientation").object(|w| {
+            w.key("w").number_or_null(q.w);
+            w.key("x").number_or_null(q.x);
+            w.key("y").number_or_null(q.y);
+            w.key("z").number_or_null(q.z);
+        });
+        w.key("position");
+        j_vec(w, &p.position);
+    });
+}
+
+fn j_color(w: &mut Writer<'_>, c: &Color) {
+    w.object(|w| {
+        w.key("a").number_or_null(c.a);
+        w.key("b").number_or_null(c.b);
+        w.key("g").number_or_null(c.g);
+        w.key("r").number_or_null(c.r);
+    });
+}
+
+/// A primitive of a pose, a size and a colour (a cube's, a sphere's).
+fn j_shape(w: &mut Writer<'_>, pose: &Pose, size: &Vector3, color: &Color) {
+    w.object(|w| {
+        w.key("color");
+        j_color(w, color);
+        w.key("pose");
+        j_pose(w, pose);
+        w.key("size");
+        j_vec(w, size);
+    });
+}
+
+fn j_entity(w: &mut Writer<'_>, e: &SceneEntity) {
+    w.object(|w| {
+        w.key("arrows").list(&e.arrows, |w, a| {
+            w.object(|w| {
+                w.key("color");
+                j_color(w, &a.color);
+                w.key("head_diameter").number_or_null(a.head_diameter);
+                w.key("head_length").number_or_null(a.head_length);
+                w.key("pose");
+                j_pose(w, &a.pose);
+                w.key("shaft_diameter").number_or_null(a.shaft_diameter);
+                w.key("shaft_length").number_or_null(a.shaft_length);
+            });
+        });
+        w.key("cubes")
+            .list(&e.cubes, |w, c| j_shape(w, &c.pose, &c.size, &c.color));
+        w.key("cylinders").list(&e.cylinders, |w, c| {
+            w.object(|w| {
+                w.key("bottom_scale").number_or_null(c.bottom_scale);
+                w.key("color");
+                j_color(w, &c.color);
+                w.key("pose");
+                j_pose(w, &c.pose);
+                w.key("size");
+                j_vec(w, &c.size);
+                w.key("top_scale").number_or_null(c.top_scale);
+            });
+        });
+        w.key("frame_id").serde_string(&e.frame_id);
+        w.key("frame_locked").boolean(e.frame_locked);
+        w.key("id").serde_string(&e.id);
+        w.key("lifetime").object(|w| {
+            w.key("nsec").integer(u64::from(e.lifetime.nsec));
+            w.key("sec").signed(i64::from(e.lifetime.sec));
+        });
+        w.key("lines").list(&e.lines, |w, l| {
+            w.object(|w| {
+                w.key("color");
+                j_color(w, &l.color);
+                w.key("colors").raw("[]");
+                w.key("indices").raw("[]");
+                w.key("points").list(&l.points, j_vec);
+                w.key("pose");
+                j_pose(w, &l.pose);
+                w.key("scale_invariant").boolean(l.scale_invariant);
+                w.key("thickness").number_or_null(l.thickness);
+                w.key("type").integer(l.r#type as u64);
+            });
+        });
+        w.key("metadata").list(&e.metadata, |w, m| {
+            w.object(|w| {
+                w.key("key").serde_string(&m.key);
+                w.key("value").serde_string(&m.value);
+            });
+        });
+        w.key("models").raw("[]");
+        w.key("spheres")
+            .list(&e.spheres, |w, s| j_shape(w, &s.pose, &s.size, &s.color));
+        w.key("texts").list(&e.texts, |w, t| {
+            w.object(|w| {
+                w.key("billboard").boolean(t.billboard);
+                w.key("color");
+                j_color(w, &t.color);
+                w.key("font_size").number_or_null(t.font_size);
+                w.key("pose");
+                j_pose(w, &t.pose);
+                w.key("scale_invariant").boolean(t.scale_invariant);
+                w.key("text").serde_string(&t.text);
+            });
+        });
+        w.key("timestamp");
+        j_time(w, e.timestamp);
+        w.key("triangles").raw("[]");
+    });
 }
 
 /// Decodes a `json` SceneUpdate (missing fields take their proto3 defaults; the lists posefix
@@ -941,6 +1011,138 @@ mod tests {
     use super::*;
     use prost::Message as _;
     use prost_reflect::{DescriptorPool, DynamicMessage};
+
+    /// The JSON encoder as it was before it wrote the bytes itself (a `json!` value tree,
+    /// serialised by serde_json), to hold the bytes.
+    mod reference {
+        use super::*;
+        use serde_json::json;
+
+        fn r_time(t: Timestamp) -> Value {
+            let t = Timestamp::from_nanos(t.to_nanos());
+            json!({"sec": t.sec, "nsec": t.nsec})
+        }
+
+        fn r_vec(v: &Vector3) -> Value {
+            json!({"x": v.x, "y": v.y, "z": v.z})
+        }
+
+        fn r_pose(p: &Pose) -> Value {
+            let q = &p.orientation;
+            json!({"position": r_vec(&p.position), "orientation": {"x": q.x, "y": q.y, "z": q.z, "w": q.w}})
+        }
+
+        fn r_color(c: &Color) -> Value {
+            json!({"r": c.r, "g": c.g, "b": c.b, "a": c.a})
+        }
+
+        fn r_entity(e: &SceneEntity) -> Value {
+            json!({
+                "timestamp": r_time(e.timestamp),
+                "frame_id": e.frame_id,
+                "id": e.id,
+                "lifetime": {"sec": e.lifetime.sec, "nsec": e.lifetime.nsec},
+                "frame_locked": e.frame_locked,
+                "metadata": e.metadata.iter().map(|m| json!({"key": m.key, "value": m.value})).collect::<Vec<_>>(),
+                "arrows": e.arrows.iter().map(|a| json!({
+                    "pose": r_pose(&a.pose),
+                    "shaft_length": a.shaft_length,
+                    "shaft_diameter": a.shaft_diameter,
+                    "head_length": a.head_length,
+                    "head_diameter": a.head_diameter,
+                    "color": r_color(&a.color),
+                })).collect::<Vec<_>>(),
+                "cubes": e.cubes.iter().map(|c| json!({
+                    "pose": r_pose(&c.pose), "size": r_vec(&c.size), "color": r_color(&c.color),
+                })).collect::<Vec<_>>(),
+                "spheres": e.spheres.iter().map(|s| json!({
+                    "pose": r_pose(&s.pose), "size": r_vec(&s.size), "color": r_color(&s.color),
+                })).collect::<Vec<_>>(),
+                "cylinders": e.cylinders.iter().map(|c| json!({
+                    "pose": r_pose(&c.pose),
+                    "size": r_vec(&c.size),
+                    "bottom_scale": c.bottom_scale,
+                    "top_scale": c.top_scale,
+                    "color": r_color(&c.color),
+                })).collect::<Vec<_>>(),
+                "lines": e.lines.iter().map(|l| json!({
+                    "type": l.r#type as u8,
+                    "pose": r_pose(&l.pose),
+                    "thickness": l.thickness,
+                    "scale_invariant": l.scale_invariant,
+                    "points": l.points.iter().map(r_vec).collect::<Vec<_>>(),
+                    "color": r_color(&l.color),
+                    "colors": [],
+                    "indices": [],
+                })).collect::<Vec<_>>(),
+                "triangles": [],
+                "texts": e.texts.iter().map(|t| json!({
+                    "pose": r_pose(&t.pose),
+                    "billboard": t.billboard,
+                    "font_size": t.font_size,
+                    "scale_invariant": t.scale_invariant,
+                    "color": r_color(&t.color),
+                    "text": t.text,
+                })).collect::<Vec<_>>(),
+                "models": [],
+            })
+        }
+
+        pub(super) fn reference_json(m: &SceneUpdate) -> Vec<u8> {
+            let v = json!({
+                "deletions": m.deletions.iter().map(|d| json!({
+                    "timestamp": r_time(d.timestamp),
+                    "type": d.r#type as u8,
+                    "id": d.id,
+                })).collect::<Vec<_>>(),
+                "entities": m.entities.iter().map(r_entity).collect::<Vec<_>>(),
+            });
+            serde_json::to_vec(&v).expect("a JSON value always serialises")
+        }
+    }
+
+    #[test]
+    fn json_bytes_are_serde_jsons_of_the_value_tree() {
+        let mut odd = sample();
+        for e in &mut odd.entities {
+            e.id = "a \"quoted\"\\ \u{8}\u{c}\n\r\t\u{1} é ✓ \u{7f}".into();
+            e.frame_id = "/map\u{0}".into();
+            e.lifetime.sec = -3;
+            e.metadata.push(KeyValuePair {
+                key: "k\u{1f}".into(),
+                value: String::new(),
+            });
+            for s in &mut e.spheres {
+                s.pose.position.x = f64::NAN;
+                s.size.y = f64::INFINITY;
+                s.color.a = f64::NEG_INFINITY;
+                s.pose.orientation.w = -0.0;
+            }
+            for l in &mut e.lines {
+                l.points.push(Vector3 {
+                    x: 5e-324,
+                    y: 1e308,
+                    z: 0.1 + 0.2,
+                });
+            }
+        }
+        odd.deletions.push(SceneEntityDeletion {
+            timestamp: Timestamp {
+                sec: 7,
+                nsec: 2_000_000_001,
+            },
+            r#type: DeletionType::All,
+            id: "x\u{8}".into(),
+        });
+        for m in [sample(), odd, SceneUpdate::default()] {
+            let ours = encode_json(&m);
+            let theirs = reference::reference_json(&m);
+            assert_eq!(
+                String::from_utf8(ours).unwrap(),
+                String::from_utf8(theirs).unwrap()
+            );
+        }
+    }
 
     pub(crate) fn sample() -> SceneUpdate {
         let pose = Pose {
