@@ -83,36 +83,13 @@ pub fn decode(schema_name: &str, bytes: &[u8]) -> Result<Message, DecodeError> {
     })
 }
 
-/// A scan's `ranges` and `intensities` are read as they stream by, each number straight into
-/// its `Vec<f64>` (`streamed::Scan`), not as a `Value` per number; the other fields go
-/// through the general reader. Any scan the fast path does not take as it is (bare `NaN`
-/// tokens, a wrong type anywhere) is read again by the general path, which decodes it or names
-/// the field at fault: the values are the same either way (`tests::the_fast_path_reads_what_the_general_one_reads`).
+/// Every message is first read by a typed reader that streams through the text and builds no
+/// `Value` (`fast`), a scan's `ranges` and `intensities` straight into their `Vec<f64>`. Any
+/// message it does not take as it is (bare `NaN` tokens, a camelCase field name, a wrong type
+/// anywhere) is read again by the general path, which decodes it or names the field at fault:
+/// the values are the same either way (`tests::the_fast_path_reads_what_the_general_one_reads`).
 pub fn decode_laser_scan(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
-    if let Ok(scan) = serde_json::from_slice::<streamed::Scan>(bytes) {
-        let o = Obj(&scan.rest);
-        let rest = (|| -> Result<_, DecodeError> {
-            Ok((
-                o.timestamp("timestamp")?,
-                o.string("frame_id")?,
-                o.pose("pose")?,
-                o.f64("start_angle")?,
-                o.f64("end_angle")?,
-            ))
-        })();
-        if let Ok((timestamp, frame_id, pose, start_angle, end_angle)) = rest {
-            return Ok(LaserScan {
-                timestamp,
-                frame_id,
-                pose,
-                start_angle,
-                end_angle,
-                ranges: scan.ranges,
-                intensities: scan.intensities,
-            });
-        }
-    }
-    decode_laser_scan_general(bytes)
+    fast::read(bytes).map_or_else(|| decode_laser_scan_general(bytes), Ok)
 }
 
 /// The general reader of a scan: every field through a `Value`, with the errors naming it.
@@ -131,6 +108,10 @@ fn decode_laser_scan_general(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
 }
 
 pub fn decode_pose_in_frame(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
+    fast::read(bytes).map_or_else(|| decode_pose_in_frame_general(bytes), Ok)
+}
+
+fn decode_pose_in_frame_general(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
     top(POSE_IN_FRAME, bytes, |o| {
         Ok(PoseInFrame {
             timestamp: o.timestamp("timestamp")?,
@@ -141,6 +122,10 @@ pub fn decode_pose_in_frame(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
 }
 
 pub fn decode_poses_in_frame(bytes: &[u8]) -> Result<PosesInFrame, DecodeError> {
+    fast::read(bytes).map_or_else(|| decode_poses_in_frame_general(bytes), Ok)
+}
+
+fn decode_poses_in_frame_general(bytes: &[u8]) -> Result<PosesInFrame, DecodeError> {
     top(POSES_IN_FRAME, bytes, |o| {
         Ok(PosesInFrame {
             timestamp: o.timestamp("timestamp")?,
@@ -151,10 +136,18 @@ pub fn decode_poses_in_frame(bytes: &[u8]) -> Result<PosesInFrame, DecodeError> 
 }
 
 pub fn decode_frame_transform(bytes: &[u8]) -> Result<FrameTransform, DecodeError> {
+    fast::read(bytes).map_or_else(|| decode_frame_transform_general(bytes), Ok)
+}
+
+fn decode_frame_transform_general(bytes: &[u8]) -> Result<FrameTransform, DecodeError> {
     top(FRAME_TRANSFORM, bytes, |o| o.frame_transform_fields())
 }
 
 pub fn decode_frame_transforms(bytes: &[u8]) -> Result<FrameTransforms, DecodeError> {
+    fast::read(bytes).map_or_else(|| decode_frame_transforms_general(bytes), Ok)
+}
+
+fn decode_frame_transforms_general(bytes: &[u8]) -> Result<FrameTransforms, DecodeError> {
     top(FRAME_TRANSFORMS, bytes, |o| {
         Ok(FrameTransforms {
             transforms: o.object_list("transforms", |t| t.frame_transform_fields())?,
@@ -187,59 +180,287 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
     })
 }
 
-/// The fast path of a scan: a JSON object whose `ranges` and `intensities` are number lists read
-/// element by element, the other fields kept as values. The numbers are read as the general
-/// path reads them: a JSON number as serde_json parses it, `null` as NaN, the strings `"NaN"`,
-/// `"Infinity"`, `"-Infinity"` and a number in a string.
-mod streamed {
-    use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
-    use serde_json::{Map, Value};
+/// The fast path: typed readers of the messages, each field read as the general path reads
+/// it (missing or `null`: the proto3 default; a double a JSON number as serde_json parses it, or
+/// the strings `"NaN"`, `"Infinity"`, `"-Infinity"` or a number in a string; `null` in a number
+/// list NaN; an integer an integral number or a decimal string; duplicate fields: the last),
+/// the fields nobody reads parsed as a `Value` would parse them (so what the general path
+/// rejects, this one does too) but kept nowhere. Whatever it does not take, a camelCase field
+/// name included (the general path prefers the snake_case one wherever they stand), is `None`
+/// and left to the general path, with its errors.
+mod fast {
+    use super::{
+        FrameTransform, FrameTransforms, LaserScan, Pose, PoseInFrame, PosesInFrame, Quaternion,
+        Timestamp, Vector3,
+    };
+    use serde::de::{self, Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
     use std::fmt;
+    use std::marker::PhantomData;
 
-    pub(super) struct Scan {
-        pub ranges: Vec<f64>,
-        pub intensities: Vec<f64>,
-        pub rest: Map<String, Value>,
+    /// A message, or `None` for the general path to read.
+    pub(super) fn read<T: Fields>(bytes: &[u8]) -> Option<T> {
+        serde_json::from_slice::<Top<T>>(bytes).ok().map(|t| t.0)
     }
 
-    impl<'de> Deserialize<'de> for Scan {
+    /// The field names the messages read, and the camelCase spellings the fast path leaves to
+    /// the general one.
+    #[derive(Clone, Copy, PartialEq, Eq)]
+    pub(super) enum Key {
+        Timestamp,
+        FrameId,
+        Pose,
+        StartAngle,
+        EndAngle,
+        Ranges,
+        Intensities,
+        Sec,
+        Nsec,
+        X,
+        Y,
+        Z,
+        W,
+        Position,
+        Orientation,
+        ParentFrameId,
+        ChildFrameId,
+        Translation,
+        Rotation,
+        Transforms,
+        Poses,
+        Other,
+    }
+
+    impl<'de> Deserialize<'de> for Key {
         fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            struct ScanVisitor;
-            impl<'de> Visitor<'de> for ScanVisitor {
-                type Value = Scan;
+            struct KeyVisitor;
+            impl Visitor<'_> for KeyVisitor {
+                type Value = Key;
                 fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                    f.write_str("a foxglove.LaserScan object")
+                    f.write_str("a field name")
                 }
-                fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Scan, A::Error> {
-                    let mut scan = Scan {
-                        ranges: Vec::new(),
-                        intensities: Vec::new(),
-                        rest: Map::new(),
-                    };
-                    while let Some(key) = map.next_key::<String>()? {
-                        match key.as_str() {
-                            "ranges" => scan.ranges = map.next_value::<Numbers>()?.0,
-                            "intensities" => scan.intensities = map.next_value::<Numbers>()?.0,
-                            _ => {
-                                let v: Value = map.next_value()?;
-                                scan.rest.insert(key, v);
-                            }
+                fn visit_str<E: de::Error>(self, s: &str) -> Result<Key, E> {
+                    Ok(match s {
+                        "timestamp" => Key::Timestamp,
+                        "frame_id" => Key::FrameId,
+                        "pose" => Key::Pose,
+                        "start_angle" => Key::StartAngle,
+                        "end_angle" => Key::EndAngle,
+                        "ranges" => Key::Ranges,
+                        "intensities" => Key::Intensities,
+                        "sec" => Key::Sec,
+                        "nsec" => Key::Nsec,
+                        "x" => Key::X,
+                        "y" => Key::Y,
+                        "z" => Key::Z,
+                        "w" => Key::W,
+                        "position" => Key::Position,
+                        "orientation" => Key::Orientation,
+                        "parent_frame_id" => Key::ParentFrameId,
+                        "child_frame_id" => Key::ChildFrameId,
+                        "translation" => Key::Translation,
+                        "rotation" => Key::Rotation,
+                        "transforms" => Key::Transforms,
+                        "poses" => Key::Poses,
+                        "frameId" | "startAngle" | "endAngle" | "parentFrameId"
+                        | "childFrameId" | "hasTransform" | "residualRms" => {
+                            return Err(E::custom("a camelCase field name"))
                         }
-                    }
-                    Ok(scan)
+                        _ => Key::Other,
+                    })
                 }
             }
-            d.deserialize_map(ScanVisitor)
+            d.deserialize_identifier(KeyVisitor)
         }
     }
 
-    /// A list of numbers (`null`: none).
+    /// A JSON object read into `Self`, member by member.
+    pub(super) trait Fields: Sized {
+        /// The value of a `null` (`None`: not accepted).
+        fn null() -> Option<Self>;
+        /// The value of an object before its members (each field's default).
+        fn empty() -> Self;
+        /// Reads the value of the member `key` (skips it when it is not a field of `Self`).
+        fn member<'de, A: MapAccess<'de>>(&mut self, key: Key, map: &mut A)
+            -> Result<(), A::Error>;
+    }
+
+    /// A top-level message: an object, never `null`.
+    struct Top<T>(T);
+
+    impl<'de, T: Fields> Deserialize<'de> for Top<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(Top(
+                d.deserialize_map(ObjectVisitor::<T>(PhantomData, false))?
+            ))
+        }
+    }
+
+    /// A field of object type, `null` its default.
+    struct Field<T>(T);
+
+    impl<'de, T: Fields> Deserialize<'de> for Field<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(Field(
+                d.deserialize_any(ObjectVisitor::<T>(PhantomData, true))?,
+            ))
+        }
+    }
+
+    /// An element of a list of objects: an object, never `null`.
+    struct Element<T>(T);
+
+    impl<'de, T: Fields> Deserialize<'de> for Element<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(Element(
+                d.deserialize_any(ObjectVisitor::<T>(PhantomData, false))?,
+            ))
+        }
+    }
+
+    struct ObjectVisitor<T>(PhantomData<T>, bool);
+
+    impl<'de, T: Fields> Visitor<'de> for ObjectVisitor<T> {
+        type Value = T;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str("an object")
+        }
+        fn visit_unit<E: de::Error>(self) -> Result<T, E> {
+            match (self.1, T::null()) {
+                (true, Some(t)) => Ok(t),
+                _ => Err(E::custom("null")),
+            }
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<T, A::Error> {
+            let mut t = T::empty();
+            while let Some(key) = map.next_key::<Key>()? {
+                t.member(key, &mut map)?;
+            }
+            Ok(t)
+        }
+    }
+
+    /// A list of objects (`null`: none).
+    struct Objects<T>(Vec<T>);
+
+    impl<'de, T: Fields> Deserialize<'de> for Objects<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V<T>(PhantomData<T>);
+            impl<'de, T: Fields> Visitor<'de> for V<T> {
+                type Value = Objects<T>;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("an array of objects")
+                }
+                fn visit_unit<E>(self) -> Result<Objects<T>, E> {
+                    Ok(Objects(Vec::new()))
+                }
+                fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Objects<T>, A::Error> {
+                    let mut out = Vec::new();
+                    while let Some(Element(t)) = seq.next_element()? {
+                        out.push(t);
+                    }
+                    Ok(Objects(out))
+                }
+            }
+            d.deserialize_any(V(PhantomData))
+        }
+    }
+
+    /// A value nobody reads: parsed as a `Value` would be (numbers in range, strings valid),
+    /// kept nowhere.
+    struct Ignored;
+
+    impl<'de> Deserialize<'de> for Ignored {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl<'de> Visitor<'de> for V {
+                type Value = Ignored;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("any value")
+                }
+                fn visit_bool<E>(self, _: bool) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_i64<E>(self, _: i64) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_u64<E>(self, _: u64) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_f64<E>(self, _: f64) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_str<E>(self, _: &str) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_unit<E>(self) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Ignored, A::Error> {
+                    while seq.next_element::<Ignored>()?.is_some() {}
+                    Ok(Ignored)
+                }
+                fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Ignored, A::Error> {
+                    while map.next_key::<Ignored>()?.is_some() {
+                        map.next_value::<Ignored>()?;
+                    }
+                    Ok(Ignored)
+                }
+            }
+            d.deserialize_any(V)
+        }
+    }
+
+    fn skip<'de, A: MapAccess<'de>>(map: &mut A) -> Result<(), A::Error> {
+        map.next_value::<Ignored>().map(drop)
+    }
+
+    /// A double field (`null`: 0).
+    struct F64(f64);
+
+    impl<'de> Deserialize<'de> for F64 {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(F64(d.deserialize_any(DoubleVisitor(0.0))?))
+        }
+    }
+
+    /// A double: a JSON number, a non-finite spelling or a number in a string; `null` is the
+    /// visitor's value (0 for a field, NaN in a list).
+    struct DoubleVisitor(f64);
+
+    impl Visitor<'_> for DoubleVisitor {
+        type Value = f64;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str("a number")
+        }
+        fn visit_f64<E>(self, x: f64) -> Result<f64, E> {
+            Ok(x)
+        }
+        fn visit_u64<E>(self, x: u64) -> Result<f64, E> {
+            Ok(x as f64)
+        }
+        fn visit_i64<E>(self, x: i64) -> Result<f64, E> {
+            Ok(x as f64)
+        }
+        fn visit_unit<E>(self) -> Result<f64, E> {
+            Ok(self.0)
+        }
+        fn visit_str<E: de::Error>(self, s: &str) -> Result<f64, E> {
+            match s {
+                "NaN" => Ok(f64::NAN),
+                "Infinity" => Ok(f64::INFINITY),
+                "-Infinity" => Ok(f64::NEG_INFINITY),
+                _ => serde_json::from_str::<f64>(s).map_err(|_| E::custom("not a number")),
+            }
+        }
+    }
+
+    /// A list of doubles (`null`: none), each read straight into the `Vec`.
     struct Numbers(Vec<f64>);
 
     impl<'de> Deserialize<'de> for Numbers {
         fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            struct NumbersVisitor;
-            impl<'de> Visitor<'de> for NumbersVisitor {
+            struct V;
+            impl<'de> Visitor<'de> for V {
                 type Value = Numbers;
                 fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                     f.write_str("an array of numbers")
@@ -255,45 +476,297 @@ mod streamed {
                     Ok(Numbers(out))
                 }
             }
-            d.deserialize_any(NumbersVisitor)
+            d.deserialize_any(V)
         }
     }
 
-    /// One element of a number list.
+    /// An element of a number list (`null`: NaN).
     struct Number(f64);
 
     impl<'de> Deserialize<'de> for Number {
         fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            struct NumberVisitor;
-            impl Visitor<'_> for NumberVisitor {
-                type Value = Number;
+            Ok(Number(d.deserialize_any(DoubleVisitor(f64::NAN))?))
+        }
+    }
+
+    /// A `uint32` field (`null`: 0): a JSON integer, an integral number or a decimal string.
+    struct U32(u32);
+
+    impl<'de> Deserialize<'de> for U32 {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl Visitor<'_> for V {
+                type Value = U32;
                 fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                    f.write_str("a number")
+                    f.write_str("an integer in 0..=4294967295")
                 }
-                fn visit_f64<E>(self, x: f64) -> Result<Number, E> {
-                    Ok(Number(x))
+                fn visit_u64<E: de::Error>(self, x: u64) -> Result<U32, E> {
+                    u32::try_from(x)
+                        .map(U32)
+                        .map_err(|_| E::custom("out of range"))
                 }
-                fn visit_u64<E>(self, x: u64) -> Result<Number, E> {
-                    Ok(Number(x as f64))
-                }
-                fn visit_i64<E>(self, x: i64) -> Result<Number, E> {
-                    Ok(Number(x as f64))
-                }
-                fn visit_unit<E>(self) -> Result<Number, E> {
-                    Ok(Number(f64::NAN))
-                }
-                fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<Number, E> {
-                    match s {
-                        "NaN" => Ok(Number(f64::NAN)),
-                        "Infinity" => Ok(Number(f64::INFINITY)),
-                        "-Infinity" => Ok(Number(f64::NEG_INFINITY)),
-                        _ => serde_json::from_str::<f64>(s)
-                            .map(Number)
-                            .map_err(|_| E::custom("not a number")),
+                fn visit_f64<E: de::Error>(self, f: f64) -> Result<U32, E> {
+                    if f.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&f) {
+                        Ok(U32(f as u32))
+                    } else {
+                        Err(E::custom("not an integer in range"))
                     }
                 }
+                fn visit_unit<E>(self) -> Result<U32, E> {
+                    Ok(U32(0))
+                }
+                fn visit_str<E: de::Error>(self, s: &str) -> Result<U32, E> {
+                    s.parse::<u32>()
+                        .map(U32)
+                        .map_err(|_| E::custom("not an integer"))
+                }
             }
-            d.deserialize_any(NumberVisitor)
+            d.deserialize_any(V)
+        }
+    }
+
+    /// A string field (`null`: empty).
+    struct Str(String);
+
+    impl<'de> Deserialize<'de> for Str {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl Visitor<'_> for V {
+                type Value = Str;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("a string")
+                }
+                fn visit_str<E>(self, s: &str) -> Result<Str, E> {
+                    Ok(Str(s.to_owned()))
+                }
+                fn visit_unit<E>(self) -> Result<Str, E> {
+                    Ok(Str(String::new()))
+                }
+            }
+            d.deserialize_any(V)
+        }
+    }
+
+    fn f64_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<f64, A::Error> {
+        Ok(map.next_value::<F64>()?.0)
+    }
+
+    fn u32_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<u32, A::Error> {
+        Ok(map.next_value::<U32>()?.0)
+    }
+
+    fn string_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<String, A::Error> {
+        Ok(map.next_value::<Str>()?.0)
+    }
+
+    fn field_of<'de, T: Fields, A: MapAccess<'de>>(map: &mut A) -> Result<T, A::Error> {
+        Ok(map.next_value::<Field<T>>()?.0)
+    }
+
+    impl Fields for Timestamp {
+        fn null() -> Option<Self> {
+            Some(Timestamp::default())
+        }
+        fn empty() -> Self {
+            Timestamp::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Sec => self.sec = u32_of(map)?,
+                Key::Nsec => self.nsec = u32_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for Vector3 {
+        fn null() -> Option<Self> {
+            Some(Vector3::default())
+        }
+        fn empty() -> Self {
+            Vector3::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::X => self.x = f64_of(map)?,
+                Key::Y => self.y = f64_of(map)?,
+                Key::Z => self.z = f64_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for Quaternion {
+        /// A missing rotation is the identity; a present one keeps its fields' defaults.
+        fn null() -> Option<Self> {
+            Some(Quaternion::IDENTITY)
+        }
+        fn empty() -> Self {
+            Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 0.0,
+            }
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::X => self.x = f64_of(map)?,
+                Key::Y => self.y = f64_of(map)?,
+                Key::Z => self.z = f64_of(map)?,
+                Key::W => self.w = f64_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for Pose {
+        fn null() -> Option<Self> {
+            Some(Pose::default())
+        }
+        fn empty() -> Self {
+            Pose::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Position => self.position = field_of(map)?,
+                Key::Orientation => self.orientation = field_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for LaserScan {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            LaserScan::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::FrameId => self.frame_id = string_of(map)?,
+                Key::Pose => self.pose = field_of(map)?,
+                Key::StartAngle => self.start_angle = f64_of(map)?,
+                Key::EndAngle => self.end_angle = f64_of(map)?,
+                Key::Ranges => self.ranges = map.next_value::<Numbers>()?.0,
+                Key::Intensities => self.intensities = map.next_value::<Numbers>()?.0,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for PoseInFrame {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            PoseInFrame::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::FrameId => self.frame_id = string_of(map)?,
+                Key::Pose => self.pose = field_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for PosesInFrame {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            PosesInFrame::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::FrameId => self.frame_id = string_of(map)?,
+                Key::Poses => self.poses = map.next_value::<Objects<Pose>>()?.0,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for FrameTransform {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            FrameTransform::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::ParentFrameId => self.parent_frame_id = string_of(map)?,
+                Key::ChildFrameId => self.child_frame_id = string_of(map)?,
+                Key::Translation => self.translation = field_of(map)?,
+                Key::Rotation => self.rotation = field_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for FrameTransforms {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            FrameTransforms::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Transforms => self.transforms = map.next_value::<Objects<FrameTransform>>()?.0,
+                _ => skip(map)?,
+            }
+            Ok(())
         }
     }
 }
@@ -973,6 +1446,7 @@ mod tests {
         scan.intensities = vec![100.0, 0.0];
         let text = encode_laser_scan(&scan);
         same(&text);
+        assert!(fast::read::<LaserScan>(&text).is_some());
         assert_eq!(
             bits(&decode_laser_scan(&text).unwrap().ranges),
             bits(&scan.ranges)
@@ -988,11 +1462,98 @@ mod tests {
             br#"{"ranges": [1, 2], "timestamp": 3}"#,
             br#"{"ranges": [1, 2], "pose": {"position": {"x": "a"}}}"#,
             br#"{"message_id": 4, "lineage": {"a": [1, 2]}, "ranges": [0.5]}"#,
+            br#"{"message_id": 1e400, "ranges": [0.5]}"#,
+            br#"{"lineage": {"a": "\ud800"}, "ranges": [0.5]}"#,
+            br#"{"ranges": [0.5], "pose": null, "timestamp": null, "frame_id": null}"#,
+            br#"{"pose": {"orientation": {}}, "frame_id": "a", "frame_id": "b"}"#,
+            br#"{"frameId": "camel", "frame_id": "snake"}"#,
+            br#"{"timestamp": {"sec": 3.0, "nsec": "7"}}"#,
+            br#"{"timestamp": {"sec": -1}}"#,
+            br#"{"timestamp": {"sec": 1.5}}"#,
+            br#"{"timestamp": {"sec": 4294967296}}"#,
+            br#"null"#,
+            br#"{"ranges": [0.5]} x"#,
             br#"[1, 2]"#,
             br#"{"ranges": [1, 2"#,
             b"",
         ] {
             same(text);
+        }
+    }
+
+    /// Wherever the fast path takes a message, it reads what the general one reads.
+    #[test]
+    fn the_fast_path_of_every_type_agrees_with_the_general_one() {
+        fn agree<T: std::fmt::Debug + fast::Fields>(
+            text: &[u8],
+            general: fn(&[u8]) -> Result<T, DecodeError>,
+        ) -> bool {
+            let what = String::from_utf8_lossy(text).into_owned();
+            match fast::read::<T>(text) {
+                // NaN is not equal to itself: the values as printed
+                Some(a) => {
+                    let b =
+                        general(text).unwrap_or_else(|e| panic!("{what}: fast {a:?}, general {e}"));
+                    assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+                    true
+                }
+                None => false,
+            }
+        }
+        let ours = [
+            encode_pose_in_frame(&samples::pose_in_frame()),
+            encode_poses_in_frame(&samples::poses_in_frame()),
+            encode_frame_transform(&samples::frame_transform()),
+            encode_frame_transforms(&samples::frame_transforms()),
+        ];
+        // posefix's own messages all take the fast path
+        assert!(agree(&ours[0], decode_pose_in_frame_general));
+        assert!(agree(&ours[1], decode_poses_in_frame_general));
+        assert!(agree(&ours[2], decode_frame_transform_general));
+        assert!(agree(&ours[3], decode_frame_transforms_general));
+        let texts: &[&[u8]] = &[
+            &ours[0],
+            &ours[1],
+            &ours[2],
+            &ours[3],
+            b"{}",
+            b"null",
+            b"[]",
+            br#"{"pose": null, "frame_id": null, "timestamp": null}"#,
+            br#"{"pose": {"position": null, "orientation": null}}"#,
+            br#"{"pose": {"position": {}, "orientation": {}}}"#,
+            br#"{"pose": {"orientation": {"w": "NaN", "x": "1e3", "y": 2, "z": null}}}"#,
+            br#"{"pose": {"orientation": {"w": 1}}, "pose": {"position": {"x": 1}}}"#,
+            br#"{"frame_id": "a\u0041\n", "frameId": "b"}"#,
+            br#"{"frameId": "b"}"#,
+            br#"{"timestamp": {"sec": "12", "nsec": 3.0, "extra": [1, {"a": null}]}}"#,
+            br#"{"timestamp": {"sec": 1e400}}"#,
+            br#"{"timestamp": {"sec": 1}, "x": 1e400}"#,
+            br#"{"timestamp": {"sec": -0}}"#,
+            br#"{"timestamp": {"sec": 1}, "timestamp": {"nsec": 2}}"#,
+            br#"{"timestamp": []}"#,
+            br#"{"frame_id": 5}"#,
+            br#"{"pose": {"position": {"x": true}}}"#,
+            br#"{"pose": {"position": {"x": NaN}}}"#,
+            br#"{"poses": null}"#,
+            br#"{"poses": [{}, {"position": {"y": -2.5}}]}"#,
+            br#"{"poses": [null]}"#,
+            br#"{"poses": [1]}"#,
+            br#"{"poses": {}}"#,
+            br#"{"transforms": null}"#,
+            br#"{"transforms": [{}, {"rotation": null, "translation": {"z": 1}}]}"#,
+            br#"{"transforms": [{"parentFrameId": "a"}]}"#,
+            br#"{"transforms": [{"rotation": {"x": "a"}}]}"#,
+            br#"{"parent_frame_id": "p", "child_frame_id": "c", "rotation": {"z": 1}}"#,
+            br#"{"parent_frame_id": null, "child_frame_id": ["c"]}"#,
+            br#"{"translation": {"x": 18446744073709551615, "y": -9223372036854775809}}"#,
+        ];
+        for text in texts {
+            agree(text, decode_pose_in_frame_general);
+            agree(text, decode_poses_in_frame_general);
+            agree(text, decode_frame_transform_general);
+            agree(text, decode_frame_transforms_general);
+            agree(text, decode_laser_scan_general);
         }
     }
 
