@@ -89,7 +89,9 @@ pub fn decode(schema_name: &str, bytes: &[u8]) -> Result<Message, DecodeError> {
 /// anywhere) is read again by the general path, which decodes it or names the field at fault:
 /// the values are the same either way (`tests::the_fast_path_reads_what_the_general_one_reads`).
 pub fn decode_laser_scan(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
-    fast::read(bytes).map_or_else(|| decode_laser_scan_general(bytes), Ok)
+    direct::laser_scan(bytes)
+        .or_else(|| fast::read(bytes))
+        .map_or_else(|| decode_laser_scan_general(bytes), Ok)
 }
 
 /// The general reader of a scan: every field through a `Value`, with the errors naming it.
@@ -108,7 +110,9 @@ fn decode_laser_scan_general(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
 }
 
 pub fn decode_pose_in_frame(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
-    fast::read(bytes).map_or_else(|| decode_pose_in_frame_general(bytes), Ok)
+    direct::pose_in_frame(bytes)
+        .or_else(|| fast::read(bytes))
+        .map_or_else(|| decode_pose_in_frame_general(bytes), Ok)
 }
 
 fn decode_pose_in_frame_general(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
@@ -178,6 +182,276 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
             outliers: o.u32("outliers")?,
         })
     })
+}
+
+/// The fastest path, of the two messages every log has many of (scans and odometry): a reader
+/// of the bytes themselves for the JSON posefix, Foxglove and most writers write: only the
+/// schema's snake_case fields, strings without escapes, numbers (by the standard library's
+/// correctly rounded parser, as serde_json's `float_roundtrip` reads them),
+/// `null`, and the strings `"NaN"`, `"Infinity"`, `"-Infinity"` for doubles. Anything else
+/// (an unknown field, an escape, a number in a string) is `None`, for the serde reader.
+mod direct {
+    use super::fast::number_end;
+    use super::{LaserScan, Pose, PoseInFrame, Quaternion, Timestamp, Vector3};
+
+    pub(super) fn laser_scan(bytes: &[u8]) -> Option<LaserScan> {
+        let mut p = P::new(bytes)?;
+        let mut m = LaserScan::default();
+        p.object(|p, key| {
+            match key {
+                b"timestamp" => m.timestamp = p.timestamp()?,
+                b"frame_id" => m.frame_id = p.string()?,
+                b"pose" => m.pose = p.pose()?,
+                b"start_angle" => m.start_angle = p.double(0.0)?,
+                b"end_angle" => m.end_angle = p.double(0.0)?,
+                b"ranges" => m.ranges = p.doubles()?,
+                b"intensities" => m.intensities = p.doubles()?,
+                _ => return None,
+            }
+            Some(())
+        })?;
+        p.end().then_some(m)
+    }
+
+    pub(super) fn pose_in_frame(bytes: &[u8]) -> Option<PoseInFrame> {
+        let mut p = P::new(bytes)?;
+        let mut m = PoseInFrame::default();
+        p.object(|p, key| {
+            match key {
+                b"timestamp" => m.timestamp = p.timestamp()?,
+                b"frame_id" => m.frame_id = p.string()?,
+                b"pose" => m.pose = p.pose()?,
+                _ => return None,
+            }
+            Some(())
+        })?;
+        p.end().then_some(m)
+    }
+
+    /// A reader of a message's text (valid UTF-8, so that a token is a `&str` as it is).
+    struct P<'a> {
+        t: &'a str,
+        b: &'a [u8],
+        i: usize,
+    }
+
+    impl<'a> P<'a> {
+        fn new(bytes: &'a [u8]) -> Option<Self> {
+            let t = std::str::from_utf8(bytes).ok()?;
+            Some(P { t, b: bytes, i: 0 })
+        }
+
+        fn ws(&mut self) {
+            while matches!(self.b.get(self.i), Some(b' ' | b'\n' | b'\r' | b'\t')) {
+                self.i += 1;
+            }
+        }
+
+        /// The next byte after white space, consumed when it is `c`.
+        fn eat(&mut self, c: u8) -> bool {
+            self.ws();
+            let yes = self.b.get(self.i) == Some(&c);
+            self.i += usize::from(yes);
+            yes
+        }
+
+        /// Nothing but white space is left.
+        fn end(&mut self) -> bool {
+            self.ws();
+            self.i == self.b.len()
+        }
+
+        /// `null`, consumed.
+        fn null(&mut self) -> bool {
+            self.ws();
+            let yes = self.b[self.i..].starts_with(b"null");
+            self.i += 4 * usize::from(yes);
+            yes
+        }
+
+        /// An object, `f` reading each member's value after its key.
+        fn object(&mut self, mut f: impl FnMut(&mut Self, &'a [u8]) -> Option<()>) -> Option<()> {
+            if !self.eat(b'{') {
+                return None;
+            }
+            if self.eat(b'}') {
+                return Some(());
+            }
+            loop {
+                let key = self.raw_string()?;
+                if !self.eat(b':') {
+                    return None;
+                }
+                f(self, key)?;
+                if self.eat(b'}') {
+                    return Some(());
+                }
+                if !self.eat(b',') {
+                    return None;
+                }
+            }
+        }
+
+        /// A string's bytes between its quotes: no escapes, no control characters, UTF-8.
+        fn raw_string(&mut self) -> Option<&'a [u8]> {
+            if !self.eat(b'"') {
+                return None;
+            }
+            let start = self.i;
+            loop {
+                match *self.b.get(self.i)? {
+                    b'"' => break,
+                    b'\\' | 0..=0x1f => return None,
+                    _ => self.i += 1,
+                }
+            }
+            let s = &self.b[start..self.i];
+            self.i += 1;
+            Some(s)
+        }
+
+        fn string(&mut self) -> Option<String> {
+            if self.null() {
+                return Some(String::new());
+            }
+            let len = self.raw_string()?.len();
+            // the string's text ends before the closing quote just read
+            let (start, end) = (self.i - 1 - len, self.i - 1);
+            Some(self.t[start..end].to_owned())
+        }
+
+        /// A number token (JSON's grammar), correctly rounded as serde_json reads it; a number
+        /// out of range is `None` (serde_json rejects it).
+        fn number(&mut self) -> Option<f64> {
+            self.ws();
+            let end = number_end(self.b, self.i)?;
+            let x: f64 = self.t[self.i..end].parse().ok()?;
+            self.i = end;
+            x.is_finite().then_some(x)
+        }
+
+        /// A double; `null` is `null_is` (0 for a field, NaN in a list).
+        fn double(&mut self, null_is: f64) -> Option<f64> {
+            self.ws();
+            match self.b.get(self.i)? {
+                b'n' => self.null().then_some(null_is),
+                b'"' => match self.raw_string()? {
+                    b"NaN" => Some(f64::NAN),
+                    b"Infinity" => Some(f64::INFINITY),
+                    b"-Infinity" => Some(f64::NEG_INFINITY),
+                    _ => None,
+                },
+                _ => self.number(),
+            }
+        }
+
+        fn doubles(&mut self) -> Option<Vec<f64>> {
+            if self.null() {
+                return Some(Vec::new());
+            }
+            if !self.eat(b'[') {
+                return None;
+            }
+            let mut out = Vec::with_capacity(512);
+            if self.eat(b']') {
+                return Some(out);
+            }
+            loop {
+                out.push(self.double(f64::NAN)?);
+                if self.eat(b']') {
+                    return Some(out);
+                }
+                if !self.eat(b',') {
+                    return None;
+                }
+            }
+        }
+
+        /// A `uint32`: an integer token in range (or `null`, 0).
+        fn u32(&mut self) -> Option<u32> {
+            if self.null() {
+                return Some(0);
+            }
+            self.ws();
+            let start = self.i;
+            while self.b.get(self.i).is_some_and(u8::is_ascii_digit) {
+                self.i += 1;
+            }
+            let digits = &self.b[start..self.i];
+            if digits.is_empty() || (digits.len() > 1 && digits[0] == b'0') {
+                return None;
+            }
+            std::str::from_utf8(digits).ok()?.parse().ok()
+        }
+
+        fn timestamp(&mut self) -> Option<Timestamp> {
+            let mut t = Timestamp::default();
+            if self.null() {
+                return Some(t);
+            }
+            self.object(|p, key| {
+                match key {
+                    b"sec" => t.sec = p.u32()?,
+                    b"nsec" => t.nsec = p.u32()?,
+                    _ => return None,
+                }
+                Some(())
+            })?;
+            Some(t)
+        }
+
+        fn pose(&mut self) -> Option<Pose> {
+            let mut pose = Pose::default();
+            if self.null() {
+                return Some(pose);
+            }
+            self.object(|p, key| {
+                match key {
+                    b"position" => {
+                        let mut v = Vector3::default();
+                        if !p.null() {
+                            p.object(|p, key| {
+                                match key {
+                                    b"x" => v.x = p.double(0.0)?,
+                                    b"y" => v.y = p.double(0.0)?,
+                                    b"z" => v.z = p.double(0.0)?,
+                                    _ => return None,
+                                }
+                                Some(())
+                            })?;
+                        }
+                        pose.position = v;
+                    }
+                    b"orientation" => {
+                        let mut q = Quaternion::IDENTITY;
+                        if !p.null() {
+                            // a present rotation keeps its fields' defaults
+                            q = Quaternion {
+                                x: 0.0,
+                                y: 0.0,
+                                z: 0.0,
+                                w: 0.0,
+                            };
+                            p.object(|p, key| {
+                                match key {
+                                    b"x" => q.x = p.double(0.0)?,
+                                    b"y" => q.y = p.double(0.0)?,
+                                    b"z" => q.z = p.double(0.0)?,
+                                    b"w" => q.w = p.double(0.0)?,
+                                    _ => return None,
+                                }
+                                Some(())
+                            })?;
+                        }
+                        pose.orientation = q;
+                    }
+                    _ => return None,
+                }
+                Some(())
+            })?;
+            Some(pose)
+        }
+    }
 }
 
 /// The fast path: typed readers of the messages, each field read as the general path reads
@@ -549,6 +823,55 @@ mod fast {
 
     fn f64_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<f64, A::Error> {
         Ok(map.next_value::<F64>()?.0)
+    }
+
+    /// A JSON number token as serde_json (`float_roundtrip`) reads it: correctly rounded, by
+    /// the standard library's parser; `None` for anything else (`null`, a string, a number out
+    /// of range: serde_json's to read, or reject). What the direct reader does with a token.
+    #[cfg(test)]
+    pub(super) fn number(token: &str) -> Option<f64> {
+        if number_end(token.as_bytes(), 0) != Some(token.len()) {
+            return None;
+        }
+        token.parse::<f64>().ok().filter(|x| x.is_finite())
+    }
+
+    /// The end of the JSON number token (`-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`)
+    /// that starts at `b[i]`; `None` when none does.
+    pub(super) fn number_end(b: &[u8], mut i: usize) -> Option<usize> {
+        let digits = |mut i: usize| {
+            while let Some(b'0'..=b'9') = b.get(i) {
+                i += 1;
+            }
+            i
+        };
+        if b.get(i) == Some(&b'-') {
+            i += 1;
+        }
+        i = match b.get(i)? {
+            b'0' => i + 1,
+            b'1'..=b'9' => digits(i + 1),
+            _ => return None,
+        };
+        if b.get(i) == Some(&b'.') {
+            let end = digits(i + 1);
+            if end == i + 1 {
+                return None;
+            }
+            i = end;
+        }
+        if let Some(b'e' | b'E') = b.get(i) {
+            i += 1;
+            if let Some(b'+' | b'-') = b.get(i) {
+                i += 1;
+            }
+            let end = digits(i);
+            if end == i {
+                return None;
+            }
+            i = end;
+        }
+        Some(i)
     }
 
     fn u32_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<u32, A::Error> {
@@ -1406,6 +1729,11 @@ mod tests {
     fn the_fast_path_reads_what_the_general_one_reads() {
         let same = |text: &[u8]| {
             let what = String::from_utf8_lossy(text).into_owned();
+            if let Some(a) = direct::laser_scan(text) {
+                let b = decode_laser_scan_general(text)
+                    .unwrap_or_else(|e| panic!("{what}: direct {a:?}, general {e}"));
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+            }
             match (decode_laser_scan(text), decode_laser_scan_general(text)) {
                 (Ok(a), Ok(b)) => {
                     assert_eq!(bits(&a.ranges), bits(&b.ranges), "{what}");
@@ -1447,6 +1775,7 @@ mod tests {
         let text = encode_laser_scan(&scan);
         same(&text);
         assert!(fast::read::<LaserScan>(&text).is_some());
+        assert!(direct::laser_scan(&text).is_some());
         assert_eq!(
             bits(&decode_laser_scan(&text).unwrap().ranges),
             bits(&scan.ranges)
@@ -1478,6 +1807,140 @@ mod tests {
             b"",
         ] {
             same(text);
+        }
+    }
+
+    /// The fast path's number reader gives serde_json's (float_roundtrip) bits wherever it
+    /// reads a number, and reads every number posefix and Foxglove write.
+    #[test]
+    fn numbers_read_as_serde_json_reads_them() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut tokens: Vec<String> = [
+            "0",
+            "-0",
+            "0.0",
+            "-0.0",
+            "0e0",
+            "1E+2",
+            "1e-2",
+            "-1.5e-7",
+            "18446744073709551615",
+            "18446744073709551616",
+            "-9223372036854775808",
+            "-9223372036854775809",
+            "123456789012345678901234567890",
+            "1e308",
+            "1.7976931348623157e308",
+            "1.7976931348623158e308",
+            "1.7976931348623159e308",
+            "1e309",
+            "1e400",
+            "-1e400",
+            "4.9e-324",
+            "2.4703282292062327e-324",
+            "2.4703282292062328e-324",
+            "1e-400",
+            "2.2250738585072011e-308",
+            "2.2250738585072012e-308",
+            "9007199254740993",
+            "0.1",
+            "0.30000000000000004",
+            "01",
+            "1.",
+            ".5",
+            "+1",
+            "1e",
+            "--1",
+            "1.e5",
+            "inf",
+            "NaN",
+            "nan",
+            "",
+            "-",
+            "1_0",
+            "0x10",
+            " 1",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for _ in 0..30_000 {
+            let r = next();
+            let f = f64::from_bits(r);
+            if f.is_finite() {
+                tokens.push(serde_json::to_string(&f).unwrap());
+            }
+            let g = f64::from(f32::from_bits(r as u32));
+            if g.is_finite() {
+                tokens.push(serde_json::to_string(&g).unwrap());
+            }
+            // digits with a point and an exponent anywhere: the hard cases of rounding
+            let n = 1 + (r >> 40) as usize % 30;
+            let mut t: String = (0..n)
+                .map(|k| char::from(b'0' + ((r >> (k % 40)) % 10) as u8))
+                .collect();
+            if t.len() > 1 && t.starts_with('0') {
+                t.replace_range(0..1, "5");
+            }
+            if r & 1 == 1 && n > 1 {
+                t.insert((r >> 8) as usize % (n - 1) + 1, '.');
+            }
+            if r & 2 == 2 {
+                t.push_str(&format!("e{}", (r >> 16) as i64 % 340 - 10 - n as i64));
+            }
+            if r & 4 == 4 {
+                t.insert(0, '-');
+            }
+            tokens.push(t);
+        }
+        let mut read = 0;
+        for t in &tokens {
+            let theirs = serde_json::from_str::<f64>(t);
+            if let Some(x) = fast::number(t) {
+                let y = theirs.unwrap_or_else(|e| panic!("{t}: ours {x:e}, serde_json {e}"));
+                assert_eq!(
+                    x.to_bits(),
+                    y.to_bits(),
+                    "{t}: ours {x:e}, serde_json {y:e}"
+                );
+                read += 1;
+            }
+        }
+        assert!(read > 80_000, "{read}");
+        // every finite double as serde_json writes it is read
+        for x in [0.0, -0.0, 5e-324, f64::MAX, 0.1 + 0.2, 1.2345677614212036] {
+            assert_eq!(fast::number(&serde_json::to_string(&x).unwrap()), Some(x));
+        }
+        // lists
+        for (text, expected) in [
+            ("[]", Some(vec![])),
+            (
+                " [ 1 , 2.5,null ,-0.0] ",
+                Some(vec![1.0, 2.5, f64::NAN, -0.0]),
+            ),
+            ("[1,]", None),
+            ("[1 2]", None),
+            ("[\"NaN\"]", Some(vec![f64::NAN])),
+            ("[\"1\"]", None),
+            ("[1e400]", None),
+            ("[nul]", None),
+            ("[nullx]", None),
+            ("null", Some(vec![])),
+            ("[[1]]", None),
+        ] {
+            let got =
+                direct::laser_scan(format!("{{\"ranges\": {text}}}").as_bytes()).map(|s| s.ranges);
+            let bits = |v: &Option<Vec<f64>>| {
+                v.as_ref()
+                    .map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+            };
+            assert_eq!(bits(&got), bits(&expected), "{text}");
         }
     }
 
@@ -1547,8 +2010,49 @@ mod tests {
             br#"{"parent_frame_id": "p", "child_frame_id": "c", "rotation": {"z": 1}}"#,
             br#"{"parent_frame_id": null, "child_frame_id": ["c"]}"#,
             br#"{"translation": {"x": 18446744073709551615, "y": -9223372036854775809}}"#,
+            br#" { "timestamp" : { "sec" : 0 , "nsec" : 4294967295 } , "frame_id" : "x y" } "#,
+            br#"{"timestamp": {"sec": 4294967296}}"#,
+            br#"{"timestamp": {"sec": 01}}"#,
+            br#"{"timestamp": {"sec": 1,}}"#,
+            br#"{"timestamp": {"sec": 1}"#,
+            br#"{"timestamp": {"sec": 1}}}"#,
+            br#"{"timestamp": {"sec": 1}} {}"#,
+            br#"{"frame_id": "a"b"}"#,
+            b"{\"frame_id\": \"a\tb\"}",
+            b"{\"frame_id\": \"\xff\"}",
+            br#"{"pose": {"position": {"x": "Infinity", "y": "-Infinity", "z": "NaN"}}}"#,
+            br#"{"pose": {"position": {"x": "1"}}}"#,
+            br#"{"pose": {"position": {"x": 1e400}}}"#,
+            br#"{"pose": {"position": {"x": -0}, "orientation": {"w": 1.0e0}}}"#,
+            br#"{"pose": {"position": {"x": 1x}}}"#,
+            br#"{"pose": {"position": {"x": nul}}}"#,
+            br#"{"ranges": [1, null, "NaN", "Infinity", 2e-3, -0], "intensities": null}"#,
+            br#"{"ranges": [1, "1"]}"#,
+            br#"{"ranges": [1 2]}"#,
+            br#"{"ranges": [1,]}"#,
+            br#"{"ranges": [], "start_angle": -3.14, "end_angle": "NaN"}"#,
+            br#"{,}"#,
+            br#"{"a" 1}"#,
         ];
+        let direct_agrees = |text: &[u8]| {
+            let what = String::from_utf8_lossy(text).into_owned();
+            let mut took = false;
+            if let Some(a) = direct::pose_in_frame(text) {
+                let b = decode_pose_in_frame_general(text)
+                    .unwrap_or_else(|e| panic!("{what}: direct {a:?}, general {e}"));
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+                took = true;
+            }
+            if let Some(a) = direct::laser_scan(text) {
+                let b = decode_laser_scan_general(text)
+                    .unwrap_or_else(|e| panic!("{what}: direct {a:?}, general {e}"));
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+            }
+            took
+        };
+        assert!(direct_agrees(&ours[0]));
         for text in texts {
+            direct_agrees(text);
             agree(text, decode_pose_in_frame_general);
             agree(text, decode_poses_in_frame_general);
             agree(text, decode_frame_transform_general);
