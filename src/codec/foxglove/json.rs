@@ -323,7 +323,6 @@ mod direct {
         /// A number token (JSON's grammar), correctly rounded as serde_json reads it; a number
         /// out of range is `None` (serde_json rejects it).
         fn number(&mut self) -> Option<f64> {
-            self.ws();
             let end = number_end(self.b, self.i)?;
             let x: f64 = self.t[self.i..end].parse().ok()?;
             self.i = end;
@@ -358,11 +357,21 @@ mod direct {
             }
             loop {
                 out.push(self.double(f64::NAN)?);
-                if self.eat(b']') {
-                    return Some(out);
-                }
-                if !self.eat(b',') {
-                    return None;
+                // compact text first: the separator right after the number
+                let c = match self.b.get(self.i) {
+                    Some(b' ' | b'\n' | b'\r' | b'\t') => {
+                        self.ws();
+                        self.b.get(self.i)
+                    }
+                    c => c,
+                };
+                match c {
+                    Some(b',') => self.i += 1,
+                    Some(b']') => {
+                        self.i += 1;
+                        return Some(out);
+                    }
+                    _ => return None,
                 }
             }
         }
@@ -839,11 +848,12 @@ mod fast {
     /// The end of the JSON number token (`-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`)
     /// that starts at `b[i]`; `None` when none does.
     pub(super) fn number_end(b: &[u8], mut i: usize) -> Option<usize> {
-        let digits = |mut i: usize| {
-            while let Some(b'0'..=b'9') = b.get(i) {
-                i += 1;
-            }
-            i
+        let digits = |i: usize| {
+            let rest = b.get(i..).unwrap_or_default();
+            i + rest
+                .iter()
+                .position(|c| !c.is_ascii_digit())
+                .unwrap_or(rest.len())
         };
         if b.get(i) == Some(&b'-') {
             i += 1;
