@@ -83,36 +83,15 @@ pub fn decode(schema_name: &str, bytes: &[u8]) -> Result<Message, DecodeError> {
     })
 }
 
-/// A scan's `ranges` and `intensities` are read as they stream by, each number straight into
-/// its `Vec<f64>` (`streamed::Scan`), not as a `Value` per number; the other fields go
-/// through the general reader. Any scan the fast path does not take as it is (bare `NaN`
-/// tokens, a wrong type anywhere) is read again by the general path, which decodes it or names
-/// the field at fault: the values are the same either way (`tests::the_fast_path_reads_what_the_general_one_reads`).
+/// Every message is first read by a typed reader that streams through the text and builds no
+/// `Value` (`fast`), a scan's `ranges` and `intensities` straight into their `Vec<f64>`. Any
+/// message it does not take as it is (bare `NaN` tokens, a camelCase field name, a wrong type
+/// anywhere) is read again by the general path, which decodes it or names the field at fault:
+/// the values are the same either way (`tests::the_fast_path_reads_what_the_general_one_reads`).
 pub fn decode_laser_scan(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
-    if let Ok(scan) = serde_json::from_slice::<streamed::Scan>(bytes) {
-        let o = Obj(&scan.rest);
-        let rest = (|| -> Result<_, DecodeError> {
-            Ok((
-                o.timestamp("timestamp")?,
-                o.string("frame_id")?,
-                o.pose("pose")?,
-                o.f64("start_angle")?,
-                o.f64("end_angle")?,
-            ))
-        })();
-        if let Ok((timestamp, frame_id, pose, start_angle, end_angle)) = rest {
-            return Ok(LaserScan {
-                timestamp,
-                frame_id,
-                pose,
-                start_angle,
-                end_angle,
-                ranges: scan.ranges,
-                intensities: scan.intensities,
-            });
-        }
-    }
-    decode_laser_scan_general(bytes)
+    direct::laser_scan(bytes)
+        .or_else(|| fast::read(bytes))
+        .map_or_else(|| decode_laser_scan_general(bytes), Ok)
 }
 
 /// The general reader of a scan: every field through a `Value`, with the errors naming it.
@@ -131,6 +110,12 @@ fn decode_laser_scan_general(bytes: &[u8]) -> Result<LaserScan, DecodeError> {
 }
 
 pub fn decode_pose_in_frame(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
+    direct::pose_in_frame(bytes)
+        .or_else(|| fast::read(bytes))
+        .map_or_else(|| decode_pose_in_frame_general(bytes), Ok)
+}
+
+fn decode_pose_in_frame_general(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
     top(POSE_IN_FRAME, bytes, |o| {
         Ok(PoseInFrame {
             timestamp: o.timestamp("timestamp")?,
@@ -141,6 +126,10 @@ pub fn decode_pose_in_frame(bytes: &[u8]) -> Result<PoseInFrame, DecodeError> {
 }
 
 pub fn decode_poses_in_frame(bytes: &[u8]) -> Result<PosesInFrame, DecodeError> {
+    fast::read(bytes).map_or_else(|| decode_poses_in_frame_general(bytes), Ok)
+}
+
+fn decode_poses_in_frame_general(bytes: &[u8]) -> Result<PosesInFrame, DecodeError> {
     top(POSES_IN_FRAME, bytes, |o| {
         Ok(PosesInFrame {
             timestamp: o.timestamp("timestamp")?,
@@ -151,10 +140,18 @@ pub fn decode_poses_in_frame(bytes: &[u8]) -> Result<PosesInFrame, DecodeError> 
 }
 
 pub fn decode_frame_transform(bytes: &[u8]) -> Result<FrameTransform, DecodeError> {
+    fast::read(bytes).map_or_else(|| decode_frame_transform_general(bytes), Ok)
+}
+
+fn decode_frame_transform_general(bytes: &[u8]) -> Result<FrameTransform, DecodeError> {
     top(FRAME_TRANSFORM, bytes, |o| o.frame_transform_fields())
 }
 
 pub fn decode_frame_transforms(bytes: &[u8]) -> Result<FrameTransforms, DecodeError> {
+    fast::read(bytes).map_or_else(|| decode_frame_transforms_general(bytes), Ok)
+}
+
+fn decode_frame_transforms_general(bytes: &[u8]) -> Result<FrameTransforms, DecodeError> {
     top(FRAME_TRANSFORMS, bytes, |o| {
         Ok(FrameTransforms {
             transforms: o.object_list("transforms", |t| t.frame_transform_fields())?,
@@ -187,59 +184,566 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
     })
 }
 
-/// The fast path of a scan: a JSON object whose `ranges` and `intensities` are number lists read
-/// element by element, the other fields kept as values. The numbers are read as the general
-/// path reads them: a JSON number as serde_json parses it, `null` as NaN, the strings `"NaN"`,
-/// `"Infinity"`, `"-Infinity"` and a number in a string.
-mod streamed {
-    use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
-    use serde_json::{Map, Value};
-    use std::fmt;
+/// The fastest path, of the two messages every log has many of (scans and odometry): a reader
+/// of the bytes themselves for the JSON posefix, Foxglove and most writers write: only the
+/// schema's snake_case fields, strings without escapes, numbers (by the standard library's
+/// correctly rounded parser, as serde_json's `float_roundtrip` reads them),
+/// `null`, and the strings `"NaN"`, `"Infinity"`, `"-Infinity"` for doubles. Anything else
+/// (an unknown field, an escape, a number in a string) is `None`, for the serde reader.
+mod direct {
+    use super::fast::number_end;
+    use super::{LaserScan, Pose, PoseInFrame, Quaternion, Timestamp, Vector3};
 
-    pub(super) struct Scan {
-        pub ranges: Vec<f64>,
-        pub intensities: Vec<f64>,
-        pub rest: Map<String, Value>,
+    pub(super) fn laser_scan(bytes: &[u8]) -> Option<LaserScan> {
+        let mut p = P::new(bytes)?;
+        let mut m = LaserScan::default();
+        p.object(|p, key| {
+            match key {
+                b"timestamp" => m.timestamp = p.timestamp()?,
+                b"frame_id" => m.frame_id = p.string()?,
+                b"pose" => m.pose = p.pose()?,
+                b"start_angle" => m.start_angle = p.double(0.0)?,
+                b"end_angle" => m.end_angle = p.double(0.0)?,
+                b"ranges" => m.ranges = p.doubles()?,
+                b"intensities" => m.intensities = p.doubles()?,
+                _ => return None,
+            }
+            Some(())
+        })?;
+        p.end().then_some(m)
     }
 
-    impl<'de> Deserialize<'de> for Scan {
-        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            struct ScanVisitor;
-            impl<'de> Visitor<'de> for ScanVisitor {
-                type Value = Scan;
-                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                    f.write_str("a foxglove.LaserScan object")
+    pub(super) fn pose_in_frame(bytes: &[u8]) -> Option<PoseInFrame> {
+        let mut p = P::new(bytes)?;
+        let mut m = PoseInFrame::default();
+        p.object(|p, key| {
+            match key {
+                b"timestamp" => m.timestamp = p.timestamp()?,
+                b"frame_id" => m.frame_id = p.string()?,
+                b"pose" => m.pose = p.pose()?,
+                _ => return None,
+            }
+            Some(())
+        })?;
+        p.end().then_some(m)
+    }
+
+    /// A reader of a message's text (valid UTF-8, so that a token is a `&str` as it is).
+    struct P<'a> {
+        t: &'a str,
+        b: &'a [u8],
+        i: usize,
+    }
+
+    impl<'a> P<'a> {
+        fn new(bytes: &'a [u8]) -> Option<Self> {
+            let t = std::str::from_utf8(bytes).ok()?;
+            Some(P { t, b: bytes, i: 0 })
+        }
+
+        fn ws(&mut self) {
+            while matches!(self.b.get(self.i), Some(b' ' | b'\n' | b'\r' | b'\t')) {
+                self.i += 1;
+            }
+        }
+
+        /// The next byte after white space, consumed when it is `c`.
+        fn eat(&mut self, c: u8) -> bool {
+            self.ws();
+            let yes = self.b.get(self.i) == Some(&c);
+            self.i += usize::from(yes);
+            yes
+        }
+
+        /// Nothing but white space is left.
+        fn end(&mut self) -> bool {
+            self.ws();
+            self.i == self.b.len()
+        }
+
+        /// `null`, consumed.
+        fn null(&mut self) -> bool {
+            self.ws();
+            let yes = self.b[self.i..].starts_with(b"null");
+            self.i += 4 * usize::from(yes);
+            yes
+        }
+
+        /// An object, `f` reading each member's value after its key.
+        fn object(&mut self, mut f: impl FnMut(&mut Self, &'a [u8]) -> Option<()>) -> Option<()> {
+            if !self.eat(b'{') {
+                return None;
+            }
+            if self.eat(b'}') {
+                return Some(());
+            }
+            loop {
+                let key = self.raw_string()?;
+                if !self.eat(b':') {
+                    return None;
                 }
-                fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Scan, A::Error> {
-                    let mut scan = Scan {
-                        ranges: Vec::new(),
-                        intensities: Vec::new(),
-                        rest: Map::new(),
-                    };
-                    while let Some(key) = map.next_key::<String>()? {
-                        match key.as_str() {
-                            "ranges" => scan.ranges = map.next_value::<Numbers>()?.0,
-                            "intensities" => scan.intensities = map.next_value::<Numbers>()?.0,
-                            _ => {
-                                let v: Value = map.next_value()?;
-                                scan.rest.insert(key, v);
-                            }
-                        }
-                    }
-                    Ok(scan)
+                f(self, key)?;
+                if self.eat(b'}') {
+                    return Some(());
+                }
+                if !self.eat(b',') {
+                    return None;
                 }
             }
-            d.deserialize_map(ScanVisitor)
+        }
+
+        /// A string's bytes between its quotes: no escapes, no control characters, UTF-8.
+        fn raw_string(&mut self) -> Option<&'a [u8]> {
+            if !self.eat(b'"') {
+                return None;
+            }
+            let start = self.i;
+            loop {
+                match *self.b.get(self.i)? {
+                    b'"' => break,
+                    b'\\' | 0..=0x1f => return None,
+                    _ => self.i += 1,
+                }
+            }
+            let s = &self.b[start..self.i];
+            self.i += 1;
+            Some(s)
+        }
+
+        fn string(&mut self) -> Option<String> {
+            if self.null() {
+                return Some(String::new());
+            }
+            let len = self.raw_string()?.len();
+            // the string's text ends before the closing quote just read
+            let (start, end) = (self.i - 1 - len, self.i - 1);
+            Some(self.t[start..end].to_owned())
+        }
+
+        /// A number token (JSON's grammar), correctly rounded as serde_json reads it; a number
+        /// out of range is `None` (serde_json rejects it).
+        fn number(&mut self) -> Option<f64> {
+            let end = number_end(self.b, self.i)?;
+            let x: f64 = self.t[self.i..end].parse().ok()?;
+            self.i = end;
+            x.is_finite().then_some(x)
+        }
+
+        /// A double; `null` is `null_is` (0 for a field, NaN in a list).
+        fn double(&mut self, null_is: f64) -> Option<f64> {
+            self.ws();
+            match self.b.get(self.i)? {
+                b'n' => self.null().then_some(null_is),
+                b'"' => match self.raw_string()? {
+                    b"NaN" => Some(f64::NAN),
+                    b"Infinity" => Some(f64::INFINITY),
+                    b"-Infinity" => Some(f64::NEG_INFINITY),
+                    _ => None,
+                },
+                _ => self.number(),
+            }
+        }
+
+        fn doubles(&mut self) -> Option<Vec<f64>> {
+            if self.null() {
+                return Some(Vec::new());
+            }
+            if !self.eat(b'[') {
+                return None;
+            }
+            let mut out = Vec::with_capacity(512);
+            if self.eat(b']') {
+                return Some(out);
+            }
+            loop {
+                out.push(self.double(f64::NAN)?);
+                // compact text first: the separator right after the number
+                let c = match self.b.get(self.i) {
+                    Some(b' ' | b'\n' | b'\r' | b'\t') => {
+                        self.ws();
+                        self.b.get(self.i)
+                    }
+                    c => c,
+                };
+                match c {
+                    Some(b',') => self.i += 1,
+                    Some(b']') => {
+                        self.i += 1;
+                        return Some(out);
+                    }
+                    _ => return None,
+                }
+            }
+        }
+
+        /// A `uint32`: an integer token in range (or `null`, 0).
+        fn u32(&mut self) -> Option<u32> {
+            if self.null() {
+                return Some(0);
+            }
+            self.ws();
+            let start = self.i;
+            while self.b.get(self.i).is_some_and(u8::is_ascii_digit) {
+                self.i += 1;
+            }
+            let digits = &self.b[start..self.i];
+            if digits.is_empty() || (digits.len() > 1 && digits[0] == b'0') {
+                return None;
+            }
+            std::str::from_utf8(digits).ok()?.parse().ok()
+        }
+
+        fn timestamp(&mut self) -> Option<Timestamp> {
+            let mut t = Timestamp::default();
+            if self.null() {
+                return Some(t);
+            }
+            self.object(|p, key| {
+                match key {
+                    b"sec" => t.sec = p.u32()?,
+                    b"nsec" => t.nsec = p.u32()?,
+                    _ => return None,
+                }
+                Some(())
+            })?;
+            Some(t)
+        }
+
+        fn pose(&mut self) -> Option<Pose> {
+            let mut pose = Pose::default();
+            if self.null() {
+                return Some(pose);
+            }
+            self.object(|p, key| {
+                match key {
+                    b"position" => {
+                        let mut v = Vector3::default();
+                        if !p.null() {
+                            p.object(|p, key| {
+                                match key {
+                                    b"x" => v.x = p.double(0.0)?,
+                                    b"y" => v.y = p.double(0.0)?,
+                                    b"z" => v.z = p.double(0.0)?,
+                                    _ => return None,
+                                }
+                                Some(())
+                            })?;
+                        }
+                        pose.position = v;
+                    }
+                    b"orientation" => {
+                        let mut q = Quaternion::IDENTITY;
+                        if !p.null() {
+                            // a present rotation keeps its fields' defaults
+                            q = Quaternion {
+                                x: 0.0,
+                                y: 0.0,
+                                z: 0.0,
+                                w: 0.0,
+                            };
+                            p.object(|p, key| {
+                                match key {
+                                    b"x" => q.x = p.double(0.0)?,
+                                    b"y" => q.y = p.double(0.0)?,
+                                    b"z" => q.z = p.double(0.0)?,
+                                    b"w" => q.w = p.double(0.0)?,
+                                    _ => return None,
+                                }
+                                Some(())
+                            })?;
+                        }
+                        pose.orientation = q;
+                    }
+                    _ => return None,
+                }
+                Some(())
+            })?;
+            Some(pose)
+        }
+    }
+}
+
+/// The fast path: typed readers of the messages, each field read as the general path reads
+/// it (missing or `null`: the proto3 default; a double a JSON number as serde_json parses it, or
+/// the strings `"NaN"`, `"Infinity"`, `"-Infinity"` or a number in a string; `null` in a number
+/// list NaN; an integer an integral number or a decimal string; duplicate fields: the last),
+/// the fields nobody reads parsed as a `Value` would parse them (so what the general path
+/// rejects, this one does too) but kept nowhere. Whatever it does not take, a camelCase field
+/// name included (the general path prefers the snake_case one wherever they stand), is `None`
+/// and left to the general path, with its errors.
+mod fast {
+    use super::{
+        FrameTransform, FrameTransforms, LaserScan, Pose, PoseInFrame, PosesInFrame, Quaternion,
+        Timestamp, Vector3,
+    };
+    use serde::de::{self, Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
+    use std::fmt;
+    use std::marker::PhantomData;
+
+    /// A message, or `None` for the general path to read.
+    pub(super) fn read<T: Fields>(bytes: &[u8]) -> Option<T> {
+        serde_json::from_slice::<Top<T>>(bytes).ok().map(|t| t.0)
+    }
+
+    /// The field names the messages read, and the camelCase spellings the fast path leaves to
+    /// the general one.
+    #[derive(Clone, Copy, PartialEq, Eq)]
+    pub(super) enum Key {
+        Timestamp,
+        FrameId,
+        Pose,
+        StartAngle,
+        EndAngle,
+        Ranges,
+        Intensities,
+        Sec,
+        Nsec,
+        X,
+        Y,
+        Z,
+        W,
+        Position,
+        Orientation,
+        ParentFrameId,
+        ChildFrameId,
+        Translation,
+        Rotation,
+        Transforms,
+        Poses,
+        Other,
+    }
+
+    impl<'de> Deserialize<'de> for Key {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct KeyVisitor;
+            impl Visitor<'_> for KeyVisitor {
+                type Value = Key;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("a field name")
+                }
+                fn visit_str<E: de::Error>(self, s: &str) -> Result<Key, E> {
+                    Ok(match s {
+                        "timestamp" => Key::Timestamp,
+                        "frame_id" => Key::FrameId,
+                        "pose" => Key::Pose,
+                        "start_angle" => Key::StartAngle,
+                        "end_angle" => Key::EndAngle,
+                        "ranges" => Key::Ranges,
+                        "intensities" => Key::Intensities,
+                        "sec" => Key::Sec,
+                        "nsec" => Key::Nsec,
+                        "x" => Key::X,
+                        "y" => Key::Y,
+                        "z" => Key::Z,
+                        "w" => Key::W,
+                        "position" => Key::Position,
+                        "orientation" => Key::Orientation,
+                        "parent_frame_id" => Key::ParentFrameId,
+                        "child_frame_id" => Key::ChildFrameId,
+                        "translation" => Key::Translation,
+                        "rotation" => Key::Rotation,
+                        "transforms" => Key::Transforms,
+                        "poses" => Key::Poses,
+                        "frameId" | "startAngle" | "endAngle" | "parentFrameId"
+                        | "childFrameId" | "hasTransform" | "residualRms" => {
+                            return Err(E::custom("a camelCase field name"))
+                        }
+                        _ => Key::Other,
+                    })
+                }
+            }
+            d.deserialize_identifier(KeyVisitor)
         }
     }
 
-    /// A list of numbers (`null`: none).
+    /// A JSON object read into `Self`, member by member.
+    pub(super) trait Fields: Sized {
+        /// The value of a `null` (`None`: not accepted).
+        fn null() -> Option<Self>;
+        /// The value of an object before its members (each field's default).
+        fn empty() -> Self;
+        /// Reads the value of the member `key` (skips it when it is not a field of `Self`).
+        fn member<'de, A: MapAccess<'de>>(&mut self, key: Key, map: &mut A)
+            -> Result<(), A::Error>;
+    }
+
+    /// A top-level message: an object, never `null`.
+    struct Top<T>(T);
+
+    impl<'de, T: Fields> Deserialize<'de> for Top<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(Top(
+                d.deserialize_map(ObjectVisitor::<T>(PhantomData, false))?
+            ))
+        }
+    }
+
+    /// A field of object type, `null` its default.
+    struct Field<T>(T);
+
+    impl<'de, T: Fields> Deserialize<'de> for Field<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(Field(
+                d.deserialize_any(ObjectVisitor::<T>(PhantomData, true))?,
+            ))
+        }
+    }
+
+    /// An element of a list of objects: an object, never `null`.
+    struct Element<T>(T);
+
+    impl<'de, T: Fields> Deserialize<'de> for Element<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(Element(
+                d.deserialize_any(ObjectVisitor::<T>(PhantomData, false))?,
+            ))
+        }
+    }
+
+    struct ObjectVisitor<T>(PhantomData<T>, bool);
+
+    impl<'de, T: Fields> Visitor<'de> for ObjectVisitor<T> {
+        type Value = T;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str("an object")
+        }
+        fn visit_unit<E: de::Error>(self) -> Result<T, E> {
+            match (self.1, T::null()) {
+                (true, Some(t)) => Ok(t),
+                _ => Err(E::custom("null")),
+            }
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<T, A::Error> {
+            let mut t = T::empty();
+            while let Some(key) = map.next_key::<Key>()? {
+                t.member(key, &mut map)?;
+            }
+            Ok(t)
+        }
+    }
+
+    /// A list of objects (`null`: none).
+    struct Objects<T>(Vec<T>);
+
+    impl<'de, T: Fields> Deserialize<'de> for Objects<T> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V<T>(PhantomData<T>);
+            impl<'de, T: Fields> Visitor<'de> for V<T> {
+                type Value = Objects<T>;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("an array of objects")
+                }
+                fn visit_unit<E>(self) -> Result<Objects<T>, E> {
+                    Ok(Objects(Vec::new()))
+                }
+                fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Objects<T>, A::Error> {
+                    let mut out = Vec::new();
+                    while let Some(Element(t)) = seq.next_element()? {
+                        out.push(t);
+                    }
+                    Ok(Objects(out))
+                }
+            }
+            d.deserialize_any(V(PhantomData))
+        }
+    }
+
+    /// A value nobody reads: parsed as a `Value` would be (numbers in range, strings valid),
+    /// kept nowhere.
+    struct Ignored;
+
+    impl<'de> Deserialize<'de> for Ignored {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl<'de> Visitor<'de> for V {
+                type Value = Ignored;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("any value")
+                }
+                fn visit_bool<E>(self, _: bool) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_i64<E>(self, _: i64) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_u64<E>(self, _: u64) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_f64<E>(self, _: f64) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_str<E>(self, _: &str) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_unit<E>(self) -> Result<Ignored, E> {
+                    Ok(Ignored)
+                }
+                fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Ignored, A::Error> {
+                    while seq.next_element::<Ignored>()?.is_some() {}
+                    Ok(Ignored)
+                }
+                fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Ignored, A::Error> {
+                    while map.next_key::<Ignored>()?.is_some() {
+                        map.next_value::<Ignored>()?;
+                    }
+                    Ok(Ignored)
+                }
+            }
+            d.deserialize_any(V)
+        }
+    }
+
+    fn skip<'de, A: MapAccess<'de>>(map: &mut A) -> Result<(), A::Error> {
+        map.next_value::<Ignored>().map(drop)
+    }
+
+    /// A double field (`null`: 0).
+    struct F64(f64);
+
+    impl<'de> Deserialize<'de> for F64 {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            Ok(F64(d.deserialize_any(DoubleVisitor(0.0))?))
+        }
+    }
+
+    /// A double: a JSON number, a non-finite spelling or a number in a string; `null` is the
+    /// visitor's value (0 for a field, NaN in a list).
+    struct DoubleVisitor(f64);
+
+    impl Visitor<'_> for DoubleVisitor {
+        type Value = f64;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str("a number")
+        }
+        fn visit_f64<E>(self, x: f64) -> Result<f64, E> {
+            Ok(x)
+        }
+        fn visit_u64<E>(self, x: u64) -> Result<f64, E> {
+            Ok(x as f64)
+        }
+        fn visit_i64<E>(self, x: i64) -> Result<f64, E> {
+            Ok(x as f64)
+        }
+        fn visit_unit<E>(self) -> Result<f64, E> {
+            Ok(self.0)
+        }
+        fn visit_str<E: de::Error>(self, s: &str) -> Result<f64, E> {
+            match s {
+                "NaN" => Ok(f64::NAN),
+                "Infinity" => Ok(f64::INFINITY),
+                "-Infinity" => Ok(f64::NEG_INFINITY),
+                _ => serde_json::from_str::<f64>(s).map_err(|_| E::custom("not a number")),
+            }
+        }
+    }
+
+    /// A list of doubles (`null`: none), each read straight into the `Vec`.
     struct Numbers(Vec<f64>);
 
     impl<'de> Deserialize<'de> for Numbers {
         fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            struct NumbersVisitor;
-            impl<'de> Visitor<'de> for NumbersVisitor {
+            struct V;
+            impl<'de> Visitor<'de> for V {
                 type Value = Numbers;
                 fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                     f.write_str("an array of numbers")
@@ -255,45 +759,347 @@ mod streamed {
                     Ok(Numbers(out))
                 }
             }
-            d.deserialize_any(NumbersVisitor)
+            d.deserialize_any(V)
         }
     }
 
-    /// One element of a number list.
+    /// An element of a number list (`null`: NaN).
     struct Number(f64);
 
     impl<'de> Deserialize<'de> for Number {
         fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            struct NumberVisitor;
-            impl Visitor<'_> for NumberVisitor {
-                type Value = Number;
+            Ok(Number(d.deserialize_any(DoubleVisitor(f64::NAN))?))
+        }
+    }
+
+    /// A `uint32` field (`null`: 0): a JSON integer, an integral number or a decimal string.
+    struct U32(u32);
+
+    impl<'de> Deserialize<'de> for U32 {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl Visitor<'_> for V {
+                type Value = U32;
                 fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                    f.write_str("a number")
+                    f.write_str("an integer in 0..=4294967295")
                 }
-                fn visit_f64<E>(self, x: f64) -> Result<Number, E> {
-                    Ok(Number(x))
+                fn visit_u64<E: de::Error>(self, x: u64) -> Result<U32, E> {
+                    u32::try_from(x)
+                        .map(U32)
+                        .map_err(|_| E::custom("out of range"))
                 }
-                fn visit_u64<E>(self, x: u64) -> Result<Number, E> {
-                    Ok(Number(x as f64))
-                }
-                fn visit_i64<E>(self, x: i64) -> Result<Number, E> {
-                    Ok(Number(x as f64))
-                }
-                fn visit_unit<E>(self) -> Result<Number, E> {
-                    Ok(Number(f64::NAN))
-                }
-                fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<Number, E> {
-                    match s {
-                        "NaN" => Ok(Number(f64::NAN)),
-                        "Infinity" => Ok(Number(f64::INFINITY)),
-                        "-Infinity" => Ok(Number(f64::NEG_INFINITY)),
-                        _ => serde_json::from_str::<f64>(s)
-                            .map(Number)
-                            .map_err(|_| E::custom("not a number")),
+                fn visit_f64<E: de::Error>(self, f: f64) -> Result<U32, E> {
+                    if f.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&f) {
+                        Ok(U32(f as u32))
+                    } else {
+                        Err(E::custom("not an integer in range"))
                     }
                 }
+                fn visit_unit<E>(self) -> Result<U32, E> {
+                    Ok(U32(0))
+                }
+                fn visit_str<E: de::Error>(self, s: &str) -> Result<U32, E> {
+                    s.parse::<u32>()
+                        .map(U32)
+                        .map_err(|_| E::custom("not an integer"))
+                }
             }
-            d.deserialize_any(NumberVisitor)
+            d.deserialize_any(V)
+        }
+    }
+
+    /// A string field (`null`: empty).
+    struct Str(String);
+
+    impl<'de> Deserialize<'de> for Str {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct V;
+            impl Visitor<'_> for V {
+                type Value = Str;
+                fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                    f.write_str("a string")
+                }
+                fn visit_str<E>(self, s: &str) -> Result<Str, E> {
+                    Ok(Str(s.to_owned()))
+                }
+                fn visit_unit<E>(self) -> Result<Str, E> {
+                    Ok(Str(String::new()))
+                }
+            }
+            d.deserialize_any(V)
+        }
+    }
+
+    fn f64_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<f64, A::Error> {
+        Ok(map.next_value::<F64>()?.0)
+    }
+
+    /// A JSON number token as serde_json (`float_roundtrip`) reads it: correctly rounded, by
+    /// the standard library's parser; `None` for anything else (`null`, a string, a number out
+    /// of range: serde_json's to read, or reject). What the direct reader does with a token.
+    #[cfg(test)]
+    pub(super) fn number(token: &str) -> Option<f64> {
+        if number_end(token.as_bytes(), 0) != Some(token.len()) {
+            return None;
+        }
+        token.parse::<f64>().ok().filter(|x| x.is_finite())
+    }
+
+    /// The end of the JSON number token (`-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`)
+    /// that starts at `b[i]`; `None` when none does.
+    pub(super) fn number_end(b: &[u8], mut i: usize) -> Option<usize> {
+        let digits = |i: usize| {
+            let rest = b.get(i..).unwrap_or_default();
+            i + rest
+                .iter()
+                .position(|c| !c.is_ascii_digit())
+                .unwrap_or(rest.len())
+        };
+        if b.get(i) == Some(&b'-') {
+            i += 1;
+        }
+        i = match b.get(i)? {
+            b'0' => i + 1,
+            b'1'..=b'9' => digits(i + 1),
+            _ => return None,
+        };
+        if b.get(i) == Some(&b'.') {
+            let end = digits(i + 1);
+            if end == i + 1 {
+                return None;
+            }
+            i = end;
+        }
+        if let Some(b'e' | b'E') = b.get(i) {
+            i += 1;
+            if let Some(b'+' | b'-') = b.get(i) {
+                i += 1;
+            }
+            let end = digits(i);
+            if end == i {
+                return None;
+            }
+            i = end;
+        }
+        Some(i)
+    }
+
+    fn u32_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<u32, A::Error> {
+        Ok(map.next_value::<U32>()?.0)
+    }
+
+    fn string_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<String, A::Error> {
+        Ok(map.next_value::<Str>()?.0)
+    }
+
+    fn field_of<'de, T: Fields, A: MapAccess<'de>>(map: &mut A) -> Result<T, A::Error> {
+        Ok(map.next_value::<Field<T>>()?.0)
+    }
+
+    impl Fields for Timestamp {
+        fn null() -> Option<Self> {
+            Some(Timestamp::default())
+        }
+        fn empty() -> Self {
+            Timestamp::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Sec => self.sec = u32_of(map)?,
+                Key::Nsec => self.nsec = u32_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for Vector3 {
+        fn null() -> Option<Self> {
+            Some(Vector3::default())
+        }
+        fn empty() -> Self {
+            Vector3::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::X => self.x = f64_of(map)?,
+                Key::Y => self.y = f64_of(map)?,
+                Key::Z => self.z = f64_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for Quaternion {
+        /// A missing rotation is the identity; a present one keeps its fields' defaults.
+        fn null() -> Option<Self> {
+            Some(Quaternion::IDENTITY)
+        }
+        fn empty() -> Self {
+            Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 0.0,
+            }
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::X => self.x = f64_of(map)?,
+                Key::Y => self.y = f64_of(map)?,
+                Key::Z => self.z = f64_of(map)?,
+                Key::W => self.w = f64_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for Pose {
+        fn null() -> Option<Self> {
+            Some(Pose::default())
+        }
+        fn empty() -> Self {
+            Pose::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Position => self.position = field_of(map)?,
+                Key::Orientation => self.orientation = field_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for LaserScan {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            LaserScan::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::FrameId => self.frame_id = string_of(map)?,
+                Key::Pose => self.pose = field_of(map)?,
+                Key::StartAngle => self.start_angle = f64_of(map)?,
+                Key::EndAngle => self.end_angle = f64_of(map)?,
+                Key::Ranges => self.ranges = map.next_value::<Numbers>()?.0,
+                Key::Intensities => self.intensities = map.next_value::<Numbers>()?.0,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for PoseInFrame {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            PoseInFrame::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::FrameId => self.frame_id = string_of(map)?,
+                Key::Pose => self.pose = field_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for PosesInFrame {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            PosesInFrame::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::FrameId => self.frame_id = string_of(map)?,
+                Key::Poses => self.poses = map.next_value::<Objects<Pose>>()?.0,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for FrameTransform {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            FrameTransform::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Timestamp => self.timestamp = field_of(map)?,
+                Key::ParentFrameId => self.parent_frame_id = string_of(map)?,
+                Key::ChildFrameId => self.child_frame_id = string_of(map)?,
+                Key::Translation => self.translation = field_of(map)?,
+                Key::Rotation => self.rotation = field_of(map)?,
+                _ => skip(map)?,
+            }
+            Ok(())
+        }
+    }
+
+    impl Fields for FrameTransforms {
+        fn null() -> Option<Self> {
+            None
+        }
+        fn empty() -> Self {
+            FrameTransforms::default()
+        }
+        fn member<'de, A: MapAccess<'de>>(
+            &mut self,
+            key: Key,
+            map: &mut A,
+        ) -> Result<(), A::Error> {
+            match key {
+                Key::Transforms => self.transforms = map.next_value::<Objects<FrameTransform>>()?.0,
+                _ => skip(map)?,
+            }
+            Ok(())
         }
     }
 }
@@ -598,118 +1404,117 @@ fn camel_case(name: &str) -> String {
 
 /// Encodes a [`Message`] of any schema.
 pub fn encode(message: &Message) -> Vec<u8> {
+    let mut out = Vec::with_capacity(256);
+    encode_into(message, &mut out);
+    out
+}
+
+/// Appends the encoding of a [`Message`] to `out` (the same bytes as [`encode`]).
+pub fn encode_into(message: &Message, out: &mut Vec<u8>) {
+    let w = &mut Writer(out);
     match message {
-        Message::LaserScan(m) => encode_laser_scan(m),
-        Message::PoseInFrame(m) => encode_pose_in_frame(m),
-        Message::PosesInFrame(m) => encode_poses_in_frame(m),
-        Message::FrameTransform(m) => encode_frame_transform(m),
-        Message::FrameTransforms(m) => encode_frame_transforms(m),
-        Message::Alignment(m) => encode_alignment(m),
-    }
+        Message::LaserScan(m) => w.laser_scan(m),
+        Message::PoseInFrame(m) => w.pose_in_frame(m),
+        Message::PosesInFrame(m) => w.poses_in_frame(m),
+        Message::FrameTransform(m) => w.frame_transform(m),
+        Message::FrameTransforms(m) => w.frame_transforms(m),
+        Message::Alignment(m) => w.alignment(m),
+    };
+}
+
+fn written(f: impl FnOnce(&mut Writer<'_>), capacity: usize) -> Vec<u8> {
+    let mut out = Vec::with_capacity(capacity);
+    f(&mut Writer(&mut out));
+    out
 }
 
 pub fn encode_laser_scan(m: &LaserScan) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("pose").pose(&m.pose);
-        w.key("start_angle").number(m.start_angle);
-        w.key("end_angle").number(m.end_angle);
-        w.key("ranges").numbers(&m.ranges);
-        w.key("intensities").numbers(&m.intensities);
-    });
-    w.0
+    let n = m.ranges.len() + m.intensities.len();
+    written(
+        |w| {
+            w.laser_scan(m);
+        },
+        256 + m.frame_id.len() + 8 * n,
+    )
 }
 
 pub fn encode_pose_in_frame(m: &PoseInFrame) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("pose").pose(&m.pose);
-    });
-    w.0
+    written(
+        |w| {
+            w.pose_in_frame(m);
+        },
+        256,
+    )
 }
 
 pub fn encode_poses_in_frame(m: &PosesInFrame) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("poses").list(&m.poses, |w, p| {
-            w.pose(p);
-        });
-    });
-    w.0
+    written(
+        |w| {
+            w.poses_in_frame(m);
+        },
+        128 + 160 * m.poses.len(),
+    )
 }
 
 pub fn encode_frame_transform(m: &FrameTransform) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.frame_transform(m);
-    w.0
+    written(
+        |w| {
+            w.frame_transform(m);
+        },
+        256,
+    )
 }
 
 pub fn encode_frame_transforms(m: &FrameTransforms) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("transforms").list(&m.transforms, |w, t| {
-            w.frame_transform(t);
-        });
-    });
-    w.0
+    written(
+        |w| {
+            w.frame_transforms(m);
+        },
+        256 * m.transforms.len().max(1),
+    )
 }
 
 pub fn encode_alignment(m: &Alignment) -> Vec<u8> {
-    let mut w = Writer::default();
-    w.object(|w| {
-        w.key("timestamp").timestamp(m.timestamp);
-        w.key("frame_id").string(&m.frame_id);
-        w.key("status").integer(u64::from(m.status));
-        w.key("detections").integer(u64::from(m.detections));
-        w.key("pairs").integer(u64::from(m.pairs));
-        w.key("has_transform")
-            .raw(if m.has_transform { "true" } else { "false" });
-        w.key("scale").number(m.scale);
-        w.key("cos").number(m.cos);
-        w.key("sin").number(m.sin);
-        w.key("tx").number(m.tx);
-        w.key("ty").number(m.ty);
-        w.key("residual_rms").number(m.residual_rms);
-        w.key("inliers").integer(u64::from(m.inliers));
-        w.key("outliers").integer(u64::from(m.outliers));
-    });
-    w.0
+    written(
+        |w| {
+            w.alignment(m);
+        },
+        320,
+    )
 }
 
-/// A compact JSON writer: commas between members and elements are placed by `key` / `list`.
-#[derive(Default)]
-struct Writer(Vec<u8>);
+/// A compact JSON writer appending to a buffer: commas between members and elements are
+/// placed by `key` / `list`. Numbers are written by serde_json's own formatter (the bytes
+/// `serde_json::to_vec` writes for them).
+pub(super) struct Writer<'a>(pub(super) &'a mut Vec<u8>);
 
-impl Writer {
-    fn raw(&mut self, s: &str) -> &mut Self {
+impl Writer<'_> {
+    pub(super) fn raw(&mut self, s: &str) -> &mut Self {
         self.0.extend_from_slice(s.as_bytes());
         self
     }
 
-    fn object(&mut self, f: impl FnOnce(&mut Writer)) -> &mut Self {
+    pub(super) fn object(&mut self, f: impl FnOnce(&mut Self)) -> &mut Self {
         self.0.push(b'{');
         f(self);
         self.0.push(b'}');
         self
     }
 
-    /// Starts a member: a comma unless it is the object's first, then `"name":`.
-    fn key(&mut self, name: &str) -> &mut Self {
+    /// Starts a member: a comma unless it is the object's first, then `"name":` (`name` is
+    /// one of the schemas' field names: nothing in it to escape).
+    pub(super) fn key(&mut self, name: &str) -> &mut Self {
+        debug_assert!(!needs_escape(name), "{name}");
         if self.0.last() != Some(&b'{') {
             self.0.push(b',');
         }
-        self.string(name);
-        self.0.push(b':');
+        self.0.push(b'"');
+        self.0.extend_from_slice(name.as_bytes());
+        self.0.extend_from_slice(b"\":");
         self
     }
 
-    fn list<T>(&mut self, items: &[T], f: impl Fn(&mut Writer, &T)) -> &mut Self {
+    pub(super) fn list<T>(&mut self, items: &[T], mut f: impl FnMut(&mut Self, &T)) -> &mut Self {
         self.0.push(b'[');
         for (i, item) in items.iter().enumerate() {
             if i > 0 {
@@ -722,6 +1527,12 @@ impl Writer {
     }
 
     fn string(&mut self, s: &str) -> &mut Self {
+        if !needs_escape(s) {
+            self.0.push(b'"');
+            self.0.extend_from_slice(s.as_bytes());
+            self.0.push(b'"');
+            return self;
+        }
         self.0.push(b'"');
         for c in s.chars() {
             match c {
@@ -741,14 +1552,47 @@ impl Writer {
         self
     }
 
-    /// A double: the shortest text that reads back to the same value; non-finite values as the
-    /// strings `"NaN"`, `"Infinity"`, `"-Infinity"`.
+    /// A string as serde_json writes it (its escapes: `\b` and `\f` too).
+    pub(super) fn serde_string(&mut self, s: &str) -> &mut Self {
+        if needs_escape(s) {
+            serde_json::to_writer(&mut *self.0, s).expect("writing to a Vec");
+        } else {
+            self.0.push(b'"');
+            self.0.extend_from_slice(s.as_bytes());
+            self.0.push(b'"');
+        }
+        self
+    }
+
+    /// A finite double: the shortest text that reads back to the same value, as serde_json
+    /// writes it.
+    fn finite(&mut self, x: f64) -> &mut Self {
+        use serde_json::ser::Formatter as _;
+        serde_json::ser::CompactFormatter
+            .write_f64(&mut *self.0, x)
+            .expect("writing to a Vec");
+        self
+    }
+
+    /// A double; non-finite values as the strings `"NaN"`, `"Infinity"`, `"-Infinity"`.
     fn number(&mut self, x: f64) -> &mut Self {
-        match serde_json::Number::from_f64(x) {
-            Some(n) => self.raw(&n.to_string()),
-            None if x.is_nan() => self.raw("\"NaN\""),
-            None if x > 0.0 => self.raw("\"Infinity\""),
-            None => self.raw("\"-Infinity\""),
+        if x.is_finite() {
+            self.finite(x)
+        } else if x.is_nan() {
+            self.raw("\"NaN\"")
+        } else if x > 0.0 {
+            self.raw("\"Infinity\"")
+        } else {
+            self.raw("\"-Infinity\"")
+        }
+    }
+
+    /// A double as serde_json writes it: non-finite values as `null`.
+    pub(super) fn number_or_null(&mut self, x: f64) -> &mut Self {
+        if x.is_finite() {
+            self.finite(x)
+        } else {
+            self.raw("null")
         }
     }
 
@@ -758,8 +1602,24 @@ impl Writer {
         })
     }
 
-    fn integer(&mut self, n: u64) -> &mut Self {
-        self.raw(&n.to_string())
+    pub(super) fn integer(&mut self, n: u64) -> &mut Self {
+        use serde_json::ser::Formatter as _;
+        serde_json::ser::CompactFormatter
+            .write_u64(&mut *self.0, n)
+            .expect("writing to a Vec");
+        self
+    }
+
+    pub(super) fn signed(&mut self, n: i64) -> &mut Self {
+        use serde_json::ser::Formatter as _;
+        serde_json::ser::CompactFormatter
+            .write_i64(&mut *self.0, n)
+            .expect("writing to a Vec");
+        self
+    }
+
+    pub(super) fn boolean(&mut self, b: bool) -> &mut Self {
+        self.raw(if b { "true" } else { "false" })
     }
 
     fn timestamp(&mut self, t: Timestamp) -> &mut Self {
@@ -793,6 +1653,36 @@ impl Writer {
         })
     }
 
+    fn laser_scan(&mut self, m: &LaserScan) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("pose").pose(&m.pose);
+            w.key("start_angle").number(m.start_angle);
+            w.key("end_angle").number(m.end_angle);
+            w.key("ranges").numbers(&m.ranges);
+            w.key("intensities").numbers(&m.intensities);
+        })
+    }
+
+    fn pose_in_frame(&mut self, m: &PoseInFrame) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("pose").pose(&m.pose);
+        })
+    }
+
+    fn poses_in_frame(&mut self, m: &PosesInFrame) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("poses").list(&m.poses, |w, p| {
+                w.pose(p);
+            });
+        })
+    }
+
     fn frame_transform(&mut self, t: &FrameTransform) -> &mut Self {
         self.object(|w| {
             w.key("timestamp").timestamp(t.timestamp);
@@ -802,6 +1692,38 @@ impl Writer {
             w.key("rotation").quaternion(&t.rotation);
         })
     }
+
+    fn frame_transforms(&mut self, m: &FrameTransforms) -> &mut Self {
+        self.object(|w| {
+            w.key("transforms").list(&m.transforms, |w, t| {
+                w.frame_transform(t);
+            });
+        })
+    }
+
+    fn alignment(&mut self, m: &Alignment) -> &mut Self {
+        self.object(|w| {
+            w.key("timestamp").timestamp(m.timestamp);
+            w.key("frame_id").string(&m.frame_id);
+            w.key("status").integer(u64::from(m.status));
+            w.key("detections").integer(u64::from(m.detections));
+            w.key("pairs").integer(u64::from(m.pairs));
+            w.key("has_transform").boolean(m.has_transform);
+            w.key("scale").number(m.scale);
+            w.key("cos").number(m.cos);
+            w.key("sin").number(m.sin);
+            w.key("tx").number(m.tx);
+            w.key("ty").number(m.ty);
+            w.key("residual_rms").number(m.residual_rms);
+            w.key("inliers").integer(u64::from(m.inliers));
+            w.key("outliers").integer(u64::from(m.outliers));
+        })
+    }
+}
+
+/// Whether a string has a character JSON escapes (a quote, a backslash, a control character).
+fn needs_escape(s: &str) -> bool {
+    s.bytes().any(|b| b < 0x20 || b == b'"' || b == b'\\')
 }
 
 #[cfg(test)]
@@ -817,6 +1739,11 @@ mod tests {
     fn the_fast_path_reads_what_the_general_one_reads() {
         let same = |text: &[u8]| {
             let what = String::from_utf8_lossy(text).into_owned();
+            if let Some(a) = direct::laser_scan(text) {
+                let b = decode_laser_scan_general(text)
+                    .unwrap_or_else(|e| panic!("{what}: direct {a:?}, general {e}"));
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+            }
             match (decode_laser_scan(text), decode_laser_scan_general(text)) {
                 (Ok(a), Ok(b)) => {
                     assert_eq!(bits(&a.ranges), bits(&b.ranges), "{what}");
@@ -857,6 +1784,8 @@ mod tests {
         scan.intensities = vec![100.0, 0.0];
         let text = encode_laser_scan(&scan);
         same(&text);
+        assert!(fast::read::<LaserScan>(&text).is_some());
+        assert!(direct::laser_scan(&text).is_some());
         assert_eq!(
             bits(&decode_laser_scan(&text).unwrap().ranges),
             bits(&scan.ranges)
@@ -872,11 +1801,347 @@ mod tests {
             br#"{"ranges": [1, 2], "timestamp": 3}"#,
             br#"{"ranges": [1, 2], "pose": {"position": {"x": "a"}}}"#,
             br#"{"message_id": 4, "lineage": {"a": [1, 2]}, "ranges": [0.5]}"#,
+            br#"{"message_id": 1e400, "ranges": [0.5]}"#,
+            br#"{"lineage": {"a": "\ud800"}, "ranges": [0.5]}"#,
+            br#"{"ranges": [0.5], "pose": null, "timestamp": null, "frame_id": null}"#,
+            br#"{"pose": {"orientation": {}}, "frame_id": "a", "frame_id": "b"}"#,
+            br#"{"frameId": "camel", "frame_id": "snake"}"#,
+            br#"{"timestamp": {"sec": 3.0, "nsec": "7"}}"#,
+            br#"{"timestamp": {"sec": -1}}"#,
+            br#"{"timestamp": {"sec": 1.5}}"#,
+            br#"{"timestamp": {"sec": 4294967296}}"#,
+            br#"null"#,
+            br#"{"ranges": [0.5]} x"#,
             br#"[1, 2]"#,
             br#"{"ranges": [1, 2"#,
             b"",
         ] {
             same(text);
+        }
+    }
+
+    /// The fast path's number reader gives serde_json's (float_roundtrip) bits wherever it
+    /// reads a number, and reads every number posefix and Foxglove write.
+    #[test]
+    fn numbers_read_as_serde_json_reads_them() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut tokens: Vec<String> = [
+            "0",
+            "-0",
+            "0.0",
+            "-0.0",
+            "0e0",
+            "1E+2",
+            "1e-2",
+            "-1.5e-7",
+            "18446744073709551615",
+            "18446744073709551616",
+            "-9223372036854775808",
+            "-9223372036854775809",
+            "123456789012345678901234567890",
+            "1e308",
+            "1.7976931348623157e308",
+            "1.7976931348623158e308",
+            "1.7976931348623159e308",
+            "1e309",
+            "1e400",
+            "-1e400",
+            "4.9e-324",
+            "2.4703282292062327e-324",
+            "2.4703282292062328e-324",
+            "1e-400",
+            "2.2250738585072011e-308",
+            "2.2250738585072012e-308",
+            "9007199254740993",
+            "0.1",
+            "0.30000000000000004",
+            "01",
+            "1.",
+            ".5",
+            "+1",
+            "1e",
+            "--1",
+            "1.e5",
+            "inf",
+            "NaN",
+            "nan",
+            "",
+            "-",
+            "1_0",
+            "0x10",
+            " 1",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for _ in 0..30_000 {
+            let r = next();
+            let f = f64::from_bits(r);
+            if f.is_finite() {
+                tokens.push(serde_json::to_string(&f).unwrap());
+            }
+            let g = f64::from(f32::from_bits(r as u32));
+            if g.is_finite() {
+                tokens.push(serde_json::to_string(&g).unwrap());
+            }
+            // digits with a point and an exponent anywhere: the hard cases of rounding
+            let n = 1 + (r >> 40) as usize % 30;
+            let mut t: String = (0..n)
+                .map(|k| char::from(b'0' + ((r >> (k % 40)) % 10) as u8))
+                .collect();
+            if t.len() > 1 && t.starts_with('0') {
+                t.replace_range(0..1, "5");
+            }
+            if r & 1 == 1 && n > 1 {
+                t.insert((r >> 8) as usize % (n - 1) + 1, '.');
+            }
+            if r & 2 == 2 {
+                t.push_str(&format!("e{}", (r >> 16) as i64 % 340 - 10 - n as i64));
+            }
+            if r & 4 == 4 {
+                t.insert(0, '-');
+            }
+            tokens.push(t);
+        }
+        let mut read = 0;
+        for t in &tokens {
+            let theirs = serde_json::from_str::<f64>(t);
+            if let Some(x) = fast::number(t) {
+                let y = theirs.unwrap_or_else(|e| panic!("{t}: ours {x:e}, serde_json {e}"));
+                assert_eq!(
+                    x.to_bits(),
+                    y.to_bits(),
+                    "{t}: ours {x:e}, serde_json {y:e}"
+                );
+                read += 1;
+            }
+        }
+        assert!(read > 80_000, "{read}");
+        // every finite double as serde_json writes it is read
+        for x in [0.0, -0.0, 5e-324, f64::MAX, 0.1 + 0.2, 1.2345677614212036] {
+            assert_eq!(fast::number(&serde_json::to_string(&x).unwrap()), Some(x));
+        }
+        // lists
+        for (text, expected) in [
+            ("[]", Some(vec![])),
+            (
+                " [ 1 , 2.5,null ,-0.0] ",
+                Some(vec![1.0, 2.5, f64::NAN, -0.0]),
+            ),
+            ("[1,]", None),
+            ("[1 2]", None),
+            ("[\"NaN\"]", Some(vec![f64::NAN])),
+            ("[\"1\"]", None),
+            ("[1e400]", None),
+            ("[nul]", None),
+            ("[nullx]", None),
+            ("null", Some(vec![])),
+            ("[[1]]", None),
+        ] {
+            let got =
+                direct::laser_scan(format!("{{\"ranges\": {text}}}").as_bytes()).map(|s| s.ranges);
+            let bits = |v: &Option<Vec<f64>>| {
+                v.as_ref()
+                    .map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+            };
+            assert_eq!(bits(&got), bits(&expected), "{text}");
+        }
+    }
+
+    /// Wherever the fast path takes a message, it reads what the general one reads.
+    #[test]
+    fn the_fast_path_of_every_type_agrees_with_the_general_one() {
+        fn agree<T: std::fmt::Debug + fast::Fields>(
+            text: &[u8],
+            general: fn(&[u8]) -> Result<T, DecodeError>,
+        ) -> bool {
+            let what = String::from_utf8_lossy(text).into_owned();
+            match fast::read::<T>(text) {
+                // NaN is not equal to itself: the values as printed
+                Some(a) => {
+                    let b =
+                        general(text).unwrap_or_else(|e| panic!("{what}: fast {a:?}, general {e}"));
+                    assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+                    true
+                }
+                None => false,
+            }
+        }
+        let ours = [
+            encode_pose_in_frame(&samples::pose_in_frame()),
+            encode_poses_in_frame(&samples::poses_in_frame()),
+            encode_frame_transform(&samples::frame_transform()),
+            encode_frame_transforms(&samples::frame_transforms()),
+        ];
+        // posefix's own messages all take the fast path
+        assert!(agree(&ours[0], decode_pose_in_frame_general));
+        assert!(agree(&ours[1], decode_poses_in_frame_general));
+        assert!(agree(&ours[2], decode_frame_transform_general));
+        assert!(agree(&ours[3], decode_frame_transforms_general));
+        let texts: &[&[u8]] = &[
+            &ours[0],
+            &ours[1],
+            &ours[2],
+            &ours[3],
+            b"{}",
+            b"null",
+            b"[]",
+            br#"{"pose": null, "frame_id": null, "timestamp": null}"#,
+            br#"{"pose": {"position": null, "orientation": null}}"#,
+            br#"{"pose": {"position": {}, "orientation": {}}}"#,
+            br#"{"pose": {"orientation": {"w": "NaN", "x": "1e3", "y": 2, "z": null}}}"#,
+            br#"{"pose": {"orientation": {"w": 1}}, "pose": {"position": {"x": 1}}}"#,
+            br#"{"frame_id": "a\u0041\n", "frameId": "b"}"#,
+            br#"{"frameId": "b"}"#,
+            br#"{"timestamp": {"sec": "12", "nsec": 3.0, "extra": [1, {"a": null}]}}"#,
+            br#"{"timestamp": {"sec": 1e400}}"#,
+            br#"{"timestamp": {"sec": 1}, "x": 1e400}"#,
+            br#"{"timestamp": {"sec": -0}}"#,
+            br#"{"timestamp": {"sec": 1}, "timestamp": {"nsec": 2}}"#,
+            br#"{"timestamp": []}"#,
+            br#"{"frame_id": 5}"#,
+            br#"{"pose": {"position": {"x": true}}}"#,
+            br#"{"pose": {"position": {"x": NaN}}}"#,
+            br#"{"poses": null}"#,
+            br#"{"poses": [{}, {"position": {"y": -2.5}}]}"#,
+            br#"{"poses": [null]}"#,
+            br#"{"poses": [1]}"#,
+            br#"{"poses": {}}"#,
+            br#"{"transforms": null}"#,
+            br#"{"transforms": [{}, {"rotation": null, "translation": {"z": 1}}]}"#,
+            br#"{"transforms": [{"parentFrameId": "a"}]}"#,
+            br#"{"transforms": [{"rotation": {"x": "a"}}]}"#,
+            br#"{"parent_frame_id": "p", "child_frame_id": "c", "rotation": {"z": 1}}"#,
+            br#"{"parent_frame_id": null, "child_frame_id": ["c"]}"#,
+            br#"{"translation": {"x": 18446744073709551615, "y": -9223372036854775809}}"#,
+            br#" { "timestamp" : { "sec" : 0 , "nsec" : 4294967295 } , "frame_id" : "x y" } "#,
+            br#"{"timestamp": {"sec": 4294967296}}"#,
+            br#"{"timestamp": {"sec": 01}}"#,
+            br#"{"timestamp": {"sec": 1,}}"#,
+            br#"{"timestamp": {"sec": 1}"#,
+            br#"{"timestamp": {"sec": 1}}}"#,
+            br#"{"timestamp": {"sec": 1}} {}"#,
+            br#"{"frame_id": "a"b"}"#,
+            b"{\"frame_id\": \"a\tb\"}",
+            b"{\"frame_id\": \"\xff\"}",
+            br#"{"pose": {"position": {"x": "Infinity", "y": "-Infinity", "z": "NaN"}}}"#,
+            br#"{"pose": {"position": {"x": "1"}}}"#,
+            br#"{"pose": {"position": {"x": 1e400}}}"#,
+            br#"{"pose": {"position": {"x": -0}, "orientation": {"w": 1.0e0}}}"#,
+            br#"{"pose": {"position": {"x": 1x}}}"#,
+            br#"{"pose": {"position": {"x": nul}}}"#,
+            br#"{"ranges": [1, null, "NaN", "Infinity", 2e-3, -0], "intensities": null}"#,
+            br#"{"ranges": [1, "1"]}"#,
+            br#"{"ranges": [1 2]}"#,
+            br#"{"ranges": [1,]}"#,
+            br#"{"ranges": [], "start_angle": -3.14, "end_angle": "NaN"}"#,
+            br#"{,}"#,
+            br#"{"a" 1}"#,
+        ];
+        let direct_agrees = |text: &[u8]| {
+            let what = String::from_utf8_lossy(text).into_owned();
+            let mut took = false;
+            if let Some(a) = direct::pose_in_frame(text) {
+                let b = decode_pose_in_frame_general(text)
+                    .unwrap_or_else(|e| panic!("{what}: direct {a:?}, general {e}"));
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+                took = true;
+            }
+            if let Some(a) = direct::laser_scan(text) {
+                let b = decode_laser_scan_general(text)
+                    .unwrap_or_else(|e| panic!("{what}: direct {a:?}, general {e}"));
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+            }
+            took
+        };
+        assert!(direct_agrees(&ours[0]));
+        for text in texts {
+            direct_agrees(text);
+            agree(text, decode_pose_in_frame_general);
+            agree(text, decode_poses_in_frame_general);
+            agree(text, decode_frame_transform_general);
+            agree(text, decode_frame_transforms_general);
+            agree(text, decode_laser_scan_general);
+        }
+    }
+
+    #[test]
+    fn numbers_are_written_as_serde_json_writes_them() {
+        // the bytes the writer wrote before it used serde_json's formatter itself
+        let old = |x: f64| match serde_json::Number::from_f64(x) {
+            Some(n) => n.to_string(),
+            None if x.is_nan() => "\"NaN\"".into(),
+            None if x > 0.0 => "\"Infinity\"".into(),
+            None => "\"-Infinity\"".into(),
+        };
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            1.0,
+            0.1 + 0.2,
+            5e-324,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            1e21,
+            1e-7,
+            123456789.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for _ in 0..20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            xs.push(f64::from_bits(state));
+            xs.push(f64::from(f32::from_bits(state as u32)));
+            xs.push((state % 100_000) as f64 / 1000.0);
+        }
+        for x in xs {
+            let mut out = Vec::new();
+            Writer(&mut out).number(x);
+            assert_eq!(String::from_utf8(out).unwrap(), old(x), "{x:e}");
+        }
+        for n in [0, 1, 9, 10, u64::from(u32::MAX), u64::MAX] {
+            let mut out = Vec::new();
+            Writer(&mut out).integer(n);
+            assert_eq!(String::from_utf8(out).unwrap(), n.to_string());
+        }
+    }
+
+    #[test]
+    fn strings_are_escaped_as_before() {
+        for s in [
+            "",
+            "map",
+            "a \"b\" \\ c\n\r\t\u{1}\u{8}\u{c}\u{1f} é ✓ \u{7f}",
+        ] {
+            let mut out = Vec::new();
+            Writer(&mut out).string(s);
+            let mut expected = String::from("\"");
+            for c in s.chars() {
+                match c {
+                    '"' => expected.push_str("\\\""),
+                    '\\' => expected.push_str("\\\\"),
+                    '\n' => expected.push_str("\\n"),
+                    '\r' => expected.push_str("\\r"),
+                    '\t' => expected.push_str("\\t"),
+                    c if (c as u32) < 0x20 => expected.push_str(&format!("\\u{:04x}", c as u32)),
+                    c => expected.push(c),
+                }
+            }
+            expected.push('"');
+            assert_eq!(String::from_utf8(out).unwrap(), expected);
+            let mut out = Vec::new();
+            Writer(&mut out).serde_string(s);
+            assert_eq!(out, serde_json::to_vec(s).unwrap());
         }
     }
 
