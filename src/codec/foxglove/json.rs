@@ -191,7 +191,7 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
 /// `null`, and the strings `"NaN"`, `"Infinity"`, `"-Infinity"` for doubles. Anything else
 /// (an unknown field, an escape, a number in a string) is `None`, for the serde reader.
 mod direct {
-    use super::fast::number_end;
+    use super::fast::number_at;
     use super::{LaserScan, Pose, PoseInFrame, Quaternion, Timestamp, Vector3};
 
     pub(super) fn laser_scan(bytes: &[u8]) -> Option<LaserScan> {
@@ -323,10 +323,9 @@ mod direct {
         /// A number token (JSON's grammar), correctly rounded as serde_json reads it; a number
         /// out of range is `None` (serde_json rejects it).
         fn number(&mut self) -> Option<f64> {
-            let end = number_end(self.b, self.i)?;
-            let x: f64 = self.t[self.i..end].parse().ok()?;
+            let (x, end) = number_at(self.t, self.i)?;
             self.i = end;
-            x.is_finite().then_some(x)
+            Some(x)
         }
 
         /// A double; `null` is `null_is` (0 for a field, NaN in a list).
@@ -839,49 +838,103 @@ mod fast {
     /// of range: serde_json's to read, or reject). What the direct reader does with a token.
     #[cfg(test)]
     pub(super) fn number(token: &str) -> Option<f64> {
-        if number_end(token.as_bytes(), 0) != Some(token.len()) {
-            return None;
+        match number_at(token, 0) {
+            Some((x, end)) if end == token.len() => Some(x),
+            _ => None,
         }
-        token.parse::<f64>().ok().filter(|x| x.is_finite())
     }
 
-    /// The end of the JSON number token (`-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?`)
-    /// that starts at `b[i]`; `None` when none does.
-    pub(super) fn number_end(b: &[u8], mut i: usize) -> Option<usize> {
-        let digits = |i: usize| {
-            let rest = b.get(i..).unwrap_or_default();
-            i + rest
-                .iter()
-                .position(|c| !c.is_ascii_digit())
-                .unwrap_or(rest.len())
-        };
-        if b.get(i) == Some(&b'-') {
-            i += 1;
+    /// The JSON number token that starts at `b[i]` and its value, correctly rounded as
+    /// serde_json (`float_roundtrip`) reads it; `None` when no number token starts there or its
+    /// value is out of range.
+    ///
+    /// The token is read once. When its digits make an integer m ≤ 2^53 and the power of ten
+    /// that scales it is at most 10^22 either way, the value is m × 10^t or m / 10^-t in one
+    /// operation: both factors are exact doubles, so the one rounding is the correct one
+    /// (Clinger's fast path, the first step of every correctly rounded parser). That takes
+    /// most of a scan's ranges (single precision widened, 16 or 17 digits: about half); the
+    /// rest goes through the standard library's parser.
+    pub(super) fn number_at(text: &str, start: usize) -> Option<(f64, usize)> {
+        const POW10: [f64; 23] = [
+            1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+            1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+        ];
+        let b = text.as_bytes();
+        let n = b.len();
+        let mut i = start;
+        let negative = i < n && b[i] == b'-';
+        i += usize::from(negative);
+        // the digits as an integer, while it stays below 10^19 (`exact` until one does not
+        // fit), and the power of ten of its last digit
+        let mut m = 0u64;
+        let mut scale = 0i32;
+        let mut exact = true;
+        if i >= n {
+            return None;
         }
-        i = match b.get(i)? {
-            b'0' => i + 1,
-            b'1'..=b'9' => digits(i + 1),
-            _ => return None,
-        };
-        if b.get(i) == Some(&b'.') {
-            let end = digits(i + 1);
-            if end == i + 1 {
-                return None;
+        match b[i] {
+            b'0' => i += 1,
+            b'1'..=b'9' => {
+                while i < n && b[i].is_ascii_digit() {
+                    if m < 1_000_000_000_000_000_000 {
+                        m = m * 10 + u64::from(b[i] - b'0');
+                    } else {
+                        exact = false;
+                    }
+                    i += 1;
+                }
             }
-            i = end;
+            _ => return None,
         }
-        if let Some(b'e' | b'E') = b.get(i) {
+        if i < n && b[i] == b'.' {
             i += 1;
-            if let Some(b'+' | b'-') = b.get(i) {
+            let first = i;
+            while i < n && b[i].is_ascii_digit() {
+                if m < 1_000_000_000_000_000_000 {
+                    m = m * 10 + u64::from(b[i] - b'0');
+                    scale -= 1;
+                } else {
+                    exact = false;
+                }
                 i += 1;
             }
-            let end = digits(i);
-            if end == i {
+            if i == first {
                 return None;
             }
-            i = end;
         }
-        Some(i)
+        let mut exponent = 0i32;
+        if i < n && (b[i] == b'e' || b[i] == b'E') {
+            i += 1;
+            let minus = i < n && b[i] == b'-';
+            if i < n && (b[i] == b'+' || b[i] == b'-') {
+                i += 1;
+            }
+            let first = i;
+            while i < n && b[i].is_ascii_digit() {
+                exponent = exponent
+                    .saturating_mul(10)
+                    .saturating_add(i32::from(b[i] - b'0'));
+                i += 1;
+            }
+            if i == first {
+                return None;
+            }
+            if minus {
+                exponent = -exponent;
+            }
+        }
+        let t = scale.saturating_add(exponent);
+        if exact && m <= 1 << 53 && (-22..=22).contains(&t) {
+            let x = m as f64;
+            let x = if t < 0 {
+                x / POW10[t.unsigned_abs() as usize]
+            } else {
+                x * POW10[t as usize]
+            };
+            return Some((if negative { -x } else { x }, i));
+        }
+        let x: f64 = text.get(start..i)?.parse().ok()?;
+        x.is_finite().then_some((x, i))
     }
 
     fn u32_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<u32, A::Error> {
@@ -1859,6 +1912,18 @@ mod tests {
             "2.2250738585072011e-308",
             "2.2250738585072012e-308",
             "9007199254740993",
+            // the edges of the exact fast path: 2^53, 10^±22, 19 digits
+            "9007199254740992",
+            "-9007199254740992e-22",
+            "9007199254740992e22",
+            "1e22",
+            "1e23",
+            "1e-22",
+            "1e-23",
+            "0.0000000000000000000001234",
+            "1234567890123456789",
+            "12345678901234567890",
+            "1.234567890123456789e3",
             "0.1",
             "0.30000000000000004",
             "01",
