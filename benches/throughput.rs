@@ -23,7 +23,8 @@
 //!
 //! and prints a table, the ratios issue 4 asks for (ratio 4, the per-scan cost of the large log
 //! over the small one, from rounds that interleave the two, not from the table's rows, which
-//! are minutes apart), and posefix's peak RSS (below 64 MiB, and not growing from the small
+//! are minutes apart), issue 15's (the robust method against the lecture's, from pairs of runs
+//! back to back), and posefix's peak RSS (below 64 MiB, and not growing from the small
 //! log to the large one).
 
 use mcap::records::Record;
@@ -328,6 +329,32 @@ fn per_scan_ratios(
     ratios
 }
 
+/// The robust method against the lecture's, in interleaved pairs: in each round one run of
+/// each at `--threads 2` on the same log, back to back, so that both meet the same spell of the
+/// host (the best of each row, minutes apart, can favour either). Returns every round's ratio
+/// of wall times, robust over lecture, sorted.
+fn method_ratios(posefix: &Path, log: &Path, out: &Path, rounds: usize) -> Vec<f64> {
+    let run = |extra: &[&str]| {
+        remove_output(out);
+        let mut c = Command::new(posefix);
+        c.arg("run")
+            .arg(log)
+            .arg("-o")
+            .arg(out)
+            .args(["-q", "--threads", "2"])
+            .args(extra);
+        measure(&mut c).wall
+    };
+    let mut ratios: Vec<f64> = (0..rounds)
+        .map(|_| {
+            let lecture = run(&["--method", "lecture"]);
+            run(&[]) / lecture
+        })
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    ratios
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     // child modes: the baselines as processes of their own
@@ -452,9 +479,23 @@ fn main() {
     ratio("posefix / read+decode", r2, "<= 2.5", r2 <= 2.5);
     let r3 = get(big, "posefix -j1") / get(big, "posefix -j2");
     ratio("threads 1 / threads 2", r3, ">= 1.7", r3 >= 1.7);
-    // the robust method (the default) against the lecture's, measured in the same rounds
+    // the robust method (the default) against the lecture's: from the rows, and from pairs of
+    // runs back to back (the figure the goal is read from)
     let rm = get(big, "posefix -j2") / get(big, "posefix lecture -j2");
-    ratio("robust / lecture (-j2)", rm, "<= 1.10", rm <= 1.10);
+    println!("| (robust / lecture -j2, from the rows' best runs) | {rm:.2} | | |");
+    let rounds = 2 * runs + 1;
+    let m = method_ratios(&posefix, &log_for(big), &out, rounds);
+    let rm = m[m.len() / 2];
+    ratio(
+        &format!(
+            "robust / lecture (-j2; median of {rounds} interleaved pairs, {:.2}-{:.2})",
+            m[0],
+            m[m.len() - 1]
+        ),
+        rm,
+        "<= 1.10",
+        rm <= 1.10,
+    );
     // issue 15: the robust method at most 1.5x the one-thread read and decode
     ratio(
         "posefix -j2 (robust) / read+decode",
