@@ -156,11 +156,7 @@ impl Belief {
     /// The squared Mahalanobis distance of `landmark_map` from where the detection lands.
     pub fn mahalanobis_sq(&self, o: &Observation) -> f64 {
         let (q, s) = self.place(&o.detection_child, o.variance);
-        let nu = o.landmark_map - q;
-        match s.try_inverse() {
-            Some(si) => (nu.transpose() * si * nu)[(0, 0)],
-            None => f64::INFINITY,
-        }
+        Gate::of(q, &s).map_or(f64::INFINITY, |g| g.distance_sq(&o.landmark_map))
     }
 
     /// Fuses the observations (iterated EKF, from the prior's mean). Returns the normalised innovation squared of the
@@ -197,6 +193,46 @@ impl Belief {
         self.mean = x;
         self.cov = symmetric(&cov);
         cost
+    }
+}
+
+/// Where a detection lands in the map and the inverse of that position's covariance: the
+/// squared Mahalanobis distances of landmarks from it, without a general matrix inverse.
+#[derive(Debug, Clone, Copy)]
+pub struct Gate {
+    /// Where the detection lands.
+    pub at: Point,
+    /// The covariance S (symmetric: s00, s01, s11) and 1 / det S.
+    s: (f64, f64, f64),
+    inv_det: f64,
+}
+
+impl Gate {
+    /// The gate of a position `at` with covariance `s`; `None` when `s` is singular or not
+    /// finite.
+    pub fn of(at: Point, s: &Matrix2<f64>) -> Option<Gate> {
+        let (s00, s01, s11) = (s[(0, 0)], s[(0, 1)], s[(1, 1)]);
+        let det = s00 * s11 - s01 * s01;
+        (det != 0.0 && det.is_finite()).then(|| Gate {
+            at,
+            s: (s00, s01, s11),
+            inv_det: 1.0 / det,
+        })
+    }
+
+    /// The squared Mahalanobis distance of `p`: νᵀ S⁻¹ ν with ν = p − at.
+    pub fn distance_sq(&self, p: &Point) -> f64 {
+        let (s00, s01, s11) = self.s;
+        let nu = p - self.at;
+        (s11 * nu.x * nu.x - 2.0 * s01 * nu.x * nu.y + s00 * nu.y * nu.y) * self.inv_det
+    }
+
+    /// The largest eigenvalue of S: the variance along the gate ellipse's long axis.
+    pub fn largest_variance(&self) -> f64 {
+        let (a, b, d) = self.s;
+        let half_trace = (a + d) / 2.0;
+        let det = a * d - b * b;
+        half_trace + (half_trace * half_trace - det).max(0.0).sqrt()
     }
 }
 

@@ -30,11 +30,11 @@
 //! offset it was placed with is off.
 
 use crate::core::estimate::{estimate, Similarity};
-use crate::core::filter::{difference, Belief, MeasurementNoise, MotionNoise, Observation};
+use crate::core::filter::{difference, Belief, Gate, MeasurementNoise, MotionNoise, Observation};
 use crate::core::geometry::{pose, wrap, Point, Pose2};
 use crate::core::relocalize::{ambiguity, relocalize, PairTable, RelocalizeParams};
 use crate::core::smooth::FilterStep;
-use nalgebra::{Matrix2, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use smallvec::SmallVec;
 
 /// What the robust method did with a scan.
@@ -606,23 +606,18 @@ impl RobustTracker {
             let child = self.placed(d, offset);
             let variance = self.variance(child.coords.norm());
             let (q, s) = self.belief.place(&child, variance);
-            // S⁻¹ of the symmetric 2×2 S, for the Mahalanobis distances
-            let (s00, s01, s11) = (s[(0, 0)], s[(0, 1)], s[(1, 1)]);
-            let det = s00 * s11 - s01 * s01;
-            if det == 0.0 || !det.is_finite() {
+            let Some(gate) = Gate::of(q, &s) else {
                 continue;
-            }
-            let inv_det = 1.0 / det;
+            };
             let radius = if p.covariance_gate {
-                (p.gate * largest_eigenvalue(&s)).sqrt().min(p.max_gate)
+                (p.gate * gate.largest_variance()).sqrt().min(p.max_gate)
             } else {
                 p.max_gate
             };
             let before = candidates.len();
             // in grid order: one_to_one orders the candidates fully
             map.pairs.index().for_each_within(&q, radius, |a, _| {
-                let nu = map.landmarks[a] - q;
-                let m = (s11 * nu.x * nu.x - 2.0 * s01 * nu.x * nu.y + s00 * nu.y * nu.y) * inv_det;
+                let m = gate.distance_sq(&map.landmarks[a]);
                 if m < p.gate || !p.covariance_gate {
                     candidates.push((m, i, a));
                 }
@@ -1046,13 +1041,6 @@ fn score(
         .map(|&(i, a)| (h * child[i] - map.landmarks[a]).norm_squared())
         .sum();
     (pairs.len(), cost)
-}
-
-fn largest_eigenvalue(m: &Matrix2<f64>) -> f64 {
-    let (a, b, d) = (m[(0, 0)], m[(0, 1)], m[(1, 1)]);
-    let half_trace = (a + d) / 2.0;
-    let det = a * d - b * b;
-    half_trace + (half_trace * half_trace - det).max(0.0).sqrt()
 }
 
 #[cfg(test)]
