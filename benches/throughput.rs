@@ -296,6 +296,19 @@ fn log_for(scans: usize) -> PathBuf {
     path
 }
 
+/// The wall time of one `posefix run LOG -o OUT -q --threads 2 EXTRA` into a fresh output.
+fn wall_j2(posefix: &Path, log: &Path, out: &Path, extra: &[&str]) -> f64 {
+    remove_output(out);
+    let mut c = Command::new(posefix);
+    c.arg("run")
+        .arg(log)
+        .arg("-o")
+        .arg(out)
+        .args(["-q", "--threads", "2"])
+        .args(extra);
+    measure(&mut c).wall
+}
+
 /// Ratio 4, measured in interleaved rounds: in each, one run of the large log at `--threads 2`,
 /// then as many runs of the small one as make the same number of scans, so that both meet the
 /// same spells of a host whose speed drifts (the table's rows are minutes apart). Returns the
@@ -307,16 +320,7 @@ fn per_scan_ratios(
     out: &Path,
     rounds: usize,
 ) -> Vec<f64> {
-    let run = |log: &Path| {
-        remove_output(out);
-        let mut c = Command::new(posefix);
-        c.arg("run")
-            .arg(log)
-            .arg("-o")
-            .arg(out)
-            .args(["-q", "--threads", "2"]);
-        measure(&mut c).wall
-    };
+    let run = |log: &Path| wall_j2(posefix, log, out, &[]);
     let k = (big / small).max(1);
     let mut ratios: Vec<f64> = (0..rounds)
         .map(|_| {
@@ -334,21 +338,10 @@ fn per_scan_ratios(
 /// host (the best of each row, minutes apart, can favour either). Returns every round's ratio
 /// of wall times, robust over lecture, sorted.
 fn method_ratios(posefix: &Path, log: &Path, out: &Path, rounds: usize) -> Vec<f64> {
-    let run = |extra: &[&str]| {
-        remove_output(out);
-        let mut c = Command::new(posefix);
-        c.arg("run")
-            .arg(log)
-            .arg("-o")
-            .arg(out)
-            .args(["-q", "--threads", "2"])
-            .args(extra);
-        measure(&mut c).wall
-    };
     let mut ratios: Vec<f64> = (0..rounds)
         .map(|_| {
-            let lecture = run(&["--method", "lecture"]);
-            run(&[]) / lecture
+            let lecture = wall_j2(posefix, log, out, &["--method", "lecture"]);
+            wall_j2(posefix, log, out, &[]) / lecture
         })
         .collect();
     ratios.sort_by(f64::total_cmp);

@@ -170,7 +170,7 @@ impl Outputs {
 
 /// About what one scan's new messages take in `encoder`'s family (pose, transform, odometry,
 /// alignment, detections and path; measured on simulated logs with about ten detections a
-/// scan: 1.6 KiB, 1.5 KiB and 3.7 KiB), rounded up so that a batch's chunk is not copied to a
+/// scan: ROS 2 1.6 KiB, Foxglove protobuf 1.5 KiB, Foxglove JSON 3.7 KiB), rounded up so that a batch's chunk is not copied to a
 /// buffer twice its size on the way.
 fn bytes_per_scan(encoder: Encoder) -> usize {
     match encoder {

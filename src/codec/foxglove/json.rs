@@ -851,9 +851,9 @@ mod fast {
     /// The token is read once. When its digits make an integer m ≤ 2^53 and the power of ten
     /// that scales it is at most 10^22 either way, the value is m × 10^t or m / 10^-t in one
     /// operation: both factors are exact doubles, so the one rounding is the correct one
-    /// (Clinger's fast path, the first step of every correctly rounded parser). That takes
-    /// most of a scan's ranges (single precision widened, 16 or 17 digits: about half); the
-    /// rest goes through the standard library's parser.
+    /// (Clinger's fast path, the first step of every correctly rounded parser). Of a scan's
+    /// ranges (single precision widened: 16 or 17 digits) about half fit; the rest, and any
+    /// other number, go through the standard library's parser.
     pub(super) fn number_at(text: &str, start: usize) -> Option<(f64, usize)> {
         const POW10: [f64; 23] = [
             1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
