@@ -508,15 +508,24 @@ impl RobustTracker {
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
         // off most landmarks while a few still pass
         let dropped = pairs.len() + 2 <= self.last_inliers;
+        // the pairs a consensus must reach to be taken (see below): with fewer candidates it
+        // need not be searched for
+        let needed = if inconsistent {
+            p.min_consensus
+        } else if pairs.len() < p.min_consensus {
+            p.min_consensus.max(pairs.len() + 1)
+        } else {
+            pairs.len() + 2
+        };
         if p.recover
-            && detections.len() >= p.min_consensus
+            && detections.len() >= needed
             && (pairs.len() < p.min_consensus || inconsistent || dropped)
         {
             let radii: SmallVec<[f64; 16]> = detections
                 .iter()
                 .map(|d| p.recovery_radius + p.recovery_heading * d.range)
                 .collect();
-            if let Some(h) = self.consensus(detections, map, &prior.mean, &radii) {
+            if let Some(h) = self.consensus(detections, map, &prior.mean, &radii, needed) {
                 let more = if pairs.len() < p.min_consensus {
                     h.pairs.len() > pairs.len()
                 } else {
@@ -694,13 +703,16 @@ impl RobustTracker {
     }
 
     /// The best consensus hypothesis near `around`: detection `i` may go to any landmark within
-    /// `radii[i]` of where `around` places it.
+    /// `radii[i]` of where `around` places it. `None` when there is none, or when it could not
+    /// reach `needed` pairs (fewer detections or landmarks among the candidates): its pairs
+    /// are one-to-one among them.
     fn consensus(
         &self,
         detections: &[Detection],
         map: &RobustMap,
         around: &Pose2,
         radii: &[f64],
+        needed: usize,
     ) -> Option<Hypothesis> {
         let offset = self.offset.overall();
         let child: SmallVec<[Point; 16]> =
@@ -711,6 +723,10 @@ impl RobustTracker {
             near.clear();
             map.pairs.index().within(&(around * c), radii[i], &mut near);
             cands.extend(near.iter().map(|&a| (i, a)));
+        }
+        let with_candidate = distinct(cands.iter().map(|c| c.0));
+        if with_candidate < needed || distinct(cands.iter().map(|c| c.1)) < needed {
+            return None;
         }
         let tol = self.params.inlier_radius;
         let mut best: Option<(usize, f64, Pose2)> = None;
@@ -747,12 +763,6 @@ impl RobustTracker {
                 h = compose_fit(&t);
             }
         }
-        let with_candidate = {
-            let mut s: SmallVec<[usize; 16]> = cands.iter().map(|c| c.0).collect();
-            s.sort_unstable();
-            s.dedup();
-            s.len()
-        };
         Some(Hypothesis {
             map_from_child: h,
             rejected: with_candidate - pairs.len(),
@@ -790,7 +800,9 @@ impl RobustTracker {
                 next.push(c); // nothing to test it with: carry it on
                 continue;
             }
-            if let Some(h) = self.consensus(detections, map, &c.map_from_child, &radii) {
+            if let Some(h) =
+                self.consensus(detections, map, &c.map_from_child, &radii, p.min_consensus)
+            {
                 if h.pairs.len() >= p.min_consensus
                     && explains(&h.map_from_child, h.pairs.len(), detections, scan, map)
                 {
@@ -961,6 +973,14 @@ struct Hypothesis {
     map_from_child: Pose2,
     pairs: SmallVec<[(usize, usize); 16]>,
     rejected: usize,
+}
+
+/// How many different values `values` holds.
+fn distinct(values: impl Iterator<Item = usize>) -> usize {
+    let mut s: SmallVec<[usize; 64]> = values.collect();
+    s.sort_unstable();
+    s.dedup();
+    s.len()
 }
 
 /// Chooses pairs one-to-one, the smallest distance first (ties by detection, then landmark).
