@@ -24,6 +24,12 @@
 //!    ([`crate::core::relocalize`]); every hypothesis is carried along by the odometry and
 //!    verified on the following scans, and tracking resumes (status *relocalized*) once one
 //!    hypothesis has held for `confirm_scans` scans and no other has.
+//! 5. **Probation**: for `probation` scans after a relocalization, a pose resting on fewer
+//!    than `min_consensus` pairs must also explain its scan: most of the landmarks it places
+//!    in the scan's view must be detected, or the scan counts as a miss. Two detections fit
+//!    two landmarks of the same distance in many places on a map, and a relocalization that
+//!    went wrong is caught this way before it is tracked for long; a long track is not put
+//!    in doubt by it, since people walking by hide landmarks from a pose that is right.
 //!
 //! The cylinder offset (from a detected front surface to the centre) is estimated on the way
 //! when asked ([`OffsetEstimate`]): each paired detection's radial residual says how far the
@@ -77,6 +83,10 @@ pub struct RobustParams {
     pub lost_sigma: f64,
     /// Scans a relocalization hypothesis must hold before tracking resumes.
     pub confirm_scans: usize,
+    /// Scans of probation after a relocalization (0: none), while a pose on fewer pairs
+    /// than `min_consensus` that does not explain its scan (too few of the landmarks it
+    /// places in view detected) counts as a miss.
+    pub probation: usize,
     /// Standard deviations of the starting pose (x, y in metres, heading in radians).
     pub initial_sigma: [f64; 3],
     /// The mechanisms, each on by default (off only to measure what it does): the joint
@@ -105,6 +115,7 @@ impl Default for RobustParams {
             lost_after: 5,
             lost_sigma: 1.0,
             confirm_scans: 3,
+            probation: 20,
             initial_sigma: [0.1, 0.1, 0.05],
             covariance_gate: true,
             reject: true,
@@ -277,6 +288,9 @@ pub struct RobustTracker {
     state: State,
     /// Pairs fused at the scan before.
     last_inliers: usize,
+    /// Scans left of the probation that follows a relocalization, while a pose that explains
+    /// too little of its scan counts as a miss.
+    probation: usize,
     /// The measured scale of the detections' variance against the model's (covariance
     /// matching: the running mean of the fused residuals' normalised squares per degree of
     /// freedom), and the fusions it rests on.
@@ -326,6 +340,7 @@ impl RobustTracker {
             last_odom: None,
             state: State::Tracking { misses: 0 },
             last_inliers: 0,
+            probation: 0,
             noise_scale: (1.0, 0),
             offset,
             params,
@@ -397,7 +412,7 @@ impl RobustTracker {
             }
         }
         let outcome = match self.state {
-            State::Tracking { .. } => self.track(&detections, map),
+            State::Tracking { .. } => self.track(&detections, scan, map),
             State::Lost { .. } => self.search(&detections, scan, map),
         };
         let Outcome {
@@ -489,7 +504,12 @@ impl RobustTracker {
 
     /// Tracking: gated pairs, checked jointly; a consensus search when they are too few or
     /// their fusion is inconsistent with the prediction's covariance.
-    fn track(&mut self, detections: &[Detection], map: &RobustMap) -> Outcome {
+    fn track(
+        &mut self,
+        detections: &[Detection],
+        scan: &RobustScan<'_>,
+        map: &RobustMap,
+    ) -> Outcome {
         let p = self.params;
         let (mut pairs, mut rejected) = self.gated_pairs(detections, map);
         let prior = self.belief;
@@ -581,7 +601,19 @@ impl RobustTracker {
         // a scan with enough detections that gives fewer than two pairs is a miss: a single
         // detection lands near some landmark wherever the robot is, so one pair confirms
         // nothing
-        if detections.len() >= p.min_consensus && pairs.len() < 2 {
+        // and so is, on probation after a relocalization, a pose that explains too little:
+        // on fewer pairs than a consensus takes, the landmarks it places in the scan's view
+        // should mostly be detected (a pair of detections that fits a pair of landmarks
+        // elsewhere on the map does not). Not always: people walking by hide landmarks from
+        // a pose that is right, so a long track is not put in doubt by it
+        if track == Track::Relocalized {
+            self.probation = p.probation;
+        }
+        let weak = self.probation > 0
+            && (2..p.min_consensus).contains(&pairs.len())
+            && !explains(&self.belief.mean, pairs.len(), detections, scan, map);
+        self.probation = self.probation.saturating_sub(1);
+        if detections.len() >= p.min_consensus && pairs.len() < 2 || weak {
             *misses += 1;
         } else if pairs.len() >= 2 {
             *misses = 0;
@@ -858,6 +890,7 @@ impl RobustTracker {
                 cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
             };
             self.state = State::Tracking { misses: 0 };
+            self.probation = p.probation;
             let (mut pairs, mut rejected) = self.gated_pairs(detections, map);
             rejected += self.fuse_checked(detections, &mut pairs, map).0;
             return Outcome {
@@ -1303,6 +1336,67 @@ mod tests {
             },
         );
         assert!(off(&without[230..], 0.5) > 300, "without the global search");
+    }
+
+    #[test]
+    fn a_wrong_relocalization_on_two_pairs_is_given_up_on_probation() {
+        // the robot stands facing +y and sees two landmarks, A and B; 10 m away the map has
+        // a look-alike pair A', B' with five more landmarks between them and the robot
+        let lm = vec![
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(10.0, 0.0),
+            Point::new(11.0, 0.0),
+            Point::new(10.3, -1.0),
+            Point::new(10.5, -0.8),
+            Point::new(10.7, -1.0),
+            Point::new(10.4, -1.3),
+            Point::new(10.6, -1.3),
+        ];
+        let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
+        let truth = pose(0.5, -2.0, PI / 2.0);
+        let cyl: Vec<Point> = lm[..2].iter().map(|l| truth.inverse() * l).collect();
+        let run = |probation: usize| -> Vec<Track> {
+            let params = RobustParams {
+                probation,
+                ..RobustParams::default()
+            };
+            let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
+            // as a relocalization onto the look-alike would leave it
+            let wrong = pose(10.5, -2.0, PI / 2.0);
+            let mut tracker = RobustTracker::new(wrong, offset, params);
+            tracker.probation = params.probation;
+            (0..12)
+                .map(|_| {
+                    let scan = RobustScan {
+                        odom_from_child: Pose2::identity(),
+                        child_from_laser: Pose2::identity(),
+                        cyl_laser: &cyl,
+                    };
+                    tracker.step(&scan, &map).track
+                })
+                .collect()
+        };
+        let on = run(RobustParams::default().probation);
+        let off = run(0);
+        // without probation the two pairs hold the wrong pose as corrected for good
+        assert!(off.iter().all(|&t| t == Track::Corrected), "{off:?}");
+        // on probation the scans that do not explain themselves are misses: lost after
+        // `lost_after` of them
+        let lost_after = RobustParams::default().lost_after;
+        assert_eq!(on[lost_after - 1], Track::Lost, "{on:?}");
+        assert!(on[..lost_after - 1].iter().all(|&t| t == Track::Corrected));
+        // and the right pose on the same two pairs explains its scan
+        let scan = RobustScan {
+            odom_from_child: Pose2::identity(),
+            child_from_laser: Pose2::identity(),
+            cyl_laser: &cyl,
+        };
+        let detections: Vec<Detection> = cyl
+            .iter()
+            .map(|c| Detection::new(*c, &Pose2::identity()))
+            .collect();
+        assert!(explains(&truth, 2, &detections, &scan, &map));
     }
 
     #[test]
