@@ -885,6 +885,7 @@ mod tests {
                     outliers: 0,
                     transform: None,
                     residual_rms: 0.0,
+                    landmarks: Vec::new(),
                 })
                 .collect(),
             map_from_odom: (0..3).map(|i| pose_at(i, 0.0)).collect(),

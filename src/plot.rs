@@ -934,6 +934,7 @@ mod tests {
                 outliers: 0,
                 transform: None,
                 residual_rms: 0.0,
+                landmarks: Vec::new(),
             })
             .collect();
         let svg = render_svg(&data(&poses, &truth, &errs, &al));
@@ -987,6 +988,7 @@ mod tests {
                 outliers: 1,
                 transform: None,
                 residual_rms: 0.0,
+                landmarks: Vec::new(),
             })
             .collect();
         let tracking = Tracking::of(&al);

@@ -902,7 +902,7 @@ mod tests {
                 residual_rms: 0.01,
                 spread_sq: 0.0,
                 landmark_centroid: Point::origin(),
-                paired: vec![status.corrected(); 3],
+                paired: (0..3).map(|l| status.corrected().then_some(l)).collect(),
             },
             predicted: Pose2::identity(),
             map_from_child: Pose2::identity(),

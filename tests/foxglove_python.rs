@@ -410,6 +410,7 @@ fn json_encodings_validate_against_the_json_schemas_in_python() {
         residual_rms: 0.003,
         inliers: 4,
         outliers: 1,
+        landmarks: vec![2, -1, 0, 5, -1, 1],
     }));
     messages.push(Message::Alignment(Alignment {
         timestamp: stamp(),
@@ -417,6 +418,7 @@ fn json_encodings_validate_against_the_json_schemas_in_python() {
         status: Alignment::STATUS_LOST,
         detections: 5,
         outliers: 5,
+        landmarks: vec![-1; 5],
         ..Alignment::default()
     }));
     messages.push(Message::Alignment(Alignment::default()));

@@ -145,7 +145,7 @@ fn golden_text(output: &Path) -> String {
             "/posefix/alignment" => {
                 let a = Alignment::decode(&data).unwrap();
                 format!(
-                    "status={} detections={} pairs={} scale={:.6} angle={:.6} tx={:.6} ty={:.6} residual={:.6} inliers={} outliers={}",
+                    "status={} detections={} pairs={} scale={:.6} angle={:.6} tx={:.6} ty={:.6} residual={:.6} inliers={} outliers={} landmarks=[{}]",
                     a.status,
                     a.detections,
                     a.pairs,
@@ -155,7 +155,12 @@ fn golden_text(output: &Path) -> String {
                     a.ty,
                     a.residual_rms,
                     a.inliers,
-                    a.outliers
+                    a.outliers,
+                    a.landmarks
+                        .iter()
+                        .map(i32::to_string)
+                        .collect::<Vec<_>>()
+                        .join(",")
                 )
             }
             "/posefix/landmarks" | "/posefix/detections" | "/posefix/path" => {

@@ -109,6 +109,8 @@ fn python_mcap_ros2_decodes_every_new_message_as_posefix_wrote_it() {
         assert_eq!(theirs["status"], ours.status);
         assert_eq!(theirs["inliers"], ours.inliers);
         assert_eq!(theirs["outliers"], ours.outliers);
+        assert_eq!(theirs["landmarks"], serde_json::json!(ours.landmarks));
+        assert_eq!(ours.landmarks.len(), ours.detections as usize);
     }
     assert_eq!(j["tf"][0]["parent"], "map");
     assert_eq!(j["tf"][0]["child"], "odom");

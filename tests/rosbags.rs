@@ -90,9 +90,79 @@ fn rosbags_decodes_every_channel_from_the_embedded_definitions() {
         }
         assert_eq!(theirs["inliers"], ours.inliers);
         assert_eq!(theirs["outliers"], ours.outliers);
+        assert_eq!(theirs["landmarks"], serde_json::json!(ours.landmarks));
         // the constants of the .msg, from the embedded definition
         assert_eq!(theirs["STATUS_RELOCALIZED"], 5);
     }
+    // the landmarks of the alignment, as rosbags decodes them: one per detection of the scan's
+    // /posefix/detections, -1 exactly for the red (unpaired) ones, and each paired detection
+    // within the robust method's largest gate of its landmark (the /posefix/landmarks cylinder
+    // of that marker id), where the corrected pose placed it
+    let gate = posefix::core::robust::RobustParams::default().max_gate;
+    let cylinders: std::collections::HashMap<i64, (f64, f64)> = j["landmarks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            let f = |k: &str| l[k].as_f64().unwrap();
+            (l["id"].as_i64().unwrap(), (f("x"), f("y")))
+        })
+        .collect();
+    assert!(!cylinders.is_empty(), "the map's cylinders");
+    let detections: std::collections::HashMap<u64, &serde_json::Value> = j["detections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| (d["stamp"].as_u64().unwrap(), d))
+        .collect();
+    let (mut paired, mut far) = (0, 0.0f64);
+    for a in j["alignment"].as_array().unwrap() {
+        let landmarks = a["landmarks"].as_array().unwrap();
+        assert_eq!(
+            landmarks.len() as u64,
+            a["detections"].as_u64().unwrap(),
+            "{a}"
+        );
+        assert_eq!(
+            landmarks
+                .iter()
+                .filter(|l| l.as_i64().unwrap() >= 0)
+                .count() as u64,
+            a["pairs"].as_u64().unwrap(),
+            "{a}"
+        );
+        let Some(d) = detections.get(&a["stamp"].as_u64().unwrap()) else {
+            assert!(landmarks.is_empty(), "a scan without detections: {a}");
+            continue;
+        };
+        let points = d["points"].as_array().unwrap();
+        assert_eq!(points.len(), landmarks.len(), "{a}");
+        for ((l, p), green) in landmarks
+            .iter()
+            .zip(points)
+            .zip(d["green"].as_array().unwrap())
+        {
+            let l = l.as_i64().unwrap();
+            assert_eq!(
+                l >= 0,
+                green.as_bool().unwrap(),
+                "paired exactly when green: {a}"
+            );
+            if l < 0 {
+                continue;
+            }
+            let (x, y) = cylinders[&l];
+            let dist = (p[0].as_f64().unwrap() - x).hypot(p[1].as_f64().unwrap() - y);
+            assert!(
+                dist < gate,
+                "detection {p} paired with landmark {l} at {dist} m: {a}"
+            );
+            paired += 1;
+            far = far.max(dist);
+        }
+    }
+    assert!(paired > 0, "pairs to check");
+    eprintln!("{paired} pairs, the farthest {far:.3} m from its landmark");
     let theirs = j["odometry"].as_array().unwrap();
     assert_eq!(theirs.len(), odometry.len());
     for (ours, theirs) in odometry.iter().zip(theirs) {

@@ -39,8 +39,9 @@ pub struct Alignment {
     pub spread_sq: f64,
     /// Centroid of the paired landmarks, map frame (the origin when there are no pairs).
     pub landmark_centroid: Point,
-    /// Per detection, whether it was paired with a landmark.
-    pub paired: Vec<bool>,
+    /// Per detection, the landmark it was paired with (its index in the map); `None` where it
+    /// was not paired.
+    pub paired: Vec<Option<usize>>,
 }
 
 /// A scan's detections or paired points: on the stack up to 16.
@@ -56,9 +57,9 @@ pub fn align(
 ) -> Alignment {
     let cyl_map: Points = cyl_laser.iter().map(|c| map_from_laser * c).collect();
     let pairs = pair(&cyl_map, landmarks_map, params.max_pair_distance);
-    let mut paired = vec![false; cyl_laser.len()];
+    let mut paired = vec![None; cyl_laser.len()];
     for p in &pairs {
-        paired[p.detection] = true;
+        paired[p.detection] = Some(p.landmark);
     }
     let left: Points = pairs.iter().map(|p| cyl_map[p.detection]).collect();
     let right: Points = pairs.iter().map(|p| landmarks_map[p.landmark]).collect();
@@ -373,7 +374,7 @@ mod tests {
             residual_rms: 0.02,
             spread_sq: 2.0,
             landmark_centroid: Point::new(1.0, 2.0),
-            paired: vec![true; 4],
+            paired: (0..4).map(Some).collect(),
         };
         let cov = alignment.covariance(&pose(3.0, 5.0, 0.0), false);
         let expected = [

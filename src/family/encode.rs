@@ -387,10 +387,10 @@ impl<'a> ScanEncoder<'a> {
                 c.detections_map
                     .iter()
                     .zip(&c.alignment.paired)
-                    .map(|(p, &paired)| Detection {
+                    .map(|(p, landmark)| Detection {
                         x: p.x,
                         y: p.y,
-                        paired,
+                        paired: landmark.is_some(),
                     }),
             );
         let path = || header(Output::Path, s.sequence - 1);
@@ -584,7 +584,10 @@ mod tests {
                 residual_rms: 0.0125,
                 spread_sq: 0.0,
                 landmark_centroid: crate::core::geometry::Point::origin(),
-                paired: vec![false; detections],
+                // the first `pairs` detections paired with landmarks 1, 3, 5, ...
+                paired: (0..detections)
+                    .map(|i| (i < pairs).then_some(2 * i + 1))
+                    .collect(),
             },
             predicted: Pose2::identity(),
             map_from_child: Pose2::identity(),
@@ -634,30 +637,78 @@ mod tests {
                 assert_eq!(a.inliers as usize, pairs, "{what}");
                 assert_eq!(a.outliers as usize, outliers, "{what}");
                 assert_eq!(a.transform, c.alignment.transform.ok(), "{what}");
+                let landmarks: Vec<Option<u32>> = (0..c.alignment.detections)
+                    .map(|i| (i < pairs).then_some(2 * i as u32 + 1))
+                    .collect();
+                assert_eq!(a.landmarks, landmarks, "{what}");
             }
         }
     }
 
     #[test]
     fn an_alignment_of_an_older_posefix_reads_back_without_the_counts() {
-        // ROS 2: the definition and the message end at residual_rms
         let ours = msg::definition(msg::ALIGNMENT).unwrap();
-        let older = ours
-            .lines()
-            .filter(|l| !l.contains("inliers") && !l.contains("outliers"))
-            .collect::<Vec<_>>()
-            .join("\n");
+        let without = |names: &[&str]| {
+            ours.lines()
+                .filter(|l| !names.iter().any(|n| l.contains(n)))
+                .collect::<Vec<_>>()
+                .join("\n")
+        };
+        let c = corrected(Status::Corrected, 4, 0);
+        let bytes = alignment_bytes(Encoder::Ros2, 5, &c);
+        // the landmarks' count and 4 bytes per detection
+        let landmarks = 4 + 4 * c.alignment.detections;
+        // ROS 2: the definition and the message end at outliers
+        let older = without(&["landmarks"]);
         let codec =
             Codec::of_alignment_schema(msg::ALIGNMENT, msg::SCHEMA_ENCODING, older.as_bytes())
                 .unwrap()
                 .unwrap();
-        let c = corrected(Status::Corrected, 4, 0);
-        let bytes = alignment_bytes(Encoder::Ros2, 5, &c);
-        let a = codec.decode_alignment(&bytes[..bytes.len() - 8]).unwrap();
+        let a = codec
+            .decode_alignment(&bytes[..bytes.len() - landmarks])
+            .unwrap();
         assert_eq!(
-            (a.status, a.pairs, a.inliers, a.outliers),
-            (Some(Status::Corrected), 4, 0, 0)
+            (a.status, a.pairs, a.inliers, a.outliers, a.landmarks),
+            (Some(Status::Corrected), 4, 4, 0, Vec::new())
         );
+        // ROS 2: the definition and the message end at residual_rms
+        let older = without(&["inliers", "outliers", "landmarks"]);
+        let codec =
+            Codec::of_alignment_schema(msg::ALIGNMENT, msg::SCHEMA_ENCODING, older.as_bytes())
+                .unwrap()
+                .unwrap();
+        let a = codec
+            .decode_alignment(&bytes[..bytes.len() - landmarks - 8])
+            .unwrap();
+        assert_eq!(
+            (a.status, a.pairs, a.inliers, a.outliers, a.landmarks),
+            (Some(Status::Corrected), 4, 0, 0, Vec::new())
+        );
+        // protobuf: a FileDescriptorSet without the landmarks, then without the counts too
+        for last in [14, 12] {
+            let set = fx::proto::schema_data(fx::ALIGNMENT).unwrap();
+            let mut set = prost_reflect::prost_types::FileDescriptorSet::decode(set).unwrap();
+            for file in &mut set.file {
+                for m in &mut file.message_type {
+                    if m.name() == "Alignment" {
+                        m.field.retain(|f| f.number() <= last);
+                    }
+                }
+            }
+            let older = set.encode_to_vec();
+            let codec =
+                Codec::of_alignment_schema(fx::ALIGNMENT, fx::PROTO_SCHEMA_ENCODING, &older)
+                    .unwrap()
+                    .unwrap();
+            let bytes = alignment_bytes(Encoder::FoxgloveProtobuf, 5, &c);
+            let a = codec.decode_alignment(&bytes).unwrap();
+            let counts = if last == 14 { (4, 0) } else { (0, 0) };
+            assert_eq!(
+                (a.status, (a.inliers, a.outliers), a.landmarks),
+                (Some(Status::Corrected), counts, Vec::new()),
+                "fields up to {last}"
+            );
+        }
         // protobuf: a FileDescriptorSet without the two fields
         let set = fx::proto::schema_data(fx::ALIGNMENT).unwrap();
         let mut set = prost_reflect::prost_types::FileDescriptorSet::decode(set).unwrap();

@@ -181,6 +181,7 @@ pub fn decode_alignment(decoder: Decoder<'_>, data: &[u8]) -> Result<AlignmentRe
         [a.detections, a.pairs, a.inliers, a.outliers],
         a.has_transform.then_some(transform),
         a.residual_rms,
+        &a.landmarks,
     ))
 }
 
@@ -326,6 +327,7 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> fx::Messa
         residual_rms: finite(a.residual_rms),
         inliers: a.pairs as u32,
         outliers: c.outliers as u32,
+        landmarks: super::landmark_codes(&a.paired),
     };
     fx::Message::Alignment(m)
 }
@@ -456,7 +458,7 @@ mod tests {
                 residual_rms: f64::NAN,
                 spread_sq: 0.0,
                 landmark_centroid: crate::core::geometry::Point::origin(),
-                paired: vec![false],
+                paired: vec![None],
             },
             predicted: Pose2::identity(),
             map_from_child: Pose2::identity(),

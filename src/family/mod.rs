@@ -129,7 +129,7 @@ pub enum Decoded {
 }
 
 /// One `/posefix/alignment` message as read back, in any family.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AlignmentRecord {
     pub stamp: u64,
     /// What became of the scan; `None` for a status code this posefix does not know.
@@ -143,18 +143,41 @@ pub struct AlignmentRecord {
     /// The transform, when the scan was corrected.
     pub transform: Option<Similarity>,
     pub residual_rms: f64,
+    /// Per detection (in the order of `/posefix/detections`), the landmark it was paired with:
+    /// its index in the map (as `/posefix/landmarks` draws it), `None` where it was not paired
+    /// (a negative in the message). Empty in a log of a posefix before the field.
+    pub landmarks: Vec<Option<u32>>,
+}
+
+/// The per-detection landmarks as `/posefix/alignment` carries them: the landmark's index in
+/// the map, -1 where the detection was not paired.
+pub fn landmark_codes(paired: &[Option<usize>]) -> Vec<i32> {
+    paired
+        .iter()
+        .map(|l| {
+            l.map_or(-1, |l| {
+                i32::try_from(l).expect("a map of fewer than 2^31 landmarks")
+            })
+        })
+        .collect()
+}
+
+/// [`landmark_codes`] read back: `None` for a negative.
+fn landmarks_of(codes: &[i32]) -> Vec<Option<u32>> {
+    codes.iter().map(|&c| u32::try_from(c).ok()).collect()
 }
 
 impl AlignmentRecord {
     /// From the fields both families' Alignment messages have: the status code, the counts
     /// (detections, pairs, inliers, outliers), the transform (scale, cos, sin, tx, ty) when
-    /// there is one, the residual.
+    /// there is one, the residual, the landmarks' codes.
     fn of(
         stamp: u64,
         status: u8,
         [detections, pairs, inliers, outliers]: [u32; 4],
         transform: Option<[f64; 5]>,
         residual_rms: f64,
+        landmarks: &[i32],
     ) -> Self {
         AlignmentRecord {
             stamp,
@@ -171,6 +194,7 @@ impl AlignmentRecord {
                 ty,
             }),
             residual_rms,
+            landmarks: landmarks_of(landmarks),
         }
     }
 }

@@ -64,7 +64,7 @@ pub fn check_definition(kind: MessageKind, schema_data: &[u8]) -> Result<(), Dec
     match kind {
         // posefix's own diagnostics, in a log of an older posefix too
         MessageKind::Alignment => {
-            msg::check_standard_or_older(name, text, msg::ALIGNMENT_FIELDS_BEFORE_COUNTS)
+            msg::check_standard_or_older(name, text, msg::ALIGNMENT_OLDER_FIELDS)
         }
         _ => msg::check_standard(name, text),
     }
@@ -341,6 +341,7 @@ pub fn decode_alignment(data: &[u8]) -> Result<AlignmentRecord, DecodeError> {
         [a.detections, a.pairs, a.inliers, a.outliers],
         a.has_transform.then_some(transform),
         a.residual_rms,
+        &a.landmarks,
     ))
 }
 
@@ -452,6 +453,7 @@ pub fn alignment_message(stamp: u64, frame_id: &str, c: &Corrected) -> Alignment
         residual_rms: a.residual_rms,
         inliers: a.pairs as u32,
         outliers: c.outliers as u32,
+        landmarks: super::landmark_codes(&a.paired),
     }
 }
 

@@ -338,7 +338,7 @@ fn corrected_of(step: RobustStep, odom_from_child: &Pose2, child_from_laser: &Po
             residual_rms: step.residual_rms,
             spread_sq: 0.0,
             landmark_centroid: Point::origin(),
-            paired: step.pairs.iter().map(Option::is_some).collect(),
+            paired: step.pairs,
         },
         predicted: step.predicted,
         map_from_child,

@@ -52,6 +52,7 @@ def main(path):
                     "cos": ros.cos, "sin": ros.sin, "tx": ros.tx, "ty": ros.ty,
                     "residual_rms": ros.residual_rms,
                     "inliers": ros.inliers, "outliers": ros.outliers,
+                    "landmarks": [int(v) for v in ros.landmarks],
                 })
     json.dump(out, sys.stdout)
 

@@ -27,3 +27,7 @@ float64 residual_rms
 uint32 inliers
 # Detections near a landmark whose pairing was rejected as inconsistent (0 for the lecture's method).
 uint32 outliers
+# Per detection, in the order of /posefix/detections, the landmark it was paired with: its index in
+# the map as /posefix/landmarks draws it (the CYLINDER marker with that id), -1 where it was not
+# paired (empty in logs of a posefix before this field).
+int32[] landmarks

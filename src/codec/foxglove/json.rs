@@ -180,8 +180,27 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
             residual_rms: o.f64("residual_rms")?,
             inliers: o.u32("inliers")?,
             outliers: o.u32("outliers")?,
+            landmarks: int32_list(o, "landmarks")?,
         })
     })
+}
+
+/// The int32 elements of an array field (an empty list when it is missing, as in the
+/// alignment of a posefix before its `landmarks`).
+fn int32_list(o: &Obj<'_>, name: &str) -> Result<Vec<i32>, DecodeError> {
+    o.list(name)?
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            v.as_i64()
+                .and_then(|n| i32::try_from(n).ok())
+                .ok_or_else(|| {
+                    DecodeError::mismatch("an integer in -2147483648..=2147483647", describe(v))
+                        .at_index(i)
+                        .at(name)
+                })
+        })
+        .collect()
 }
 
 /// The fastest path, of the two messages every log has many of (scans and odometry): a reader
@@ -1770,6 +1789,9 @@ impl Writer<'_> {
             w.key("residual_rms").number(m.residual_rms);
             w.key("inliers").integer(u64::from(m.inliers));
             w.key("outliers").integer(u64::from(m.outliers));
+            w.key("landmarks").list(&m.landmarks, |w, &l| {
+                w.signed(i64::from(l));
+            });
         })
     }
 }

@@ -201,6 +201,9 @@ pub struct Alignment {
     pub inliers: u32,
     /// Detections near a landmark whose pairing was rejected as inconsistent; 0 when absent.
     pub outliers: u32,
+    /// Per detection, the index in the map of the landmark it was paired with, -1 where it
+    /// was not paired; empty when a message or its schema lacks the field.
+    pub landmarks: Vec<i32>,
 }
 
 /// The status values are those of `posefix_msgs/msg/Alignment`, one definition for every family.
@@ -433,6 +436,7 @@ pub(crate) mod samples {
             residual_rms: 0.0123,
             inliers: 5,
             outliers: 2,
+            landmarks: vec![3, -1, 0, 6, -1, 2, 1],
         }
     }
 }

@@ -689,6 +689,8 @@ struct AlignmentL {
     /// Absent from the schema of an older posefix (read as 0).
     inliers: Option<FieldDescriptor>,
     outliers: Option<FieldDescriptor>,
+    /// Absent from the schema of an older posefix (read as empty).
+    landmarks: Option<FieldDescriptor>,
 }
 
 impl AlignmentL {
@@ -709,6 +711,10 @@ impl AlignmentL {
             residual_rms: float("residual_rms")?,
             inliers: optional_field(md, "inliers", Want::Int)?,
             outliers: optional_field(md, "outliers", Want::Int)?,
+            landmarks: md
+                .get_field_by_name("landmarks")
+                .map(|_| field(md, &["landmarks"], Want::Int, true))
+                .transpose()?,
         })
     }
 
@@ -728,7 +734,38 @@ impl AlignmentL {
             residual_rms: read_f64(m, &self.residual_rms)?,
             inliers: read_optional_u32(m, self.inliers.as_ref())?,
             outliers: read_optional_u32(m, self.outliers.as_ref())?,
+            landmarks: match &self.landmarks {
+                Some(fd) => read_i32_list(m, fd)?,
+                None => Vec::new(),
+            },
         })
+    }
+}
+
+/// The int32 values of a repeated integer field.
+fn read_i32_list(m: &DynamicMessage, fd: &FieldDescriptor) -> Result<Vec<i32>, DecodeError> {
+    let expected = format!("an integer in {}..={}", i32::MIN, i32::MAX);
+    match &*m.get_field(fd) {
+        Value::List(items) => items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let n = match v {
+                    Value::I32(n) => Some(i64::from(*n)),
+                    Value::I64(n) => Some(*n),
+                    Value::U32(n) => Some(i64::from(*n)),
+                    Value::U64(n) => i64::try_from(*n).ok(),
+                    Value::EnumNumber(n) => Some(i64::from(*n)),
+                    _ => None,
+                };
+                n.and_then(|n| i32::try_from(n).ok()).ok_or_else(|| {
+                    DecodeError::mismatch(expected.clone(), describe(v))
+                        .at_index(i)
+                        .at(fd.name())
+                })
+            })
+            .collect(),
+        other => Err(DecodeError::mismatch("repeated int32", describe(other)).at(fd.name())),
     }
 }
 
@@ -986,6 +1023,7 @@ pub fn encode_alignment(m: &Alignment) -> Vec<u8> {
     w.double(12, m.residual_rms);
     w.varint(13, u64::from(m.inliers));
     w.varint(14, u64::from(m.outliers));
+    w.packed_int32s(15, &m.landmarks);
     w.0
 }
 
@@ -1030,6 +1068,20 @@ impl Writer {
             for x in xs {
                 self.0.extend_from_slice(&x.to_le_bytes());
             }
+        }
+    }
+
+    /// A packed repeated int32, each a varint (a negative one sign-extended to ten bytes, as
+    /// protobuf writes an int32); left out when empty.
+    pub(crate) fn packed_int32s(&mut self, tag: u32, xs: &[i32]) {
+        if !xs.is_empty() {
+            let mut body = Vec::with_capacity(xs.len());
+            for &x in xs {
+                encode_varint(i64::from(x) as u64, &mut body);
+            }
+            encode_key(tag, WireType::LengthDelimited, &mut self.0);
+            encode_varint(body.len() as u64, &mut self.0);
+            self.0.extend_from_slice(&body);
         }
     }
 

@@ -198,6 +198,10 @@ impl CdrWriter {
         self.count(v.len());
         self.array_f64(v);
     }
+    pub fn seq_i32(&mut self, v: &[i32]) {
+        self.count(v.len());
+        v.iter().for_each(|&x| self.i32(x));
+    }
     pub fn seq_string(&mut self, v: &[String]) {
         self.count(v.len());
         v.iter().for_each(|s| self.string(s));
@@ -462,6 +466,10 @@ impl<'a> CdrReader<'a> {
     pub fn seq_f64(&mut self) -> Result<Vec<f64>, DecodeError> {
         let n = self.count("float64", 8, 8)?;
         self.prim_run(n, "float64", f64::from_le_bytes)
+    }
+    pub fn seq_i32(&mut self) -> Result<Vec<i32>, DecodeError> {
+        let n = self.count("int32", 4, 4)?;
+        self.prim_run(n, "int32", i32::from_le_bytes)
     }
     /// Each string takes at least 5 bytes (length and NUL).
     pub fn seq_string(&mut self) -> Result<Vec<String>, DecodeError> {

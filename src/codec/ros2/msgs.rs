@@ -249,6 +249,10 @@ pub struct Alignment {
     pub inliers: u32,
     /// Detections near a landmark whose pairing was rejected as inconsistent.
     pub outliers: u32,
+    /// Per detection, the index in the map of the landmark it was paired with, -1 where it
+    /// was not paired. Appended after `outliers`; a message of a definition before it (which
+    /// ends at `outliers` or at `residual_rms`) decodes with it empty.
+    pub landmarks: Vec<i32>,
 }
 
 /// The status codes, [`crate::core::correct::Status::code`] of each status.
@@ -633,6 +637,7 @@ impl Encode for Alignment {
         }
         w.u32(self.inliers);
         w.u32(self.outliers);
+        w.seq_i32(&self.landmarks);
     }
 }
 impl Decode for Alignment {
@@ -651,11 +656,16 @@ impl Decode for Alignment {
             residual_rms: r.field("residual_rms", |r| r.f64())?,
             inliers: 0,
             outliers: 0,
+            landmarks: Vec::new(),
         };
-        // a message of the definition before these fields ends here
+        // a message of the definition before the counts ends here
         if r.remaining() > 0 {
             a.inliers = r.field("inliers", |r| r.u32())?;
             a.outliers = r.field("outliers", |r| r.u32())?;
+        }
+        // and one of the definition before the landmarks here
+        if r.remaining() > 0 {
+            a.landmarks = r.field("landmarks", |r| r.seq_i32())?;
         }
         Ok(a)
     }
@@ -768,18 +778,18 @@ mod tests {
     }
 
     fn round_trip<T: Message + PartialEq + std::fmt::Debug>(v: T) {
-        round_trip_but(v, None)
+        round_trip_but(v, &[])
     }
 
-    /// [`round_trip`], where a cut `older` bytes from the end is the message of an older
-    /// definition (which fields were appended to), and decodes.
-    fn round_trip_but<T: Message + PartialEq + std::fmt::Debug>(v: T, older: Option<usize>) {
+    /// [`round_trip`], where a cut of one of `older` bytes from the end is the message of an
+    /// older definition (which fields were appended to), and decodes.
+    fn round_trip_but<T: Message + PartialEq + std::fmt::Debug>(v: T, older: &[usize]) {
         let bytes = v.encode();
         assert_eq!(bytes[..4], [0, 1, 0, 0]);
         assert_eq!(T::decode(&bytes).unwrap(), v, "{}", T::TYPE_NAME);
         // Truncation anywhere is an error, never a panic.
         for cut in 0..bytes.len() {
-            if older.is_some_and(|n| cut == bytes.len() - n) {
+            if older.iter().any(|&n| cut == bytes.len() - n) {
                 assert!(T::decode(&bytes[..cut]).is_ok(), "{}", T::TYPE_NAME);
                 continue;
             }
@@ -862,8 +872,9 @@ mod tests {
             transforms: vec![transform_stamped("a"), transform_stamped("base_footprint")],
         });
         round_trip(TfMessage::default());
-        // the older definition ended at residual_rms, before inliers and outliers
-        let older = Some(8);
+        // the older definitions ended at residual_rms, before inliers and outliers (8 bytes),
+        // and at outliers, before the landmarks (the count and 4 bytes each)
+        let older = |landmarks: usize| [4 + 4 * landmarks, 4 + 4 * landmarks + 8];
         round_trip_but(
             Alignment {
                 header: header("map"),
@@ -879,8 +890,9 @@ mod tests {
                 residual_rms: 0.01,
                 inliers: 3,
                 outliers: 2,
+                landmarks: vec![4, -1, 0, -1, -1, 2, -1],
             },
-            older,
+            &older(7),
         );
         for status in [
             Alignment::STATUS_PREDICTED,
@@ -894,9 +906,10 @@ mod tests {
                     detections: 9,
                     inliers: 4,
                     outliers: u32::MAX,
+                    landmarks: vec![-1; 9],
                     ..Default::default()
                 },
-                older,
+                &older(9),
             );
         }
     }
@@ -931,12 +944,13 @@ mod tests {
         assert_eq!(bytes[16..21], [0, 1, 0, 0, 2]);
         assert_eq!(bytes[28..36], [1, 0, 0, 0, 0, 0, 0, 0]);
         assert_eq!(bytes[36..44], 0.5f64.to_le_bytes());
-        // residual_rms ends at 84, inliers and outliers follow it without padding
-        assert_eq!(bytes.len(), 36 + 6 * 8 + 2 * 4);
+        // residual_rms ends at 84, inliers, outliers and the landmarks' count follow it
+        // without padding
+        assert_eq!(bytes.len(), 36 + 6 * 8 + 2 * 4 + 4);
     }
 
     #[test]
-    fn alignment_appends_inliers_and_outliers_after_the_older_definition() {
+    fn alignment_appends_the_counts_and_the_landmarks_after_the_older_definitions() {
         let a = Alignment {
             header: header("map"),
             status: Alignment::STATUS_LOST,
@@ -946,25 +960,46 @@ mod tests {
             residual_rms: 0.25,
             inliers: 4,
             outliers: 2,
+            landmarks: vec![3, -1, 0, 7, -1, 1],
             ..Default::default()
         };
         let bytes = a.encode();
         let n = bytes.len();
-        assert_eq!(bytes[n - 8..n - 4], 4u32.to_le_bytes());
-        assert_eq!(bytes[n - 4..], 2u32.to_le_bytes());
-        // the older definition's message is the prefix; it decodes with both counts 0
-        let older = Alignment::decode(&bytes[..n - 8]).unwrap();
+        // the landmarks last: their count, then each as an int32
+        let m = n - 4 - 6 * 4;
+        assert_eq!(bytes[m - 8..m - 4], 4u32.to_le_bytes());
+        assert_eq!(bytes[m - 4..m], 2u32.to_le_bytes());
+        assert_eq!(bytes[m..m + 4], 6u32.to_le_bytes());
+        assert_eq!(bytes[m + 4..m + 8], 3i32.to_le_bytes());
+        assert_eq!(bytes[m + 8..m + 12], (-1i32).to_le_bytes());
+        assert_eq!(bytes[n - 4..], 1i32.to_le_bytes());
+        // the definition before the landmarks: its message is the prefix, decoding without them
+        let before_landmarks = Alignment::decode(&bytes[..m]).unwrap();
+        assert_eq!(
+            before_landmarks,
+            Alignment {
+                landmarks: Vec::new(),
+                ..a.clone()
+            }
+        );
+        // the definition before the counts: also a prefix, both counts 0
+        let older = Alignment::decode(&bytes[..m - 8]).unwrap();
         assert_eq!(
             older,
             Alignment {
                 inliers: 0,
                 outliers: 0,
+                landmarks: Vec::new(),
                 ..a.clone()
             }
         );
-        // a message cut inside the new fields is an error, not a 0
-        let e = Alignment::decode(&bytes[..n - 2]).unwrap_err();
+        // a message cut inside the new fields is an error, not a 0 or an empty list
+        let e = Alignment::decode(&bytes[..m - 2]).unwrap_err();
         assert_eq!(e.path, "Alignment.outliers");
+        let e = Alignment::decode(&bytes[..m + 2]).unwrap_err();
+        assert!(e.path.starts_with("Alignment.landmarks"), "{}", e.path);
+        let e = Alignment::decode(&bytes[..n - 2]).unwrap_err();
+        assert!(e.path.starts_with("Alignment.landmarks"), "{}", e.path);
     }
 
     #[test]

@@ -253,27 +253,39 @@ fn short_type_name_in_field(ty: &str) -> String {
 /// ours: same types, names and order. Same-package bare types and `pkg/Type` / `pkg/msg/Type`
 /// spellings are all accepted. The error names the first difference.
 pub fn check_standard(type_name: &str, schema_text: &str) -> Result<(), String> {
-    check_standard_from(type_name, schema_text, None)
+    check_standard_from(type_name, schema_text, &[])
 }
 
 /// Fields of `posefix_msgs/msg/Alignment` before `inliers` and `outliers` were appended to it:
 /// logs of an older posefix have this definition, and are still read (the two counts as 0).
 pub const ALIGNMENT_FIELDS_BEFORE_COUNTS: usize = 11;
 
-/// [`check_standard`], accepting besides ours a definition of exactly the first
-/// `older_fields` of its fields: an older definition that fields were appended to since.
+/// Fields of `posefix_msgs/msg/Alignment` before `landmarks` was appended to it (after
+/// `outliers`): logs of an older posefix have this definition, and are still read (without
+/// the landmarks).
+pub const ALIGNMENT_FIELDS_BEFORE_LANDMARKS: usize = 13;
+
+/// The older definitions of `posefix_msgs/msg/Alignment` still read, by their field counts.
+pub const ALIGNMENT_OLDER_FIELDS: &[usize] = &[
+    ALIGNMENT_FIELDS_BEFORE_COUNTS,
+    ALIGNMENT_FIELDS_BEFORE_LANDMARKS,
+];
+
+/// [`check_standard`], accepting besides ours a definition of exactly the first `n` of its
+/// fields for any `n` of `older_fields`: an older definition that fields were appended to
+/// since.
 pub fn check_standard_or_older(
     type_name: &str,
     schema_text: &str,
-    older_fields: usize,
+    older_fields: &[usize],
 ) -> Result<(), String> {
-    check_standard_from(type_name, schema_text, Some(older_fields))
+    check_standard_from(type_name, schema_text, older_fields)
 }
 
 fn check_standard_from(
     type_name: &str,
     schema_text: &str,
-    older_fields: Option<usize>,
+    older_fields: &[usize],
 ) -> Result<(), String> {
     let full = normalize_type_name(type_name);
     let ours = msg_text(&full).ok_or_else(|| format!("no standard definition known for {full}"))?;
@@ -286,7 +298,10 @@ fn check_standard_from(
     };
     let mut expected = qualify(parse_fields(ours));
     let found = qualify(fields_of_root(schema_text));
-    if let Some(n) = older_fields.filter(|&n| found.len() == n && n < expected.len()) {
+    if let Some(&n) = older_fields
+        .iter()
+        .find(|&&n| found.len() == n && n < expected.len())
+    {
         expected.truncate(n);
     }
     for (i, exp) in expected.iter().enumerate() {
@@ -461,9 +476,10 @@ mod tests {
             ]
         );
         let alignment: Vec<_> = fields_of_root(msg_text(ALIGNMENT).unwrap());
-        assert_eq!(alignment.len(), 13);
+        assert_eq!(alignment.len(), 14);
         assert_eq!(alignment[0], ("std_msgs/Header".into(), "header".into()));
         assert_eq!(alignment[12], ("uint32".into(), "outliers".into()));
+        assert_eq!(alignment[13], ("int32[]".into(), "landmarks".into()));
         // the status constants, with their comments, are not fields
         let text = msg_text(ALIGNMENT).unwrap();
         for (name, code) in [
@@ -476,19 +492,28 @@ mod tests {
     }
 
     #[test]
-    fn the_older_alignment_definition_is_still_accepted() {
+    fn the_older_alignment_definitions_are_still_accepted() {
         let ours = definition(ALIGNMENT).unwrap();
-        let older = ours
-            .lines()
-            .filter(|l| !l.contains("inliers") && !l.contains("outliers"))
-            .collect::<Vec<_>>()
-            .join("\n");
-        let older_fields = ALIGNMENT_FIELDS_BEFORE_COUNTS;
-        assert_eq!(fields_of_root(&older).len(), older_fields);
+        let without = |names: &[&str]| {
+            ours.lines()
+                .filter(|l| !names.iter().any(|n| l.contains(n)))
+                .collect::<Vec<_>>()
+                .join("\n")
+        };
+        let before_landmarks = without(&["landmarks"]);
+        let older = without(&["inliers", "outliers", "landmarks"]);
+        let older_fields = ALIGNMENT_OLDER_FIELDS;
+        assert_eq!(fields_of_root(&older).len(), ALIGNMENT_FIELDS_BEFORE_COUNTS);
+        assert_eq!(
+            fields_of_root(&before_landmarks).len(),
+            ALIGNMENT_FIELDS_BEFORE_LANDMARKS
+        );
         check_standard_or_older(ALIGNMENT, &ours, older_fields).unwrap();
         check_standard_or_older(ALIGNMENT, &older, older_fields).unwrap();
-        // only with the allowance, and only that exact prefix
+        check_standard_or_older(ALIGNMENT, &before_landmarks, older_fields).unwrap();
+        // only with the allowance, and only those exact prefixes
         assert!(check_standard(ALIGNMENT, &older).is_err());
+        assert!(check_standard(ALIGNMENT, &before_landmarks).is_err());
         let cut = older.replace("float64 residual_rms\n", "");
         let err = check_standard_or_older(ALIGNMENT, &cut, older_fields).unwrap_err();
         assert!(err.contains("residual_rms"), "{err}");
@@ -496,8 +521,15 @@ mod tests {
             "float64 residual_rms\n",
             "float64 residual_rms\nuint32 inliers\n",
         );
-        assert_eq!(fields_of_root(&one_more).len(), older_fields + 1);
+        assert_eq!(
+            fields_of_root(&one_more).len(),
+            ALIGNMENT_FIELDS_BEFORE_COUNTS + 1
+        );
         assert!(check_standard_or_older(ALIGNMENT, &one_more, older_fields).is_err());
+        // the landmarks with another type are not the older definition
+        let retyped = ours.replace("int32[] landmarks", "uint32[] landmarks");
+        let err = check_standard_or_older(ALIGNMENT, &retyped, older_fields).unwrap_err();
+        assert!(err.contains("landmarks"), "{err}");
     }
 
     #[test]
