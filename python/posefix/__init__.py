@@ -80,11 +80,16 @@ class Output:
         ``residual_rms`` (m): ``/posefix/alignment``.
     ``pairs``: one row per paired detection (long format):
         ``scan`` (the row of ``poses``), ``stamp_ns``, ``time``,
-        ``detection_x``, ``detection_y`` (the detected cylinder centre placed by the corrected
-        pose, ``/posefix/detections``),
-        ``landmark`` (its row of ``landmarks``), ``landmark_id``, ``landmark_x``,
-        ``landmark_y`` and ``distance`` (m). The output marks which detections were paired,
-        not with which landmark: each is given the map's nearest landmark.
+        ``detection`` (its index among the scan's detections), ``detection_x``,
+        ``detection_y`` (the detected cylinder centre placed by the corrected pose,
+        ``/posefix/detections``),
+        ``landmark`` (the landmark it was paired with, as ``/posefix/alignment``'s
+        ``landmarks`` records it: its index in the map, which is its row of ``landmarks``),
+        ``landmark_id``, ``landmark_x``, ``landmark_y`` and ``distance`` (m, between the
+        detection and the landmark; the last four -1 or NaN for a landmark the attached map
+        does not have). The output of a posefix before that field records which detections
+        were paired but not with which landmark: there, each is given the map's nearest
+        landmark.
     ``truth``: the ground truth as logged: ``stamp_ns``, ``time``, ``x``, ``y``, ``yaw``.
     ``landmarks``: the landmark map attached to the output: ``id``, ``x``, ``y``, ``diameter``.
     """
@@ -100,7 +105,7 @@ def _table(columns: Dict[str, list], pandas: bool) -> Any:
     for name, values in columns.items():
         if name in ("status_name",):
             arrays[name] = np.array(values, dtype=object)
-        elif name in ("stamp_ns", "status", "detections", "pairs", "inliers", "outliers", "scan", "landmark", "landmark_id", "id"):
+        elif name in ("stamp_ns", "status", "detections", "pairs", "inliers", "outliers", "scan", "detection", "landmark", "landmark_id", "id"):
             arrays[name] = np.array(values, dtype=np.int64)
         else:
             arrays[name] = np.array(values, dtype=np.float64)

@@ -5,8 +5,9 @@
 //! The poses, the odometry, the truth, the alignments and the map are what
 //! [`posefix::io::readback::read_run`] reads for `posefix eval` and `plot`. The pairs come from
 //! `/posefix/detections`, which places every detection by the corrected pose and marks the
-//! paired ones: each paired detection is given the map's nearest landmark (the output does not
-//! record which landmark a detection was paired with).
+//! paired ones, and `/posefix/alignment`, whose `landmarks` say which landmark each detection
+//! was paired with (its index in the map). In the output of a posefix before that field, each
+//! paired detection is given the map's nearest landmark instead.
 
 use posefix::codec::foxglove::scene;
 use posefix::codec::ros2::{MarkerArray, Message};
@@ -300,14 +301,21 @@ fn decode_detections(family: Family, data: &[u8]) -> Result<Option<ScanDetection
     }
 }
 
-/// The paired detections, one row each, with the scan's index among the poses and the map's
-/// nearest landmark.
+/// The paired detections, one row each, with the scan's index among the poses, the
+/// detection's among the scan's, and the landmark `/posefix/alignment` says it was paired with
+/// (the map's nearest landmark in the output of a posefix before that field).
 fn pairs(log: &RunLog, detections: &[ScanDetections]) -> Table {
     let scan_of: HashMap<u64, usize> = log
         .poses
         .iter()
         .enumerate()
         .map(|(i, p)| (p.stamp, i))
+        .collect();
+    let alignment_of: HashMap<u64, usize> = log
+        .alignments
+        .iter()
+        .enumerate()
+        .map(|(i, a)| (a.stamp, i))
         .collect();
     let map = log
         .landmarks
@@ -316,6 +324,7 @@ fn pairs(log: &RunLog, detections: &[ScanDetections]) -> Table {
         .unwrap_or_default();
     let mut scan = Vec::new();
     let mut stamp = Vec::new();
+    let mut detection = Vec::new();
     let (mut dx, mut dy) = (Vec::new(), Vec::new());
     let (mut index, mut id) = (Vec::new(), Vec::new());
     let (mut lx, mut ly, mut dist) = (Vec::new(), Vec::new(), Vec::new());
@@ -323,25 +332,53 @@ fn pairs(log: &RunLog, detections: &[ScanDetections]) -> Table {
         let Some(&s) = scan_of.get(&d.stamp) else {
             continue;
         };
-        for &(x, y, paired) in &d.points {
-            if !paired {
-                continue;
-            }
-            let nearest = map
-                .iter()
-                .enumerate()
-                .map(|(i, l)| (i, (l.x - x).hypot(l.y - y)))
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            let Some((i, dd)) = nearest else { continue };
+        // the landmark of each detection, as the alignment records it (one per detection)
+        let recorded = alignment_of
+            .get(&d.stamp)
+            .map(|&j| log.alignments[j].landmarks.as_slice())
+            .filter(|l| l.len() == d.points.len() && !l.is_empty());
+        for (k, &(x, y, paired)) in d.points.iter().enumerate() {
+            let landmark = match recorded {
+                Some(l) => match l[k] {
+                    Some(i) => i as usize,
+                    None => continue,
+                },
+                // an output of a posefix before the field: the map's nearest landmark
+                None if paired => {
+                    let nearest = map
+                        .iter()
+                        .enumerate()
+                        .min_by(|a, b| {
+                            let da = (a.1.x - x).hypot(a.1.y - y);
+                            da.total_cmp(&(b.1.x - x).hypot(b.1.y - y))
+                        })
+                        .map(|(i, _)| i);
+                    let Some(i) = nearest else { continue };
+                    i
+                }
+                None => continue,
+            };
             scan.push(s as i64);
             stamp.push(d.stamp);
+            detection.push(k as i64);
             dx.push(x);
             dy.push(y);
-            index.push(i as i64);
-            id.push(i64::from(map[i].id));
-            lx.push(map[i].x);
-            ly.push(map[i].y);
-            dist.push(dd);
+            index.push(landmark as i64);
+            // a landmark the attached map does not have: its id and position unknown
+            match map.get(landmark) {
+                Some(l) => {
+                    id.push(i64::from(l.id));
+                    lx.push(l.x);
+                    ly.push(l.y);
+                    dist.push((l.x - x).hypot(l.y - y));
+                }
+                None => {
+                    id.push(-1);
+                    lx.push(f64::NAN);
+                    ly.push(f64::NAN);
+                    dist.push(f64::NAN);
+                }
+            }
         }
     }
     Table {
@@ -355,6 +392,7 @@ fn pairs(log: &RunLog, detections: &[ScanDetections]) -> Table {
                 "time",
                 Column::Float(stamp.iter().map(|&s| seconds(s)).collect()),
             ),
+            ("detection", Column::Int(detection)),
             ("detection_x", Column::Float(dx)),
             ("detection_y", Column::Float(dy)),
             ("landmark", Column::Int(index)),

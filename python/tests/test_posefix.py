@@ -99,6 +99,47 @@ def test_read_tables_match_the_summary(sample_run):
     assert lm["id"][row["landmark"]] == row["landmark_id"]
 
 
+def alignment_landmarks(path):
+    """Per aligned scan's stamp, /posefix/alignment's `landmarks`, decoded by the Python mcap
+    ROS 2 reader from the definition in the file (independently of posefix)."""
+    pytest.importorskip("mcap_ros2", reason="pip install mcap-ros2-support")
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, _, _, m in reader.iter_decoded_messages(topics=["/posefix/alignment"]):
+            stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+            assert len(m.landmarks) == m.detections
+            out[stamp] = list(m.landmarks)
+    return out
+
+
+@pytest.mark.parametrize("method", ["robust", "lecture"])
+def test_pairs_are_the_alignments_landmarks(method, tmp_path):
+    out = tmp_path / f"{method}.mcap"
+    posefix.run(SAMPLE, out, method=method)
+    o = posefix.read(out)
+    pairs, poses, lm = o.pairs, o.poses, o.landmarks
+    recorded = alignment_landmarks(out)
+    assert len(recorded) == len(poses)
+    # one row per detection the alignment gives a landmark, that landmark
+    expected = sorted(
+        (stamp, k, l) for stamp, ls in recorded.items() for k, l in enumerate(ls) if l >= 0
+    )
+    rows = sorted(zip(pairs["stamp_ns"], pairs["detection"], pairs["landmark"]))
+    assert rows == expected
+    assert len(rows) == poses["pairs"].sum() > 0
+    # the landmark's row of the map, and the detection (placed by the corrected pose) near it
+    assert (pairs["landmark_id"].values == lm["id"].values[pairs["landmark"].values]).all()
+    assert (pairs["landmark_x"].values == lm["x"].values[pairs["landmark"].values]).all()
+    gate = float(posefix.parameters()["max_pair_distance"]["default"])
+    assert pairs["distance"].max() < gate
+    d = np.hypot(pairs["detection_x"] - pairs["landmark_x"], pairs["detection_y"] - pairs["landmark_y"])
+    assert np.allclose(d, pairs["distance"])
+
+
 def test_corrected_poses_are_close_to_the_truth(sample_run):
     summary, out = sample_run
     p = posefix.read(out).poses
