@@ -186,8 +186,8 @@ pub fn decode_alignment(bytes: &[u8]) -> Result<Alignment, DecodeError> {
 
 /// The fastest path, of the two messages every log has many of (scans and odometry): a reader
 /// of the bytes themselves for the JSON posefix, Foxglove and most writers write: only the
-/// schema's snake_case fields, strings without escapes, numbers (by the standard library's
-/// correctly rounded parser, as serde_json's `float_roundtrip` reads them),
+/// schema's snake_case fields, strings without escapes, numbers (correctly rounded, by
+/// fast-float2, as serde_json's `float_roundtrip` reads them),
 /// `null`, and the strings `"NaN"`, `"Infinity"`, `"-Infinity"` for doubles. Anything else
 /// (an unknown field, an escape, a number in a string) is `None`, for the serde reader.
 mod direct {
@@ -833,8 +833,8 @@ mod fast {
         Ok(map.next_value::<F64>()?.0)
     }
 
-    /// A JSON number token as serde_json (`float_roundtrip`) reads it: correctly rounded, by
-    /// the standard library's parser; `None` for anything else (`null`, a string, a number out
+    /// A JSON number token as serde_json (`float_roundtrip`) reads it: correctly rounded;
+    /// `None` for anything else (`null`, a string, a number out
     /// of range: serde_json's to read, or reject). What the direct reader does with a token.
     #[cfg(test)]
     pub(super) fn number(token: &str) -> Option<f64> {
@@ -844,97 +844,165 @@ mod fast {
         }
     }
 
-    /// The JSON number token that starts at `b[i]` and its value, correctly rounded as
-    /// serde_json (`float_roundtrip`) reads it; `None` when no number token starts there or its
-    /// value is out of range.
+    /// The JSON number token that starts at `text[start..]` and its value, correctly rounded
+    /// as serde_json (`float_roundtrip`) reads it; `None` when no number token starts there or
+    /// its value is out of range.
     ///
-    /// The token is read once. When its digits make an integer m ≤ 2^53 and the power of ten
-    /// that scales it is at most 10^22 either way, the value is m × 10^t or m / 10^-t in one
-    /// operation: both factors are exact doubles, so the one rounding is the correct one
-    /// (Clinger's fast path, the first step of every correctly rounded parser). Of a scan's
-    /// ranges (single precision widened: 16 or 17 digits) about half fit; the rest, and any
-    /// other number, go through the standard library's parser.
+    /// The token is read once, its fraction eight bytes at a time. When its digits make an
+    /// integer m of at most 19 digits, scaled by 10^t:
+    /// - m ≤ 2^53 and |t| ≤ 22: m × 10^t or m / 10^-t in one operation; both factors are exact
+    ///   doubles, so the one rounding is the correct one (Clinger's fast path);
+    /// - 0 ≤ t ≤ 19: the product m × 10^t is exact in 128 bits, and the conversion of the
+    ///   integer to a double is correctly rounded;
+    /// - -19 ≤ t < 0: the quotient of m × 2^s by 10^-t, s chosen so that it has 63 or 64
+    ///   bits, with its last bit set when there is a remainder, converted and scaled by 2^-s:
+    ///   correctly rounded as well, since that bit lies ten bits below the one the conversion
+    ///   rounds at.
+    ///
+    /// Of a scan's ranges (single precision widened: 16 or 17 digits after the point) about
+    /// half fit the first, the rest the third. Any other number (more digits, a larger
+    /// exponent) goes to fast-float2 (Eisel-Lemire, then big decimals).
     pub(super) fn number_at(text: &str, start: usize) -> Option<(f64, usize)> {
         const POW10: [f64; 23] = [
             1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
             1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
         ];
-        let b = text.as_bytes();
-        let n = b.len();
-        let mut i = start;
-        let negative = i < n && b[i] == b'-';
-        i += usize::from(negative);
-        // the digits as an integer, while it stays below 10^19 (`exact` until one does not
-        // fit), and the power of ten of its last digit
+        const POW10_U64: [u64; 20] = {
+            let mut p = [1u64; 20];
+            let mut k = 1;
+            while k < 20 {
+                p[k] = p[k - 1] * 10;
+                k += 1;
+            }
+            p
+        };
+        let s = text.as_bytes().get(start..)?;
+        let negative = s.first() == Some(&b'-');
+        let mut i = usize::from(negative);
+        // the digits as an integer (wrapping: only used when there are at most 19)
         let mut m = 0u64;
-        let mut scale = 0i32;
-        let mut exact = true;
-        if i >= n {
-            return None;
-        }
-        match b[i] {
-            b'0' => i += 1,
+        match s.get(i)? {
+            b'0' => {
+                i += 1;
+                if s.get(i).is_some_and(u8::is_ascii_digit) {
+                    return None;
+                }
+            }
             b'1'..=b'9' => {
-                while i < n && b[i].is_ascii_digit() {
-                    if m < 1_000_000_000_000_000_000 {
-                        m = m * 10 + u64::from(b[i] - b'0');
-                    } else {
-                        exact = false;
-                    }
+                while let Some(&c) = s.get(i).filter(|c| c.is_ascii_digit()) {
+                    m = m.wrapping_mul(10).wrapping_add(u64::from(c - b'0'));
                     i += 1;
                 }
             }
             _ => return None,
         }
-        if i < n && b[i] == b'.' {
+        let mut digits = i - usize::from(negative);
+        let mut scale = 0i64;
+        if s.get(i) == Some(&b'.') {
             i += 1;
             let first = i;
-            while i < n && b[i].is_ascii_digit() {
-                if m < 1_000_000_000_000_000_000 {
-                    m = m * 10 + u64::from(b[i] - b'0');
-                    scale -= 1;
-                } else {
-                    exact = false;
+            // eight bytes at a time: the digits among them up to the first other byte
+            while let Some(&b) = s.get(i..i + 8).and_then(|b| <&[u8; 8]>::try_from(b).ok()) {
+                let (v, k) = digits8(b);
+                m = m.wrapping_mul(POW10_U64[k]).wrapping_add(v);
+                i += k;
+                if k < 8 {
+                    break;
+                }
+            }
+            // the last few bytes of the text
+            if s.len() < i + 8 {
+                while let Some(&c) = s.get(i).filter(|c| c.is_ascii_digit()) {
+                    m = m.wrapping_mul(10).wrapping_add(u64::from(c - b'0'));
+                    i += 1;
+                }
+            }
+            if i == first {
+                return None;
+            }
+            digits += i - first;
+            scale = -((i - first) as i64);
+        }
+        if matches!(s.get(i), Some(b'e' | b'E')) {
+            i += 1;
+            let minus = s.get(i) == Some(&b'-');
+            if matches!(s.get(i), Some(b'+' | b'-')) {
+                i += 1;
+            }
+            let first = i;
+            let mut exponent = 0i64;
+            while let Some(&c) = s.get(i).filter(|c| c.is_ascii_digit()) {
+                if exponent < 1 << 20 {
+                    exponent = exponent * 10 + i64::from(c - b'0');
                 }
                 i += 1;
             }
             if i == first {
                 return None;
             }
+            scale += if minus { -exponent } else { exponent };
         }
-        let mut exponent = 0i32;
-        if i < n && (b[i] == b'e' || b[i] == b'E') {
-            i += 1;
-            let minus = i < n && b[i] == b'-';
-            if i < n && (b[i] == b'+' || b[i] == b'-') {
-                i += 1;
-            }
-            let first = i;
-            while i < n && b[i].is_ascii_digit() {
-                exponent = exponent
-                    .saturating_mul(10)
-                    .saturating_add(i32::from(b[i] - b'0'));
-                i += 1;
-            }
-            if i == first {
-                return None;
-            }
-            if minus {
-                exponent = -exponent;
-            }
-        }
-        let t = scale.saturating_add(exponent);
-        if exact && m <= 1 << 53 && (-22..=22).contains(&t) {
+        let exact = if digits > 19 {
+            None
+        } else if m == 0 {
+            Some(0.0)
+        } else if m <= 1 << 53 && (-22..=22).contains(&scale) {
             let x = m as f64;
-            let x = if t < 0 {
-                x / POW10[t.unsigned_abs() as usize]
+            Some(if scale < 0 {
+                x / POW10[scale.unsigned_abs() as usize]
             } else {
-                x * POW10[t as usize]
-            };
-            return Some((if negative { -x } else { x }, i));
+                x * POW10[scale as usize]
+            })
+        } else if (0..=19).contains(&scale) {
+            // m < 10^19 and 10^t ≤ 10^19: the product is below 2^127
+            Some((u128::from(m) * u128::from(POW10_U64[scale as usize])) as f64)
+        } else if (-19..0).contains(&scale) {
+            let d = POW10_U64[scale.unsigned_abs() as usize];
+            // m shifted to its top bit, then by d's bit length less one: the quotient q is in
+            // [2^62, 2^64), so it has at least 63 significant bits
+            let shift = m.leading_zeros() + 63 - d.leading_zeros();
+            let n = u128::from(m) << shift;
+            let q = (n / u128::from(d)) as u64;
+            let q = q | u64::from(n != u128::from(q) * u128::from(d));
+            Some((q as f64) * f64::from_bits(u64::from(1023 - shift) << 52))
+        } else {
+            None
+        };
+        let x = match exact {
+            Some(x) if negative => -x,
+            Some(x) => x,
+            None => number_slow(s, i)?,
+        };
+        x.is_finite().then_some((x, start + i))
+    }
+
+    /// The digits at the start of `b` (up to the first byte that is not one): their value and
+    /// their count, 0 to 8. Each byte's test is exact up to the first that fails, since no
+    /// borrow or carry comes out of a digit's lane; the digits are then moved to the top, with
+    /// zeros below them, and added up in pairs, fours and eight (Lemire's SWAR).
+    fn digits8(b: [u8; 8]) -> (u64, usize) {
+        let v = u64::from_le_bytes(b);
+        let d = v.wrapping_sub(0x3030_3030_3030_3030);
+        let other = (v.wrapping_add(0x4646_4646_4646_4646) | d) & 0x8080_8080_8080_8080;
+        let k = (other.trailing_zeros() / 8) as usize;
+        if k == 0 {
+            return (0, 0);
         }
-        let x: f64 = text.get(start..i)?.parse().ok()?;
-        x.is_finite().then_some((x, i))
+        let d = d << (64 - 8 * k);
+        let d = d.wrapping_mul(10).wrapping_add(d >> 8);
+        let low = (d & 0x0000_00ff_0000_00ff).wrapping_mul(0x000f_4240_0000_0064);
+        let high = ((d >> 16) & 0x0000_00ff_0000_00ff).wrapping_mul(0x0000_2710_0000_0001);
+        (u64::from((low.wrapping_add(high) >> 32) as u32), k)
+    }
+
+    /// A number [`number_at`]'s exact paths do not take (more than 19 digits, a scale beyond
+    /// 10^±19): fast-float2 on the token, already checked against JSON's grammar.
+    #[cold]
+    #[inline(never)]
+    fn number_slow(s: &[u8], end: usize) -> Option<f64> {
+        let (x, len) = fast_float2::parse_partial::<f64, _>(s).ok()?;
+        debug_assert_eq!(len, end);
+        Some(x)
     }
 
     fn u32_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<u32, A::Error> {
@@ -1926,6 +1994,58 @@ mod tests {
             "1.234567890123456789e3",
             "0.1",
             "0.30000000000000004",
+            // 17-digit mantissas above 2^53 (single precision widened, as a scan's ranges are)
+            "0.30000001192092896",
+            "1.2345677614212036",
+            "29.999998092651367",
+            "9.999999747378752e-5",
+            "-3.4028234663852886e38",
+            "1.401298464324817e-45",
+            "9007199254740993e-5",
+            "90071992547409930e-30",
+            "12345678901234567e22",
+            "12345678901234567e23",
+            "1234567890123456789e19",
+            // halfway between two doubles, exactly and by one digit beyond 19
+            "9007199254740995",
+            "1.00000000000000011102230246251565404236316680908203125",
+            "1.00000000000000011102230246251565404236316680908203124",
+            "1.00000000000000011102230246251565404236316680908203126",
+            "0.1000000000000000055511151231257827021181583404541015625",
+            // 19 and more digits: the mantissa overflows u64
+            "9999999999999999999",
+            "99999999999999999999",
+            "18446744073709551616e-10",
+            "1844674407370955161600000000000000000000001e-30",
+            "0.000000000000000000000000000000000000000000000000000000001",
+            "100000000000000000000000",
+            "1000000000000000000000000000000e-30",
+            // exponents at the edges of the range and of an i32
+            "4.9406564584124654e-324",
+            "5e-324",
+            "1e-324",
+            "3e-324",
+            "2.2250738585072014e-308",
+            "2.2250738585072009e-308",
+            "1e-307",
+            "1e-323",
+            "8.98846567431158e307",
+            "1.7976931348623157e+308",
+            "17976931348623157e292",
+            "0e400",
+            "0e-400",
+            "0.0e2147483648",
+            "1e2147483647",
+            "1e2147483648",
+            "1e-2147483648",
+            "1e-2147483649",
+            "1e99999999999999999999",
+            "1e-99999999999999999999",
+            // negative zero however it is written
+            "-0e5",
+            "-0.00000",
+            "-0e-400",
+            "-0.0e99999",
             "01",
             "1.",
             ".5",
@@ -1974,6 +2094,26 @@ mod tests {
             }
             tokens.push(t);
         }
+        // 15 to 19 digits, scaled by 10^-25 to 10^25: each exact path and its edges
+        for _ in 0..20_000 {
+            let r = next();
+            let n = 15 + (r >> 60) as usize % 5;
+            let m = next() % 10u64.pow(n as u32);
+            let mut t = format!("{m:0n$}");
+            t.replace_range(0..1, &char::from(b'1' + (r % 9) as u8).to_string());
+            let scale = (r >> 8) as i64 % 51 - 25;
+            if r & 16 == 16 {
+                t.insert((r >> 20) as usize % (n - 1) + 1, '.');
+                let after = t.len() - t.find('.').unwrap() - 1;
+                t.push_str(&format!("e{}", scale + after as i64));
+            } else {
+                t.push_str(&format!("e{scale}"));
+            }
+            if r & 32 == 32 {
+                t.insert(0, '-');
+            }
+            tokens.push(t);
+        }
         let mut read = 0;
         for t in &tokens {
             let theirs = serde_json::from_str::<f64>(t);
@@ -1984,10 +2124,16 @@ mod tests {
                     y.to_bits(),
                     "{t}: ours {x:e}, serde_json {y:e}"
                 );
+                // and the standard library's parser, the one this reader used before
+                let z: f64 = t.parse().unwrap();
+                assert_eq!(x.to_bits(), z.to_bits(), "{t}: ours {x:e}, std {z:e}");
                 read += 1;
+            } else if let Ok(y) = theirs {
+                // every token serde_json reads is read (`" 1"` is not a token, its space is)
+                assert!(t.starts_with(' '), "{t}: serde_json {y:e}, ours none");
             }
         }
-        assert!(read > 80_000, "{read}");
+        assert!(read > 100_000, "{read}");
         // every finite double as serde_json writes it is read
         for x in [0.0, -0.0, 5e-324, f64::MAX, 0.1 + 0.2, 1.2345677614212036] {
             assert_eq!(fast::number(&serde_json::to_string(&x).unwrap()), Some(x));
