@@ -1017,210 +1017,112 @@ mod fast {
         Ok(map.next_value::<Field<T>>()?.0)
     }
 
-    impl Fields for Timestamp {
-        fn null() -> Option<Self> {
-            Some(Timestamp::default())
-        }
-        fn empty() -> Self {
-            Timestamp::default()
-        }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::Sec => self.sec = u32_of(map)?,
-                Key::Nsec => self.nsec = u32_of(map)?,
-                _ => skip(map)?,
-            }
-            Ok(())
-        }
+    fn numbers_of<'de, A: MapAccess<'de>>(map: &mut A) -> Result<Vec<f64>, A::Error> {
+        Ok(map.next_value::<Numbers>()?.0)
     }
 
-    impl Fields for Vector3 {
-        fn null() -> Option<Self> {
-            Some(Vector3::default())
-        }
-        fn empty() -> Self {
-            Vector3::default()
-        }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::X => self.x = f64_of(map)?,
-                Key::Y => self.y = f64_of(map)?,
-                Key::Z => self.z = f64_of(map)?,
-                _ => skip(map)?,
-            }
-            Ok(())
-        }
+    fn objects_of<'de, T: Fields, A: MapAccess<'de>>(map: &mut A) -> Result<Vec<T>, A::Error> {
+        Ok(map.next_value::<Objects<T>>()?.0)
     }
 
-    impl Fields for Quaternion {
-        /// A missing rotation is the identity; a present one keeps its fields' defaults.
-        fn null() -> Option<Self> {
-            Some(Quaternion::IDENTITY)
-        }
-        fn empty() -> Self {
-            Quaternion {
-                x: 0.0,
-                y: 0.0,
-                z: 0.0,
-                w: 0.0,
+    /// `impl Fields` for each type: what a `null` is (`None`: an error), the value its members
+    /// are read into, and which key is read into which field, by which of the `*_of`
+    /// functions; other keys are skipped.
+    macro_rules! fields {
+        ($($ty:ident {
+            null: $null:expr,
+            empty: $empty:expr,
+            $($key:ident => $field:ident: $read:ident),+ $(,)?
+        })+) => {$(
+            impl Fields for $ty {
+                fn null() -> Option<Self> {
+                    $null
+                }
+                fn empty() -> Self {
+                    $empty
+                }
+                fn member<'de, A: MapAccess<'de>>(
+                    &mut self,
+                    key: Key,
+                    map: &mut A,
+                ) -> Result<(), A::Error> {
+                    match key {
+                        $(Key::$key => self.$field = $read(map)?,)+
+                        _ => skip(map)?,
+                    }
+                    Ok(())
+                }
             }
-        }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::X => self.x = f64_of(map)?,
-                Key::Y => self.y = f64_of(map)?,
-                Key::Z => self.z = f64_of(map)?,
-                Key::W => self.w = f64_of(map)?,
-                _ => skip(map)?,
-            }
-            Ok(())
-        }
+        )+};
     }
 
-    impl Fields for Pose {
-        fn null() -> Option<Self> {
-            Some(Pose::default())
+    fields! {
+        Timestamp {
+            null: Some(Self::default()),
+            empty: Self::default(),
+            Sec => sec: u32_of,
+            Nsec => nsec: u32_of,
         }
-        fn empty() -> Self {
-            Pose::default()
+        Vector3 {
+            null: Some(Self::default()),
+            empty: Self::default(),
+            X => x: f64_of,
+            Y => y: f64_of,
+            Z => z: f64_of,
         }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::Position => self.position = field_of(map)?,
-                Key::Orientation => self.orientation = field_of(map)?,
-                _ => skip(map)?,
-            }
-            Ok(())
+        // a missing rotation is the identity; a present one keeps its fields' defaults
+        Quaternion {
+            null: Some(Self::IDENTITY),
+            empty: Self { x: 0.0, y: 0.0, z: 0.0, w: 0.0 },
+            X => x: f64_of,
+            Y => y: f64_of,
+            Z => z: f64_of,
+            W => w: f64_of,
         }
-    }
-
-    impl Fields for LaserScan {
-        fn null() -> Option<Self> {
-            None
+        Pose {
+            null: Some(Self::default()),
+            empty: Self::default(),
+            Position => position: field_of,
+            Orientation => orientation: field_of,
         }
-        fn empty() -> Self {
-            LaserScan::default()
+        LaserScan {
+            null: None,
+            empty: Self::default(),
+            Timestamp => timestamp: field_of,
+            FrameId => frame_id: string_of,
+            Pose => pose: field_of,
+            StartAngle => start_angle: f64_of,
+            EndAngle => end_angle: f64_of,
+            Ranges => ranges: numbers_of,
+            Intensities => intensities: numbers_of,
         }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::Timestamp => self.timestamp = field_of(map)?,
-                Key::FrameId => self.frame_id = string_of(map)?,
-                Key::Pose => self.pose = field_of(map)?,
-                Key::StartAngle => self.start_angle = f64_of(map)?,
-                Key::EndAngle => self.end_angle = f64_of(map)?,
-                Key::Ranges => self.ranges = map.next_value::<Numbers>()?.0,
-                Key::Intensities => self.intensities = map.next_value::<Numbers>()?.0,
-                _ => skip(map)?,
-            }
-            Ok(())
+        PoseInFrame {
+            null: None,
+            empty: Self::default(),
+            Timestamp => timestamp: field_of,
+            FrameId => frame_id: string_of,
+            Pose => pose: field_of,
         }
-    }
-
-    impl Fields for PoseInFrame {
-        fn null() -> Option<Self> {
-            None
+        PosesInFrame {
+            null: None,
+            empty: Self::default(),
+            Timestamp => timestamp: field_of,
+            FrameId => frame_id: string_of,
+            Poses => poses: objects_of,
         }
-        fn empty() -> Self {
-            PoseInFrame::default()
+        FrameTransform {
+            null: None,
+            empty: Self::default(),
+            Timestamp => timestamp: field_of,
+            ParentFrameId => parent_frame_id: string_of,
+            ChildFrameId => child_frame_id: string_of,
+            Translation => translation: field_of,
+            Rotation => rotation: field_of,
         }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::Timestamp => self.timestamp = field_of(map)?,
-                Key::FrameId => self.frame_id = string_of(map)?,
-                Key::Pose => self.pose = field_of(map)?,
-                _ => skip(map)?,
-            }
-            Ok(())
-        }
-    }
-
-    impl Fields for PosesInFrame {
-        fn null() -> Option<Self> {
-            None
-        }
-        fn empty() -> Self {
-            PosesInFrame::default()
-        }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::Timestamp => self.timestamp = field_of(map)?,
-                Key::FrameId => self.frame_id = string_of(map)?,
-                Key::Poses => self.poses = map.next_value::<Objects<Pose>>()?.0,
-                _ => skip(map)?,
-            }
-            Ok(())
-        }
-    }
-
-    impl Fields for FrameTransform {
-        fn null() -> Option<Self> {
-            None
-        }
-        fn empty() -> Self {
-            FrameTransform::default()
-        }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::Timestamp => self.timestamp = field_of(map)?,
-                Key::ParentFrameId => self.parent_frame_id = string_of(map)?,
-                Key::ChildFrameId => self.child_frame_id = string_of(map)?,
-                Key::Translation => self.translation = field_of(map)?,
-                Key::Rotation => self.rotation = field_of(map)?,
-                _ => skip(map)?,
-            }
-            Ok(())
-        }
-    }
-
-    impl Fields for FrameTransforms {
-        fn null() -> Option<Self> {
-            None
-        }
-        fn empty() -> Self {
-            FrameTransforms::default()
-        }
-        fn member<'de, A: MapAccess<'de>>(
-            &mut self,
-            key: Key,
-            map: &mut A,
-        ) -> Result<(), A::Error> {
-            match key {
-                Key::Transforms => self.transforms = map.next_value::<Objects<FrameTransform>>()?.0,
-                _ => skip(map)?,
-            }
-            Ok(())
+        FrameTransforms {
+            null: None,
+            empty: Self::default(),
+            Transforms => transforms: objects_of,
         }
     }
 }
