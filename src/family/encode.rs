@@ -684,8 +684,8 @@ mod tests {
             (a.status, a.pairs, a.inliers, a.outliers, a.landmarks),
             (Some(Status::Corrected), 4, 0, 0, Vec::new())
         );
-        // protobuf: a FileDescriptorSet without the landmarks, then without the counts too
-        for last in [14, 12] {
+        // protobuf: a FileDescriptorSet whose Alignment ends at field `last`
+        let older_proto = |last: i32| {
             let set = fx::proto::schema_data(fx::ALIGNMENT).unwrap();
             let mut set = prost_reflect::prost_types::FileDescriptorSet::decode(set).unwrap();
             for file in &mut set.file {
@@ -696,10 +696,13 @@ mod tests {
                 }
             }
             let older = set.encode_to_vec();
-            let codec =
-                Codec::of_alignment_schema(fx::ALIGNMENT, fx::PROTO_SCHEMA_ENCODING, &older)
-                    .unwrap()
-                    .unwrap();
+            Codec::of_alignment_schema(fx::ALIGNMENT, fx::PROTO_SCHEMA_ENCODING, &older)
+                .unwrap()
+                .unwrap()
+        };
+        // without the landmarks, then without the counts too
+        for last in [14, 12] {
+            let codec = older_proto(last);
             let bytes = alignment_bytes(Encoder::FoxgloveProtobuf, 5, &c);
             let a = codec.decode_alignment(&bytes).unwrap();
             let counts = if last == 14 { (4, 0) } else { (0, 0) };
@@ -709,20 +712,8 @@ mod tests {
                 "fields up to {last}"
             );
         }
-        // protobuf: a FileDescriptorSet without the two fields
-        let set = fx::proto::schema_data(fx::ALIGNMENT).unwrap();
-        let mut set = prost_reflect::prost_types::FileDescriptorSet::decode(set).unwrap();
-        for file in &mut set.file {
-            for m in &mut file.message_type {
-                if m.name() == "Alignment" {
-                    m.field.retain(|f| f.number() <= 12);
-                }
-            }
-        }
-        let older = set.encode_to_vec();
-        let codec = Codec::of_alignment_schema(fx::ALIGNMENT, fx::PROTO_SCHEMA_ENCODING, &older)
-            .unwrap()
-            .unwrap();
+        // without the two counts, a lost scan's outliers are not read either
+        let codec = older_proto(12);
         let bytes = alignment_bytes(Encoder::FoxgloveProtobuf, 5, &corrected(Status::Lost, 0, 3));
         let a = codec.decode_alignment(&bytes).unwrap();
         assert_eq!(
