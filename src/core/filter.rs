@@ -9,7 +9,7 @@
 //! single linearisation. Everything is 3×3: the information form sums one 3×3 term per
 //! landmark instead of inverting a 2n×2n innovation matrix.
 
-use crate::core::geometry::{pose, wrap, yaw, Point, Pose2};
+use crate::core::geometry::{angle_of, pose, rotation, wrap, yaw, Point, Pose2};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 
 /// The state: the mean pose and its covariance (x, y, heading; m², m·rad, rad²).
@@ -17,6 +17,9 @@ use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 pub struct Belief {
     pub mean: Pose2,
     pub cov: Matrix3<f64>,
+    /// The mean's heading, wrapped into (−π, π]: kept beside the rotation, so that the vector
+    /// form (x, y, heading) the update and the smoother work in costs no `atan2`.
+    heading: f64,
 }
 
 /// How the odometry errs, per increment between two scans.
@@ -94,6 +97,35 @@ pub fn difference(a: &Pose2, b: &Pose2) -> Vector3<f64> {
 }
 
 impl Belief {
+    /// The belief of mean `mean` and covariance `cov`.
+    pub fn new(mean: Pose2, cov: Matrix3<f64>) -> Belief {
+        Belief {
+            mean,
+            cov,
+            heading: yaw(&mean),
+        }
+    }
+
+    /// The belief of mean (x, y, heading) `v`, near this one's, and covariance `cov`: its
+    /// rotation is this one's turned by the difference of the headings (see [`rotation`]).
+    pub fn moved_to(&self, v: &Vector3<f64>, cov: Matrix3<f64>) -> Belief {
+        let turn = rotation(wrap(v.z - self.heading));
+        Belief {
+            mean: Pose2::from_parts(Vector2::new(v.x, v.y).into(), self.mean.rotation * turn),
+            cov,
+            heading: wrap(v.z),
+        }
+    }
+
+    /// The mean as (x, y, heading), the heading in (−π, π].
+    pub fn vector(&self) -> Vector3<f64> {
+        Vector3::new(
+            self.mean.translation.x,
+            self.mean.translation.y,
+            self.heading,
+        )
+    }
+
     /// Moves the belief by the odometry increment `step` (the pose of the new child frame in
     /// the old one): mean ⊕ step, covariance F P Fᵀ + G Q Gᵀ. Returns F, the motion's
     /// Jacobian (for the smoother).
@@ -112,8 +144,10 @@ impl Belief {
             1.0,
         );
         let g = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
-        let d = dx.hypot(dy);
-        let turn = yaw(step).abs();
+        // not hypot: an odometry step neither overflows nor underflows
+        let d = (dx * dx + dy * dy).sqrt();
+        let step_yaw = angle_of(&step.rotation);
+        let turn = step_yaw.abs();
         let sd = noise.distance * d;
         let sth = noise.turn * turn + noise.heading_per_metre * d;
         // the lateral error is the heading's error half way through the step carried over the
@@ -132,6 +166,7 @@ impl Belief {
             vth,
         );
         self.mean *= step;
+        self.heading = wrap(self.heading + step_yaw);
         self.cov = f * self.cov * f.transpose() + g * q * g.transpose();
         self.cov = symmetric(&self.cov);
         f
@@ -171,7 +206,7 @@ impl Belief {
         };
         // the iterate as a vector and as a pose, the prior as a vector: one sin_cos per
         // iteration and no atan2
-        let prior = vector_of(&self.mean);
+        let prior = self.vector();
         let mut x = self.mean;
         let mut xv = prior;
         // the covariance is the inverse of the last iteration's information matrix
@@ -183,14 +218,17 @@ impl Belief {
             };
             let dx = a_inv * b;
             xv += dx;
-            x = pose_of(&xv);
+            // the rotation turned by the (small) correction, no sin_cos of the whole heading
+            x = Pose2::from_parts(Vector2::new(xv.x, xv.y).into(), x.rotation * rotation(dx.z));
             cov = a_inv;
             if dx.norm() < CONVERGED {
                 break;
             }
         }
         let cost = cost(&x, &from_prior(&prior, &xv), &prior_info, observations);
+        x.rotation.renormalize_fast();
         self.mean = x;
+        self.heading = wrap(xv.z);
         self.cov = symmetric(&cov);
         cost
     }
@@ -227,12 +265,10 @@ impl Gate {
         (s11 * nu.x * nu.x - 2.0 * s01 * nu.x * nu.y + s00 * nu.y * nu.y) * self.inv_det
     }
 
-    /// The largest eigenvalue of S: the variance along the gate ellipse's long axis.
-    pub fn largest_variance(&self) -> f64 {
-        let (a, b, d) = self.s;
-        let half_trace = (a + d) / 2.0;
-        let det = a * d - b * b;
-        half_trace + (half_trace * half_trace - det).max(0.0).sqrt()
+    /// The trace of S: the sum of its two eigenvalues (both positive), so at least the
+    /// variance along the gate ellipse's long axis.
+    pub fn trace(&self) -> f64 {
+        self.s.0 + self.s.2
     }
 }
 
@@ -360,10 +396,7 @@ mod tests {
     #[test]
     fn a_placed_detections_covariance_is_the_jacobians_product() {
         let cov = Matrix3::new(4e-4, 1e-5, 2e-5, 1e-5, 3e-4, -3e-5, 2e-5, -3e-5, 9e-4);
-        let b = Belief {
-            mean: pose(1.0, 2.0, 0.7),
-            cov,
-        };
+        let b = Belief::new(pose(1.0, 2.0, 0.7), cov);
         let d = Point::new(3.0, -1.5);
         let (q, s) = b.place(&d, 0.02 * 0.02);
         assert_eq!(q, b.mean * d);
@@ -408,10 +441,7 @@ mod tests {
 
     #[test]
     fn the_prediction_grows_the_covariance_with_distance_and_turn() {
-        let mut b = Belief {
-            mean: pose(0.0, 0.0, 0.0),
-            cov: Matrix3::zeros(),
-        };
+        let mut b = Belief::new(pose(0.0, 0.0, 0.0), Matrix3::zeros());
         let noise = MotionNoise::default();
         b.predict(&pose(0.0, 0.0, 0.0), &noise);
         assert_eq!(b.cov, Matrix3::zeros(), "standing still adds nothing");
@@ -433,10 +463,10 @@ mod tests {
     #[test]
     fn an_update_pulls_a_wrong_prediction_onto_the_truth_and_shrinks_the_covariance() {
         let truth = pose(1.5, 1.2, 0.4);
-        let mut b = Belief {
-            mean: pose(1.6, 1.1, 0.45),
-            cov: Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.01)),
-        };
+        let mut b = Belief::new(
+            pose(1.6, 1.1, 0.45),
+            Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.01)),
+        );
         let before = b.cov;
         let nis = b.update(&observe(&truth));
         let e = difference(&b.mean, &truth);
@@ -451,10 +481,10 @@ mod tests {
     #[test]
     fn one_landmark_fixes_the_position_along_its_line_of_sight_only() {
         let truth = pose(0.0, 0.0, 0.0);
-        let mut b = Belief {
-            mean: truth,
-            cov: Matrix3::from_diagonal(&Vector3::new(0.04, 0.04, 0.0001)),
-        };
+        let mut b = Belief::new(
+            truth,
+            Matrix3::from_diagonal(&Vector3::new(0.04, 0.04, 0.0001)),
+        );
         let o = Observation {
             detection_child: Point::new(2.0, 0.0),
             landmark_map: Point::new(2.0, 0.0),
@@ -472,10 +502,10 @@ mod tests {
 
     #[test]
     fn the_mahalanobis_distance_follows_the_uncertainty() {
-        let b = Belief {
-            mean: pose(0.0, 0.0, 0.0),
-            cov: Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.0)),
-        };
+        let b = Belief::new(
+            pose(0.0, 0.0, 0.0),
+            Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.0)),
+        );
         let o = Observation {
             detection_child: Point::new(2.0, 0.0),
             landmark_map: Point::new(2.3, 0.0),

@@ -41,6 +41,40 @@ pub fn wrap(a: f64) -> f64 {
     }
 }
 
+/// Angles up to this (radians) take the series of [`rotation`] and [`angle_of`].
+const SMALL_ANGLE: f64 = 0.01;
+
+/// The rotation by `a` radians. Within [`SMALL_ANGLE`] of zero (an odometry step, a filter's
+/// correction) its cosine and sine come from their Taylor series, whose first omitted terms
+/// are below 1e-26 there: within an ulp of `sin_cos`, at a fraction of its cost. The robust
+/// method's inner loops; the lecture's method keeps [`pose`].
+pub fn rotation(a: f64) -> UnitComplex<f64> {
+    if a.abs() > SMALL_ANGLE {
+        return UnitComplex::new(a);
+    }
+    let t = a * a;
+    let cos = 1.0
+        - t * 0.5 * (1.0 - t * (1.0 / 12.0) * (1.0 - t * (1.0 / 30.0) * (1.0 - t * (1.0 / 56.0))));
+    let sin = a
+        * (1.0
+            - t * (1.0 / 6.0)
+                * (1.0 - t * (1.0 / 20.0) * (1.0 - t * (1.0 / 42.0) * (1.0 - t * (1.0 / 72.0)))));
+    UnitComplex::from_cos_sin_unchecked(cos, sin)
+}
+
+/// The angle of rotation `r`, in (-pi, pi]. Within [`SMALL_ANGLE`] of the identity from the
+/// arctangent's series (the first omitted term below 1e-22 of the angle): within an ulp of
+/// `atan2`, at a fraction of its cost. The robust method's inner loops.
+pub fn angle_of(r: &UnitComplex<f64>) -> f64 {
+    let (c, s) = (r.re, r.im);
+    if !(c > 0.0 && s.abs() <= SMALL_ANGLE * c) {
+        return r.angle();
+    }
+    let t = s / c;
+    let u = t * t;
+    t * (1.0 - u * (1.0 / 3.0 - u * (1.0 / 5.0 - u * (1.0 / 7.0 - u * (1.0 / 9.0)))))
+}
+
 /// Heading of a unit quaternion `(x, y, z, w)` about +z (the 2-D yaw of a 3-D rotation).
 pub fn yaw_from_quaternion(x: f64, y: f64, z: f64, w: f64) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
@@ -55,6 +89,34 @@ pub fn quaternion_from_yaw(yaw: f64) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The series agree with `sin_cos` and `atan2` to within two ulps (and are those exactly
+    /// outside their range), on angles spread over the range and its edges.
+    #[test]
+    fn the_small_angle_series_agree_with_the_library() {
+        let ulps =
+            |a: f64, b: f64| (a - b).abs() / (f64::EPSILON * a.abs().max(b.abs()).max(1e-300));
+        let mut angles: Vec<f64> = (-2000..=2000).map(|k| k as f64 * 0.5e-5).collect();
+        angles.extend([
+            0.0, -0.0, 1e-300, 1e-9, 0.009_999, 0.01, 0.010_001, -0.01, 0.5, -3.0, 3.1,
+        ]);
+        for &a in &angles {
+            let (r, lib) = (rotation(a), UnitComplex::new(a));
+            assert!(
+                ulps(r.re, lib.re) <= 2.0 && ulps(r.im, lib.im) <= 2.0,
+                "{a}: {r:?} {lib:?}"
+            );
+            let back = angle_of(&lib);
+            assert!(
+                ulps(back, lib.angle()) <= 2.0,
+                "{a}: {back} {}",
+                lib.angle()
+            );
+            if a.abs() > SMALL_ANGLE {
+                assert_eq!((r, back), (lib, lib.angle()));
+            }
+        }
+    }
 
     #[test]
     fn quaternion_round_trip() {

@@ -251,8 +251,6 @@ pub struct RobustScan<'a> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobustStep {
     pub track: Track,
-    /// The filter's step, for the smoother.
-    pub filter: FilterStep,
     /// The map pose of the child frame before the landmarks were used.
     pub predicted: Pose2,
     /// The belief after the scan (the pose written and its covariance).
@@ -333,10 +331,10 @@ impl RobustTracker {
     pub fn new(map_from_child: Pose2, offset: OffsetEstimate, params: RobustParams) -> Self {
         let [sx, sy, st] = params.initial_sigma;
         RobustTracker {
-            belief: Belief {
-                mean: map_from_child,
-                cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
-            },
+            belief: Belief::new(
+                map_from_child,
+                Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
+            ),
             last_odom: None,
             state: State::Tracking { misses: 0 },
             last_inliers: 0,
@@ -386,8 +384,8 @@ impl RobustTracker {
         d.child + d.beam * (offset - self.offset.detector)
     }
 
-    /// Processes one scan.
-    pub fn step(&mut self, scan: &RobustScan<'_>, map: &RobustMap) -> RobustStep {
+    /// Processes one scan: its result, and the filter's step for the smoother.
+    pub fn step(&mut self, scan: &RobustScan<'_>, map: &RobustMap) -> (RobustStep, FilterStep) {
         let mut jacobian = Matrix3::identity();
         let started = self.last_odom.is_some();
         if let Some(last) = self.last_odom {
@@ -471,16 +469,16 @@ impl RobustTracker {
             // a restart or a lost track breaks the chain of the motion model
             linked: started && !matches!(track, Track::Lost | Track::Relocalized),
         };
-        RobustStep {
+        let step = RobustStep {
             track,
-            filter,
             predicted,
             belief,
             pairs: paired,
             rejected,
             residual_rms,
             detections_map,
-        }
+        };
+        (step, filter)
     }
 
     fn observations(
@@ -554,10 +552,10 @@ impl RobustTracker {
                 // the consensus' own pose and covariance (its pairs fused without a prior):
                 // the prediction is wrong only when the two disagree beyond both their
                 // uncertainties
-                let flat = Belief {
-                    mean: h.map_from_child,
-                    cov: Matrix3::from_diagonal(&Vector3::new(FLAT, FLAT, FLAT)),
-                };
+                let flat = Belief::new(
+                    h.map_from_child,
+                    Matrix3::from_diagonal(&Vector3::new(FLAT, FLAT, FLAT)),
+                );
                 let mut kept = h.pairs.clone();
                 let outside = match self.fit_checked(&flat, detections, &mut kept, map).belief {
                     Some((alone, _)) if kept.len() >= p.min_consensus => {
@@ -650,8 +648,12 @@ impl RobustTracker {
             let Some(gate) = Gate::of(q, &s) else {
                 continue;
             };
+            // the circle around the gate's ellipse: its radius² is the gate times S's largest
+            // eigenvalue, which the trace bounds (S is positive definite). A landmark inside the
+            // ellipse is inside either circle, so the wider one finds the same pairs, for one
+            // square root instead of two
             let radius = if p.covariance_gate {
-                (p.gate * gate.largest_variance()).sqrt().min(p.max_gate)
+                (p.gate * gate.trace()).min(p.max_gate * p.max_gate).sqrt()
             } else {
                 p.max_gate
             };
@@ -885,10 +887,10 @@ impl RobustTracker {
         };
         if let Some(w) = winner {
             let [sx, sy, st] = p.initial_sigma;
-            self.belief = Belief {
-                mean: w,
-                cov: Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
-            };
+            self.belief = Belief::new(
+                w,
+                Matrix3::from_diagonal(&Vector3::new(sx * sx, sy * sy, st * st)),
+            );
             self.state = State::Tracking { misses: 0 };
             self.probation = p.probation;
             let (mut pairs, mut rejected) = self.gated_pairs(detections, map);
@@ -1215,7 +1217,7 @@ mod tests {
                 child_from_laser: Pose2::identity(),
                 cyl_laser: &cyl,
             };
-            let step = tracker.step(&scan, &map);
+            let (step, _) = tracker.step(&scan, &map);
             let err = (step.belief.mean.translation.vector - truth.translation.vector).norm();
             out.push((err, step.track));
         }
@@ -1373,7 +1375,7 @@ mod tests {
                         child_from_laser: Pose2::identity(),
                         cyl_laser: &cyl,
                     };
-                    tracker.step(&scan, &map).track
+                    tracker.step(&scan, &map).0.track
                 })
                 .collect()
         };

@@ -12,7 +12,7 @@
 //! Entries without a belief (scans without odometry) ride along in order and are not part of
 //! the chain.
 
-use crate::core::filter::{pose_of, vector_of, Belief};
+use crate::core::filter::Belief;
 use crate::core::geometry::wrap;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::VecDeque;
@@ -84,8 +84,8 @@ impl<T> FixedLag<T> {
         }
         let kept = step.map(|s| Kept {
             filtered: s.filtered,
-            xf: vector_of(&s.filtered.mean),
-            xp: vector_of(&s.prior.mean),
+            xf: s.filtered.vector(),
+            xp: s.prior.vector(),
             prior_cov: s.prior.cov,
             gain: None,
         });
@@ -152,10 +152,7 @@ impl<T> FixedLag<T> {
             };
             if wanted(k) {
                 let belief = if e.gain.is_some() && next.is_some() {
-                    Belief {
-                        mean: pose_of(&x),
-                        cov: p,
-                    }
+                    e.filtered.moved_to(&x, p)
                 } else {
                     e.filtered
                 };
@@ -174,10 +171,10 @@ mod tests {
     use nalgebra::Vector3;
 
     fn belief(x: f64, var: f64) -> Belief {
-        Belief {
-            mean: pose(x, 0.0, 0.0),
-            cov: Matrix3::from_diagonal(&Vector3::new(var, var, var)),
-        }
+        Belief::new(
+            pose(x, 0.0, 0.0),
+            Matrix3::from_diagonal(&Vector3::new(var, var, var)),
+        )
     }
 
     /// A 1-D-like drive along x, a landmark observation every `every` steps, and the filter's

@@ -168,8 +168,9 @@ impl Aligner {
         // the smoother lets scans go a block of up to lag + 1 at a time
         let mut out = Vec::with_capacity(ready.len() + config.smoothing_lag.min(1024) + 1);
         for (r, child_from_laser) in ready {
-            let (filter, pending) = match r.odom_from_child {
-                Err(miss) => (None, Pending::NoOdometry(r.observation, miss)),
+            let observation = r.observation;
+            let (filter, aligned) = match r.odom_from_child {
+                Err(miss) => (None, Err(miss)),
                 Ok(odom_from_child) => {
                     let (tracker, map) = self.robust.get_or_insert_with(|| {
                         let map = RobustMap::new(landmarks, diameters);
@@ -181,30 +182,28 @@ impl Aligner {
                         );
                         (tracker, map)
                     });
-                    let cyl: Points = r
-                        .observation
-                        .cylinders
-                        .iter()
-                        .map(|c| c.cyl_laser)
-                        .collect();
+                    let cyl: Points = observation.cylinders.iter().map(|c| c.cyl_laser).collect();
                     let scan = RobustScan {
                         odom_from_child,
                         child_from_laser,
                         cyl_laser: &cyl,
                     };
-                    let step = tracker.step(&scan, map);
-                    (
-                        Some(step.filter),
-                        Pending::Aligned {
-                            observation: r.observation,
-                            step: Box::new(step),
-                            odom_from_child,
-                            child_from_laser,
-                        },
-                    )
+                    let (step, filter) = tracker.step(&scan, map);
+                    let aligned = Aligned {
+                        step,
+                        odom_from_child,
+                        child_from_laser,
+                    };
+                    (Some(filter), Ok(aligned))
                 }
             };
-            let left = smoother.push(filter, pending);
+            let left = smoother.push(
+                filter,
+                Pending {
+                    observation,
+                    aligned,
+                },
+            );
             out.extend(left.into_iter().map(|(b, p)| p.result(b, &start)));
         }
         if end {
@@ -233,31 +232,33 @@ impl Aligner {
     }
 }
 
-/// A scan inside the smoother's window.
-enum Pending {
-    Aligned {
-        observation: Observation,
-        step: Box<RobustStep>,
-        odom_from_child: Pose2,
-        child_from_laser: Pose2,
-    },
-    NoOdometry(Observation, OdomMiss),
+/// A scan inside the smoother's window: aligned, or without odometry.
+struct Pending {
+    observation: Observation,
+    aligned: Result<Aligned, OdomMiss>,
+}
+
+/// The robust method's step of a scan, with the poses its result is written with.
+struct Aligned {
+    step: RobustStep,
+    odom_from_child: Pose2,
+    child_from_laser: Pose2,
 }
 
 impl Pending {
     /// The scan's result, with the smoothed belief where it has one.
     fn result(self, smoothed: Option<Belief>, start: &Pose2) -> ScanResult {
-        match self {
-            Pending::NoOdometry(observation, miss) => ScanResult {
-                observation,
-                outcome: ScanOutcome::NoOdometry(miss),
-            },
-            Pending::Aligned {
-                observation,
+        let Pending {
+            observation,
+            aligned,
+        } = self;
+        let outcome = match aligned {
+            Err(miss) => ScanOutcome::NoOdometry(miss),
+            Ok(Aligned {
                 mut step,
                 odom_from_child,
                 child_from_laser,
-            } => {
+            }) => {
                 // a lost pose keeps the covariance that says how little is known
                 if let (Some(b), false) = (smoothed, step.track == Track::Lost) {
                     let shift = b.mean * step.belief.mean.inverse();
@@ -266,14 +267,15 @@ impl Pending {
                     }
                     step.belief = b;
                 }
-                ScanResult {
-                    observation,
-                    outcome: ScanOutcome::Aligned {
-                        corrected: corrected_of(*step, &odom_from_child, &child_from_laser),
-                        odometry: start * odom_from_child,
-                    },
+                ScanOutcome::Aligned {
+                    corrected: corrected_of(step, &odom_from_child, &child_from_laser),
+                    odometry: start * odom_from_child,
                 }
             }
+        };
+        ScanResult {
+            observation,
+            outcome,
         }
     }
 }
