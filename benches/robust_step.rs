@@ -110,9 +110,9 @@ fn pass(map: &[Point], scans: &[(Pose2, Vec<Point>)], smooth: bool) -> (f64, f64
         let (step, filter) = tracker.step(&scan, &robust_map);
         sum += step.belief.mean.translation.x;
         if smooth {
-            for (b, s) in smoother.push(Some(filter), step) {
+            smoother.push(Some(filter), step, |b, s| {
                 sum += b.map_or(s.residual_rms, |b| b.mean.translation.y);
-            }
+            });
         }
     }
     let ns = started.elapsed().as_secs_f64() * 1e9 / scans.len() as f64;

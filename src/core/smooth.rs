@@ -15,6 +15,7 @@
 use crate::core::filter::Belief;
 use crate::core::geometry::wrap;
 use nalgebra::{Matrix3, Vector3};
+use smallvec::{smallvec, SmallVec};
 use std::collections::VecDeque;
 
 /// One filter step as the smoother needs it.
@@ -69,9 +70,14 @@ impl<T> FixedLag<T> {
         self.window.is_empty()
     }
 
-    /// Adds an item; returns the items that leave the window, in order, each with its smoothed
-    /// belief (none for an item without a step).
-    pub fn push(&mut self, step: Option<FilterStep>, item: T) -> Vec<(Option<Belief>, T)> {
+    /// Adds an item; gives the items that leave the window to `emit`, in order, each with its
+    /// smoothed belief (none for an item without a step).
+    pub fn push(
+        &mut self,
+        step: Option<FilterStep>,
+        item: T,
+        mut emit: impl FnMut(Option<Belief>, T),
+    ) {
         if let Some(step) = step {
             self.stepped += 1;
             if step.linked {
@@ -90,7 +96,6 @@ impl<T> FixedLag<T> {
             gain: None,
         });
         self.window.push_back((kept, item));
-        let mut out = Vec::new();
         // one backward pass per `lag + 1` steps: once the window holds `2 lag + 1` of them,
         // the oldest `lag + 1` leave smoothed, each with at least `lag` steps after it
         if self.stepped > 2 * self.lag {
@@ -103,33 +108,30 @@ impl<T> FixedLag<T> {
                 leaving += 1;
                 left -= usize::from(kept.is_some());
             }
-            let mut smoothed = vec![None; leaving];
-            out.reserve(leaving);
+            let mut smoothed: SmallVec<[Option<Belief>; 32]> = smallvec![None; leaving];
             self.backward(|k| k < leaving, |k, b| smoothed[k] = Some(b));
             for b in smoothed {
                 let (_, item) = self.window.pop_front().expect("front");
-                out.push((b, item));
+                emit(b, item);
             }
             self.stepped = left;
         }
         // entries without a step at the front leave at once
         while matches!(self.window.front(), Some((None, _))) {
             let (_, item) = self.window.pop_front().expect("front");
-            out.push((None, item));
+            emit(None, item);
         }
-        out
     }
 
-    /// The rest of the window, smoothed with what follows each (the end of the log).
-    pub fn finish(&mut self) -> Vec<(Option<Belief>, T)> {
+    /// Gives the rest of the window to `emit`, smoothed with what follows each (the end of the
+    /// log).
+    pub fn finish(&mut self, mut emit: impl FnMut(Option<Belief>, T)) {
         let mut smoothed = vec![None; self.window.len()];
         self.backward(|_| true, |k, b| smoothed[k] = Some(b));
         self.stepped = 0;
-        self.window
-            .drain(..)
-            .zip(smoothed)
-            .map(|((_, item), b)| (b, item))
-            .collect()
+        for ((_, item), b) in self.window.drain(..).zip(smoothed) {
+            emit(b, item);
+        }
     }
 
     /// The backward pass over the window, newest first: `found(k, smoothed)` for every entry
@@ -222,6 +224,24 @@ mod tests {
         (steps, truth)
     }
 
+    /// [`FixedLag::push`], the items that leave collected.
+    fn push(
+        s: &mut FixedLag<usize>,
+        step: Option<FilterStep>,
+        k: usize,
+    ) -> Vec<(Option<Belief>, usize)> {
+        let mut out = Vec::new();
+        s.push(step, k, |b, i| out.push((b, i)));
+        out
+    }
+
+    /// [`FixedLag::finish`], the items collected.
+    fn finish(s: &mut FixedLag<usize>) -> Vec<(Option<Belief>, usize)> {
+        let mut out = Vec::new();
+        s.finish(|b, i| out.push((b, i)));
+        out
+    }
+
     fn errors(beliefs: &[Belief], truth: &[f64]) -> f64 {
         beliefs
             .iter()
@@ -235,10 +255,10 @@ mod tests {
         let (steps, _) = drive(50, 5);
         let mut s = FixedLag::new(0);
         for (k, st) in steps.iter().enumerate() {
-            let out = s.push(Some(*st), k);
+            let out = push(&mut s, Some(*st), k);
             assert_eq!(out, vec![(Some(st.filtered), k)]);
         }
-        assert!(s.finish().is_empty());
+        assert!(finish(&mut s).is_empty());
     }
 
     #[test]
@@ -250,13 +270,13 @@ mod tests {
             let mut s = FixedLag::new(lag);
             let mut smoothed = Vec::new();
             for (k, st) in steps.iter().enumerate() {
-                for (b, item) in s.push(Some(*st), k) {
+                for (b, item) in push(&mut s, Some(*st), k) {
                     assert_eq!(item, smoothed.len(), "in order");
                     smoothed.push(b.unwrap());
                 }
                 assert!(s.window.len() <= 2 * lag + 1, "bounded by the lag");
             }
-            smoothed.extend(s.finish().into_iter().map(|(b, _)| b.unwrap()));
+            smoothed.extend(finish(&mut s).into_iter().map(|(b, _)| b.unwrap()));
             assert_eq!(smoothed.len(), steps.len());
             let (f, sm) = (errors(&filtered, &truth), errors(&smoothed, &truth));
             assert!(sm < gain * f, "lag {lag}: smoothed {sm} filtered {f}");
@@ -272,9 +292,9 @@ mod tests {
         let smooth_all = |steps: &[FilterStep]| {
             let mut s = FixedLag::new(100);
             for (k, st) in steps.iter().enumerate() {
-                assert!(s.push(Some(*st), k).is_empty());
+                assert!(push(&mut s, Some(*st), k).is_empty());
             }
-            s.finish()
+            finish(&mut s)
         };
         let (mut steps, _) = drive(40, 10);
         // the observation at 20 reaches back to 19 ...
@@ -293,9 +313,13 @@ mod tests {
         let mut order = Vec::new();
         for (k, st) in steps.iter().enumerate() {
             let step = (k % 3 != 1).then_some(*st);
-            order.extend(s.push(step, k).into_iter().map(|(b, i)| (i, b.is_some())));
+            order.extend(
+                push(&mut s, step, k)
+                    .into_iter()
+                    .map(|(b, i)| (i, b.is_some())),
+            );
         }
-        order.extend(s.finish().into_iter().map(|(b, i)| (i, b.is_some())));
+        order.extend(finish(&mut s).into_iter().map(|(b, i)| (i, b.is_some())));
         let want: Vec<(usize, bool)> = (0..10).map(|k| (k, k % 3 != 1)).collect();
         assert_eq!(order, want);
     }

@@ -197,18 +197,14 @@ impl Aligner {
                     (Some(filter), Ok(aligned))
                 }
             };
-            let left = smoother.push(
-                filter,
-                Pending {
-                    observation,
-                    aligned,
-                },
-            );
-            out.extend(left.into_iter().map(|(b, p)| p.result(b, &start)));
+            let pending = Pending {
+                observation,
+                aligned,
+            };
+            smoother.push(filter, pending, |b, p| out.push(p.result(b, &start)));
         }
         if end {
-            let left = smoother.finish();
-            out.extend(left.into_iter().map(|(b, p)| p.result(b, &start)));
+            smoother.finish(|b, p| out.push(p.result(b, &start)));
         }
         out
     }
