@@ -7,7 +7,7 @@
 //! cargo bench --bench robust_step -- --scans 20000 --passes 5
 //! ```
 //!
-//! The drive: a circle of 3 m radius in an arena of 12 landmarks (10 × 10 m), 3 cm a scan,
+//! The drive (seeded, the same every run): a circle of 3 m radius in an arena of 12 landmarks (10 × 10 m), 3 cm a scan,
 //! the odometry 1 % long with heading noise, each landmark within 6 m and 115° of the heading
 //! detected with 1 cm of noise. The scans are made once; each pass runs a new tracker over all
 //! of them. Prints nanoseconds per scan: the step alone, and the step with the smoother.
@@ -15,22 +15,21 @@
 use posefix::core::geometry::{pose, Point, Pose2};
 use posefix::core::robust::{OffsetEstimate, RobustMap, RobustParams, RobustScan, RobustTracker};
 use posefix::core::smooth::FixedLag;
+use rand_chacha::rand_core::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 
-/// A small deterministic generator (xorshift).
-struct Rng(u64);
+/// Deterministic noise: uniform in [0, 1), and roughly normal (the sum of four uniforms).
+struct Noise(ChaCha8Rng);
 
-impl Rng {
+impl Noise {
     fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        (self.0.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
     fn normal(&mut self, sigma: f64) -> f64 {
-        let s: f64 = (0..4).map(|_| self.uniform() - 0.5).sum();
-        s * sigma * 3.0f64.sqrt()
+        let sum = self.uniform() + self.uniform() + self.uniform() + self.uniform();
+        (sum - 2.0) * sigma * 3.0f64.sqrt()
     }
 }
 
@@ -46,7 +45,7 @@ fn truth_at(k: usize) -> Pose2 {
     )
 }
 
-fn landmarks(rng: &mut Rng) -> Vec<Point> {
+fn landmarks(rng: &mut Noise) -> Vec<Point> {
     let mut out: Vec<Point> = Vec::new();
     while out.len() < 12 {
         let p = Point::new(rng.uniform() * 10.0 - 5.0, rng.uniform() * 10.0 - 5.0);
@@ -61,7 +60,7 @@ fn landmarks(rng: &mut Rng) -> Vec<Point> {
 
 /// The scans of the drive: the odometry pose and the detections in the laser frame.
 fn drive(scans: usize) -> (Vec<Point>, Vec<(Pose2, Vec<Point>)>) {
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut rng = Noise(ChaCha8Rng::seed_from_u64(7));
     let map = landmarks(&mut rng);
     let mut odom = truth_at(0);
     let mut out = Vec::with_capacity(scans);

@@ -42,7 +42,7 @@ pub fn wrap(a: f64) -> f64 {
 }
 
 /// Angles up to this (radians) take the series of [`rotation`] and [`angle_of`].
-const SMALL_ANGLE: f64 = 0.01;
+pub const SMALL_ANGLE: f64 = 0.01;
 
 /// The rotation by `a` radians. Within [`SMALL_ANGLE`] of zero (an odometry step, a filter's
 /// correction) its cosine and sine come from their Taylor series, whose first omitted terms
