@@ -7,10 +7,11 @@
 //! cargo bench --bench robust_step -- --scans 20000 --passes 5
 //! ```
 //!
-//! The drive (seeded, the same every run): a circle of 3 m radius in an arena of 12 landmarks (10 × 10 m), 3 cm a scan,
-//! the odometry 1 % long with heading noise, each landmark within 6 m and 115° of the heading
-//! detected with 1 cm of noise. The scans are made once; each pass runs a new tracker over all
-//! of them. Prints nanoseconds per scan: the step alone, and the step with the smoother.
+//! The drive (seeded, the same every run): a circle of 3 m radius in an arena of 12 landmarks
+//! (10 × 10 m), 3 cm a scan, the odometry 1 % long with heading noise, each landmark within
+//! 6 m and 115° of the heading detected with 1 cm of noise, the cylinder offset learnt. The
+//! scans are made once; each pass runs a new tracker over all of them. Prints nanoseconds per
+//! scan: the step alone, and the step with the smoother.
 
 use posefix::core::geometry::{pose, Point, Pose2};
 use posefix::core::robust::{OffsetEstimate, RobustMap, RobustParams, RobustScan, RobustTracker};
@@ -95,7 +96,9 @@ fn drive(scans: usize) -> (Vec<Point>, Vec<(Pose2, Vec<Point>)>) {
 /// One pass over the scans; nanoseconds per scan. Returns a checksum so the work is kept.
 fn pass(map: &[Point], scans: &[(Pose2, Vec<Point>)], smooth: bool) -> (f64, f64) {
     let robust_map = RobustMap::new(map, &vec![0.0; map.len()]);
-    let offset = OffsetEstimate::new(vec![0.0; robust_map.class_diameter.len()], 0.0, false);
+    // learnt from the residuals, as `--cylinder-offset auto` does (the detections are the
+    // centres, so it stays at the detector's)
+    let offset = OffsetEstimate::new(vec![0.1; robust_map.class_diameter.len()], 0.1, true);
     let mut tracker = RobustTracker::new(truth_at(0), offset, RobustParams::default());
     let mut smoother = FixedLag::new(10);
     let mut sum = 0.0;
