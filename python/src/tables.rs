@@ -57,6 +57,15 @@ pub fn read(path: &Path, truth_topic: &str) -> Result<Tables, posefix::Error> {
     })
 }
 
+/// Each item's position by its stamp (the last of equal stamps).
+fn index_by_stamp<T>(items: &[T], stamp: impl Fn(&T) -> u64) -> HashMap<u64, usize> {
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (stamp(t), i))
+        .collect()
+}
+
 fn ns(stamp: u64) -> i64 {
     i64::try_from(stamp).unwrap_or(i64::MAX)
 }
@@ -79,11 +88,7 @@ fn poses(log: &RunLog) -> Table {
     } else {
         &log.odometry
     };
-    let by_stamp: HashMap<u64, usize> = odometry
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (p.stamp, i))
-        .collect();
+    let by_stamp = index_by_stamp(odometry, |p| p.stamp);
     let (mut ox, mut oy, mut oyaw) = (nan(), nan(), nan());
     for (i, s) in stamps.iter().enumerate() {
         if let Some(&j) = by_stamp.get(s) {
@@ -101,12 +106,7 @@ fn poses(log: &RunLog) -> Table {
             tyaw[i] = t.yaw.unwrap_or(f64::NAN);
         }
     }
-    let alignment: HashMap<u64, usize> = log
-        .alignments
-        .iter()
-        .enumerate()
-        .map(|(i, a)| (a.stamp, i))
-        .collect();
+    let alignment = index_by_stamp(&log.alignments, |a| a.stamp);
     let mut status = vec![-1i64; n];
     let mut status_name = vec![String::new(); n];
     let mut counts = [vec![0i64; n], vec![0i64; n], vec![0i64; n], vec![0i64; n]];
@@ -305,18 +305,8 @@ fn decode_detections(family: Family, data: &[u8]) -> Result<Option<ScanDetection
 /// detection's among the scan's, and the landmark `/posefix/alignment` says it was paired with
 /// (the map's nearest landmark in the output of a posefix before that field).
 fn pairs(log: &RunLog, detections: &[ScanDetections]) -> Table {
-    let scan_of: HashMap<u64, usize> = log
-        .poses
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (p.stamp, i))
-        .collect();
-    let alignment_of: HashMap<u64, usize> = log
-        .alignments
-        .iter()
-        .enumerate()
-        .map(|(i, a)| (a.stamp, i))
-        .collect();
+    let scan_of = index_by_stamp(&log.poses, |p| p.stamp);
+    let alignment_of = index_by_stamp(&log.alignments, |a| a.stamp);
     let map = log
         .landmarks
         .as_ref()
