@@ -24,7 +24,7 @@ use crate::codec::foxglove::{self as fox, Timestamp};
 use crate::codec::ros2::{
     self, ColorRgba, Header, Marker, MarkerArray, Point, Pose, Quaternion, Time,
 };
-use crate::landmarks::LandmarkMap;
+use crate::landmarks::{Landmark, LandmarkMap};
 
 /// Topic of the landmark map.
 pub const LANDMARKS_TOPIC: &str = "/posefix/landmarks";
@@ -338,6 +338,68 @@ fn entity(id: &str, frame_id: &str, stamp_ns: u64) -> SceneEntity {
     }
 }
 
+/// The map a `/posefix/landmarks` MarkerArray draws ([`landmarks_marker_array`] read back):
+/// landmark *i* at its CYLINDER *i*, its id from label *n* + *i*, its diameter the cylinder's
+/// ([`DEFAULT_DIAMETER`] where the map gave none). `None` when the array draws no landmarks.
+pub fn landmarks_of_markers(a: &MarkerArray) -> Option<LandmarkMap> {
+    let mine = |t: i32| {
+        a.markers
+            .iter()
+            .filter(move |m| m.ns == LANDMARKS_NS && m.r#type == t)
+    };
+    let mut cylinders: Vec<&Marker> = mine(Marker::CYLINDER).collect();
+    cylinders.sort_by_key(|m| m.id);
+    let n = cylinders.len() as i64;
+    let label = |i: i64| {
+        mine(Marker::TEXT_VIEW_FACING)
+            .find(|m| i64::from(m.id) == n + i)
+            .map(|m| m.text.as_str())
+    };
+    let frame = cylinders.first()?.header.frame_id.clone();
+    let drawn = cylinders.iter().map(|m| {
+        (
+            m.pose.position.x,
+            m.pose.position.y,
+            m.scale.x,
+            label(i64::from(m.id)),
+        )
+    });
+    drawn_map(frame, drawn)
+}
+
+/// The map a `/posefix/landmarks` SceneUpdate draws ([`landmarks_scene`] read back): landmark
+/// *i* at cylinder *i* of the entity `landmarks`, its id from text *i*. `None` when no entity
+/// draws landmarks.
+pub fn landmarks_of_scene(u: &SceneUpdate) -> Option<LandmarkMap> {
+    let e = u.entities.iter().find(|e| e.id == LANDMARKS_NS)?;
+    let drawn = e.cylinders.iter().enumerate().map(|(i, c)| {
+        let label = e.texts.get(i).map(|t| t.text.as_str());
+        (c.pose.position.x, c.pose.position.y, c.size.x, label)
+    });
+    drawn_map(e.frame_id.clone(), drawn)
+}
+
+/// A map of drawn landmarks (x, y, diameter, label); a label that is not an id gives the
+/// landmark its index.
+fn drawn_map<'a>(
+    frame_id: String,
+    drawn: impl Iterator<Item = (f64, f64, f64, Option<&'a str>)>,
+) -> Option<LandmarkMap> {
+    let landmarks: Vec<Landmark> = drawn
+        .enumerate()
+        .map(|(i, (x, y, diameter, label))| Landmark {
+            id: label.and_then(|t| t.parse().ok()).unwrap_or(i as u32),
+            x,
+            y,
+            diameter,
+        })
+        .collect();
+    (!landmarks.is_empty()).then_some(LandmarkMap {
+        frame_id,
+        landmarks,
+    })
+}
+
 /// The landmark map as a SceneUpdate: one entity `landmarks` (lifetime 0) with a grey cylinder
 /// and a billboard text label per landmark.
 pub fn landmarks_scene(map: &LandmarkMap, frame_id: &str, stamp_ns: u64) -> SceneUpdate {
@@ -612,6 +674,25 @@ mod tests {
         assert_eq!(e.timestamp, Timestamp::from_nanos(STAMP));
         assert_eq!(scene::decode_json(&scene::encode_json(&s)).unwrap(), s);
         assert_eq!(scene::decode_proto(&scene::encode_proto(&s)).unwrap(), s);
+    }
+
+    /// The map drawn on `/posefix/landmarks` reads back as it was given, in both kinds of
+    /// message, but for the diameter it did not give.
+    #[test]
+    fn the_drawn_map_reads_back() {
+        let mut want = map();
+        want.landmarks[1].diameter = DEFAULT_DIAMETER;
+        let a = MarkerArray::decode(&landmarks_marker_array(&map(), "map", STAMP).encode());
+        assert_eq!(landmarks_of_markers(&a.unwrap()), Some(want.clone()));
+        let s = landmarks_scene(&map(), "map", STAMP);
+        assert_eq!(
+            landmarks_of_scene(&scene::decode_proto(&scene::encode_proto(&s)).unwrap()),
+            Some(want)
+        );
+        // detections are not landmarks
+        let d = detections_scene("map", STAMP, &detections());
+        assert_eq!(landmarks_of_scene(&d), None);
+        assert_eq!(landmarks_of_markers(&MarkerArray { markers: vec![] }), None);
     }
 
     #[test]

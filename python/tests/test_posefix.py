@@ -192,6 +192,22 @@ def test_landmarks_from_a_file(sample_run, tmp_path):
     assert 0 not in set(o.pairs["landmark"])
 
 
+def test_read_gives_the_map_the_run_used(sample_run, tmp_path):
+    # the sample's map in reverse order, given as a file: the output keeps the input's
+    # attachment, and its pairs are indices into the map the run used, as is the table
+    summary, out = sample_run
+    lm = posefix.read(out).landmarks
+    rev = lm.iloc[::-1].reset_index(drop=True)
+    csv = tmp_path / "reversed.csv"
+    csv.write_text("x,y,id,diameter\n" + "".join(f"{r.x!r},{r.y!r},{r.id},{r.diameter!r}\n" for r in rev.itertuples()))
+    o = posefix.read(posefix.run(SAMPLE, tmp_path / "r.mcap", landmarks=csv)["output"])
+    assert (o.landmarks["id"].values == rev["id"].values).all()
+    assert (o.landmarks["x"].values == rev["x"].values).all()
+    assert (o.landmarks["diameter"].values == rev["diameter"].values).all()
+    assert len(o.pairs) > 0
+    assert o.pairs["distance"].max() < float(posefix.parameters()["max_pair_distance"]["default"])
+
+
 def test_unknown_parameter_names_it():
     with pytest.raises(TypeError, match="depth_jupm") as e:
         posefix.run(SAMPLE, "never.mcap", depth_jupm=0.2)

@@ -1,7 +1,8 @@
 //! Reading a posefix output back, for `posefix eval` and `posefix plot`: one pass over the file
 //! that decodes the corrected poses, the ground truth, the map→odom transforms of `/tf` and the
 //! `/posefix/alignment` diagnostics and the `/posefix/odometry` of any family through the family [`Codec`]s, and the
-//! landmark map attachment, into a [`RunLog`].
+//! landmark map the run used (the attachment, or what `/posefix/landmarks` draws when the two
+//! differ), into a [`RunLog`].
 
 use crate::core::geometry::{pose, yaw, Point};
 use crate::core::model::PoseInFrame;
@@ -9,6 +10,7 @@ use crate::error::ParseError;
 use crate::eval::{RunLog, TimedPose, TruthPose};
 use crate::family::{encode, Codec, DecodeError, Family, MessageKind};
 use crate::io::source::{Source, SourceError};
+use crate::landmarks::LandmarkMap;
 use mcap::records::Record;
 use std::collections::HashMap;
 use std::path::Path;
@@ -126,6 +128,9 @@ struct Reader<'a> {
     pose_channel: bool,
     pose_frame: Option<String>,
     transforms: Vec<(u64, String, crate::core::geometry::Pose2)>,
+    /// The `/posefix/landmarks` channels, by family, and the map the first message draws.
+    landmark_channels: HashMap<u16, Family>,
+    drawn: Option<LandmarkMap>,
 }
 
 impl Reader<'_> {
@@ -141,6 +146,9 @@ impl Reader<'_> {
             return Ok(());
         };
         let topic = c.topic.as_str();
+        if topic == crate::viz::LANDMARKS_TOPIC {
+            self.landmark_channels.insert(c.id, family);
+        }
         if topic == encode::ALIGNMENT_CHANNEL.topic {
             match Codec::of_alignment_schema(schema, encoding, data) {
                 Some(Ok(codec)) => roles.push((Role::Alignment, codec)),
@@ -292,6 +300,8 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
         pose_channel: false,
         pose_frame: None,
         transforms: Vec::new(),
+        landmark_channels: HashMap::new(),
+        drawn: None,
     };
     source.for_each_record(|record| -> Result<()> {
         match record {
@@ -306,6 +316,11 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
             // a channel may be repeated in the summary section: decide once
             Record::Channel(c) if !r.roles.contains_key(&c.id) => r.channel(&c)?,
             Record::Message { header, data } => {
+                if let (None, Some(&family)) =
+                    (&r.drawn, r.landmark_channels.get(&header.channel_id))
+                {
+                    r.drawn = drawn_landmarks(family, &data);
+                }
                 let roles = r.roles.get(&header.channel_id).cloned().unwrap_or_default();
                 for (role, codec) in roles {
                     r.message(role, &codec, &data)
@@ -333,6 +348,7 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
         Ok(())
     })?;
     let mut log = r.log;
+    log.landmarks = map_used(log.landmarks, r.drawn);
     if !r.pose_channel {
         return Err(ReadbackError::NoPoseChannel {
             name: log.name,
@@ -353,6 +369,38 @@ pub fn read_run(path: &Path, pose_topic: &str, truth_topic: &str) -> Result<RunL
         .map(|(stamp, _, pose)| TimedPose { stamp, pose })
         .collect();
     Ok(log)
+}
+
+/// The map a `/posefix/landmarks` message draws; `None` for one that does not decode or draws
+/// none (the channel is only drawn, so it does not fail the read).
+fn drawn_landmarks(family: Family, data: &[u8]) -> Option<LandmarkMap> {
+    use crate::codec::foxglove::scene;
+    use crate::codec::ros2::{MarkerArray, Message};
+    match family {
+        Family::Ros2 => crate::viz::landmarks_of_markers(&MarkerArray::decode(data).ok()?),
+        Family::FoxgloveJson => crate::viz::landmarks_of_scene(&scene::decode_json(data).ok()?),
+        Family::FoxgloveProtobuf => {
+            crate::viz::landmarks_of_scene(&scene::decode_proto(data).ok()?)
+        }
+    }
+}
+
+/// The map the run used: the `landmarks.json` attachment when `/posefix/landmarks` draws the
+/// same landmarks (the attachment has the diameters the drawing may have filled in), the drawn
+/// one when they differ (a run given `--landmarks FILE` keeps its input's attachment, and the
+/// alignments' landmark indices are into the map it used).
+fn map_used(attached: Option<LandmarkMap>, drawn: Option<LandmarkMap>) -> Option<LandmarkMap> {
+    let same = |a: &LandmarkMap, d: &LandmarkMap| {
+        a.landmarks.len() == d.landmarks.len()
+            && a.landmarks
+                .iter()
+                .zip(&d.landmarks)
+                .all(|(a, d)| (a.id, a.x, a.y) == (d.id, d.x, d.y))
+    };
+    match (attached, drawn) {
+        (Some(a), Some(d)) if !same(&a, &d) => Some(d),
+        (a, d) => a.or(d),
+    }
 }
 
 /// Whether posefix may have written its map→odom on `topic`: `/tf`, or a topic of its own
