@@ -15,6 +15,7 @@ use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 /// The state: the mean pose and its covariance (x, y, heading; m², m·rad, rad²).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Belief {
+    /// Read freely; changed only through the methods, which keep the heading with it.
     pub mean: Pose2,
     pub cov: Matrix3<f64>,
     /// The mean's heading, wrapped into (−π, π]: kept beside the rotation, so that the vector
