@@ -66,6 +66,8 @@ pub struct RunLog {
     /// The odometry alone of `/posefix/odometry`, in file order (empty in outputs of a posefix
     /// before that channel: [`odometry_of`] recovers it from the others).
     pub odometry: Vec<TimedPose>,
+    /// The map the run used: the `landmarks.json` attachment, or what `/posefix/landmarks`
+    /// draws when the two differ ([`crate::io::readback::read_run`]).
     pub landmarks: Option<LandmarkMap>,
 }
 

@@ -350,11 +350,11 @@ pub fn landmarks_of_markers(a: &MarkerArray) -> Option<LandmarkMap> {
     let mut cylinders: Vec<&Marker> = mine(Marker::CYLINDER).collect();
     cylinders.sort_by_key(|m| m.id);
     let n = cylinders.len() as i64;
-    let label = |i: i64| {
-        mine(Marker::TEXT_VIEW_FACING)
-            .find(|m| i64::from(m.id) == n + i)
-            .map(|m| m.text.as_str())
-    };
+    // by id, once: a map of 10,000 landmarks has as many labels
+    let labels: std::collections::HashMap<i64, &str> = mine(Marker::TEXT_VIEW_FACING)
+        .map(|m| (i64::from(m.id), m.text.as_str()))
+        .collect();
+    let label = |i: i64| labels.get(&(n + i)).copied();
     let frame = cylinders.first()?.header.frame_id.clone();
     let drawn = cylinders.iter().map(|m| {
         (

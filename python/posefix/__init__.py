@@ -86,12 +86,14 @@ class Output:
         ``landmark`` (the landmark it was paired with, as ``/posefix/alignment``'s
         ``landmarks`` records it: its index in the map, which is its row of ``landmarks``),
         ``landmark_id``, ``landmark_x``, ``landmark_y`` and ``distance`` (m, between the
-        detection and the landmark; the last four -1 or NaN for a landmark the attached map
-        does not have). The output of a posefix before that field records which detections
+        detection and the landmark; the last four -1 or NaN for a landmark the map does not
+        have). The output of a posefix before that field records which detections
         were paired but not with which landmark: there, each is given the map's nearest
         landmark.
     ``truth``: the ground truth as logged: ``stamp_ns``, ``time``, ``x``, ``y``, ``yaw``.
-    ``landmarks``: the landmark map attached to the output: ``id``, ``x``, ``y``, ``diameter``.
+    ``landmarks``: the landmark map the run used: ``id``, ``x``, ``y``, ``diameter`` (the
+        ``landmarks.json`` attachment, or what ``/posefix/landmarks`` draws when the run was
+        given another map: its diameters as drawn, 0.1 m where the map gave none).
     """
 
     poses: Any

@@ -182,7 +182,7 @@ fn truth(log: &RunLog) -> Table {
     }
 }
 
-/// The landmark map attached to the output.
+/// The landmark map the run used ([`RunLog::landmarks`]).
 fn landmarks(log: &RunLog) -> Table {
     let l = log
         .landmarks
@@ -354,7 +354,7 @@ fn pairs(log: &RunLog, detections: &[ScanDetections]) -> Table {
             dx.push(x);
             dy.push(y);
             index.push(landmark as i64);
-            // a landmark the attached map does not have: its id and position unknown
+            // a landmark the map does not have: its id and position unknown
             match map.get(landmark) {
                 Some(l) => {
                     id.push(i64::from(l.id));
