@@ -9,7 +9,7 @@
 //! single linearisation. Everything is 3×3: the information form sums one 3×3 term per
 //! landmark instead of inverting a 2n×2n innovation matrix.
 
-use crate::core::geometry::{angle_of, pose, rotation, wrap, yaw, Point, Pose2};
+use crate::core::geometry::{angle_of, rotation, wrap, yaw, Point, Pose2};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
 
 /// The state: the mean pose and its covariance (x, y, heading; m², m·rad, rad²).
@@ -84,11 +84,6 @@ pub struct Observation {
 /// (x, y, heading) of a pose.
 pub fn vector_of(p: &Pose2) -> Vector3<f64> {
     Vector3::new(p.translation.x, p.translation.y, yaw(p))
-}
-
-/// The pose of (x, y, heading).
-pub fn pose_of(v: &Vector3<f64>) -> Pose2 {
-    pose(v.x, v.y, v.z)
 }
 
 /// `a − b` with the heading difference wrapped.
@@ -356,6 +351,7 @@ fn symmetric(m: &Matrix3<f64>) -> Matrix3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::geometry::pose;
 
     fn landmarks() -> Vec<Point> {
         vec![
@@ -386,7 +382,7 @@ mod tests {
         for k in 0..3 {
             let mut v = vector_of(&x);
             v[k] += e;
-            let (h2, _) = predict_detection(&pose_of(&v), &l);
+            let (h2, _) = predict_detection(&pose(v.x, v.y, v.z), &l);
             let numeric = (h2 - h) / e;
             for r in 0..2 {
                 assert!((numeric[r] - j[(r, k)]).abs() < 1e-5, "∂h{r}/∂x{k}");

@@ -46,7 +46,7 @@ pub const SMALL_ANGLE: f64 = 0.01;
 
 /// The rotation by `a` radians. Within [`SMALL_ANGLE`] of zero (an odometry step, a filter's
 /// correction) its cosine and sine come from their Taylor series, whose first omitted terms
-/// are below 1e-26 there: within an ulp of `sin_cos`, at a fraction of its cost. The robust
+/// are below 1e-26 there: within two ulps of `sin_cos`, at a fraction of its cost. The robust
 /// method's inner loops; the lecture's method keeps [`pose`].
 pub fn rotation(a: f64) -> UnitComplex<f64> {
     if a.abs() > SMALL_ANGLE {
@@ -63,7 +63,7 @@ pub fn rotation(a: f64) -> UnitComplex<f64> {
 }
 
 /// The angle of rotation `r`, in (-pi, pi]. Within [`SMALL_ANGLE`] of the identity from the
-/// arctangent's series (the first omitted term below 1e-22 of the angle): within an ulp of
+/// arctangent's series (the first omitted term below 1e-21 of the angle): within two ulps of
 /// `atan2`, at a fraction of its cost. The robust method's inner loops.
 pub fn angle_of(r: &UnitComplex<f64>) -> f64 {
     let (c, s) = (r.re, r.im);

@@ -1191,7 +1191,7 @@ mod tests {
                 let mut v = crate::core::filter::vector_of(&step);
                 v.x *= 1.01;
                 v.z += rng.normal(0.002) + if k == case.at { case.jump } else { 0.0 };
-                odom *= crate::core::filter::pose_of(&v);
+                odom *= pose(v.x, v.y, v.z);
             }
             let mut cyl: Vec<Point> = Vec::new();
             let hidden = case.people > 0 && k % case.people == 0;
