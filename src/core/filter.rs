@@ -11,6 +11,7 @@
 
 use crate::core::geometry::{angle_of, rotation, wrap, yaw, Point, Pose2};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
+use smallvec::SmallVec;
 
 /// The state: the mean pose and its covariance (x, y, heading; m², m·rad, rad²).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,7 +49,7 @@ impl Default for MotionNoise {
 }
 
 /// How a detection's position (in the child frame) errs: `base + per_metre · range`, metres,
-/// the same in every direction.
+/// the same in every direction; the range is the detection's from the scanner.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeasurementNoise {
     pub base: f64,
@@ -65,7 +66,7 @@ impl Default for MeasurementNoise {
 }
 
 impl MeasurementNoise {
-    /// The variance of a detection at `range` metres from the child frame's origin.
+    /// The variance of a detection at `range` metres from the scanner.
     pub fn variance(&self, range: f64) -> f64 {
         let s = self.base + self.per_metre * range;
         s * s
@@ -139,7 +140,6 @@ impl Belief {
             0.0,
             1.0,
         );
-        let g = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
         // not hypot: an odometry step neither overflows nor underflows
         let d = (dx * dx + dy * dy).sqrt();
         let step_yaw = angle_of(&step.rotation);
@@ -150,21 +150,25 @@ impl Belief {
         // distance: a wheeled robot does not slide sideways, it drives on a wrong heading
         let half = d / 2.0;
         let vth = sth * sth;
-        let q = Matrix3::new(
-            sd * sd,
-            0.0,
-            0.0,
-            0.0,
-            half * half * vth,
-            half * vth,
-            0.0,
-            half * vth,
-            vth,
-        );
+        // Q in the frame of the step: along (q00), across (q11) and the heading (q22), the
+        // across error correlated with the heading's (q12)
+        let (q00, q11, q12, q22) = (sd * sd, half * half * vth, half * vth, vth);
         self.mean *= step;
         self.heading = wrap(self.heading + step_yaw);
-        self.cov = f * self.cov * f.transpose() + g * q * g.transpose();
-        self.cov = symmetric(&self.cov);
+        // F P Fᵀ + G Q Gᵀ written out: F is the identity but for its last column (a, b, 1),
+        // G the rotation by the heading, P symmetric; so the result is symmetric to the bit
+        let (a, b) = (f[(0, 2)], f[(1, 2)]);
+        let p = &self.cov;
+        let (p02, p12, p22) = (p[(0, 2)], p[(1, 2)], p[(2, 2)]);
+        let (r02, r12) = (p02 + a * p22, p12 + b * p22);
+        let (cc, ss, cs) = (c * c, s * s, c * s);
+        let m00 = p[(0, 0)] + a * p02 + a * r02 + (cc * q00 + ss * q11);
+        let m11 = p[(1, 1)] + b * p12 + b * r12 + (ss * q00 + cc * q11);
+        let m01 = p[(0, 1)] + a * p12 + b * r02 + cs * (q00 - q11);
+        let m02 = r02 - s * q12;
+        let m12 = r12 + c * q12;
+        let m22 = p22 + q22;
+        self.cov = Matrix3::new(m00, m01, m02, m01, m11, m12, m02, m12, m22);
         f
     }
 
@@ -190,14 +194,33 @@ impl Belief {
         Gate::of(q, &s).map_or(f64::INFINITY, |g| g.distance_sq(&o.landmark_map))
     }
 
-    /// Fuses the observations (iterated EKF, from the prior's mean). Returns the normalised innovation squared of the
-    /// result (the posterior's Σ residualᵀ R⁻¹ residual + its distance from the prior), whose
-    /// expectation is about 2n for n consistent observations.
+    /// Fuses the observations (iterated EKF, from the prior's mean). Returns the normalised
+    /// innovation squared of the result (the posterior's Σ residualᵀ R⁻¹ residual + its
+    /// distance from the prior), whose expectation is about 2n for n consistent observations.
     pub fn update(&mut self, observations: &[Observation]) -> f64 {
+        self.update_with_residuals(observations, &mut SmallVec::new())
+    }
+
+    /// [`Self::update`], which also gives each observation's residual at the posterior,
+    /// normalised by its variance (`residuals`, cleared first; at the prior's mean when the
+    /// update failed, which leaves the belief as it was and returns infinity).
+    pub fn update_with_residuals(
+        &mut self,
+        observations: &[Observation],
+        residuals: &mut SmallVec<[f64; 16]>,
+    ) -> f64 {
+        residuals.clear();
+        let residuals_at = |x: &Pose2, residuals: &mut SmallVec<[f64; 16]>| {
+            residuals.extend(observations.iter().map(|o| {
+                let (h, _) = predict_detection(x, &o.landmark_map);
+                (o.detection_child.coords - h).norm_squared() / o.variance
+            }));
+        };
         if observations.is_empty() {
             return 0.0;
         }
         let Some(prior_info) = self.cov.try_inverse() else {
+            residuals_at(&self.mean, residuals);
             return f64::INFINITY;
         };
         // the iterate as a vector and as a pose, the prior as a vector: one sin_cos per
@@ -210,6 +233,7 @@ impl Belief {
         for _ in 0..ITERATIONS {
             let (a, b) = normal_equations(&x, &from_prior(&prior, &xv), &prior_info, observations);
             let Some(a_inv) = a.try_inverse() else {
+                residuals_at(&self.mean, residuals);
                 return f64::INFINITY;
             };
             let dx = a_inv * b;
@@ -217,11 +241,14 @@ impl Belief {
             // the rotation turned by the (small) correction, no sin_cos of the whole heading
             x = Pose2::from_parts(Vector2::new(xv.x, xv.y).into(), x.rotation * rotation(dx.z));
             cov = a_inv;
-            if dx.norm() < CONVERGED {
+            if dx.norm_squared() < CONVERGED {
                 break;
             }
         }
-        let cost = cost(&x, &from_prior(&prior, &xv), &prior_info, observations);
+        let to_prior = from_prior(&prior, &xv);
+        let mut cost = (to_prior.transpose() * prior_info * to_prior)[(0, 0)];
+        residuals_at(&x, residuals);
+        cost += residuals.iter().sum::<f64>();
         x.rotation.renormalize_fast();
         self.mean = x;
         self.heading = wrap(xv.z);
@@ -277,8 +304,12 @@ fn sin_cos(x: &Pose2) -> (f64, f64) {
 /// Iterations of the iterated update, at most.
 const ITERATIONS: usize = 4;
 
-/// The iterated update stops after a step shorter than this (10 µm and 10 µrad together): the
-/// step after it would be smaller still, far below any detection's noise.
+/// The iterated update stops after a step whose square is below this: Gauss–Newton on this
+/// model converges quadratically (the residuals are small next to the landmarks' distances),
+/// the step after a step dx being about |dx|² (0.2–0.4 |dx|² on the `robust_step` bench's
+/// drive), so the next one would be shorter than this (10 µm and 10 µrad together), far below
+/// any detection's noise. A correction of a few millimetres takes one linearisation; one of
+/// centimetres or a degree is linearised again.
 const CONVERGED: f64 = 1e-5;
 
 /// Detection predicted in the child frame by pose `x` for `landmark`, and its Jacobian with
@@ -328,20 +359,6 @@ fn normal_equations(
     }
     let a = prior_info + Matrix3::new(sw, 0.0, sx, 0.0, sw, sy, sx, sy, sdd);
     (a, b)
-}
-
-fn cost(
-    x: &Pose2,
-    to_prior: &Vector3<f64>,
-    prior_info: &Matrix3<f64>,
-    observations: &[Observation],
-) -> f64 {
-    let mut c = (to_prior.transpose() * prior_info * to_prior)[(0, 0)];
-    for o in observations {
-        let (h, _) = predict_detection(x, &o.landmark_map);
-        c += (o.detection_child.coords - h).norm_squared() / o.variance;
-    }
-    c
 }
 
 fn symmetric(m: &Matrix3<f64>) -> Matrix3<f64> {

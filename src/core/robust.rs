@@ -345,9 +345,10 @@ impl RobustTracker {
         }
     }
 
-    /// A detection's variance at `range` metres: the model's, scaled by what the residuals
-    /// show.
-    fn variance(&self, range: f64) -> f64 {
+    /// The variance of detection `d` placed with `offset`: the model's at the centre's range
+    /// from the scanner (along the beam: no square root), scaled by what the residuals show.
+    fn variance(&self, d: &Detection, offset: f64) -> f64 {
+        let range = d.range + (offset - self.offset.detector);
         self.params.measurement.variance(range) * self.noise_scale.0
     }
 
@@ -409,15 +410,11 @@ impl RobustTracker {
                 finite.push(i);
             }
         }
-        let outcome = match self.state {
-            State::Tracking { .. } => self.track(&detections, scan, map),
-            State::Lost { .. } => self.search(&detections, scan, map),
+        let mut pairs = Pairs::new();
+        let Outcome { track, rejected } = match self.state {
+            State::Tracking { .. } => self.track(&detections, scan, map, &mut pairs),
+            State::Lost { .. } => self.search(&detections, scan, map, &mut pairs),
         };
-        let Outcome {
-            track,
-            pairs,
-            rejected,
-        } = outcome;
         // results per input detection
         let mut paired = vec![None; scan.cyl_laser.len()];
         for &(i, a) in &pairs {
@@ -481,23 +478,23 @@ impl RobustTracker {
         (step, filter)
     }
 
+    /// The observations of `pairs`, into `obs` (cleared first).
     fn observations(
         &self,
         detections: &[Detection],
         pairs: &[(usize, usize)],
         map: &RobustMap,
-    ) -> SmallVec<[Observation; 16]> {
-        pairs
-            .iter()
-            .map(|&(i, a)| {
-                let d = self.in_child(&detections[i], Some(map.class[a]));
-                Observation {
-                    detection_child: d,
-                    landmark_map: map.landmarks[a],
-                    variance: self.variance(d.coords.norm()),
-                }
-            })
-            .collect()
+        obs: &mut SmallVec<[Observation; 16]>,
+    ) {
+        obs.clear();
+        obs.extend(pairs.iter().map(|&(i, a)| {
+            let (d, offset) = (&detections[i], self.offset.of(map.class[a]));
+            Observation {
+                detection_child: self.placed(d, offset),
+                landmark_map: map.landmarks[a],
+                variance: self.variance(d, offset),
+            }
+        }));
     }
 
     /// Tracking: gated pairs, checked jointly; a consensus search when they are too few or
@@ -507,13 +504,14 @@ impl RobustTracker {
         detections: &[Detection],
         scan: &RobustScan<'_>,
         map: &RobustMap,
+        pairs: &mut Pairs,
     ) -> Outcome {
         let p = self.params;
-        let (mut pairs, mut rejected) = self.gated_pairs(detections, map);
+        let mut rejected = self.gated_pairs(detections, map, pairs);
         let prior = self.belief;
         let mut cost = 0.0;
         if !pairs.is_empty() {
-            let (dropped, c) = self.fuse_checked(detections, &mut pairs, map);
+            let (dropped, c) = self.fuse_checked(detections, pairs, map);
             rejected += dropped;
             cost = c;
         }
@@ -581,9 +579,8 @@ impl RobustTracker {
                         // the prediction is wrong: start again from the consensus alone
                         self.belief = flat;
                     }
-                    let mut hp = h.pairs;
-                    rejected = h.rejected + self.fuse_checked(detections, &mut hp, map).0;
-                    pairs = hp;
+                    *pairs = h.pairs;
+                    rejected = h.rejected + self.fuse_checked(detections, pairs, map).0;
                     track = if inside {
                         Track::Corrected
                     } else {
@@ -623,28 +620,19 @@ impl RobustTracker {
             };
             track = Track::Lost;
         }
-        Outcome {
-            track,
-            pairs,
-            rejected,
-        }
+        Outcome { track, rejected }
     }
 
-    /// The gated, one-to-one pairs of the current belief, and how many detections had a
-    /// landmark in their gate but lost it to a closer detection.
-    fn gated_pairs(
-        &self,
-        detections: &[Detection],
-        map: &RobustMap,
-    ) -> (SmallVec<[(usize, usize); 16]>, usize) {
+    /// The gated, one-to-one pairs of the current belief, into `pairs`; returns how many
+    /// detections had a landmark in their gate but lost it to a closer detection.
+    fn gated_pairs(&self, detections: &[Detection], map: &RobustMap, pairs: &mut Pairs) -> usize {
         let p = self.params;
         let mut candidates: SmallVec<[(f64, usize, usize); 32]> = SmallVec::new();
         let offset = self.offset.overall();
         let mut with_candidate = 0;
         for (i, d) in detections.iter().enumerate() {
             let child = self.placed(d, offset);
-            let variance = self.variance(child.coords.norm());
-            let (q, s) = self.belief.place(&child, variance);
+            let (q, s) = self.belief.place(&child, self.variance(d, offset));
             let Some(gate) = Gate::of(q, &s) else {
                 continue;
             };
@@ -667,9 +655,8 @@ impl RobustTracker {
             });
             with_candidate += usize::from(candidates.len() > before);
         }
-        let pairs = one_to_one(&mut candidates);
-        let lost_out = with_candidate - pairs.len();
-        (pairs, lost_out)
+        one_to_one(&mut candidates, pairs);
+        with_candidate - pairs.len()
     }
 
     /// Fuses `pairs` into the belief; a pair whose residual after the fusion exceeds the gate
@@ -678,7 +665,7 @@ impl RobustTracker {
     fn fuse_checked(
         &mut self,
         detections: &[Detection],
-        pairs: &mut SmallVec<[(usize, usize); 16]>,
+        pairs: &mut Pairs,
         map: &RobustMap,
     ) -> (usize, f64) {
         let fit = self.fit_checked(&self.belief, detections, pairs, map);
@@ -695,22 +682,22 @@ impl RobustTracker {
         &self,
         prior: &Belief,
         detections: &[Detection],
-        pairs: &mut SmallVec<[(usize, usize); 16]>,
+        pairs: &mut Pairs,
         map: &RobustMap,
     ) -> Fit {
         let mut dropped = 0;
+        let (mut obs, mut residuals) = (SmallVec::new(), SmallVec::new());
         while !pairs.is_empty() {
-            let obs = self.observations(detections, pairs, map);
+            self.observations(detections, pairs, map, &mut obs);
             // from the prior: the iterated update converges from it in two or three steps, as
             // it did from a closed-form fit of the same pairs (the same poses on every hard
             // case, with less work)
             let mut b = *prior;
-            let cost = b.update(&obs);
+            let cost = b.update_with_residuals(&obs, &mut residuals);
             // the residuals normalised by their noise: their sum, and the worst
             let mut ssq = 0.0;
             let mut worst = (0.0, 0);
-            for (k, o) in obs.iter().enumerate() {
-                let r = (b.mean * o.detection_child - o.landmark_map).norm_squared() / o.variance;
+            for (k, &r) in residuals.iter().enumerate() {
                 ssq += r;
                 if r > worst.0 {
                     worst = (r, k);
@@ -811,6 +798,7 @@ impl RobustTracker {
         detections: &[Detection],
         scan: &RobustScan<'_>,
         map: &RobustMap,
+        pairs: &mut Pairs,
     ) -> Outcome {
         let p = self.params;
         let State::Lost { candidates } = &mut self.state else {
@@ -819,7 +807,6 @@ impl RobustTracker {
         if !p.relocalize {
             return Outcome {
                 track: Track::Lost,
-                pairs: SmallVec::new(),
                 rejected: 0,
             };
         }
@@ -893,18 +880,16 @@ impl RobustTracker {
             );
             self.state = State::Tracking { misses: 0 };
             self.probation = p.probation;
-            let (mut pairs, mut rejected) = self.gated_pairs(detections, map);
-            rejected += self.fuse_checked(detections, &mut pairs, map).0;
+            let mut rejected = self.gated_pairs(detections, map, pairs);
+            rejected += self.fuse_checked(detections, pairs, map).0;
             return Outcome {
                 track: Track::Relocalized,
-                pairs,
                 rejected,
             };
         }
         self.state = State::Lost { candidates: next };
         Outcome {
             track: Track::Lost,
-            pairs: SmallVec::new(),
             rejected: 0,
         }
     }
@@ -935,6 +920,10 @@ impl RobustTracker {
         }
     }
 }
+
+/// Pairs (detection, landmark): filled in place by the association, never returned by value
+/// (they are a few hundred bytes, moved several times a scan otherwise).
+type Pairs = SmallVec<[(usize, usize); 16]>;
 
 const MAX_CANDIDATES: usize = 8;
 /// Fusions the variance scale averages over.
@@ -998,15 +987,15 @@ fn chi2_99(k: usize) -> f64 {
     k * (1.0 - a + 3.09 * a.sqrt()).powi(3)
 }
 
+/// What the association did with a scan (its pairs are in the caller's [`Pairs`]).
 struct Outcome {
     track: Track,
-    pairs: SmallVec<[(usize, usize); 16]>,
     rejected: usize,
 }
 
 struct Hypothesis {
     map_from_child: Pose2,
-    pairs: SmallVec<[(usize, usize); 16]>,
+    pairs: Pairs,
     rejected: usize,
 }
 
@@ -1018,31 +1007,30 @@ fn distinct(values: impl Iterator<Item = usize>) -> usize {
     s.len()
 }
 
-/// Chooses pairs one-to-one, the smallest distance first (ties by detection, then landmark).
-fn one_to_one(candidates: &mut [(f64, usize, usize)]) -> SmallVec<[(usize, usize); 16]> {
+/// Chooses pairs one-to-one into `pairs`, the smallest distance first (ties by detection, then
+/// landmark).
+fn one_to_one(candidates: &mut [(f64, usize, usize)], pairs: &mut Pairs) {
+    pairs.clear();
     let conflict = candidates
         .iter()
         .enumerate()
         .any(|(x, c)| candidates[x + 1..].iter().any(|o| o.1 == c.1 || o.2 == c.2));
     if !conflict {
         // no detection or landmark twice (the common case): the greedy choice takes them all
-        let mut pairs: SmallVec<[(usize, usize); 16]> =
-            candidates.iter().map(|&(_, i, a)| (i, a)).collect();
+        pairs.extend(candidates.iter().map(|&(_, i, a)| (i, a)));
         // the candidates come detection by detection, so usually in order already
         if !pairs.is_sorted() {
             pairs.sort_unstable();
         }
-        return pairs;
+        return;
     }
     candidates.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-    let mut pairs: SmallVec<[(usize, usize); 16]> = SmallVec::new();
     for &(_, i, a) in candidates.iter() {
         if pairs.iter().all(|&(pi, pa)| pi != i && pa != a) {
             pairs.push((i, a));
         }
     }
     pairs.sort_unstable();
-    pairs
 }
 
 /// The rigid pose putting child-frame points `ci`, `cj` onto `li`, `lj` (the midpoints
@@ -1070,7 +1058,7 @@ fn inliers(
     cands: &[(usize, usize)],
     map: &RobustMap,
     tol: f64,
-) -> SmallVec<[(usize, usize); 16]> {
+) -> Pairs {
     let mut within: SmallVec<[(f64, usize, usize); 32]> = cands
         .iter()
         .filter_map(|&(i, a)| {
@@ -1078,7 +1066,9 @@ fn inliers(
             (r < tol * tol).then_some((r, i, a))
         })
         .collect();
-    one_to_one(&mut within)
+    let mut pairs = Pairs::new();
+    one_to_one(&mut within, &mut pairs);
+    pairs
 }
 
 /// How many candidate pairs hypothesis `h` makes inliers (one-to-one), and their summed
