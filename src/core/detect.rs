@@ -168,12 +168,18 @@ fn cylinder(
 ) -> Option<Cylinder> {
     let (mut sum_beam, mut sum_depth, mut count) = (0.0, 0.0, 0u32);
     let n = ranges.len();
-    for i in from + 1..to {
-        let r = class(ranges[i % n]);
-        if r.is_finite() {
-            sum_beam += i as f64;
-            sum_depth += r;
-            count += 1;
+    // beams from + 1 .. to, those past the last one (on a circle) from the first again: two
+    // runs, no division per beam
+    let wrapped = to.saturating_sub(n);
+    let runs = [(from + 1, to.min(n), 0), (n, n + wrapped, n)];
+    for (start, end, back) in runs {
+        for i in start..end {
+            let r = class(ranges[i - back]);
+            if r.is_finite() {
+                sum_beam += i as f64;
+                sum_depth += r;
+                count += 1;
+            }
         }
     }
     if count == 0 {
