@@ -42,6 +42,10 @@ pub struct LandmarkIndex {
     inv_cell: f64,
     nx: usize,
     ny: usize,
+    /// The last column and row, `nx - 1` and `ny - 1`, as floats (the clamp of a cell index
+    /// is done in floats).
+    last_col: f64,
+    last_row: f64,
     /// `entries[starts[c]..starts[c + 1]]` are the landmarks of cell `c = cy * nx + cx`.
     starts: Vec<usize>,
     entries: Vec<usize>,
@@ -75,6 +79,8 @@ impl LandmarkIndex {
             inv_cell: 1.0 / cell,
             nx,
             ny,
+            last_col: (nx - 1) as f64,
+            last_row: (ny - 1) as f64,
             starts: vec![0; nx * ny + 1],
             entries: vec![0; finite],
         };
@@ -226,12 +232,12 @@ impl LandmarkIndex {
 
     /// The cell column of x, clamped to the grid; monotone in x (NaN gives 0).
     fn col(&self, x: f64) -> usize {
-        clamp_cell((x - self.min_x) * self.inv_cell, self.nx)
+        clamp_cell((x - self.min_x) * self.inv_cell, self.last_col)
     }
 
     /// The cell row of y, clamped to the grid; monotone in y.
     fn row(&self, y: f64) -> usize {
-        clamp_cell((y - self.min_y) * self.inv_cell, self.ny)
+        clamp_cell((y - self.min_y) * self.inv_cell, self.last_row)
     }
 
     fn cell_of(&self, p: &Point) -> usize {
@@ -243,17 +249,12 @@ fn is_finite(p: &Point) -> bool {
     p.x.is_finite() && p.y.is_finite()
 }
 
-/// `floor(u)` clamped to `0..n` (`n >= 1`); NaN and -inf give 0, +inf gives `n - 1`.
-fn clamp_cell(u: f64, n: usize) -> usize {
-    // `as` truncates, which is the floor for u >= 0, and saturates: NaN → 0, too large →
-    // i64::MAX; below 0 the clamp makes it 0 as the floor would (no libm `floor` call, and a
-    // signed conversion, one instruction on x86-64 where an unsigned one takes several)
-    let i = u as i64;
-    if i <= 0 {
-        0
-    } else {
-        (i as usize).min(n - 1)
-    }
+/// `floor(u)` clamped to `0..=last` (`last`: the last cell, a whole number >= 0); NaN and
+/// -inf give 0, +inf gives `last`.
+fn clamp_cell(u: f64, last: f64) -> usize {
+    // clamped as a float (`max` takes 0 for NaN), then truncated, which is the floor for
+    // u >= 0: no libm `floor` call, and no integer compares after the conversion
+    u.max(0.0).min(last) as i64 as usize
 }
 
 /// The cell side and the grid's columns and rows for a bounding box of `width × height`
