@@ -197,7 +197,7 @@ pub struct OffsetEstimate {
     pub adapt: bool,
 }
 
-const OFFSET_WINDOW: f64 = 500.0;
+const OFFSET_WINDOW: u64 = 500;
 
 impl OffsetEstimate {
     /// Starts every class at `start[class]`; fixed when `adapt` is false.
@@ -212,6 +212,10 @@ impl OffsetEstimate {
     /// The estimate over all classes, weighted by their samples (the first class's start
     /// while there are none).
     pub fn overall(&self) -> f64 {
+        if let [(v, _)] = self.classes[..] {
+            // one class (a map of one diameter, or none given): its estimate
+            return v;
+        }
         let n: u64 = self.classes.iter().map(|c| c.1).sum();
         if n == 0 {
             let k = self.classes.len().max(1) as f64;
@@ -230,7 +234,11 @@ impl OffsetEstimate {
         }
         if let Some((v, n)) = self.classes.get_mut(class) {
             *n += 1;
-            let w = 1.0 / (*n as f64).min(OFFSET_WINDOW);
+            let w = if *n >= OFFSET_WINDOW {
+                1.0 / OFFSET_WINDOW as f64
+            } else {
+                1.0 / *n as f64
+            };
             *v += w * (sample - *v);
         }
     }
@@ -303,6 +311,8 @@ struct Detection {
     /// In the laser frame, as detected.
     laser: Point,
     range: f64,
+    /// 1 / range (0 at range 0).
+    inv_range: f64,
     /// In the child frame, as detected (placed with the detector's offset).
     child: Point,
     /// The beam's direction in the child frame (a unit vector; zero at range 0).
@@ -312,16 +322,14 @@ struct Detection {
 impl Detection {
     fn new(laser: Point, child_from_laser: &Pose2) -> Detection {
         let range = laser.coords.norm();
-        let beam = if range > 0.0 {
-            child_from_laser.rotation * (laser.coords / range)
-        } else {
-            nalgebra::Vector2::zeros()
-        };
+        let inv_range = if range > 0.0 { 1.0 / range } else { 0.0 };
         Detection {
             laser,
             range,
+            inv_range,
+            // zero at range 0
+            beam: child_from_laser.rotation * (laser.coords * inv_range),
             child: child_from_laser * laser,
-            beam,
         }
     }
 }
@@ -361,7 +369,11 @@ impl RobustTracker {
         let sample = residual_sq_normalised / dof as f64 * self.noise_scale.0;
         let (v, n) = &mut self.noise_scale;
         *n += 1;
-        let w = 1.0 / (*n as f64).min(NOISE_WINDOW);
+        let w = if *n >= NOISE_WINDOW {
+            1.0 / NOISE_WINDOW as f64
+        } else {
+            1.0 / *n as f64
+        };
         *v = (*v + w * (sample - *v)).clamp(NOISE_SCALE_MIN, NOISE_SCALE_MAX);
     }
 
@@ -915,7 +927,7 @@ impl RobustTracker {
             let placed = d.range + used - self.offset.detector;
             let landmark_laser = laser_from_map * map.landmarks[a];
             // the landmark's distance along the detection's beam
-            let along = landmark_laser.coords.dot(&d.laser.coords) / d.range;
+            let along = landmark_laser.coords.dot(&d.laser.coords) * d.inv_range;
             self.offset.push(class, used + (along - placed));
         }
     }
@@ -927,7 +939,7 @@ type Pairs = SmallVec<[(usize, usize); 16]>;
 
 const MAX_CANDIDATES: usize = 8;
 /// Fusions the variance scale averages over.
-const NOISE_WINDOW: f64 = 200.0;
+const NOISE_WINDOW: u64 = 200;
 /// The variance scale stays within these (σ from 0.2× to 5× the model's).
 const NOISE_SCALE_MIN: f64 = 0.25;
 const NOISE_SCALE_MAX: f64 = 25.0;
@@ -982,6 +994,16 @@ const FLAT: f64 = 1e4;
 
 /// The 99.9 % quantile of χ² with `k` degrees of freedom (Wilson–Hilferty).
 fn chi2_99(k: usize) -> f64 {
+    // the degrees of freedom of a scan's pairs, up to 32 pairs, computed once
+    static TABLE: std::sync::LazyLock<[f64; 65]> =
+        std::sync::LazyLock::new(|| std::array::from_fn(wilson_hilferty_99));
+    TABLE
+        .get(k)
+        .copied()
+        .unwrap_or_else(|| wilson_hilferty_99(k))
+}
+
+fn wilson_hilferty_99(k: usize) -> f64 {
     let k = k.max(1) as f64;
     let a = 2.0 / (9.0 * k);
     k * (1.0 - a + 3.09 * a.sqrt()).powi(3)
