@@ -1033,11 +1033,7 @@ fn distinct(values: impl Iterator<Item = usize>) -> usize {
 /// landmark).
 fn one_to_one(candidates: &mut [(f64, usize, usize)], pairs: &mut Pairs) {
     pairs.clear();
-    let conflict = candidates
-        .iter()
-        .enumerate()
-        .any(|(x, c)| candidates[x + 1..].iter().any(|o| o.1 == c.1 || o.2 == c.2));
-    if !conflict {
+    if !conflicting(candidates) {
         // no detection or landmark twice (the common case): the greedy choice takes them all
         pairs.extend(candidates.iter().map(|&(_, i, a)| (i, a)));
         // the candidates come detection by detection, so usually in order already
@@ -1053,6 +1049,25 @@ fn one_to_one(candidates: &mut [(f64, usize, usize)], pairs: &mut Pairs) {
         }
     }
     pairs.sort_unstable();
+}
+
+/// Whether a detection or a landmark is in more than one candidate. A bit per index modulo
+/// 64 finds that there is none in one pass (the common case); a bit set twice, which a
+/// repeated index always sets, is checked pair by pair.
+fn conflicting(candidates: &[(f64, usize, usize)]) -> bool {
+    let (mut detections, mut landmarks) = (0u64, 0u64);
+    for &(_, i, a) in candidates {
+        let (bi, ba) = (1u64 << (i % 64), 1u64 << (a % 64));
+        if detections & bi != 0 || landmarks & ba != 0 {
+            return candidates
+                .iter()
+                .enumerate()
+                .any(|(x, c)| candidates[x + 1..].iter().any(|o| o.1 == c.1 || o.2 == c.2));
+        }
+        detections |= bi;
+        landmarks |= ba;
+    }
+    false
 }
 
 /// The rigid pose putting child-frame points `ci`, `cj` onto `li`, `lj` (the midpoints
@@ -1245,6 +1260,24 @@ mod tests {
     }
 
     use nalgebra::Vector2;
+
+    #[test]
+    fn conflicts_are_found_whatever_the_indices() {
+        let c = |v: &[(usize, usize)]| v.iter().map(|&(i, a)| (0.0, i, a)).collect::<Vec<_>>();
+        assert!(!conflicting(&c(&[(0, 3), (1, 5), (2, 7)])));
+        // the same landmark twice, the same detection twice
+        assert!(conflicting(&c(&[(0, 3), (1, 5), (2, 3)])));
+        assert!(conflicting(&c(&[(0, 3), (0, 5)])));
+        // 3 and 67 share a bit but are different landmarks; 70 and 70 are one, far apart
+        assert!(!conflicting(&c(&[(0, 3), (1, 67), (2, 131)])));
+        assert!(conflicting(&c(&[(0, 70), (1, 9), (2, 70)])));
+        assert!(conflicting(&c(&[(65, 1), (1, 2), (65, 3)])));
+        // and one_to_one keeps the closest of a conflict
+        let mut cands = vec![(0.5, 0, 70), (0.1, 1, 70), (0.2, 0, 4)];
+        let mut pairs = Pairs::new();
+        one_to_one(&mut cands, &mut pairs);
+        assert_eq!(pairs.as_slice(), &[(0, 4), (1, 70)]);
+    }
 
     #[test]
     fn clean_drive_is_tracked_to_centimetres() {
