@@ -147,8 +147,10 @@ impl<T> FixedLag<T> {
                 (Some((xs, ps, n)), Some(c)) => {
                     let mut d = xs - n.xp;
                     d.z = wrap(d.z);
-                    let p = e.filtered.cov + c * (ps - n.prior_cov) * c.transpose();
-                    (e.xf + c * d, (p + p.transpose()) * 0.5)
+                    (
+                        e.xf + c * d,
+                        e.filtered.cov + sandwich(&c, &(ps - n.prior_cov)),
+                    )
                 }
                 _ => (e.xf, e.filtered.cov),
             };
@@ -163,6 +165,18 @@ impl<T> FixedLag<T> {
             next = Some((x, p, e));
         }
     }
+}
+
+/// C Δ Cᵀ for a symmetric Δ, symmetric to the bit: the upper triangle of (C Δ) Cᵀ, mirrored
+/// (fewer products than the general two, and no averaging of the two triangles after).
+fn sandwich(c: &Matrix3<f64>, delta: &Matrix3<f64>) -> Matrix3<f64> {
+    let cd = c * delta;
+    let at = |i: usize, j: usize| {
+        cd[(i, 0)] * c[(j, 0)] + cd[(i, 1)] * c[(j, 1)] + cd[(i, 2)] * c[(j, 2)]
+    };
+    let (m00, m01, m02) = (at(0, 0), at(0, 1), at(0, 2));
+    let (m11, m12, m22) = (at(1, 1), at(1, 2), at(2, 2));
+    Matrix3::new(m00, m01, m02, m01, m11, m12, m02, m12, m22)
 }
 
 #[cfg(test)]
