@@ -298,6 +298,11 @@ fn log_for(scans: usize) -> PathBuf {
 
 /// The wall time of one `posefix run LOG -o OUT -q --threads 2 EXTRA` into a fresh output.
 fn wall_j2(posefix: &Path, log: &Path, out: &Path, extra: &[&str]) -> f64 {
+    run_j2(posefix, log, out, extra).wall
+}
+
+/// One `posefix run LOG -o OUT -q --threads 2 EXTRA` into a fresh output, measured.
+fn run_j2(posefix: &Path, log: &Path, out: &Path, extra: &[&str]) -> Measured {
     remove_output(out);
     let mut c = Command::new(posefix);
     c.arg("run")
@@ -306,7 +311,7 @@ fn wall_j2(posefix: &Path, log: &Path, out: &Path, extra: &[&str]) -> f64 {
         .arg(out)
         .args(["-q", "--threads", "2"])
         .args(extra);
-    measure(&mut c).wall
+    measure(&mut c)
 }
 
 /// Ratio 4, measured in interleaved rounds: in each, one run of the large log at `--threads 2`,
@@ -334,18 +339,28 @@ fn per_scan_ratios(
 }
 
 /// The robust method against the lecture's, in interleaved pairs: in each round one run of
-/// each at `--threads 2` on the same log, back to back, so that both meet the same spell of the
-/// host (the best of each row, minutes apart, can favour either). Returns every round's ratio
-/// of wall times, robust over lecture, sorted.
-fn method_ratios(posefix: &Path, log: &Path, out: &Path, rounds: usize) -> Vec<f64> {
-    let mut ratios: Vec<f64> = (0..rounds)
-        .map(|_| {
-            let lecture = wall_j2(posefix, log, out, &["--method", "lecture"]);
-            wall_j2(posefix, log, out, &[]) / lecture
+/// each at `--threads 2` on the same log, back to back (the lecture first in even rounds, the
+/// robust method in odd ones), so that both meet the same spell of the host (the best of each
+/// row, minutes apart, can favour either). Returns every round's ratios, robust over lecture,
+/// of the wall times and of the CPU times, each sorted.
+fn method_ratios(posefix: &Path, log: &Path, out: &Path, rounds: usize) -> (Vec<f64>, Vec<f64>) {
+    let lecture = || run_j2(posefix, log, out, &["--method", "lecture"]);
+    let robust = || run_j2(posefix, log, out, &[]);
+    let (mut wall, mut cpu): (Vec<f64>, Vec<f64>) = (0..rounds)
+        .map(|round| {
+            let (l, r) = if round % 2 == 0 {
+                let l = lecture();
+                (l, robust())
+            } else {
+                let r = robust();
+                (lecture(), r)
+            };
+            (r.wall / l.wall, r.cpu / l.cpu)
         })
-        .collect();
-    ratios.sort_by(f64::total_cmp);
-    ratios
+        .unzip();
+    wall.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
+    (wall, cpu)
 }
 
 fn main() {
@@ -477,7 +492,7 @@ fn main() {
     let rm = get(big, "posefix -j2") / get(big, "posefix lecture -j2");
     println!("| (robust / lecture -j2, from the rows' best runs) | {rm:.2} | | |");
     let rounds = 2 * runs + 1;
-    let m = method_ratios(&posefix, &log_for(big), &out, rounds);
+    let (m, cpu) = method_ratios(&posefix, &log_for(big), &out, rounds);
     let rm = m[m.len() / 2];
     ratio(
         &format!(
@@ -488,6 +503,13 @@ fn main() {
         rm,
         "<= 1.10",
         rm <= 1.10,
+    );
+    // not the goal's measure, but less moved by how the threads meet the host's other load
+    println!(
+        "| (robust / lecture CPU time, the same pairs: median, {:.2}-{:.2}) | {:.2} | | |",
+        cpu[0],
+        cpu[cpu.len() - 1],
+        cpu[cpu.len() / 2]
     );
     // issue 15: the robust method at most 1.5x the one-thread read and decode
     ratio(
