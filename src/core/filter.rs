@@ -408,6 +408,46 @@ mod tests {
     }
 
     #[test]
+    fn the_predicted_covariance_is_the_general_product() {
+        // F P Fᵀ + G Q Gᵀ by nalgebra's general products, against predict's written-out form
+        let cov = Matrix3::new(4e-4, 1e-5, 2e-5, 1e-5, 3e-4, -3e-5, 2e-5, -3e-5, 9e-4);
+        let noise = MotionNoise::default();
+        for (yaw, step) in [
+            (0.7, pose(0.03, 0.002, 0.004)),
+            (-2.9, pose(-0.02, 0.01, -0.2)),
+            (3.1, pose(0.5, -0.3, 1.0)),
+        ] {
+            let mut b = Belief::new(pose(1.0, 2.0, yaw), cov);
+            let f = b.predict(&step, &noise);
+            let (s, c) = yaw.sin_cos();
+            let g = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+            let d = step.translation.vector.norm();
+            let sth = noise.turn * step.rotation.angle().abs() + noise.heading_per_metre * d;
+            let (sd, half, vth) = (noise.distance * d, d / 2.0, sth * sth);
+            let q = Matrix3::new(
+                sd * sd,
+                0.0,
+                0.0,
+                0.0,
+                half * half * vth,
+                half * vth,
+                0.0,
+                half * vth,
+                vth,
+            );
+            let general = f * cov * f.transpose() + g * q * g.transpose();
+            for k in 0..9 {
+                let (got, want) = (b.cov[k], general[k]);
+                assert!(
+                    (got - want).abs() <= 1e-15 * want.abs().max(1e-6),
+                    "{k}: {got} {want}"
+                );
+            }
+            assert_eq!(b.cov, b.cov.transpose());
+        }
+    }
+
+    #[test]
     fn a_placed_detections_covariance_is_the_jacobians_product() {
         let cov = Matrix3::new(4e-4, 1e-5, 2e-5, 1e-5, 3e-4, -3e-5, 2e-5, -3e-5, 9e-4);
         let b = Belief::new(pose(1.0, 2.0, 0.7), cov);
