@@ -701,7 +701,7 @@ impl RobustTracker {
         let (mut obs, mut residuals) = (SmallVec::new(), SmallVec::new());
         while !pairs.is_empty() {
             self.observations(detections, pairs, map, &mut obs);
-            // from the prior: the iterated update converges from it in two or three steps, as
+            // from the prior: the iterated update converges from it in one to three steps, as
             // it did from a closed-form fit of the same pairs (the same poses on every hard
             // case, with less work)
             let mut b = *prior;
