@@ -491,7 +491,8 @@ fn main() {
     // runs back to back (the figure the goal is read from)
     let rm = get(big, "posefix -j2") / get(big, "posefix lecture -j2");
     println!("| (robust / lecture -j2, from the rows' best runs) | {rm:.2} | | |");
-    let rounds = 2 * runs + 1;
+    // eleven pairs by default: a pair's ratio moves by 10 % and more on a shared host
+    let rounds = 4 * runs - 1;
     let (m, cpu) = method_ratios(&posefix, &log_for(big), &out, rounds);
     let rm = m[m.len() / 2];
     ratio(
