@@ -253,7 +253,8 @@ fn is_finite(p: &Point) -> bool {
 /// -inf give 0, +inf gives `last`.
 fn clamp_cell(u: f64, last: f64) -> usize {
     // clamped as a float (`max` takes 0 for NaN), then truncated, which is the floor for
-    // u >= 0: no libm `floor` call, and no integer compares after the conversion
+    // u >= 0: no libm `floor` call and no integer compares after the conversion, a signed
+    // one (one instruction on x86-64, where an unsigned one takes several)
     u.max(0.0).min(last) as i64 as usize
 }
 
