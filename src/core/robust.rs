@@ -185,7 +185,7 @@ impl RobustMap {
 
 /// The cylinder offset estimated from the data, per diameter class: each paired detection
 /// gives `offset used + (landmark range − detection range)` along its beam, and the estimate
-/// is their running mean (a mean over the first `WINDOW` samples, then an exponential one of
+/// is their running mean (a mean over the first `OFFSET_WINDOW` samples, then an exponential one of
 /// that length, so a wrong start is forgotten).
 #[derive(Debug, Clone, PartialEq)]
 pub struct OffsetEstimate {
@@ -209,8 +209,8 @@ impl OffsetEstimate {
         }
     }
 
-    /// The estimate over all classes, weighted by their samples (the first class's start
-    /// while there are none).
+    /// The estimate over all classes, weighted by their samples (the mean of their starts
+    /// while there are none); a single class's own estimate.
     pub fn overall(&self) -> f64 {
         if let [(v, _)] = self.classes[..] {
             // one class (a map of one diameter, or none given): its estimate
