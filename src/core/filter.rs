@@ -188,6 +188,15 @@ impl Belief {
         (q, Matrix2::new(s00, s01, s01, s11))
     }
 
+    /// The squared Mahalanobis distance of `pose` from the mean, in (x, y, heading); infinite
+    /// when the covariance has no inverse.
+    pub fn pose_distance_sq(&self, pose: &Pose2) -> f64 {
+        let d = difference(pose, &self.mean);
+        self.cov
+            .try_inverse()
+            .map_or(f64::INFINITY, |i| (d.transpose() * i * d)[(0, 0)])
+    }
+
     /// The squared Mahalanobis distance of `landmark_map` from where the detection lands.
     pub fn mahalanobis_sq(&self, o: &Observation) -> f64 {
         let (q, s) = self.place(&o.detection_child, o.variance);

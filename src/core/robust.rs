@@ -23,7 +23,13 @@
 //!    then searches the whole map for the constellation of its detections
 //!    ([`crate::core::relocalize`]); every hypothesis is carried along by the odometry and
 //!    verified on the following scans, and tracking resumes (status *relocalized*) once one
-//!    hypothesis has held for `confirm_scans` scans and no other has.
+//!    hypothesis has held for `confirm_scans` scans and no other has. The dead reckoning (the
+//!    belief carried on by the odometry) is one of them: a track lost among people and clutter,
+//!    where one landmark at a time is seen, keeps it close, so it holds on a scan whose own
+//!    gated pairs are two or more, consistent and explain the scan, and a hypothesis it rules
+//!    out (outside its confidence region: a kidnap, or a look-alike elsewhere) needs more than
+//!    `min_consensus` pairs, since three detections of landmarks and clutter fit three
+//!    landmarks elsewhere on a map often enough.
 //! 5. **Probation**: for `probation` scans after a relocalization, a pose resting on fewer
 //!    than `min_consensus` pairs must also explain its scan: most of the landmarks it places
 //!    in the scan's view must be detected, or the scan counts as a miss. Two detections fit
@@ -97,8 +103,13 @@ pub struct RobustParams {
     pub reject: bool,
     /// the consensus search around the prediction when the gated pairs fail,
     pub recover: bool,
-    /// and the global search of the whole map once the track is lost.
+    /// the global search of the whole map once the track is lost,
     pub relocalize: bool,
+    /// and, while lost, the dead reckoning as a hypothesis of its own: tracking resumes from
+    /// it when it holds, and a hypothesis it rules out needs more than `min_consensus` pairs.
+    pub dead_reckoning: bool,
+    /// A relocalization's residuals are tested against the noise the tracked ones show.
+    pub residual_check: bool,
 }
 
 impl Default for RobustParams {
@@ -121,6 +132,8 @@ impl Default for RobustParams {
             reject: true,
             recover: true,
             relocalize: true,
+            dead_reckoning: true,
+            residual_check: true,
         }
     }
 }
@@ -282,8 +295,15 @@ struct Candidate {
 
 #[derive(Debug, Clone, PartialEq)]
 enum State {
-    Tracking { misses: usize },
-    Lost { candidates: Vec<Candidate> },
+    Tracking {
+        misses: usize,
+    },
+    /// `reckoned`: the scans in a row on which the dead reckoning (the belief, carried by the
+    /// odometry since the track was lost) has held.
+    Lost {
+        candidates: Vec<Candidate>,
+        reckoned: usize,
+    },
 }
 
 /// The robust method's fold over the scans.
@@ -301,6 +321,11 @@ pub struct RobustTracker {
     /// matching: the running mean of the fused residuals' normalised squares per degree of
     /// freedom), and the fusions it rests on.
     noise_scale: (f64, u64),
+    /// The tracked residuals' variance per degree of freedom, m² (the running mean over
+    /// scans corrected on at least `min_consensus` pairs of Σ |residual|² / (2n − 3)), and
+    /// the scans it rests on: the noise the scanner shows, whatever the model says, against
+    /// which a relocalization's residuals are tested.
+    residual_variance: (f64, u64),
     pub offset: OffsetEstimate,
     params: RobustParams,
 }
@@ -348,6 +373,7 @@ impl RobustTracker {
             last_inliers: 0,
             probation: 0,
             noise_scale: (1.0, 0),
+            residual_variance: (0.0, 0),
             offset,
             params,
         }
@@ -377,6 +403,40 @@ impl RobustTracker {
         *v = (*v + w * (sample - *v)).clamp(NOISE_SCALE_MIN, NOISE_SCALE_MAX);
     }
 
+    /// Whether a relocalization hypothesis' residuals are consistent with the noise the
+    /// tracked residuals have shown (χ² at 99.9 % for 2n − 3 degrees of freedom). A look-alike
+    /// constellation of landmarks and clutter elsewhere fits within the inlier radius, but
+    /// several times looser than a scanner of centimetres fits the true pose. True before the
+    /// residuals have been measured on `MEASURED_SCANS` scans.
+    fn fits_like_tracking(&self, h: &crate::core::relocalize::Hypothesis) -> bool {
+        let (variance, scans) = self.residual_variance;
+        if !self.params.residual_check || scans < MEASURED_SCANS {
+            return true;
+        }
+        let n = h.inliers.len();
+        let dof = (2 * n).saturating_sub(3).max(1);
+        n as f64 * h.residual_rms * h.residual_rms <= chi2_99(dof) * variance
+    }
+
+    /// Learns the tracked residuals' variance from a scan's `ssq` (Σ |residual|², m²) over
+    /// `pairs` pairs.
+    fn learn_residual_variance(&mut self, ssq: f64, pairs: usize) {
+        let dof = 2 * pairs as i64 - 3;
+        if dof <= 0 || pairs < self.params.min_consensus {
+            return;
+        }
+        let (v, n) = &mut self.residual_variance;
+        let mut sample = ssq / dof as f64;
+        if *n >= MEASURED_SCANS {
+            // a scan of a biased pair (a cylinder half hidden, a leg beside it) is not the
+            // scanner's noise: the tail is cut at a few times the estimate
+            sample = sample.min(RESIDUAL_TAIL * *v);
+        }
+        *n += 1;
+        let w = 1.0 / (*n).min(NOISE_WINDOW) as f64;
+        *v += w * (sample - *v);
+    }
+
     /// Whether the track is lost now.
     pub fn lost(&self) -> bool {
         matches!(self.state, State::Lost { .. })
@@ -404,7 +464,7 @@ impl RobustTracker {
         if let Some(last) = self.last_odom {
             let step = last.inverse() * scan.odom_from_child;
             jacobian = self.belief.predict(&step, &self.params.motion);
-            if let State::Lost { candidates } = &mut self.state {
+            if let State::Lost { candidates, .. } = &mut self.state {
                 for c in candidates.iter_mut() {
                     c.map_from_child *= step;
                 }
@@ -445,6 +505,9 @@ impl RobustTracker {
         };
         if matches!(track, Track::Corrected | Track::Relocalized) {
             self.learn_offset(&detections, &pairs, scan, map);
+        }
+        if track == Track::Corrected {
+            self.learn_residual_variance(ssq, pairs.len());
         }
         let mut di = 0;
         let detections_map = scan
@@ -629,6 +692,7 @@ impl RobustTracker {
         if *misses >= p.lost_after || sigma > p.lost_sigma {
             self.state = State::Lost {
                 candidates: Vec::new(),
+                reckoned: 0,
             };
             track = Track::Lost;
         }
@@ -813,7 +877,11 @@ impl RobustTracker {
         pairs: &mut Pairs,
     ) -> Outcome {
         let p = self.params;
-        let State::Lost { candidates } = &mut self.state else {
+        let State::Lost {
+            candidates,
+            reckoned,
+        } = &mut self.state
+        else {
             unreachable!("lost")
         };
         if !p.relocalize {
@@ -823,6 +891,30 @@ impl RobustTracker {
             };
         }
         let mut kept = std::mem::take(candidates);
+        let reckoned = *reckoned;
+        // the dead reckoning is a hypothesis too, and the likeliest while the track was lost
+        // among people and clutter rather than by a kidnap: it holds on a scan whose gated
+        // pairs (its own covariance's gates) are two or more, consistent, and explain the scan
+        let mut local = Pairs::new();
+        let mut local_rejected = 0;
+        let mut reckoning = None;
+        if p.dead_reckoning && detections.len() >= 2 {
+            local_rejected = self.gated_pairs(detections, map, &mut local);
+            if local.len() >= 2 {
+                let fit = self.fit_checked(&self.belief, detections, &mut local, map);
+                local_rejected += fit.dropped;
+                if let Some((b, _)) = fit.belief {
+                    if local.len() >= 2
+                        && fit.cost <= chi2_99(2 * local.len())
+                        && explains(&b.mean, local.len(), detections, scan, map)
+                    {
+                        reckoning = Some(b);
+                    }
+                }
+            }
+        }
+        let reckoned = if reckoning.is_some() { reckoned + 1 } else { 0 };
+        let support = if reckoning.is_some() { local.len() } else { 0 };
         // verification: each candidate's own consensus in a small window
         let child: SmallVec<[Point; 16]> =
             detections.iter().map(|d| self.in_child(d, None)).collect();
@@ -858,7 +950,18 @@ impl RobustTracker {
             // scans anyway)
             let clear = ambiguity(&found).is_clear(2);
             for h in found.iter().take(if clear { 1 } else { MAX_CANDIDATES }) {
-                if !explains(&h.map_from_laser, h.inliers.len(), detections, scan, map) {
+                if !explains(&h.map_from_laser, h.inliers.len(), detections, scan, map)
+                    || !self.fits_like_tracking(h)
+                {
+                    continue;
+                }
+                // a hypothesis the dead reckoning rules out (a kidnap, or a look-alike
+                // elsewhere) needs two pairs more than the dead reckoning holds on: a track
+                // lost among people and clutter keeps its dead reckoning close, and three
+                // clutter cylinders and landmarks fit three landmarks elsewhere often enough
+                if h.inliers.len() < support + 2
+                    && self.belief.pose_distance_sq(&h.map_from_laser) >= CHI2_3
+                {
                     continue;
                 }
                 let fresh = next.iter().all(|c| {
@@ -873,17 +976,32 @@ impl RobustTracker {
                 }
             }
         }
-        // a winner: held long enough, and the only one that has
+        // a winner: held long enough, and the only one that has; a candidate the dead
+        // reckoning agrees with is no rival of it
         next.sort_by_key(|c| std::cmp::Reverse(c.held));
+        let agrees = |c: &Candidate| self.belief.pose_distance_sq(&c.map_from_child) < CHI2_3;
         let winner = match next.as_slice() {
             [first, rest @ ..]
                 if first.held >= p.confirm_scans
-                    && rest.iter().all(|c| c.held + 1 < first.held) =>
+                    && rest.iter().all(|c| c.held + 1 < first.held)
+                    && (!p.dead_reckoning || reckoned + 1 < first.held || agrees(first)) =>
             {
                 Some(first.map_from_child)
             }
             _ => None,
         };
+        if let (None, Some(b)) = (winner, reckoning) {
+            if reckoned >= p.confirm_scans && next.iter().all(|c| c.held < reckoned || agrees(c)) {
+                self.belief = b;
+                self.state = State::Tracking { misses: 0 };
+                self.probation = p.probation;
+                *pairs = local;
+                return Outcome {
+                    track: Track::Relocalized,
+                    rejected: local_rejected,
+                };
+            }
+        }
         if let Some(w) = winner {
             let [sx, sy, st] = p.initial_sigma;
             self.belief = Belief::new(
@@ -899,7 +1017,10 @@ impl RobustTracker {
                 rejected,
             };
         }
-        self.state = State::Lost { candidates: next };
+        self.state = State::Lost {
+            candidates: next,
+            reckoned,
+        };
         Outcome {
             track: Track::Lost,
             rejected: 0,
@@ -943,6 +1064,11 @@ const NOISE_WINDOW: u64 = 200;
 /// The variance scale stays within these (σ from 0.2× to 5× the model's).
 const NOISE_SCALE_MIN: f64 = 0.25;
 const NOISE_SCALE_MAX: f64 = 25.0;
+/// Scans the tracked residuals' variance rests on before a relocalization's residuals are
+/// tested against it.
+const MEASURED_SCANS: u64 = 20;
+/// A scan's residual variance enters the running mean at most this many times the mean.
+const RESIDUAL_TAIL: f64 = 3.0;
 /// 99.9 % of χ² with 3 degrees of freedom.
 const CHI2_3: f64 = 16.27;
 
@@ -1444,6 +1570,138 @@ mod tests {
             .map(|c| Detection::new(*c, &Pose2::identity()))
             .collect();
         assert!(explains(&truth, 2, &detections, &scan, &map));
+    }
+
+    #[test]
+    fn a_track_lost_among_clutter_resumes_from_its_dead_reckoning_not_from_a_look_alike() {
+        // the robot sees landmarks A and B and a clutter cylinder X beside them; 20 m away the
+        // map has A', B', C' in the shape of A, B, X: the global search finds only that
+        // (three inliers against the truth's two)
+        let lm = vec![
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(20.0, 0.0),
+            Point::new(22.0, 0.0),
+            Point::new(21.0, 1.5),
+        ];
+        let clutter = Point::new(1.0, 1.5);
+        let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
+        let truth = pose(1.0, -3.0, PI / 2.0);
+        let cyl: Vec<Point> = [lm[0], lm[1], clutter]
+            .iter()
+            .map(|l| truth.inverse() * l)
+            .collect();
+        let run = |dead_reckoning: bool| -> Vec<(Track, f64)> {
+            let params = RobustParams {
+                dead_reckoning,
+                ..RobustParams::default()
+            };
+            let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
+            // lost (people hid the landmarks for a while), the dead reckoning still right
+            let mut tracker = RobustTracker::new(truth, offset, params);
+            tracker.state = State::Lost {
+                candidates: Vec::new(),
+                reckoned: 0,
+            };
+            (0..8)
+                .map(|_| {
+                    let scan = RobustScan {
+                        odom_from_child: Pose2::identity(),
+                        child_from_laser: Pose2::identity(),
+                        cyl_laser: &cyl,
+                    };
+                    let step = tracker.step(&scan, &map).0;
+                    let d = difference(&step.belief.mean, &truth);
+                    (step.track, d.x.hypot(d.y))
+                })
+                .collect()
+        };
+        let confirm = RobustParams::default().confirm_scans;
+        let on = run(true);
+        let off = run(false);
+        // without it the look-alike is taken, 20 m off
+        let wrong = off.iter().position(|s| s.0 == Track::Relocalized);
+        assert!(wrong.is_some_and(|k| off[k].1 > 19.0), "{off:?}");
+        // with it the dead reckoning holds for `confirm_scans` scans and tracking resumes there
+        assert_eq!(on[confirm - 1].0, Track::Relocalized, "{on:?}");
+        assert!(on[..confirm - 1].iter().all(|s| s.0 == Track::Lost));
+        assert!(on[confirm - 1..].iter().all(|s| s.1 < 0.05), "{on:?}");
+        assert!(
+            on[confirm..].iter().all(|s| s.0 == Track::Corrected),
+            "{on:?}"
+        );
+    }
+
+    #[test]
+    fn a_relocalization_that_fits_looser_than_tracking_did_is_refused() {
+        // tracked among A..D with millimetre residuals, then lost; the scan shows three
+        // cylinders that no landmark near the dead reckoning explains, in the shape of A', B',
+        // C' 30 m away but for C', 6 cm out of place: within the search's inlier radius, and
+        // three times the residuals tracking showed
+        let lm = vec![
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(1.0, 2.0),
+            Point::new(-1.0, 1.5),
+            Point::new(32.0, 2.5),
+            Point::new(29.0, 2.5),
+            Point::new(29.9, 4.56),
+        ];
+        let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
+        let truth = pose(0.5, -2.5, PI / 2.0);
+        let look_alike = pose(30.5, -2.5, PI / 2.0);
+        let tracked: Vec<Vec<Point>> = (0..30)
+            .map(|k| {
+                let e = if k % 2 == 0 { 0.004 } else { -0.004 };
+                lm[..4]
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| {
+                        truth.inverse() * l + Vector2::new(e, if i % 2 == 0 { e } else { -e })
+                    })
+                    .collect()
+            })
+            .collect();
+        let shown = [
+            Point::new(5.0, -1.5),
+            Point::new(5.0, 1.5),
+            Point::new(7.0, 0.6),
+        ];
+        let run = |residual_check: bool| -> Vec<(Track, f64)> {
+            let params = RobustParams {
+                residual_check,
+                ..RobustParams::default()
+            };
+            let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
+            let mut tracker = RobustTracker::new(truth, offset, params);
+            let scan = |cyl_laser| RobustScan {
+                odom_from_child: Pose2::identity(),
+                child_from_laser: Pose2::identity(),
+                cyl_laser,
+            };
+            for cyl in &tracked {
+                assert_eq!(tracker.step(&scan(cyl), &map).0.track, Track::Corrected);
+            }
+            tracker.state = State::Lost {
+                candidates: Vec::new(),
+                reckoned: 0,
+            };
+            (0..8)
+                .map(|_| {
+                    let step = tracker.step(&scan(&shown), &map).0;
+                    let d = difference(&step.belief.mean, &look_alike);
+                    (step.track, d.x.hypot(d.y))
+                })
+                .collect()
+        };
+        let off = run(false);
+        let on = run(true);
+        // without the check the look-alike is taken after `confirm_scans` scans
+        let k = RobustParams::default().confirm_scans - 1;
+        assert_eq!(off[k].0, Track::Relocalized, "{off:?}");
+        assert!(off[k].1 < 0.1, "{off:?}");
+        // with it the track stays lost: a pose that fits so loosely is not the truth
+        assert!(on.iter().all(|s| s.0 == Track::Lost), "{on:?}");
     }
 
     #[test]
