@@ -409,13 +409,37 @@ impl RobustTracker {
     /// several times looser than a scanner of centimetres fits the true pose. True before the
     /// residuals have been measured on `MEASURED_SCANS` scans.
     fn fits_like_tracking(&self, h: &crate::core::relocalize::Hypothesis) -> bool {
+        let n = h.inliers.len();
+        self.fits_tracked(n as f64 * h.residual_rms * h.residual_rms, n)
+    }
+
+    /// Whether `ssq` (Σ |residual|², m²) over `pairs` pairs passes the test of
+    /// [`fits_like_tracking`](Self::fits_like_tracking).
+    fn fits_tracked(&self, ssq: f64, pairs: usize) -> bool {
         let (variance, scans) = self.residual_variance;
         if !self.params.residual_check || scans < MEASURED_SCANS {
             return true;
         }
-        let n = h.inliers.len();
-        let dof = (2 * n).saturating_sub(3).max(1);
-        n as f64 * h.residual_rms * h.residual_rms <= chi2_99(dof) * variance
+        let dof = (2 * pairs).saturating_sub(3).max(1);
+        ssq <= chi2_99(dof) * variance
+    }
+
+    /// Σ |residual|² (m²) of `pairs` at `pose`: each detection placed with its landmark's
+    /// offset.
+    fn residual_ssq(
+        &self,
+        pose: &Pose2,
+        detections: &[Detection],
+        pairs: &[(usize, usize)],
+        map: &RobustMap,
+    ) -> f64 {
+        pairs
+            .iter()
+            .map(|&(i, a)| {
+                let q = pose * self.in_child(&detections[i], Some(map.class[a]));
+                (q - map.landmarks[a]).norm_squared()
+            })
+            .sum()
     }
 
     /// Learns the tracked residuals' variance from a scan's `ssq` (Σ |residual|², m²) over
@@ -493,11 +517,7 @@ impl RobustTracker {
             paired[finite[i]] = Some(a);
         }
         let mean = self.belief.mean;
-        let mut ssq = 0.0;
-        for &(i, a) in &pairs {
-            let q = mean * self.in_child(&detections[i], Some(map.class[a]));
-            ssq += (q - map.landmarks[a]).norm_squared();
-        }
+        let ssq = self.residual_ssq(&mean, &detections, &pairs, map);
         let residual_rms = if pairs.is_empty() {
             0.0
         } else {
@@ -630,15 +650,20 @@ impl RobustTracker {
                     Matrix3::from_diagonal(&Vector3::new(FLAT, FLAT, FLAT)),
                 );
                 let mut kept = h.pairs.clone();
-                let outside = match self.fit_checked(&flat, detections, &mut kept, map).belief {
-                    Some((alone, _)) if kept.len() >= p.min_consensus => {
-                        let d = difference(&alone.mean, &prior.mean);
-                        (prior.cov + alone.cov)
-                            .try_inverse()
-                            .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3)
-                    }
-                    _ => false,
-                };
+                // and a restart from it must fit as tracking did (a look-alike of landmarks and
+                // clutter near the prediction fits three pairs within the inlier radius, loosely)
+                let (outside, fits) =
+                    match self.fit_checked(&flat, detections, &mut kept, map).belief {
+                        Some((alone, _)) if kept.len() >= p.min_consensus => {
+                            let d = difference(&alone.mean, &prior.mean);
+                            let outside = (prior.cov + alone.cov)
+                                .try_inverse()
+                                .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
+                            let ssq = self.residual_ssq(&alone.mean, detections, &kept, map);
+                            (outside, self.fits_tracked(ssq, kept.len()))
+                        }
+                        _ => (false, true),
+                    };
                 // rejecting the prediction takes more than one detection the gate refused: at
                 // least two more pairs than the gate gave, or a gate that gave fewer than two
                 // or an inconsistent set (a single biased detection, half hidden behind
@@ -647,7 +672,7 @@ impl RobustTracker {
                 let inside = !outside;
                 if h.pairs.len() >= p.min_consensus
                     && (more || inconsistent)
-                    && (inside || decisive)
+                    && (inside || decisive && fits)
                 {
                     self.belief = prior;
                     if !inside {
@@ -665,9 +690,6 @@ impl RobustTracker {
             }
         }
         self.last_inliers = pairs.len();
-        let State::Tracking { misses } = &mut self.state else {
-            unreachable!("tracking")
-        };
         // a scan with enough detections that gives fewer than two pairs is a miss: a single
         // detection lands near some landmark wherever the robot is, so one pair confirms
         // nothing
@@ -683,6 +705,9 @@ impl RobustTracker {
             && (2..p.min_consensus).contains(&pairs.len())
             && !explains(&self.belief.mean, pairs.len(), detections, scan, map);
         self.probation = self.probation.saturating_sub(1);
+        let State::Tracking { misses } = &mut self.state else {
+            unreachable!("tracking")
+        };
         if detections.len() >= p.min_consensus && pairs.len() < 2 || weak {
             *misses += 1;
         } else if pairs.len() >= 2 {
@@ -1702,6 +1727,67 @@ mod tests {
         assert!(off[k].1 < 0.1, "{off:?}");
         // with it the track stays lost: a pose that fits so loosely is not the truth
         assert!(on.iter().all(|s| s.0 == Track::Lost), "{on:?}");
+    }
+
+    #[test]
+    fn a_consensus_that_fits_looser_than_tracking_did_does_not_restart_the_filter() {
+        // tracked among A..D with millimetre residuals; then the scan shows three cylinders
+        // that land 0.6 m beside E, F, G (G 6 cm out of their shape): the gates give nothing,
+        // the consensus around the prediction finds E, F, G, loosely
+        let tracked_at = pose(0.5, -2.5, PI / 2.0);
+        let beside = pose(1.1, -2.5, PI / 2.0);
+        let shown = [
+            Point::new(5.0, -1.5),
+            Point::new(5.0, 1.5),
+            Point::new(7.0, 0.6),
+        ];
+        let mut lm = vec![
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(1.0, 2.0),
+            Point::new(-1.0, 1.5),
+        ];
+        lm.extend(shown.iter().map(|c| beside * c));
+        lm[6].y += 0.06;
+        let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
+        let tracked: Vec<Vec<Point>> = (0..30)
+            .map(|k| {
+                let e = if k % 2 == 0 { 0.004 } else { -0.004 };
+                lm[..4]
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| {
+                        let v = Vector2::new(e, if i % 2 == 0 { e } else { -e });
+                        tracked_at.inverse() * l + v
+                    })
+                    .collect()
+            })
+            .collect();
+        let run = |residual_check: bool| -> (Track, f64) {
+            let params = RobustParams {
+                residual_check,
+                ..RobustParams::default()
+            };
+            let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
+            let mut tracker = RobustTracker::new(tracked_at, offset, params);
+            let scan = |cyl_laser| RobustScan {
+                odom_from_child: Pose2::identity(),
+                child_from_laser: Pose2::identity(),
+                cyl_laser,
+            };
+            for cyl in &tracked {
+                assert_eq!(tracker.step(&scan(cyl), &map).0.track, Track::Corrected);
+            }
+            let step = tracker.step(&scan(&shown), &map).0;
+            let d = difference(&step.belief.mean, &beside);
+            (step.track, d.x.hypot(d.y))
+        };
+        let off = run(false);
+        assert_eq!(off.0, Track::Relocalized, "{off:?}");
+        assert!(off.1 < 0.1, "{off:?}");
+        let on = run(true);
+        assert_eq!(on.0, Track::Predicted, "{on:?}");
+        assert!(on.1 > 0.5, "{on:?}");
     }
 
     #[test]

@@ -181,11 +181,16 @@ def main():
     p.add_argument("--slips", type=float, default=0.0)
     p.add_argument("--kidnap-at", type=int, default=None)
     p.add_argument("--landmarks-out", default=None)
+    p.add_argument("--fov-deg", type=float, default=270.0, help="the scanner's field of view")
+    p.add_argument("--beams", type=int, default=BEAMS)
+    p.add_argument("--landmark-diameter", type=float, default=2 * LANDMARK_RADIUS, help="m")
     a = p.parse_args()
+    landmark_radius = a.landmark_diameter / 2
+    fov = math.radians(a.fov_deg)
     rng = np.random.default_rng(a.seed)
 
     landmarks = json.dumps({"frame_id": "map", "landmarks": [
-        {"id": i, "x": x, "y": y, "diameter": 2 * LANDMARK_RADIUS}
+        {"id": i, "x": x, "y": y, "diameter": 2 * landmark_radius}
         for i, (x, y) in enumerate(LANDMARKS)]})
     if a.landmarks_out:
         with open(a.landmarks_out, "w") as f:
@@ -282,7 +287,7 @@ def main():
             "twist": {"twist": {"linear": {"x": SPEED, "y": 0.0, "z": 0.0},
                                 "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
                       "covariance": [0.0] * 36}})
-    beam_angles = -FOV / 2 + np.arange(BEAMS) * (FOV / (BEAMS - 1))
+    beam_angles = -fov / 2 + np.arange(a.beams) * (fov / (a.beams - 1))
     last = T0
     for k in range(a.scans):
         t = T0 + k * SCAN_PERIOD + 7_000_000
@@ -290,14 +295,14 @@ def main():
         last = t
         bx, by, byaw = truth(t)
         lx, ly = bx + math.cos(byaw) * MOUNT_X, by + math.sin(byaw) * MOUNT_X
-        circles = [(x, y, LANDMARK_RADIUS) for x, y in LANDMARKS] + clutter + legs
-        r = cast(lx, ly, byaw + beam_angles, circles) + rng.normal(0.0, 0.01, BEAMS)
+        circles = [(x, y, landmark_radius) for x, y in LANDMARKS] + clutter + legs
+        r = cast(lx, ly, byaw + beam_angles, circles) + rng.normal(0.0, 0.01, a.beams)
         r = np.where(r > RANGE_MAX, np.inf, r)
-        r = np.where(rng.random(BEAMS) < 0.003, np.nan, r)
+        r = np.where(rng.random(a.beams) < 0.003, np.nan, r)
         add(t + 4_000_000, "/scan", "sensor_msgs/msg/LaserScan", {
             "header": {"stamp": ros_time(t), "frame_id": "laser"},
             "angle_min": float(beam_angles[0]), "angle_max": float(beam_angles[-1]),
-            "angle_increment": FOV / (BEAMS - 1), "time_increment": 0.0, "scan_time": 0.1,
+            "angle_increment": fov / (a.beams - 1), "time_increment": 0.0, "scan_time": 0.1,
             "range_min": 0.05, "range_max": RANGE_MAX, "ranges": r.astype(np.float32).tolist(),
             "intensities": []})
         add(t + 4_000_000, "/ground_truth", "geometry_msgs/msg/PoseStamped", {
