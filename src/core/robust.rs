@@ -953,8 +953,11 @@ impl RobustTracker {
             if let Some(h) =
                 self.consensus(detections, map, &c.map_from_child, &radii, p.min_consensus)
             {
+                // held: enough pairs, explaining the scan, fitting as tracking did
+                let ssq = self.residual_ssq(&h.map_from_child, detections, &h.pairs, map);
                 if h.pairs.len() >= p.min_consensus
                     && explains(&h.map_from_child, h.pairs.len(), detections, scan, map)
+                    && self.fits_tracked(ssq, h.pairs.len())
                 {
                     next.push(Candidate {
                         map_from_child: h.map_from_child,
