@@ -1660,6 +1660,41 @@ mod tests {
         );
     }
 
+    /// A tracker that has tracked `at` among landmarks A..D (`lm[..4]`) for 30 scans with
+    /// millimetre residuals, with the residual check on or off.
+    fn tracked_among_a_to_d(
+        at: Pose2,
+        lm: &[Point],
+        map: &RobustMap,
+        check: bool,
+    ) -> RobustTracker {
+        let params = RobustParams {
+            residual_check: check,
+            ..RobustParams::default()
+        };
+        let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
+        let mut tracker = RobustTracker::new(at, offset, params);
+        for k in 0..30 {
+            let e = if k % 2 == 0 { 0.004 } else { -0.004 };
+            let cyl: Vec<Point> = lm[..4]
+                .iter()
+                .enumerate()
+                .map(|(i, l)| at.inverse() * l + Vector2::new(e, if i % 2 == 0 { e } else { -e }))
+                .collect();
+            assert_eq!(tracker.step(&still(&cyl), map).0.track, Track::Corrected);
+        }
+        tracker
+    }
+
+    /// A scan of a robot standing still with its laser at the child frame's origin.
+    fn still(cyl_laser: &[Point]) -> RobustScan<'_> {
+        RobustScan {
+            odom_from_child: Pose2::identity(),
+            child_from_laser: Pose2::identity(),
+            cyl_laser,
+        }
+    }
+
     #[test]
     fn a_relocalization_that_fits_looser_than_tracking_did_is_refused() {
         // tracked among A..D with millimetre residuals, then lost; the scan shows three
@@ -1678,45 +1713,20 @@ mod tests {
         let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
         let truth = pose(0.5, -2.5, PI / 2.0);
         let look_alike = pose(30.5, -2.5, PI / 2.0);
-        let tracked: Vec<Vec<Point>> = (0..30)
-            .map(|k| {
-                let e = if k % 2 == 0 { 0.004 } else { -0.004 };
-                lm[..4]
-                    .iter()
-                    .enumerate()
-                    .map(|(i, l)| {
-                        truth.inverse() * l + Vector2::new(e, if i % 2 == 0 { e } else { -e })
-                    })
-                    .collect()
-            })
-            .collect();
         let shown = [
             Point::new(5.0, -1.5),
             Point::new(5.0, 1.5),
             Point::new(7.0, 0.6),
         ];
         let run = |residual_check: bool| -> Vec<(Track, f64)> {
-            let params = RobustParams {
-                residual_check,
-                ..RobustParams::default()
-            };
-            let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
-            let mut tracker = RobustTracker::new(truth, offset, params);
-            let scan = |cyl_laser| RobustScan {
-                odom_from_child: Pose2::identity(),
-                child_from_laser: Pose2::identity(),
-                cyl_laser,
-            };
-            for cyl in &tracked {
-                assert_eq!(tracker.step(&scan(cyl), &map).0.track, Track::Corrected);
-            }
+            let mut tracker = tracked_among_a_to_d(truth, &lm, &map, residual_check);
             tracker.state = State::Lost {
                 candidates: Vec::new(),
                 reckoned: 0,
             };
             (0..8)
                 .map(|_| {
-                    let step = tracker.step(&scan(&shown), &map).0;
+                    let step = tracker.step(&still(&shown), &map).0;
                     let d = difference(&step.belief.mean, &look_alike);
                     (step.track, d.x.hypot(d.y))
                 })
@@ -1753,35 +1763,9 @@ mod tests {
         lm.extend(shown.iter().map(|c| beside * c));
         lm[6].y += 0.06;
         let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
-        let tracked: Vec<Vec<Point>> = (0..30)
-            .map(|k| {
-                let e = if k % 2 == 0 { 0.004 } else { -0.004 };
-                lm[..4]
-                    .iter()
-                    .enumerate()
-                    .map(|(i, l)| {
-                        let v = Vector2::new(e, if i % 2 == 0 { e } else { -e });
-                        tracked_at.inverse() * l + v
-                    })
-                    .collect()
-            })
-            .collect();
         let run = |residual_check: bool| -> (Track, f64) {
-            let params = RobustParams {
-                residual_check,
-                ..RobustParams::default()
-            };
-            let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
-            let mut tracker = RobustTracker::new(tracked_at, offset, params);
-            let scan = |cyl_laser| RobustScan {
-                odom_from_child: Pose2::identity(),
-                child_from_laser: Pose2::identity(),
-                cyl_laser,
-            };
-            for cyl in &tracked {
-                assert_eq!(tracker.step(&scan(cyl), &map).0.track, Track::Corrected);
-            }
-            let step = tracker.step(&scan(&shown), &map).0;
+            let mut tracker = tracked_among_a_to_d(tracked_at, &lm, &map, residual_check);
+            let step = tracker.step(&still(&shown), &map).0;
             let d = difference(&step.belief.mean, &beside);
             (step.track, d.x.hypot(d.y))
         };
