@@ -27,9 +27,12 @@
 //!    belief carried on by the odometry) is one of them: a track lost among people and clutter,
 //!    where one landmark at a time is seen, keeps it close, so it holds on a scan whose own
 //!    gated pairs are two or more, consistent and explain the scan, and a hypothesis it rules
-//!    out (outside its confidence region: a kidnap, or a look-alike elsewhere) needs more than
-//!    `min_consensus` pairs, since three detections of landmarks and clutter fit three
-//!    landmarks elsewhere on a map often enough.
+//!    out (outside its confidence region: a kidnap, or a look-alike elsewhere) needs two pairs
+//!    more than it holds on, since three detections of landmarks and clutter fit three
+//!    landmarks elsewhere on a map often enough. A hypothesis must also fit as tracking did:
+//!    its residuals against the variance the tracked residuals have shown (a look-alike fits
+//!    within the inlier radius, but looser than the scanner's noise); so must a consensus that
+//!    would restart the filter while tracking.
 //! 5. **Probation**: for `probation` scans after a relocalization, a pose resting on fewer
 //!    than `min_consensus` pairs must also explain its scan: most of the landmarks it places
 //!    in the scan's view must be detected, or the scan counts as a miss. Two detections fit
@@ -105,10 +108,11 @@ pub struct RobustParams {
     pub recover: bool,
     /// the global search of the whole map once the track is lost,
     pub relocalize: bool,
-    /// and, while lost, the dead reckoning as a hypothesis of its own: tracking resumes from
-    /// it when it holds, and a hypothesis it rules out needs more than `min_consensus` pairs.
+    /// while lost, the dead reckoning as a hypothesis of its own: tracking resumes from it
+    /// when it holds, and a hypothesis it rules out needs two pairs more than it holds on,
     pub dead_reckoning: bool,
-    /// A relocalization's residuals are tested against the noise the tracked ones show.
+    /// and the residuals of a relocalization (a new hypothesis, a candidate's verification, a
+    /// consensus that restarts the filter) tested against the noise the tracked ones show.
     pub residual_check: bool,
 }
 
