@@ -425,7 +425,8 @@ impl RobustTracker {
             return true;
         }
         let dof = (2 * pairs).saturating_sub(3).max(1);
-        ssq <= chi2_99(dof) * variance
+        // a noiseless simulation would measure 0 and refuse every pose that is not exact
+        ssq <= chi2_99(dof) * variance.max(RESIDUAL_FLOOR)
     }
 
     /// Σ |residual|² (m²) of `pairs` at `pose`: each detection placed with its landmark's
@@ -1099,6 +1100,8 @@ const NOISE_SCALE_MAX: f64 = 25.0;
 /// Scans the tracked residuals' variance rests on before a relocalization's residuals are
 /// tested against it.
 const MEASURED_SCANS: u64 = 20;
+/// The least variance the residual check assumes, m² per degree of freedom (1 mm).
+const RESIDUAL_FLOOR: f64 = 1e-6;
 /// A scan's residual variance enters the running mean at most this many times the mean.
 const RESIDUAL_TAIL: f64 = 3.0;
 /// 99.9 % of χ² with 3 degrees of freedom.
@@ -1744,6 +1747,17 @@ mod tests {
         assert!(off[k].1 < 0.1, "{off:?}");
         // with it the track stays lost: a pose that fits so loosely is not the truth
         assert!(on.iter().all(|s| s.0 == Track::Lost), "{on:?}");
+    }
+
+    #[test]
+    fn the_residual_check_assumes_a_millimetre_at_least() {
+        // a noiseless simulation measures no residual at all: a pose a fraction of a
+        // millimetre off must still pass, a centimetre off must not
+        let offset = OffsetEstimate::new(vec![0.1], 0.1, false);
+        let mut tracker = RobustTracker::new(Pose2::identity(), offset, RobustParams::default());
+        tracker.residual_variance = (0.0, 100);
+        assert!(tracker.fits_tracked(3.0 * 0.0005f64.powi(2), 3));
+        assert!(!tracker.fits_tracked(3.0 * 0.01f64.powi(2), 3));
     }
 
     #[test]
