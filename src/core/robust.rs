@@ -216,6 +216,17 @@ pub struct OffsetEstimate {
 
 const OFFSET_WINDOW: u64 = 500;
 
+/// The weight of the `n`-th sample (from 1) in a running mean over `window` samples: a plain
+/// mean up to the window, then an exponential one of that length (a constant, no division).
+#[inline]
+fn running_weight(n: u64, window: u64) -> f64 {
+    if n >= window {
+        1.0 / window as f64
+    } else {
+        1.0 / n as f64
+    }
+}
+
 impl OffsetEstimate {
     /// Starts every class at `start[class]`; fixed when `adapt` is false.
     pub fn new(start: Vec<f64>, detector: f64, adapt: bool) -> OffsetEstimate {
@@ -251,12 +262,7 @@ impl OffsetEstimate {
         }
         if let Some((v, n)) = self.classes.get_mut(class) {
             *n += 1;
-            let w = if *n >= OFFSET_WINDOW {
-                1.0 / OFFSET_WINDOW as f64
-            } else {
-                1.0 / *n as f64
-            };
-            *v += w * (sample - *v);
+            *v += running_weight(*n, OFFSET_WINDOW) * (sample - *v);
         }
     }
 }
@@ -399,11 +405,7 @@ impl RobustTracker {
         let sample = residual_sq_normalised / dof as f64 * self.noise_scale.0;
         let (v, n) = &mut self.noise_scale;
         *n += 1;
-        let w = if *n >= NOISE_WINDOW {
-            1.0 / NOISE_WINDOW as f64
-        } else {
-            1.0 / *n as f64
-        };
+        let w = running_weight(*n, NOISE_WINDOW);
         *v = (*v + w * (sample - *v)).clamp(NOISE_SCALE_MIN, NOISE_SCALE_MAX);
     }
 
@@ -462,8 +464,7 @@ impl RobustTracker {
             sample = sample.min(RESIDUAL_TAIL * *v);
         }
         *n += 1;
-        let w = 1.0 / (*n).min(NOISE_WINDOW) as f64;
-        *v += w * (sample - *v);
+        *v += running_weight(*n, NOISE_WINDOW) * (sample - *v);
     }
 
     /// Whether the track is lost now.
@@ -1094,7 +1095,7 @@ type Pairs = SmallVec<[(usize, usize); 16]>;
 const MAX_CANDIDATES: usize = 8;
 /// Fusions the variance scale averages over.
 const NOISE_WINDOW: u64 = 200;
-/// The variance scale stays within these (σ from 0.2× to 5× the model's).
+/// The variance scale stays within these (σ from 0.5× to 5× the model's).
 const NOISE_SCALE_MIN: f64 = 0.25;
 const NOISE_SCALE_MAX: f64 = 25.0;
 /// Scans the tracked residuals' variance rests on before a relocalization's residuals are

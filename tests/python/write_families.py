@@ -34,6 +34,8 @@ from foxglove_schemas_protobuf.LaserScan_pb2 import LaserScan
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 
+import ros2_defs
+
 TICK_M = 0.349e-3  # travel per encoder tick (degree)
 WHEEL_BASE = 0.15
 SCANNER_OFFSET = 0.03
@@ -122,35 +124,16 @@ START = (1.85, 1.897, 3.717551306747922)
 
 # ------------------------------------------------------------------ ROS 2 definitions
 
-SEP = "=" * 80 + "\n"
-HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
-TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
-POINT = "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
-QUAT = "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
-VEC3 = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
-POSE = "MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n"
+# the shared definitions (ros2_defs), and JointState for the wheel odometry
 DEFS = {
-    "sensor_msgs/msg/LaserScan": (
-        "std_msgs/Header header\nfloat32 angle_min\nfloat32 angle_max\nfloat32 angle_increment\n"
-        "float32 time_increment\nfloat32 scan_time\nfloat32 range_min\nfloat32 range_max\n"
-        "float32[] ranges\nfloat32[] intensities\n" + SEP + HEADER + SEP + TIME
-    ),
+    "sensor_msgs/msg/LaserScan": ros2_defs.DEFS["sensor_msgs/msg/LaserScan"],
     "sensor_msgs/msg/JointState": (
         "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
-        "float64[] effort\n" + SEP + HEADER + SEP + TIME
+        "float64[] effort\n" + ros2_defs.SEP + ros2_defs.HEADER + ros2_defs.SEP + ros2_defs.TIME
     ),
-    "geometry_msgs/msg/PoseWithCovarianceStamped": (
-        "std_msgs/Header header\nPoseWithCovariance pose\n" + SEP + HEADER + SEP + TIME + SEP
-        + "MSG: geometry_msgs/PoseWithCovariance\nPose pose\nfloat64[36] covariance\n"
-        + SEP + POSE + SEP + POINT + SEP + QUAT
-    ),
-    "tf2_msgs/msg/TFMessage": (
-        "geometry_msgs/TransformStamped[] transforms\n" + SEP
-        + "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
-        "Transform transform\n" + SEP + HEADER + SEP + TIME + SEP
-        + "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n"
-        + SEP + VEC3 + SEP + QUAT
-    ),
+    "geometry_msgs/msg/PoseWithCovarianceStamped":
+        ros2_defs.DEFS["geometry_msgs/msg/PoseWithCovarianceStamped"],
+    "tf2_msgs/msg/TFMessage": ros2_defs.DEFS["tf2_msgs/msg/TFMessage"],
 }
 
 
