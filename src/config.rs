@@ -669,6 +669,7 @@ impl RunConfig {
             min_range: self.min_range,
             // the lecture's detector has ends; the robust method's wraps a full circle
             wrap: self.method == Method::Robust,
+            edge_beams: self.method == Method::Robust,
         }
     }
 

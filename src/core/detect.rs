@@ -5,6 +5,11 @@
 //! beam index and depth. The cylinder's centre lies `cylinder_offset` behind its front surface
 //! along the mean beam.
 //!
+//! With [`DetectParams::edge_beams`] (the robust method) the beams at the two edges count as
+//! well when they lie on the near side of their edge: the lecture's rule averages only the
+//! beams strictly between the edges, so a cylinder two beams wide (0.16 m at 5 m for a scanner
+//! of 1° a beam) is never found, and one of three beams rests on its middle beam alone.
+//!
 //! A scan that closes the circle (its beams cover 2π: the beam after the last is the first,
 //! [`closes_circle`]) is circular with [`DetectParams::wrap`]: the derivative wraps around, so
 //! a cylinder across the last and the first beam is found (its mean beam index taken modulo
@@ -25,6 +30,9 @@ pub struct DetectParams {
     /// A scan that closes the circle is circular (the robust method); off, every scan has two
     /// ends that are never edges, as in the lecture.
     pub wrap: bool,
+    /// The beams at a cylinder's two edges count when they lie on its near side (the robust
+    /// method); off, only the beams strictly between the edges count, as in the lecture.
+    pub edge_beams: bool,
 }
 
 impl Default for DetectParams {
@@ -34,6 +42,7 @@ impl Default for DetectParams {
             cylinder_offset: 0.09,
             min_range: 0.0,
             wrap: false,
+            edge_beams: false,
         }
     }
 }
@@ -176,6 +185,20 @@ fn cylinder(
         for i in start..end {
             let r = class(ranges[i - back]);
             if r.is_finite() {
+                sum_beam += i as f64;
+                sum_depth += r;
+                count += 1;
+            }
+        }
+    }
+    if params.edge_beams {
+        // the edge beams themselves, where they lie on the near side of their edge (a
+        // cylinder of two beams has no beam strictly between its edges)
+        let at = |i: usize| class(ranges[i % n]);
+        let near = [(from, from + n - 1), (to, to + 1)];
+        for (i, beyond) in near {
+            let (r, out) = (at(i), at(beyond));
+            if r.is_finite() && r + params.depth_jump < out {
                 sum_beam += i as f64;
                 sum_depth += r;
                 count += 1;
@@ -437,5 +460,66 @@ mod tests {
         assert!(detect(&[], &BEAMS, &DetectParams::default()).is_empty());
         assert!(detect(&[1.0], &BEAMS, &DetectParams::default()).is_empty());
         assert!(detect(&[1.0, 3.0], &BEAMS, &DetectParams::default()).is_empty());
+    }
+
+    #[test]
+    fn edge_beams_find_a_cylinder_two_beams_wide() {
+        // wall at 3 m, a cylinder at 1 m on beams 10 and 11 only
+        let mut ranges = vec![3.0f32; 30];
+        ranges[10] = 1.0;
+        ranges[11] = 1.02;
+        let lecture = DetectParams::default();
+        assert!(detect(&ranges, &BEAMS, &lecture).is_empty());
+        let edges = DetectParams {
+            edge_beams: true,
+            ..lecture
+        };
+        let found = detect(&ranges, &BEAMS, &edges);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!((found[0].beam - 10.5).abs() < 1e-12, "{found:?}");
+        assert!((found[0].depth - 1.01).abs() < 1e-6, "{found:?}");
+        // wider cylinders: every beam on them, the far side of either edge never
+        for width in [1, 3, 6] {
+            let mut ranges = vec![3.0f32; 30];
+            for r in &mut ranges[10..10 + width] {
+                *r = 1.0;
+            }
+            let found = detect(&ranges, &BEAMS, &edges);
+            assert_eq!(found.len(), 1, "width {width}: {found:?}");
+            let mid = 10.0 + (width as f64 - 1.0) / 2.0;
+            assert!(
+                (found[0].beam - mid).abs() < 1e-12,
+                "width {width}: {found:?}"
+            );
+            assert!(
+                (found[0].depth - 1.0).abs() < 1e-6,
+                "width {width}: {found:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn edge_beams_around_the_circle() {
+        // a full circle with a cylinder on its last and first beam: both count
+        let n = 360;
+        let inc = std::f64::consts::TAU / n as f64;
+        let beams = BeamGeometry {
+            angle_min: 0.0,
+            angle_increment: inc,
+            range_min: 0.02,
+            range_max: 10.0,
+        };
+        let mut ranges = vec![3.0f32; n];
+        ranges[n - 1] = 1.0;
+        ranges[0] = 1.0;
+        let params = DetectParams {
+            wrap: true,
+            edge_beams: true,
+            ..DetectParams::default()
+        };
+        let found = detect(&ranges, &beams, &params);
+        assert_eq!(found.len(), 1, "{found:?}");
+        // the mean of beams 359 and 360 (the first again), modulo the count
+        assert!((found[0].beam - 359.5).abs() < 1e-9, "{found:?}");
     }
 }

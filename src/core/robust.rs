@@ -112,7 +112,8 @@ pub struct RobustParams {
     /// when it holds, and a hypothesis it rules out needs two pairs more than it holds on,
     pub dead_reckoning: bool,
     /// and the residuals of a relocalization (a new hypothesis, a candidate's verification, a
-    /// consensus that restarts the filter) tested against the noise the tracked ones show.
+    /// consensus that restarts the filter) tested against the noise the tracked ones show,
+    /// and a tracked pose that fails the same test searched for a consensus again.
     pub residual_check: bool,
 }
 
@@ -426,9 +427,8 @@ impl RobustTracker {
         if !self.params.residual_check || scans < MEASURED_SCANS {
             return true;
         }
-        let dof = (2 * pairs).saturating_sub(3).max(1);
         // a noiseless simulation would measure 0 and refuse every pose that is not exact
-        ssq <= chi2_99(dof) * variance.max(RESIDUAL_FLOOR)
+        ssq <= chi2_99(dof(pairs) as usize) * variance.max(RESIDUAL_FLOOR)
     }
 
     /// Σ |residual|² (m²) of `pairs` at `pose`: each detection placed with its landmark's
@@ -621,7 +621,16 @@ impl RobustTracker {
         } else {
             Track::Corrected
         };
-        let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len());
+        // inconsistent with the model's noise, or fitting looser than tracking has (a heading
+        // jump can leave the filter beside the true pose, pairing most landmarks a few
+        // centimetres off: within the model's noise, not the scanner's)
+        let tracked_ssq = if pairs.len() >= p.min_consensus {
+            self.residual_ssq(&self.belief.mean, detections, pairs, map)
+        } else {
+            0.0
+        };
+        let loose = !self.fits_tracked(tracked_ssq, pairs.len());
+        let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len()) || loose;
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
         // off most landmarks while a few still pass
         let dropped = pairs.len() + 2 <= self.last_inliers;
@@ -658,6 +667,9 @@ impl RobustTracker {
                 let mut kept = h.pairs.clone();
                 // and a restart from it must fit as tracking did (a look-alike of landmarks and
                 // clutter near the prediction fits three pairs within the inlier radius, loosely)
+                // and when the tracked fit was loose, a restart must fit much tighter on more
+                // pairs (a noisy scanner has loose scans now and then, and some other pose
+                // fits those a little better)
                 let (outside, fits) =
                     match self.fit_checked(&flat, detections, &mut kept, map).belief {
                         Some((alone, _)) if kept.len() >= p.min_consensus => {
@@ -666,7 +678,11 @@ impl RobustTracker {
                                 .try_inverse()
                                 .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
                             let ssq = self.residual_ssq(&alone.mean, detections, &kept, map);
-                            (outside, self.fits_tracked(ssq, kept.len()))
+                            let tighter = !loose
+                                || kept.len() > pairs.len()
+                                    && ssq * dof(pairs.len())
+                                        <= LOOSE_RESTART * tracked_ssq * dof(kept.len());
+                            (outside, tighter && self.fits_tracked(ssq, kept.len()))
                         }
                         _ => (false, true),
                     };
@@ -1151,6 +1167,15 @@ fn explains(
     2 * matched >= expected
 }
 
+/// The degrees of freedom of a rigid fit's residuals over `pairs` pairs (at least 1).
+fn dof(pairs: usize) -> f64 {
+    (2 * pairs).saturating_sub(3).max(1) as f64
+}
+
+/// A restart called for by a loose tracked fit (only) must fit at least this much tighter,
+/// in the residuals' variance per degree of freedom.
+const LOOSE_RESTART: f64 = 0.25;
+
 /// Variance of a prior that says nothing (m², rad²): a fit from the observations alone.
 const FLAT: f64 = 1e4;
 
@@ -1466,7 +1491,15 @@ mod tests {
             let e = drive(case, params(gate, true));
             assert!(largest(&e) < 0.03, "gate {gate}: {}", largest(&e));
         }
-        let without = drive(case, params(true, false));
+        // without it (and without the residual check, which would search a consensus on the
+        // scans the people loosen, a second line of defence)
+        let without = drive(
+            case,
+            RobustParams {
+                residual_check: false,
+                ..params(true, false)
+            },
+        );
         assert!(
             off(&without, 0.03) > 100,
             "without: {} off",
@@ -1871,5 +1904,51 @@ mod tests {
             rms(&learnt[300..]),
             rms(&fixed[300..])
         );
+    }
+
+    #[test]
+    fn a_tracked_pose_that_fits_looser_than_tracking_did_is_searched_again() {
+        // tracked among A..D with millimetre residuals; then the robot has slid 0.12 m to its
+        // right, unseen by the odometry, and its scan shows E..I. Where the detections land
+        // from the prediction lie three other landmarks, 4-6 cm off each in its own
+        // direction: the gates pair them, within the model's noise (centimetres at 5 m) but
+        // not the scanner's
+        let at = pose(0.5, -2.5, PI / 2.0);
+        let truth = at * pose(0.0, -0.12, 0.0);
+        let shown = [
+            Point::new(4.5, -1.5),
+            Point::new(5.0, 1.0),
+            Point::new(4.0, 0.3),
+            Point::new(5.5, -0.6),
+            Point::new(4.2, 2.0),
+        ];
+        let mut lm = vec![
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(1.0, 2.0),
+            Point::new(-1.0, 1.5),
+        ];
+        lm.extend(shown.iter().map(|c| truth * c));
+        let beside = [
+            Vector2::new(0.05, 0.0),
+            Vector2::new(-0.03, 0.05),
+            Vector2::new(0.0, -0.06),
+        ];
+        lm.extend(shown.iter().zip(beside).map(|(c, e)| at * c + e));
+        let map = RobustMap::new(&lm, &vec![0.0; lm.len()]);
+        let run = |residual_check: bool| -> (Track, f64) {
+            let mut tracker = tracked_among_a_to_d(at, &lm, &map, residual_check);
+            let step = tracker.step(&still(&shown), &map).0;
+            let d = difference(&step.belief.mean, &truth);
+            (step.track, d.x.hypot(d.y))
+        };
+        // without the check the pose stays beside the truth, as corrected
+        let off = run(false);
+        assert_eq!(off.0, Track::Corrected, "{off:?}");
+        assert!(off.1 > 0.08, "{off:?}");
+        // with it the consensus of E..I restarts the filter there
+        let on = run(true);
+        assert_eq!(on.0, Track::Relocalized, "{on:?}");
+        assert!(on.1 < 0.01, "{on:?}");
     }
 }
