@@ -167,6 +167,7 @@ const TILE: usize = 64;
 /// index and depth of the valid readings strictly between them (none: no cylinder). On a
 /// circle `to` may pass the last beam (`to - n` is then the beam), and the mean beam index is
 /// taken modulo `n`.
+#[inline(always)]
 fn cylinder(
     ranges: &[f32],
     from: usize,
@@ -194,9 +195,10 @@ fn cylinder(
     if params.edge_beams {
         // the edge beams themselves, where they lie on the near side of their edge (a
         // cylinder of two beams has no beam strictly between its edges)
-        let at = |i: usize| class(ranges[i % n]);
-        let near = [(from, from + n - 1), (to, to + 1)];
-        for (i, beyond) in near {
+        // `to` may pass the last beam on a circle, and the beam before `from` may be the last
+        let at = |i: usize| class(ranges[if i >= n { i - n } else { i }]);
+        let before = if from == 0 { n - 1 } else { from - 1 };
+        for (i, beyond) in [(from, before), (to, to + 1)] {
             let (r, out) = (at(i), at(beyond));
             if r.is_finite() && r + params.depth_jump < out {
                 sum_beam += i as f64;

@@ -629,7 +629,7 @@ impl RobustTracker {
         } else {
             0.0
         };
-        let loose = !self.fits_tracked(tracked_ssq, pairs.len());
+        let loose = !self.fits_tracked(tracked_ssq / LOOSE_MARGIN, pairs.len());
         let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len()) || loose;
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
         // off most landmarks while a few still pass
@@ -1171,6 +1171,12 @@ fn explains(
 fn dof(pairs: usize) -> f64 {
     (2 * pairs).saturating_sub(3).max(1) as f64
 }
+
+/// A tracked fit is loose when its residuals fail the check at this multiple of the tracked
+/// variance: the variance is pooled over scans, and a scan of far landmarks is looser than the
+/// mean (at 1x the check called for a consensus on 85 of the 3,000 scans of a clean
+/// simulation, at 2x on none, and still on the heading jump's 5-8 cm RMS).
+const LOOSE_MARGIN: f64 = 2.0;
 
 /// A restart called for by a loose tracked fit (only) must fit at least this much tighter,
 /// in the residuals' variance per degree of freedom.
