@@ -513,7 +513,11 @@ impl RobustTracker {
             }
         }
         let mut pairs = Pairs::new();
-        let Outcome { track, rejected } = match self.state {
+        let Outcome {
+            track,
+            rejected,
+            ssq,
+        } = match self.state {
             State::Tracking { .. } => self.track(&detections, scan, map, &mut pairs),
             State::Lost { .. } => self.search(&detections, scan, map, &mut pairs),
         };
@@ -523,7 +527,7 @@ impl RobustTracker {
             paired[finite[i]] = Some(a);
         }
         let mean = self.belief.mean;
-        let ssq = self.residual_ssq(&mean, &detections, &pairs, map);
+        let ssq = ssq.unwrap_or_else(|| self.residual_ssq(&mean, &detections, &pairs, map));
         let residual_rms = if pairs.is_empty() {
             0.0
         } else {
@@ -630,6 +634,8 @@ impl RobustTracker {
             0.0
         };
         let loose = !self.fits_tracked(tracked_ssq / LOOSE_MARGIN, pairs.len());
+        // the residuals at the belief, for the results, unless a restart replaces it
+        let mut tracked = (pairs.len() >= p.min_consensus).then_some(tracked_ssq);
         let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len()) || loose;
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
         // off most landmarks while a few still pass
@@ -703,6 +709,7 @@ impl RobustTracker {
                     }
                     *pairs = h.pairs;
                     rejected = h.rejected + self.fuse_checked(detections, pairs, map).0;
+                    tracked = None;
                     track = if inside {
                         Track::Corrected
                     } else {
@@ -743,7 +750,11 @@ impl RobustTracker {
             };
             track = Track::Lost;
         }
-        Outcome { track, rejected }
+        Outcome {
+            track,
+            rejected,
+            ssq: tracked,
+        }
     }
 
     /// The gated, one-to-one pairs of the current belief, into `pairs`; returns how many
@@ -935,6 +946,7 @@ impl RobustTracker {
             return Outcome {
                 track: Track::Lost,
                 rejected: 0,
+                ssq: None,
             };
         }
         let mut kept = std::mem::take(candidates);
@@ -1049,6 +1061,7 @@ impl RobustTracker {
                 return Outcome {
                     track: Track::Relocalized,
                     rejected: local_rejected,
+                    ssq: None,
                 };
             }
         }
@@ -1065,6 +1078,7 @@ impl RobustTracker {
             return Outcome {
                 track: Track::Relocalized,
                 rejected,
+                ssq: None,
             };
         }
         self.state = State::Lost {
@@ -1074,6 +1088,7 @@ impl RobustTracker {
         Outcome {
             track: Track::Lost,
             rejected: 0,
+            ssq: None,
         }
     }
 
@@ -1206,6 +1221,8 @@ fn wilson_hilferty_99(k: usize) -> f64 {
 struct Outcome {
     track: Track,
     rejected: usize,
+    /// Σ |residual|² of the pairs at the belief, when the association computed it.
+    ssq: Option<f64>,
 }
 
 struct Hypothesis {
