@@ -6,6 +6,8 @@
 //! scans off by more than 50 mm (a scan without a pose counts as off), the median error, and
 //! how long a kidnapped robot takes to be back within 50 mm.
 //!
+//! One case changes the scanner to a coarse one (360 beams over 360°, as a TurtleBot's).
+//!
 //! Each case holds the goal for the robust method, and the lecture's method fails the
 //! cases that need more than it has (so the log is hard). `.ci/run` sets POSEFIX_REQUIRE_PYTHON=1;
 //! elsewhere the tests skip when numpy or the writer is missing.
@@ -138,4 +140,36 @@ fn everything_at_once() {
     let robust = holds(&all, 0.02, Some(120.0));
     assert!(robust.recovered_after_s.is_some_and(|t| t <= 3.0));
     assert!(score(&all, "lecture", Some(120.0)).share_over_50mm > 0.5);
+}
+
+#[test]
+fn a_coarse_scanner_of_one_degree_a_beam() {
+    if !python_available() {
+        return;
+    }
+    // a TurtleBot's LDS: 360 beams over the full circle. A 0.16 m landmark is two beams from
+    // 4.6 m on, which the lecture's rule never detects (8 % of the scans were off by more than
+    // 50 mm among people and clutter before the robust detector counted the edge beams)
+    let dir = support::scratch("hard-logs", "coarse");
+    let scanner = ["--fov-deg", "360", "--beams", "360"];
+    let crowd = [&scanner[..], &["--people", "4", "--clutter", "15"]].concat();
+    let crowd = write_hard(&dir, "crowd", &crowd);
+    holds(&crowd, 0.005, None);
+    let hard = [
+        &scanner[..],
+        &[
+            "--people",
+            "4",
+            "--clutter",
+            "15",
+            "--heading-jumps",
+            "0.05",
+            "--kidnap-at",
+            "600",
+        ],
+    ]
+    .concat();
+    let hard = write_hard(&dir, "hard", &hard);
+    let robust = holds(&hard, 0.02, Some(60.0));
+    assert!(robust.recovered_after_s.is_some_and(|t| t <= 3.0));
 }
