@@ -35,6 +35,9 @@ fn write_hard(dir: &Path, name: &str, flags: &[&str]) -> PathBuf {
     path
 }
 
+/// The people and clutter: four people walking through, fifteen cylinders not in the map.
+const CROWD: [&str; 4] = ["--people", "4", "--clutter", "15"];
+
 /// What score.py says of `posefix run INPUT --method METHOD`'s output.
 struct Score {
     share_over_50mm: f64,
@@ -122,13 +125,9 @@ fn everything_at_once() {
         return;
     }
     let dir = support::scratch("hard-logs", "all");
-    let flags = [
+    let rest = [
         "--scans",
         "2400",
-        "--people",
-        "4",
-        "--clutter",
-        "15",
         "--heading-jumps",
         "0.05",
         "--slips",
@@ -136,7 +135,7 @@ fn everything_at_once() {
         "--kidnap-at",
         "1200",
     ];
-    let all = write_hard(&dir, "all", &flags);
+    let all = write_hard(&dir, "all", &[&CROWD[..], &rest].concat());
     let robust = holds(&all, 0.02, Some(120.0));
     assert!(robust.recovered_after_s.is_some_and(|t| t <= 3.0));
     assert!(score(&all, "lecture", Some(120.0)).share_over_50mm > 0.5);
@@ -152,24 +151,14 @@ fn a_coarse_scanner_of_one_degree_a_beam() {
     // 50 mm among people and clutter before the robust detector counted the edge beams)
     let dir = support::scratch("hard-logs", "coarse");
     let scanner = ["--fov-deg", "360", "--beams", "360"];
-    let crowd = [&scanner[..], &["--people", "4", "--clutter", "15"]].concat();
-    let crowd = write_hard(&dir, "crowd", &crowd);
+    let crowd = write_hard(&dir, "crowd", &[&scanner[..], &CROWD].concat());
     holds(&crowd, 0.005, None);
-    let hard = [
-        &scanner[..],
-        &[
-            "--people",
-            "4",
-            "--clutter",
-            "15",
-            "--heading-jumps",
-            "0.05",
-            "--kidnap-at",
-            "600",
-        ],
-    ]
-    .concat();
-    let hard = write_hard(&dir, "hard", &hard);
+    let jumps_kidnap = ["--heading-jumps", "0.05", "--kidnap-at", "600"];
+    let hard = write_hard(
+        &dir,
+        "hard",
+        &[&scanner[..], &CROWD, &jumps_kidnap].concat(),
+    );
     let robust = holds(&hard, 0.02, Some(60.0));
     assert!(robust.recovered_after_s.is_some_and(|t| t <= 3.0));
 }
