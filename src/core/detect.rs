@@ -164,7 +164,9 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
 const TILE: usize = 64;
 
 /// The cylinder between a falling edge at beam `from` and a rising one at `to`: the mean beam
-/// index and depth of the valid readings strictly between them (none: no cylinder). On a
+/// index and depth of the valid readings strictly between them, and with
+/// [`DetectParams::edge_beams`] of `from` and `to` themselves where they are nearer than the
+/// beam beyond them by the depth jump (none: no cylinder). On a
 /// circle `to` may pass the last beam (`to - n` is then the beam), and the mean beam index is
 /// taken modulo `n`.
 #[inline(always)]
@@ -194,8 +196,8 @@ fn cylinder(
     }
     if params.edge_beams {
         // the edge beams themselves, where they lie on the near side of their edge (a
-        // cylinder of two beams has no beam strictly between its edges)
-        // `to` may pass the last beam on a circle, and the beam before `from` may be the last
+        // cylinder of two beams has no beam strictly between its edges); `to` may pass the
+        // last beam on a circle, and the beam before `from` may be the last
         let at = |i: usize| class(ranges[if i >= n { i - n } else { i }]);
         let before = if from == 0 { n - 1 } else { from - 1 };
         for (i, beyond) in [(from, before), (to, to + 1)] {

@@ -428,7 +428,7 @@ impl RobustTracker {
             return true;
         }
         // a noiseless simulation would measure 0 and refuse every pose that is not exact
-        ssq <= chi2_99(dof(pairs) as usize) * variance.max(RESIDUAL_FLOOR)
+        ssq <= chi2_99(dof(pairs)) * variance.max(RESIDUAL_FLOOR)
     }
 
     /// Σ |residual|² (m²) of `pairs` at `pose`: each detection placed with its landmark's
@@ -686,8 +686,8 @@ impl RobustTracker {
                             let ssq = self.residual_ssq(&alone.mean, detections, &kept, map);
                             let tighter = !loose
                                 || kept.len() > pairs.len()
-                                    && ssq * dof(pairs.len())
-                                        <= LOOSE_RESTART * tracked_ssq * dof(kept.len());
+                                    && ssq * dof(pairs.len()) as f64
+                                        <= LOOSE_RESTART * tracked_ssq * dof(kept.len()) as f64;
                             (outside, tighter && self.fits_tracked(ssq, kept.len()))
                         }
                         _ => (false, true),
@@ -1183,8 +1183,8 @@ fn explains(
 }
 
 /// The degrees of freedom of a rigid fit's residuals over `pairs` pairs (at least 1).
-fn dof(pairs: usize) -> f64 {
-    (2 * pairs).saturating_sub(3).max(1) as f64
+fn dof(pairs: usize) -> usize {
+    (2 * pairs).saturating_sub(3).max(1)
 }
 
 /// A tracked fit is loose when its residuals fail the check at this multiple of the tracked
