@@ -10,11 +10,14 @@
 //!    chosen one-to-one, closest first (global nearest neighbour), and are then checked
 //!    jointly: the pairs are fused, and a pair whose residual after the fusion is not
 //!    consistent with its noise is rejected and the rest fused again.
-//! 3. **Recover** when the gated pairs are fewer than two while the scan has at least
-//!    `min_consensus` detections (a heading jump, a slip, a pose that drifted out of its gate):
-//!    a consensus search around the prediction, in a window much wider than the gate. Every
-//!    two detections whose distance equals that of two landmarks near them give a rigid pose
-//!    hypothesis; the hypothesis with the most detections on a landmark wins (at least
+//! 3. **Recover** when the gated pairs are too few for the scan's detections (a heading jump,
+//!    a slip, a pose that drifted out of its gate), two fewer than the scan before, or
+//!    inconsistent: with the model's noise, or fitting looser than tracking has (twice the
+//!    tracked residuals' variance: a heading jump can leave the filter beside the true pose,
+//!    pairing most landmarks a few centimetres off, within the model's noise but not the
+//!    scanner's). Then a consensus search around the prediction, in a window much wider
+//!    than the gate: every two detections whose distance equals that of two landmarks near
+//!    them give a rigid pose hypothesis; the hypothesis with the most detections on a landmark wins (at least
 //!    `min_consensus`), is refined by the closed-form rigid fit on its inliers, and is fused.
 //!    When it lies outside the prediction's confidence region the filter restarts from it
 //!    (status *relocalized*).
@@ -399,11 +402,10 @@ impl RobustTracker {
 
     /// Learns the variance scale from a fusion's residuals.
     fn learn_noise(&mut self, residual_sq_normalised: f64, pairs: usize) {
-        let dof = 2 * pairs as i64 - 3;
-        if dof <= 0 {
+        if pairs < 2 {
             return;
         }
-        let sample = residual_sq_normalised / dof as f64 * self.noise_scale.0;
+        let sample = residual_sq_normalised / dof(pairs) as f64 * self.noise_scale.0;
         let (v, n) = &mut self.noise_scale;
         *n += 1;
         let w = running_weight(*n, NOISE_WINDOW);
@@ -452,12 +454,11 @@ impl RobustTracker {
     /// Learns the tracked residuals' variance from a scan's `ssq` (Σ |residual|², m²) over
     /// `pairs` pairs.
     fn learn_residual_variance(&mut self, ssq: f64, pairs: usize) {
-        let dof = 2 * pairs as i64 - 3;
-        if dof <= 0 || pairs < self.params.min_consensus {
+        if pairs < 2 || pairs < self.params.min_consensus {
             return;
         }
         let (v, n) = &mut self.residual_variance;
-        let mut sample = ssq / dof as f64;
+        let mut sample = ssq / dof(pairs) as f64;
         if *n >= MEASURED_SCANS {
             // a scan of a biased pair (a cylinder half hidden, a leg beside it) is not the
             // scanner's noise: the tail is cut at a few times the estimate
@@ -628,14 +629,11 @@ impl RobustTracker {
         // inconsistent with the model's noise, or fitting looser than tracking has (a heading
         // jump can leave the filter beside the true pose, pairing most landmarks a few
         // centimetres off: within the model's noise, not the scanner's)
-        let tracked_ssq = if pairs.len() >= p.min_consensus {
-            self.residual_ssq(&self.belief.mean, detections, pairs, map)
-        } else {
-            0.0
-        };
-        let loose = !self.fits_tracked(tracked_ssq / LOOSE_MARGIN, pairs.len());
-        // the residuals at the belief, for the results, unless a restart replaces it
-        let mut tracked = (pairs.len() >= p.min_consensus).then_some(tracked_ssq);
+        let tracked_ssq = self.residual_ssq(&self.belief.mean, detections, pairs, map);
+        let loose = pairs.len() >= p.min_consensus
+            && !self.fits_tracked(tracked_ssq / LOOSE_MARGIN, pairs.len());
+        // the residuals at the belief are the results' too, unless a restart replaces them
+        let mut tracked = Some(tracked_ssq);
         let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len()) || loose;
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
         // off most landmarks while a few still pass
@@ -673,9 +671,6 @@ impl RobustTracker {
                 let mut kept = h.pairs.clone();
                 // and a restart from it must fit as tracking did (a look-alike of landmarks and
                 // clutter near the prediction fits three pairs within the inlier radius, loosely)
-                // and when the tracked fit was loose, a restart must fit much tighter on more
-                // pairs (a noisy scanner has loose scans now and then, and some other pose
-                // fits those a little better)
                 let (outside, fits) =
                     match self.fit_checked(&flat, detections, &mut kept, map).belief {
                         Some((alone, _)) if kept.len() >= p.min_consensus => {
@@ -684,11 +679,7 @@ impl RobustTracker {
                                 .try_inverse()
                                 .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
                             let ssq = self.residual_ssq(&alone.mean, detections, &kept, map);
-                            let tighter = !loose
-                                || kept.len() > pairs.len()
-                                    && ssq * dof(pairs.len()) as f64
-                                        <= LOOSE_RESTART * tracked_ssq * dof(kept.len()) as f64;
-                            (outside, tighter && self.fits_tracked(ssq, kept.len()))
+                            (outside, self.fits_tracked(ssq, kept.len()))
                         }
                         _ => (false, true),
                     };
@@ -1182,7 +1173,7 @@ fn explains(
     2 * matched >= expected
 }
 
-/// The degrees of freedom of a rigid fit's residuals over `pairs` pairs (at least 1).
+/// The degrees of freedom of a rigid fit's residuals over `pairs` pairs: 2n − 3, at least 1.
 fn dof(pairs: usize) -> usize {
     (2 * pairs).saturating_sub(3).max(1)
 }
@@ -1192,10 +1183,6 @@ fn dof(pairs: usize) -> usize {
 /// mean (at 1x the check called for a consensus on 85 of the 3,000 scans of a clean
 /// simulation, at 2x on none, and still on the heading jump's 5-8 cm RMS).
 const LOOSE_MARGIN: f64 = 2.0;
-
-/// A restart called for by a loose tracked fit (only) must fit at least this much tighter,
-/// in the residuals' variance per degree of freedom.
-const LOOSE_RESTART: f64 = 0.25;
 
 /// Variance of a prior that says nothing (m², rad²): a fit from the observations alone.
 const FLAT: f64 = 1e4;
