@@ -280,7 +280,7 @@ parameters! {
     detection_noise_per_metre: f64 = MeasurementNoise::default().per_metre,
     /// Robust method: each pose is smoothed (fixed-lag Rauch–Tung–Striebel) with at least this
     /// many scans after it (at most twice as many); 0: the filter's poses as they are.
-    smoothing_lag: usize = 10,
+    smoothing_lag: usize = 40,
     /// Pair a detection with the closest landmark only within this distance, metres.
     max_pair_distance: f64 = AlignParams::default().max_pair_distance,
     /// Wheel odometry: travel per radian of wheel rotation, metres (the lecture's 0.349 mm per

@@ -44,8 +44,8 @@
 //!    in doubt by it, since people walking by hide landmarks from a pose that is right.
 //!
 //! The cylinder offset (from a detected front surface to the centre) is estimated on the way
-//! when asked ([`OffsetEstimate`]): each paired detection's radial residual says how far the
-//! offset it was placed with is off.
+//! when asked ([`OffsetEstimate`]): the offset at which the paired detections lie as far
+//! apart as their landmarks on the map, whatever the pose.
 
 use crate::core::estimate::{estimate, Similarity};
 use crate::core::filter::{difference, Belief, Gate, MeasurementNoise, MotionNoise, Observation};
@@ -204,21 +204,31 @@ impl RobustMap {
     }
 }
 
-/// The cylinder offset estimated from the data, per diameter class: each paired detection
-/// gives `offset used + (landmark range − detection range)` along its beam, and the estimate
-/// is their running mean (a mean over the first `OFFSET_WINDOW` samples, then an exponential one of
-/// that length, so a wrong start is forgotten).
+/// The cylinder offset estimated from the data, per diameter class, from the shape of each
+/// scan's paired constellation (see [`RobustTracker::learn_offset`]): a weighted running mean
+/// of samples (the plain weighted mean until the weights reach `OFFSET_WINDOW`, then an
+/// exponential one of that weight, so a wrong start is forgotten).
 #[derive(Debug, Clone, PartialEq)]
 pub struct OffsetEstimate {
     /// Per class: the estimate (metres) and the samples it rests on.
     pub classes: Vec<(f64, u64)>,
+    /// Per class: the weight of its samples, at most `OFFSET_WINDOW`.
+    weights: Vec<f64>,
     /// The offset the detector placed the centres with.
     pub detector: f64,
     /// Whether the estimate follows the data (`--cylinder-offset auto`).
     pub adapt: bool,
 }
 
-const OFFSET_WINDOW: u64 = 500;
+/// The weight an offset estimate rests on at most (a pair of detections 1 m away, whose
+/// distance moves by 1 m per metre of offset, weighs 1).
+const OFFSET_WINDOW: f64 = 500.0;
+/// A pair of detections whose distance differs from their landmarks' by more than this says
+/// nothing about the offset (one of them half hidden, or beside a person), metres.
+const OFFSET_PAIR_GATE: f64 = 0.2;
+/// Pairs whose distance moves by less than this per metre of offset are not used (nearly on
+/// one line with the scanner: their distance is the difference of their ranges).
+const OFFSET_MIN_GAIN: f64 = 0.3;
 
 /// The weight of the `n`-th sample (from 1) in a running mean over `window` samples: a plain
 /// mean up to the window, then an exponential one of that length (a constant, no division).
@@ -235,6 +245,7 @@ impl OffsetEstimate {
     /// Starts every class at `start[class]`; fixed when `adapt` is false.
     pub fn new(start: Vec<f64>, detector: f64, adapt: bool) -> OffsetEstimate {
         OffsetEstimate {
+            weights: vec![0.0; start.len()],
             classes: start.into_iter().map(|s| (s, 0)).collect(),
             detector,
             adapt,
@@ -260,13 +271,16 @@ impl OffsetEstimate {
         self.classes.get(class).map_or(self.detector, |c| c.0)
     }
 
-    fn push(&mut self, class: usize, sample: f64) {
+    /// Moves the estimate of `class` towards `sample` by its share `weight` of the weights.
+    fn push(&mut self, class: usize, sample: f64, weight: f64) {
         if !self.adapt || !sample.is_finite() {
             return;
         }
-        if let Some((v, n)) = self.classes.get_mut(class) {
+        if let (Some((v, n)), Some(w)) = (self.classes.get_mut(class), self.weights.get_mut(class))
+        {
             *n += 1;
-            *v += running_weight(*n, OFFSET_WINDOW) * (sample - *v);
+            *w = (*w + weight).min(OFFSET_WINDOW);
+            *v += weight / *w * (sample - *v);
         }
     }
 }
@@ -535,7 +549,7 @@ impl RobustTracker {
             (ssq / pairs.len() as f64).sqrt()
         };
         if matches!(track, Track::Corrected | Track::Relocalized) {
-            self.learn_offset(&detections, &pairs, scan, map);
+            self.learn_offset(&detections, &pairs, map);
         }
         if track == Track::Corrected {
             self.learn_residual_variance(ssq, pairs.len());
@@ -1083,29 +1097,68 @@ impl RobustTracker {
         }
     }
 
+    /// Learns the cylinder offsets from the shape of the paired constellation, which no pose
+    /// changes: two detections placed with the right offsets are as far apart as their
+    /// landmarks on the map. For detections `i`, `j` (directions `uᵢ`, `uⱼ` from the scanner)
+    /// placed with offsets `oᵢ`, `oⱼ` at distance `D`, the distance moves by `gᵢ = (cᵢ − cⱼ)·uᵢ / D`
+    /// per metre of `oᵢ` and by `gⱼ = −(cᵢ − cⱼ)·uⱼ / D` per metre of `oⱼ`; the gap `L − D` to
+    /// the landmarks' distance `L` gives the sample `o + (L − D) / g` (with `g = gᵢ + gⱼ` for two
+    /// landmarks of one class), weighted by `g²` over the pair's variance.
+    ///
+    /// The pairs are in scan order, and each detection goes with the one half the list
+    /// further on (round the end): the pairs far apart in bearing, whose distance the offset
+    /// moves most, from one to `n` of them instead of all `n (n − 1) / 2`.
+    ///
+    /// The radial residuals of the fused pose say the same on a view all around, but not on
+    /// a view to one side: a pose that leans ahead of the truth (a filter behind an odometry
+    /// that runs long) reads as a shorter offset, and the shorter offset pulls the pose
+    /// further ahead (a 180° view learnt 52 mm for 65 mm).
     fn learn_offset(
         &mut self,
         detections: &[Detection],
         pairs: &[(usize, usize)],
-        scan: &RobustScan<'_>,
         map: &RobustMap,
     ) {
-        if !self.offset.adapt || pairs.len() < self.params.min_consensus {
+        let n = pairs.len();
+        if !self.offset.adapt || n < self.params.min_consensus.max(2) {
             return;
         }
-        let laser_from_map = (self.belief.mean * scan.child_from_laser).inverse();
-        for &(i, a) in pairs {
-            let d = &detections[i];
-            if d.range <= 0.0 {
+        let unit_weight = 2.0 * self.params.measurement.variance(1.0);
+        let half = n.div_ceil(2);
+        // an even count pairs each detection once; an odd one twice (once each way round)
+        let firsts = if n % 2 == 0 { half } else { n };
+        for k in 0..firsts {
+            let ((i, a), (j, b)) = (pairs[k], pairs[(k + half) % n]);
+            let (di, dj) = (&detections[i], &detections[j]);
+            if di.range <= 0.0 || dj.range <= 0.0 {
                 continue;
             }
-            let class = map.class[a];
-            let used = self.offset.of(class);
-            let placed = d.range + used - self.offset.detector;
-            let landmark_laser = laser_from_map * map.landmarks[a];
-            // the landmark's distance along the detection's beam
-            let along = landmark_laser.coords.dot(&d.laser.coords) * d.inv_range;
-            self.offset.push(class, used + (along - placed));
+            let (ca, cb) = (map.class[a], map.class[b]);
+            let (oa, ob) = (self.offset.of(ca), self.offset.of(cb));
+            let ui = di.laser.coords * di.inv_range;
+            let uj = dj.laser.coords * dj.inv_range;
+            let d = di.laser.coords + ui * (oa - self.offset.detector)
+                - (dj.laser.coords + uj * (ob - self.offset.detector));
+            let distance = d.norm();
+            let gap = (map.landmarks[a] - map.landmarks[b]).norm() - distance;
+            if distance <= 0.0 || gap.abs() > OFFSET_PAIR_GATE {
+                continue;
+            }
+            let w = unit_weight / (self.variance(di, oa) + self.variance(dj, ob));
+            let (gi, gj) = (d.dot(&ui) / distance, -d.dot(&uj) / distance);
+            let mut sample = |class, offset, g: f64| {
+                if g > OFFSET_MIN_GAIN {
+                    self.offset.push(class, offset + gap / g, w * g * g);
+                }
+            };
+            if ca == cb {
+                sample(ca, oa, gi + gj);
+            } else {
+                // one class at a time, the other held: at the estimates' common fixed point
+                // the gaps vanish
+                sample(ca, oa, gi);
+                sample(cb, ob, gj);
+            }
         }
     }
 }
@@ -1361,6 +1414,10 @@ mod tests {
         /// they differ (otherwise both 0.1 m), and whether the offset is learnt.
         offset: Option<(f64, f64)>,
         learn_offset: bool,
+        /// Half the scanner's field of view, rad (0: 2 rad).
+        half_view: f64,
+        /// How much longer than the truth the odometry's distances are (0: 1 %).
+        odometry_long: f64,
     }
 
     const SCANS: usize = 600;
@@ -1395,6 +1452,25 @@ mod tests {
     /// [`drive`] with `far` landmarks in the map besides the arena's (out of the scanner's
     /// reach).
     fn drive_among(case: Case, params: RobustParams, far: &[Point]) -> Vec<(f64, Track)> {
+        drive_learning(case, params, far).0
+    }
+
+    /// [`drive_among`], and the offset estimate at the end.
+    fn drive_learning(
+        case: Case,
+        params: RobustParams,
+        far: &[Point],
+    ) -> (Vec<(f64, Track)>, OffsetEstimate) {
+        let half_view = if case.half_view > 0.0 {
+            case.half_view
+        } else {
+            2.0
+        };
+        let long = if case.odometry_long > 0.0 {
+            case.odometry_long
+        } else {
+            0.01
+        };
         let arena = landmarks();
         let lm: Vec<Point> = arena.iter().chain(far).copied().collect();
         let (radius, detector) = case.offset.unwrap_or((0.1, 0.1));
@@ -1413,7 +1489,7 @@ mod tests {
                 // the odometry sees the motion without the kidnap, 1 % long, with noise
                 let step = truth_at(k - 1, false).inverse() * truth_at(k, false);
                 let mut v = crate::core::filter::vector_of(&step);
-                v.x *= 1.01;
+                v.x *= 1.0 + long;
                 v.z += rng.normal(0.002) + if k == case.at { case.jump } else { 0.0 };
                 odom *= pose(v.x, v.y, v.z);
             }
@@ -1422,7 +1498,7 @@ mod tests {
             for (i, l) in arena.iter().enumerate() {
                 let c = truth.inverse() * l;
                 let range = c.coords.norm();
-                if range > 6.0 || c.y.atan2(c.x).abs() > 2.0 {
+                if range > 6.0 || c.y.atan2(c.x).abs() > half_view {
                     continue;
                 }
                 let dir = c.coords / range;
@@ -1445,7 +1521,7 @@ mod tests {
             let err = (step.belief.mean.translation.vector - truth.translation.vector).norm();
             out.push((err, step.track));
         }
-        out
+        (out, tracker.offset)
     }
 
     fn off(errors: &[(f64, Track)], limit: f64) -> usize {
@@ -1913,6 +1989,32 @@ mod tests {
             "learnt {} fixed {}",
             rms(&learnt[300..]),
             rms(&fixed[300..])
+        );
+    }
+
+    #[test]
+    fn the_offset_is_learnt_from_a_view_to_one_side_behind_a_long_odometry() {
+        // a half-circle view and an odometry 3 % long: the filter's pose leans ahead of the
+        // truth, and detections seen only ahead would read the lean as a shorter offset (the
+        // fused pose's radial residuals learnt 0.040 m here, and the pose leaned further)
+        let case = Case {
+            offset: Some((0.055, 0.09)),
+            learn_offset: true,
+            half_view: PI / 2.0,
+            odometry_long: 0.03,
+            ..Case::default()
+        };
+        let (errors, offset) = drive_learning(case, RobustParams::default(), &[]);
+        let learnt = offset.overall();
+        assert!(
+            (learnt - 0.055).abs() < 0.003,
+            "learnt {learnt} m for 0.055 m"
+        );
+        assert_eq!(
+            off(&errors[300..], 0.05),
+            0,
+            "{:?}",
+            largest(&errors[300..])
         );
     }
 
