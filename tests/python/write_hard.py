@@ -194,13 +194,15 @@ def main():
     lap = lap_length()
     kidnap_t = None if a.kidnap_at is None else T0 + a.kidnap_at * SCAN_PERIOD + 1
 
-    def truth(t):
-        s = (t - T0) * 1e-9 * SPEED
-        if kidnap_t is not None and t >= kidnap_t:
-            s += lap / 3
-        return path_pose(s)
+    def carried(t):
+        """How far along its path the kidnap has carried the robot at t."""
+        return lap / 3 if kidnap_t is not None and t >= kidnap_t else 0.0
 
-    # the odometry: integrated from the increments the wheels report, without the kidnap
+    def truth(t):
+        return path_pose((t - T0) * 1e-9 * SPEED + carried(t))
+
+    # the odometry: integrated from the increments the wheels report, without the kidnap (the
+    # wheels turn where the robot is: after it, the increments of the path a third of a lap on)
     end = T0 + (a.scans + 1) * SCAN_PERIOD
     jumps_per_step = a.heading_jumps * ODOM_PERIOD * 1e-9
     slips_per_step = a.slips * ODOM_PERIOD * 1e-9
@@ -210,7 +212,7 @@ def main():
     prev_s = 0.0
     while t <= end:
         s = (t - T0) * 1e-9 * SPEED
-        a0, a1 = path_pose(prev_s), path_pose(s)
+        a0, a1 = path_pose(prev_s + carried(t)), path_pose(s + carried(t))
         ds = s - prev_s
         dyaw = math.remainder(a1[2] - a0[2], 2 * math.pi)
         ds = ds * 1.02 + rng.normal(0.0, 0.002) * (ds > 0)
