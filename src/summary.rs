@@ -382,7 +382,8 @@ pub struct CylinderOffsetClass {
     /// The landmarks' diameter, metres; `None` where the map gives none.
     pub diameter_m: Option<f64>,
     pub offset_m: f64,
-    /// Paired detections the estimate rests on (0: the starting value, or a fixed one).
+    /// Pairs of paired detections the estimate rests on (0: the starting value, or a fixed
+    /// one).
     pub samples: u64,
 }
 
