@@ -205,7 +205,7 @@ impl RobustMap {
 }
 
 /// The cylinder offset estimated from the data, per diameter class, from the shape of each
-/// scan's paired constellation (see [`RobustTracker::learn_offset`]): a weighted running mean
+/// scan's paired constellation (`RobustTracker::learn_offset` says how): a weighted running mean
 /// of samples (the plain weighted mean until the weights reach `OFFSET_WINDOW`, then an
 /// exponential one of that weight, so a wrong start is forgotten).
 #[derive(Debug, Clone, PartialEq)]
