@@ -116,8 +116,10 @@ pub struct RobustParams {
     pub dead_reckoning: bool,
     /// and the residuals of a relocalization (a new hypothesis, a candidate's verification, a
     /// consensus that restarts the filter) tested against the noise the tracked ones show,
-    /// and a tracked pose that fails the same test searched for a consensus again.
+    /// and a tracked pose that fails the same test searched for a consensus again,
     pub residual_check: bool,
+    /// and the odometry's distance scale learnt from the corrections along the motion.
+    pub odometry_scale: bool,
 }
 
 impl Default for RobustParams {
@@ -142,6 +144,7 @@ impl Default for RobustParams {
             relocalize: true,
             dead_reckoning: true,
             residual_check: true,
+            odometry_scale: true,
         }
     }
 }
@@ -219,6 +222,15 @@ pub struct OffsetEstimate {
     /// Whether the estimate follows the data (`--cylinder-offset auto`).
     pub adapt: bool,
 }
+
+/// The weight (m²) the odometry's scale rests on at most: a thousand steps of 5 cm.
+const SCALE_WINDOW: f64 = 1000.0 * 0.05 * 0.05;
+/// The weight of the scale's start, 1: two hundred steps of 5 cm.
+const SCALE_PRIOR: f64 = 200.0 * 0.05 * 0.05;
+/// A sample of the scale is cut to these (a wheel slip, a heading jump).
+const SCALE_BOUNDS: (f64, f64) = (0.8, 1.25);
+/// Steps shorter than this (m) say nothing of the scale.
+const SCALE_MIN_TRAVEL: f64 = 1e-3;
 
 /// The weight an offset estimate rests on at most (a pair of detections 1 m away, whose
 /// distance moves by 1 m per metre of offset, weighs 1).
@@ -355,6 +367,9 @@ pub struct RobustTracker {
     /// which a relocalization's residuals are tested.
     residual_variance: (f64, u64),
     pub offset: OffsetEstimate,
+    /// The odometry's distance scale (what its travel is multiplied by) and the weight it
+    /// rests on (m², at most `SCALE_WINDOW`).
+    odometry_scale: (f64, f64),
     params: RobustParams,
 }
 
@@ -403,6 +418,7 @@ impl RobustTracker {
             noise_scale: (1.0, 0),
             residual_variance: (0.0, 0),
             offset,
+            odometry_scale: (1.0, SCALE_PRIOR),
             params,
         }
     }
@@ -506,8 +522,13 @@ impl RobustTracker {
     pub fn step(&mut self, scan: &RobustScan<'_>, map: &RobustMap) -> (RobustStep, FilterStep) {
         let mut jacobian = Matrix3::identity();
         let started = self.last_odom.is_some();
+        let before = self.belief.mean;
+        // the odometry's travel on this step, before its scale is applied
+        let mut travel = 0.0;
         if let Some(last) = self.last_odom {
-            let step = last.inverse() * scan.odom_from_child;
+            let mut step = last.inverse() * scan.odom_from_child;
+            travel = step.translation.vector.norm();
+            step.translation.vector *= self.odometry_scale.0;
             jacobian = self.belief.predict(&step, &self.params.motion);
             if let State::Lost { candidates, .. } = &mut self.state {
                 for c in candidates.iter_mut() {
@@ -542,6 +563,9 @@ impl RobustTracker {
             paired[finite[i]] = Some(a);
         }
         let mean = self.belief.mean;
+        if track == Track::Corrected && pairs.len() >= self.params.min_consensus {
+            self.learn_odometry_scale(&before, &predicted, &mean, travel);
+        }
         let ssq = ssq.unwrap_or_else(|| self.residual_ssq(&mean, &detections, &pairs, map));
         let residual_rms = if pairs.is_empty() {
             0.0
@@ -1095,6 +1119,37 @@ impl RobustTracker {
             rejected: 0,
             ssq: None,
         }
+    }
+
+    /// Learns the odometry's distance scale from a corrected scan: the correction along the
+    /// predicted motion (from `before` to `predicted`; the filter's mean is `corrected`) over
+    /// the odometry's `travel` is the share of the step its scale was off by, seen through
+    /// the filter's gain, so the estimate moves towards the scale whose corrections along the
+    /// motion are zero on average. Each sample weighs its travel² (a long step says more than
+    /// a short one; a turn on the spot nothing); a wheel slip's sample is cut at the bounds.
+    ///
+    /// An odometry that runs long or short leaves the filter behind or ahead of the truth
+    /// along the path (a 3 % short one, 4.6 mm behind on a 180° view, smoothed): its model
+    /// takes the odometry's errors for zero-mean noise, and no lag of smoothing takes a
+    /// steady bias away.
+    fn learn_odometry_scale(
+        &mut self,
+        before: &Pose2,
+        predicted: &Pose2,
+        corrected: &Pose2,
+        travel: f64,
+    ) {
+        if !self.params.odometry_scale || travel < SCALE_MIN_TRAVEL {
+            return;
+        }
+        let moved = predicted.translation.vector - before.translation.vector;
+        let along = (corrected.translation.vector - predicted.translation.vector)
+            .dot(&(moved / moved.norm().max(SCALE_MIN_TRAVEL)));
+        let (v, w) = &mut self.odometry_scale;
+        let sample = (*v + along / travel).clamp(SCALE_BOUNDS.0, SCALE_BOUNDS.1);
+        let weight = travel * travel;
+        *w = (*w + weight).min(SCALE_WINDOW);
+        *v += weight / *w * (sample - *v);
     }
 
     /// Learns the cylinder offsets from the shape of the paired constellation, which no pose
@@ -2016,6 +2071,29 @@ mod tests {
             "{:?}",
             largest(&errors[300..])
         );
+    }
+
+    #[test]
+    fn the_odometry_scale_is_learnt_and_the_filter_no_longer_lags() {
+        // an odometry 5 % long and a half-circle view: the filter, which takes the odometry's
+        // errors for zero-mean noise, leans ahead of the truth along the path
+        let case = Case {
+            half_view: PI / 2.0,
+            odometry_long: 0.05,
+            ..Case::default()
+        };
+        let rms =
+            |e: &[(f64, Track)]| (e.iter().map(|x| x.0 * x.0).sum::<f64>() / e.len() as f64).sqrt();
+        let learnt = drive(case, RobustParams::default());
+        let off = drive(
+            case,
+            RobustParams {
+                odometry_scale: false,
+                ..RobustParams::default()
+            },
+        );
+        let (learnt, off) = (rms(&learnt[300..]), rms(&off[300..]));
+        assert!(learnt < 0.7 * off, "learnt {learnt} m, without {off} m");
     }
 
     #[test]
