@@ -45,7 +45,9 @@
 //!
 //! The cylinder offset (from a detected front surface to the centre) is estimated on the way
 //! when asked ([`OffsetEstimate`]): the offset at which the paired detections lie as far
-//! apart as their landmarks on the map, whatever the pose.
+//! apart as their landmarks on the map, whatever the pose. So is the odometry's distance
+//! scale (`RobustParams::odometry_scale`), from the corrections along the motion: a steady
+//! bias the filter would take for noise leaves it ahead of or behind the truth.
 
 use crate::core::estimate::{estimate, Similarity};
 use crate::core::filter::{difference, Belief, Gate, MeasurementNoise, MotionNoise, Observation};
