@@ -421,6 +421,10 @@ pub struct Summary {
     /// The cylinder offsets the robust method ended with (the robust method only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cylinder_offsets: Option<CylinderOffsets>,
+    /// The odometry's distance scale the robust method learnt (what its travel is
+    /// multiplied by; the robust method only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub odometry_scale: Option<f64>,
     /// Skipped scans and records by reason.
     pub skipped: BTreeMap<&'static str, u64>,
     /// `pairs_histogram[k]`: aligned scans with k pairs.
@@ -573,6 +577,9 @@ impl Summary {
                 })
                 .collect();
             let _ = writeln!(s, "  cylinder offset ({}): {}", o.mode, classes.join(", "));
+        }
+        if let Some(k) = self.odometry_scale {
+            let _ = writeln!(s, "  odometry distance scale (learnt): {k:.4}");
         }
         for (label, stats) in [
             ("corrected", &self.error_corrected),
@@ -948,6 +955,7 @@ mod tests {
                 samples: 321,
             }],
         });
+        s.odometry_scale = Some(1.0213);
         let text = s.render();
         assert!(
             text.contains("  status: 2 corrected, 1 predicted, 2 lost, 1 relocalized\n"),
@@ -962,6 +970,10 @@ mod tests {
             text.contains("  cylinder offset (auto): 55.1 mm for diameter 110 mm (321 samples)\n"),
             "{text}"
         );
+        assert!(
+            text.contains("  odometry distance scale (learnt): 1.0213\n"),
+            "{text}"
+        );
         let j = serde_json::to_value(&s).unwrap();
         assert_eq!(j["statuses"]["lost"], 2);
         assert_eq!(j["tracking"]["lost_episodes"][0]["lost"]["t_s"], 0.218);
@@ -970,6 +982,7 @@ mod tests {
             "relocalized"
         );
         assert_eq!(j["cylinder_offsets"]["classes"][0]["samples"], 321);
+        assert_eq!(j["odometry_scale"], 1.0213);
         assert!(j.get("episodes").is_none() && j.get("log_start").is_none());
     }
 
@@ -987,7 +1000,9 @@ mod tests {
         // the pipeline reports tracking and offsets for the robust method only
         let j = serde_json::to_value(&s).unwrap();
         assert!(
-            j.get("tracking").is_none() && j.get("cylinder_offsets").is_none(),
+            j.get("tracking").is_none()
+                && j.get("cylinder_offsets").is_none()
+                && j.get("odometry_scale").is_none(),
             "{j}"
         );
         assert_eq!(j["statuses"]["too_few_pairs"], 1);

@@ -160,6 +160,13 @@ fn a_kidnapped_robot_is_reported_lost_or_relocalized_in_the_summary_eval_and_plo
         assert!(o > 0.0 && o < d, "{c}");
     }
     assert!(stderr.contains("  cylinder offset (auto): "), "{stderr}");
+    // the odometry's distance scale it learnt: the simulator's odometry is unbiased
+    let scale = summary["odometry_scale"].as_f64().unwrap();
+    assert!((scale - 1.0).abs() < 0.02, "{scale}");
+    assert!(
+        stderr.contains(&format!("  odometry distance scale (learnt): {scale:.4}\n")),
+        "{stderr}"
+    );
 
     // /posefix/alignment: a status per scan, the counts as the summary has them
     let alignments: Vec<Alignment> =
@@ -255,7 +262,7 @@ fn the_lecture_keeps_its_statuses_and_its_summary_gains_only_their_counts() {
     for st in ["predicted", "lost", "relocalized"] {
         assert_eq!(count(&summary, st), 0, "{st}");
     }
-    for key in ["tracking", "cylinder_offsets"] {
+    for key in ["tracking", "cylinder_offsets", "odometry_scale"] {
         assert!(summary.get(key).is_none(), "{key} in {summary}");
     }
     assert!(stderr.contains("  status: "), "{stderr}");

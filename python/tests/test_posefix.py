@@ -169,7 +169,7 @@ def test_read_without_pandas_gives_numpy_arrays(sample_run):
 
 def test_parameters_change_the_run(tmp_path):
     lecture = posefix.run(SAMPLE, tmp_path / "a.mcap", method="lecture", max_pair_distance=0.3)
-    assert "tracking" not in lecture and "cylinder_offsets" not in lecture, "the robust method's"
+    assert not {"tracking", "cylinder_offsets", "odometry_scale"} & lecture.keys(), "the robust method's"
     robust = posefix.run(SAMPLE, tmp_path / "r.mcap", method="robust")
     assert robust["tracking"]["lost_episodes_total"] == 0
     # numbers of another Python type, paths, numpy values

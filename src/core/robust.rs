@@ -500,6 +500,11 @@ impl RobustTracker {
         *v += running_weight(*n, NOISE_WINDOW) * (sample - *v);
     }
 
+    /// The odometry's distance scale learnt so far (`None` when it is not learnt).
+    pub fn odometry_scale(&self) -> Option<f64> {
+        self.params.odometry_scale.then_some(self.odometry_scale.0)
+    }
+
     /// Whether the track is lost now.
     pub fn lost(&self) -> bool {
         matches!(self.state, State::Lost { .. })

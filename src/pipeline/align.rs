@@ -214,6 +214,11 @@ impl Aligner {
         self.smoother.as_ref().is_some_and(|s| !s.is_empty())
     }
 
+    /// The odometry's distance scale the robust method learnt, when it ran.
+    pub(super) fn odometry_scale(&self) -> Option<f64> {
+        self.robust.as_ref()?.0.odometry_scale()
+    }
+
     /// The robust method's cylinder offsets at the end (per diameter class: diameter,
     /// offset, samples), when it ran.
     pub(super) fn offsets(&self) -> Option<Vec<(f64, f64, u64)>> {

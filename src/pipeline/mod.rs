@@ -782,6 +782,7 @@ impl<'a, W: Write> Run<'a, W> {
                 .aligner
                 .offsets()
                 .map(|classes| cylinder_offsets(self.config.cylinder_offset, &classes));
+            summary.odometry_scale = self.aligner.odometry_scale();
         }
         let sink = self.sink.take().ok_or(PipelineError::NoHeaderAtAll)?;
         let (written, out) = sink.finish_into()?;
