@@ -111,11 +111,14 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
     let class = |r: f32| classify(r, min, max);
     let n = ranges.len();
     let wrap = params.wrap && closes_circle(n, beams.angle_increment);
+    let edge_beams = params.edge_beams;
     let mut cylinders = Vec::new();
-    // the last falling edge with no edge after it yet
-    let mut open: Option<usize> = None;
-    // the first edge of the scan (beam, rising), for a cylinder across the end of a circle
-    let mut first_edge: Option<(usize, bool)> = None;
+    // the last falling edge with no edge after it yet, with its edge beam's depth where that
+    // counts
+    let mut open: Option<(usize, Option<f64>)> = None;
+    // the first edge of the scan (beam, rising, its edge beam's depth where that counts), for
+    // a cylinder across the end of a circle
+    let mut first_edge: Option<(usize, bool, Option<f64>)> = None;
     // classes of the beams t - 1 ..= t + TILE; NaN before the first and after the last beam,
     // so that the end beams are never edges
     let mut c = [f64::NAN; TILE + 2];
@@ -145,17 +148,38 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
             let k = edges.trailing_zeros() as usize;
             edges &= edges - 1;
             let rising = derivative(k) > jump;
-            first_edge.get_or_insert((t + k, rising));
+            // the edge's own beam (t + k) with its depth where it counts: where it lies on the
+            // near side of the edge, nearer than the beam beyond it (before a falling edge,
+            // after a rising one) by the depth jump. Only for the edges a cylinder may use
+            // (most edges are none of a cylinder's)
+            let edge_beam = |rising: bool| {
+                if !edge_beams {
+                    return None;
+                }
+                let (r, beyond) = (c[k + 1], if rising { c[k + 2] } else { c[k] });
+                (r.is_finite() && r + jump < beyond).then_some(r)
+            };
+            if wrap && first_edge.is_none() {
+                first_edge = Some((t + k, rising, edge_beam(rising)));
+            }
             if !rising {
-                open = Some(t + k);
+                open = Some((t + k, edge_beam(false)));
             } else if let Some(from) = open.take() {
-                cylinders.extend(cylinder(ranges, from, t + k, beams, params, &class));
+                let to = (t + k, edge_beam(true));
+                cylinders.extend(cylinder(ranges, from, to, beams, params, &class));
             }
         }
     }
     // a circle: the cylinder opened last closes at the scan's first edge, if that one rises
-    if let (true, Some(from), Some((to, true))) = (wrap, open, first_edge) {
-        cylinders.extend(cylinder(ranges, from, to + n, beams, params, &class));
+    if let (true, Some(from), Some((to, true, edge_beam))) = (wrap, open, first_edge) {
+        cylinders.extend(cylinder(
+            ranges,
+            from,
+            (to + n, edge_beam),
+            beams,
+            params,
+            &class,
+        ));
     }
     cylinders
 }
@@ -164,16 +188,15 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
 const TILE: usize = 64;
 
 /// The cylinder between a falling edge at beam `from` and a rising one at `to`: the mean beam
-/// index and depth of the valid readings strictly between them, and with
-/// [`DetectParams::edge_beams`] of `from` and `to` themselves where they are nearer than the
-/// beam beyond them by the depth jump (none: no cylinder). On a
-/// circle `to` may pass the last beam (`to - n` is then the beam), and the mean beam index is
-/// taken modulo `n`.
+/// index and depth of the valid readings strictly between them, and of the edge beams
+/// themselves where their depth is given (with [`DetectParams::edge_beams`], where they lie
+/// on the near side of their edge; none: no cylinder). On a circle `to` may pass the last
+/// beam (`to - n` is then the beam), and the mean beam index is taken modulo `n`.
 #[inline(always)]
 fn cylinder(
     ranges: &[f32],
-    from: usize,
-    to: usize,
+    (from, edge_from): (usize, Option<f64>),
+    (to, edge_to): (usize, Option<f64>),
     beams: &BeamGeometry,
     params: &DetectParams,
     class: &impl Fn(f32) -> f64,
@@ -194,19 +217,13 @@ fn cylinder(
             }
         }
     }
-    if params.edge_beams {
-        // the edge beams themselves, where they lie on the near side of their edge (a
-        // cylinder of two beams has no beam strictly between its edges); `to` may pass the
-        // last beam on a circle, and the beam before `from` may be the last
-        let at = |i: usize| class(ranges[if i >= n { i - n } else { i }]);
-        let before = if from == 0 { n - 1 } else { from - 1 };
-        for (i, beyond) in [(from, before), (to, to + 1)] {
-            let (r, out) = (at(i), at(beyond));
-            if r.is_finite() && r + params.depth_jump < out {
-                sum_beam += i as f64;
-                sum_depth += r;
-                count += 1;
-            }
+    // the edge beams after the beams between them (a cylinder of two beams has no beam
+    // strictly between its edges)
+    for (i, depth) in [(from, edge_from), (to, edge_to)] {
+        if let Some(r) = depth {
+            sum_beam += i as f64;
+            sum_depth += r;
+            count += 1;
         }
     }
     if count == 0 {
