@@ -112,7 +112,8 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
     let n = ranges.len();
     let wrap = params.wrap && closes_circle(n, beams.angle_increment);
     let edge_beams = params.edge_beams;
-    let mut cylinders = Vec::new();
+    // room for the cylinders of most scans: no reallocation while they are found
+    let mut cylinders = Vec::with_capacity(16);
     // the last falling edge with no edge after it yet, with its edge beam's depth where that
     // counts
     let mut open: Option<(usize, Option<f64>)> = None;
