@@ -210,15 +210,12 @@ impl RobustMap {
 }
 
 /// The cylinder offset estimated from the data, per diameter class, from the shape of each
-/// scan's paired constellation (`RobustTracker::learn_offset` says how): a weighted running mean
-/// of samples (the plain weighted mean until the weights reach `OFFSET_WINDOW`, then an
-/// exponential one of that weight, so a wrong start is forgotten).
+/// scan's paired constellation (`RobustTracker::learn_offset` says how): a `WeightedMean`
+/// of samples over a window of `OFFSET_WINDOW`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OffsetEstimate {
     /// Per class: the estimate (metres) and the samples it rests on.
-    pub classes: Vec<(f64, u64)>,
-    /// Per class: the weight of its samples, at most `OFFSET_WINDOW`.
-    weights: Vec<f64>,
+    classes: Vec<(WeightedMean, u64)>,
     /// The offset the detector placed the centres with.
     pub detector: f64,
     /// Whether the estimate follows the data (`--cylinder-offset auto`).
@@ -244,6 +241,23 @@ const OFFSET_PAIR_GATE: f64 = 0.2;
 /// one line with the scanner: their distance is the difference of their ranges).
 const OFFSET_MIN_GAIN: f64 = 0.3;
 
+/// A weighted running mean: the plain weighted mean until the weights reach a window, then an
+/// exponential one of that weight, so a wrong start is forgotten.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WeightedMean {
+    value: f64,
+    /// The weight the value rests on, at most the window.
+    weight: f64,
+}
+
+impl WeightedMean {
+    /// Moves the value towards `sample` by its share `weight` of the weights.
+    fn push(&mut self, sample: f64, weight: f64, window: f64) {
+        self.weight = (self.weight + weight).min(window);
+        self.value += weight / self.weight * (sample - self.value);
+    }
+}
+
 /// The weight of the `n`-th sample (from 1) in a running mean over `window` samples: a plain
 /// mean up to the window, then an exponential one of that length (a constant, no division).
 #[inline]
@@ -259,8 +273,10 @@ impl OffsetEstimate {
     /// Starts every class at `start[class]`; fixed when `adapt` is false.
     pub fn new(start: Vec<f64>, detector: f64, adapt: bool) -> OffsetEstimate {
         OffsetEstimate {
-            weights: vec![0.0; start.len()],
-            classes: start.into_iter().map(|s| (s, 0)).collect(),
+            classes: start
+                .into_iter()
+                .map(|value| (WeightedMean { value, weight: 0.0 }, 0))
+                .collect(),
             detector,
             adapt,
         }
@@ -269,20 +285,29 @@ impl OffsetEstimate {
     /// The estimate over all classes, weighted by their samples (the mean of their starts
     /// while there are none); a single class's own estimate.
     pub fn overall(&self) -> f64 {
-        if let [(v, _)] = self.classes[..] {
+        if let [(m, _)] = self.classes[..] {
             // one class (a map of one diameter, or none given): its estimate
-            return v;
+            return m.value;
         }
         let n: u64 = self.classes.iter().map(|c| c.1).sum();
         if n == 0 {
             let k = self.classes.len().max(1) as f64;
-            return self.classes.iter().map(|c| c.0).sum::<f64>() / k;
+            return self.classes.iter().map(|c| c.0.value).sum::<f64>() / k;
         }
-        self.classes.iter().map(|c| c.0 * c.1 as f64).sum::<f64>() / n as f64
+        self.classes
+            .iter()
+            .map(|c| c.0.value * c.1 as f64)
+            .sum::<f64>()
+            / n as f64
+    }
+
+    /// Per class: the estimate (metres) and the samples it rests on.
+    pub fn classes(&self) -> impl Iterator<Item = (f64, u64)> + '_ {
+        self.classes.iter().map(|&(m, n)| (m.value, n))
     }
 
     fn of(&self, class: usize) -> f64 {
-        self.classes.get(class).map_or(self.detector, |c| c.0)
+        self.classes.get(class).map_or(self.detector, |c| c.0.value)
     }
 
     /// Moves the estimate of `class` towards `sample` by its share `weight` of the weights.
@@ -290,11 +315,9 @@ impl OffsetEstimate {
         if !self.adapt || !sample.is_finite() {
             return;
         }
-        if let (Some((v, n)), Some(w)) = (self.classes.get_mut(class), self.weights.get_mut(class))
-        {
+        if let Some((m, n)) = self.classes.get_mut(class) {
             *n += 1;
-            *w = (*w + weight).min(OFFSET_WINDOW);
-            *v += weight / *w * (sample - *v);
+            m.push(sample, weight, OFFSET_WINDOW);
         }
     }
 }
@@ -369,9 +392,9 @@ pub struct RobustTracker {
     /// which a relocalization's residuals are tested.
     residual_variance: (f64, u64),
     pub offset: OffsetEstimate,
-    /// The odometry's distance scale (what its travel is multiplied by) and the weight it
-    /// rests on (m², at most `SCALE_WINDOW`).
-    odometry_scale: (f64, f64),
+    /// The odometry's distance scale (what its travel is multiplied by), resting on a weight
+    /// of m² (at most `SCALE_WINDOW`).
+    odometry_scale: WeightedMean,
     params: RobustParams,
 }
 
@@ -420,7 +443,10 @@ impl RobustTracker {
             noise_scale: (1.0, 0),
             residual_variance: (0.0, 0),
             offset,
-            odometry_scale: (1.0, SCALE_PRIOR),
+            odometry_scale: WeightedMean {
+                value: 1.0,
+                weight: SCALE_PRIOR,
+            },
             params,
         }
     }
@@ -502,7 +528,9 @@ impl RobustTracker {
 
     /// The odometry's distance scale learnt so far (`None` when it is not learnt).
     pub fn odometry_scale(&self) -> Option<f64> {
-        self.params.odometry_scale.then_some(self.odometry_scale.0)
+        self.params
+            .odometry_scale
+            .then_some(self.odometry_scale.value)
     }
 
     /// Whether the track is lost now.
@@ -535,7 +563,7 @@ impl RobustTracker {
         if let Some(last) = self.last_odom {
             let mut step = last.inverse() * scan.odom_from_child;
             travel = step.translation.vector.norm();
-            step.translation.vector *= self.odometry_scale.0;
+            step.translation.vector *= self.odometry_scale.value;
             jacobian = self.belief.predict(&step, &self.params.motion);
             if let State::Lost { candidates, .. } = &mut self.state {
                 for c in candidates.iter_mut() {
@@ -1152,11 +1180,9 @@ impl RobustTracker {
         let moved = predicted.translation.vector - before.translation.vector;
         let along = (corrected.translation.vector - predicted.translation.vector)
             .dot(&(moved / moved.norm().max(SCALE_MIN_TRAVEL)));
-        let (v, w) = &mut self.odometry_scale;
-        let sample = (*v + along / travel).clamp(SCALE_BOUNDS.0, SCALE_BOUNDS.1);
-        let weight = travel * travel;
-        *w = (*w + weight).min(SCALE_WINDOW);
-        *v += weight / *w * (sample - *v);
+        let scale = &mut self.odometry_scale;
+        let sample = (scale.value + along / travel).clamp(SCALE_BOUNDS.0, SCALE_BOUNDS.1);
+        scale.push(sample, travel * travel, SCALE_WINDOW);
     }
 
     /// Learns the cylinder offsets from the shape of the paired constellation, which no pose
@@ -1463,7 +1489,7 @@ mod tests {
     }
 
     /// What happens to the drive.
-    #[derive(Default, Clone, Copy)]
+    #[derive(Clone, Copy)]
     struct Case {
         /// A person beside a landmark that hides it, every `people`-th scan (0: never).
         people: usize,
@@ -1476,10 +1502,26 @@ mod tests {
         /// they differ (otherwise both 0.1 m), and whether the offset is learnt.
         offset: Option<(f64, f64)>,
         learn_offset: bool,
-        /// Half the scanner's field of view, rad (0: 2 rad).
+        /// Half the scanner's field of view, rad.
         half_view: f64,
-        /// How much longer than the truth the odometry's distances are (0: 1 %).
+        /// How much longer than the truth the odometry's distances are (a share).
         odometry_long: f64,
+    }
+
+    impl Default for Case {
+        /// Nothing happens; a view of 4 rad, an odometry 1 % long.
+        fn default() -> Case {
+            Case {
+                people: 0,
+                jump: 0.0,
+                kidnap: false,
+                at: 0,
+                offset: None,
+                learn_offset: false,
+                half_view: 2.0,
+                odometry_long: 0.01,
+            }
+        }
     }
 
     const SCANS: usize = 600;
@@ -1523,16 +1565,6 @@ mod tests {
         params: RobustParams,
         far: &[Point],
     ) -> (Vec<(f64, Track)>, OffsetEstimate) {
-        let half_view = if case.half_view > 0.0 {
-            case.half_view
-        } else {
-            2.0
-        };
-        let long = if case.odometry_long > 0.0 {
-            case.odometry_long
-        } else {
-            0.01
-        };
         let arena = landmarks();
         let lm: Vec<Point> = arena.iter().chain(far).copied().collect();
         let (radius, detector) = case.offset.unwrap_or((0.1, 0.1));
@@ -1551,7 +1583,7 @@ mod tests {
                 // the odometry sees the motion without the kidnap, 1 % long, with noise
                 let step = truth_at(k - 1, false).inverse() * truth_at(k, false);
                 let mut v = crate::core::filter::vector_of(&step);
-                v.x *= 1.0 + long;
+                v.x *= 1.0 + case.odometry_long;
                 v.z += rng.normal(0.002) + if k == case.at { case.jump } else { 0.0 };
                 odom *= pose(v.x, v.y, v.z);
             }
@@ -1560,7 +1592,7 @@ mod tests {
             for (i, l) in arena.iter().enumerate() {
                 let c = truth.inverse() * l;
                 let range = c.coords.norm();
-                if range > 6.0 || c.y.atan2(c.x).abs() > half_view {
+                if range > 6.0 || c.y.atan2(c.x).abs() > case.half_view {
                     continue;
                 }
                 let dir = c.coords / range;

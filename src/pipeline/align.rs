@@ -226,8 +226,8 @@ impl Aligner {
         Some(
             map.class_diameter
                 .iter()
-                .zip(&t.offset.classes)
-                .map(|(&d, &(o, n))| (d, o, n))
+                .zip(t.offset.classes())
+                .map(|(&d, (o, n))| (d, o, n))
                 .collect(),
         )
     }
