@@ -347,8 +347,9 @@ pub struct RobustStep {
     pub rejected: usize,
     /// RMS distance of the fused detections from their landmarks after the update, metres.
     pub residual_rms: f64,
-    /// The detections in the map, placed by the pose written (with the estimated offset).
-    pub detections_map: Vec<Point>,
+    /// The detections in the child frame, placed with the estimated offset (their landmark's
+    /// class's where paired): the pose written places them in the map.
+    pub detections_child: Vec<Point>,
 }
 
 /// A relocalization hypothesis under verification.
@@ -614,18 +615,17 @@ impl RobustTracker {
             self.learn_residual_variance(ssq, pairs.len());
         }
         let mut di = 0;
-        let detections_map = scan
+        let detections_child = scan
             .cyl_laser
             .iter()
             .enumerate()
             .map(|(k, c)| {
                 if di < finite.len() && finite[di] == k {
                     let class = paired[k].map(|a| map.class[a]);
-                    let p = self.in_child(&detections[di], class);
                     di += 1;
-                    mean * p
+                    self.in_child(&detections[di - 1], class)
                 } else {
-                    mean * (scan.child_from_laser * c)
+                    scan.child_from_laser * c
                 }
             })
             .collect();
@@ -652,7 +652,7 @@ impl RobustTracker {
             pairs: paired,
             rejected,
             residual_rms,
-            detections_map,
+            detections_child,
         };
         (step, filter)
     }
@@ -688,11 +688,11 @@ impl RobustTracker {
         let p = self.params;
         let mut rejected = self.gated_pairs(detections, map, pairs);
         let prior = self.belief;
-        let mut cost = 0.0;
+        let (mut cost, mut tracked_ssq) = (0.0, 0.0);
         if !pairs.is_empty() {
-            let (dropped, c) = self.fuse_checked(detections, pairs, map);
-            rejected += dropped;
-            cost = c;
+            let fused = self.fuse_checked(detections, pairs, map);
+            rejected += fused.dropped;
+            (cost, tracked_ssq) = (fused.cost, fused.residual_ssq);
         }
         let mut track = if pairs.is_empty() {
             Track::Predicted
@@ -702,10 +702,9 @@ impl RobustTracker {
         // inconsistent with the model's noise, or fitting looser than tracking has (a heading
         // jump can leave the filter beside the true pose, pairing most landmarks a few
         // centimetres off: within the model's noise, not the scanner's)
-        let tracked_ssq = self.residual_ssq(&self.belief.mean, detections, pairs, map);
         let loose = pairs.len() >= p.min_consensus
             && !self.fits_tracked(tracked_ssq / LOOSE_MARGIN, pairs.len());
-        // the residuals at the belief are the results' too, unless a restart replaces them
+        // the residuals at the belief are the results' too (a restart replaces them)
         let mut tracked = Some(tracked_ssq);
         let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len()) || loose;
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
@@ -744,18 +743,20 @@ impl RobustTracker {
                 let mut kept = h.pairs.clone();
                 // and a restart from it must fit as tracking did (a look-alike of landmarks and
                 // clutter near the prediction fits three pairs within the inlier radius, loosely)
-                let (outside, fits) =
-                    match self.fit_checked(&flat, detections, &mut kept, map).belief {
-                        Some((alone, _)) if kept.len() >= p.min_consensus => {
-                            let d = difference(&alone.mean, &prior.mean);
-                            let outside = (prior.cov + alone.cov)
-                                .try_inverse()
-                                .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
-                            let ssq = self.residual_ssq(&alone.mean, detections, &kept, map);
-                            (outside, self.fits_tracked(ssq, kept.len()))
-                        }
-                        _ => (false, true),
-                    };
+                let (outside, fits) = match self.fit_checked(&flat, detections, &mut kept, map) {
+                    Fit {
+                        belief: Some((alone, _)),
+                        residual_ssq,
+                        ..
+                    } if kept.len() >= p.min_consensus => {
+                        let d = difference(&alone.mean, &prior.mean);
+                        let outside = (prior.cov + alone.cov)
+                            .try_inverse()
+                            .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
+                        (outside, self.fits_tracked(residual_ssq, kept.len()))
+                    }
+                    _ => (false, true),
+                };
                 // rejecting the prediction takes more than one detection the gate refused: at
                 // least two more pairs than the gate gave, or a gate that gave fewer than two
                 // or an inconsistent set (a single biased detection, half hidden behind
@@ -772,8 +773,9 @@ impl RobustTracker {
                         self.belief = flat;
                     }
                     *pairs = h.pairs;
-                    rejected = h.rejected + self.fuse_checked(detections, pairs, map).0;
-                    tracked = None;
+                    let fit = self.fuse_checked(detections, pairs, map);
+                    rejected = h.rejected + fit.dropped;
+                    tracked = Some(fit.residual_ssq);
                     track = if inside {
                         Track::Corrected
                     } else {
@@ -858,20 +860,20 @@ impl RobustTracker {
     }
 
     /// Fuses `pairs` into the belief; a pair whose residual after the fusion exceeds the gate
-    /// is dropped (the worst first) and the rest fused again from the prior. Returns how many
-    /// were dropped and the fusion's cost (its normalised innovation squared).
+    /// is dropped (the worst first) and the rest fused again from the prior. Returns the fit
+    /// (how many were dropped, the fusion's cost, its residuals).
     fn fuse_checked(
         &mut self,
         detections: &[Detection],
         pairs: &mut Pairs,
         map: &RobustMap,
-    ) -> (usize, f64) {
+    ) -> Fit {
         let fit = self.fit_checked(&self.belief, detections, pairs, map);
         if let Some((belief, ssq)) = fit.belief {
             self.learn_noise(ssq, pairs.len());
             self.belief = belief;
         }
-        (fit.dropped, fit.cost)
+        fit
     }
 
     /// `prior` with `pairs` fused, dropping the worst pair while its residual after the fusion
@@ -892,11 +894,13 @@ impl RobustTracker {
             // case, with less work)
             let mut b = *prior;
             let cost = b.update_with_residuals(&obs, &mut residuals);
-            // the residuals normalised by their noise: their sum, and the worst
-            let mut ssq = 0.0;
+            // the residuals normalised by their noise: their sum, and the worst; and their sum
+            // in m²
+            let (mut ssq, mut residual_ssq) = (0.0, 0.0);
             let mut worst = (0.0, 0);
-            for (k, &r) in residuals.iter().enumerate() {
+            for (k, (&r, o)) in residuals.iter().zip(&obs).enumerate() {
                 ssq += r;
+                residual_ssq += r * o.variance;
                 if r > worst.0 {
                     worst = (r, k);
                 }
@@ -907,6 +911,7 @@ impl RobustTracker {
             {
                 return Fit {
                     belief: Some((b, ssq)),
+                    residual_ssq,
                     dropped,
                     cost,
                 };
@@ -916,6 +921,7 @@ impl RobustTracker {
         }
         Fit {
             belief: None,
+            residual_ssq: 0.0,
             dropped,
             cost: 0.0,
         }
@@ -1138,11 +1144,12 @@ impl RobustTracker {
             self.state = State::Tracking { misses: 0 };
             self.probation = p.probation;
             let mut rejected = self.gated_pairs(detections, map, pairs);
-            rejected += self.fuse_checked(detections, pairs, map).0;
+            let fit = self.fuse_checked(detections, pairs, map);
+            rejected += fit.dropped;
             return Outcome {
                 track: Track::Relocalized,
                 rejected,
-                ssq: None,
+                ssq: Some(fit.residual_ssq),
             };
         }
         self.state = State::Lost {
@@ -1275,6 +1282,9 @@ const CHI2_3: f64 = 16.27;
 /// residuals (none when every pair was dropped), the pairs dropped, the fusion's cost.
 struct Fit {
     belief: Option<(Belief, f64)>,
+    /// Σ |residual|² (m²) of the pairs kept, at the posterior (0 when none is left): what
+    /// [`RobustTracker::residual_ssq`] gives at its mean.
+    residual_ssq: f64,
     dropped: usize,
     cost: f64,
 }

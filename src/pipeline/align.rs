@@ -262,10 +262,6 @@ impl Pending {
             }) => {
                 // a lost pose keeps the covariance that says how little is known
                 if let (Some(b), false) = (smoothed, step.track == Track::Lost) {
-                    let shift = b.mean * step.belief.mean.inverse();
-                    for p in &mut step.detections_map {
-                        *p = shift * *p;
-                    }
                     step.belief = b;
                 }
                 ScanOutcome::Aligned {
@@ -309,6 +305,11 @@ fn corrected_of(step: RobustStep, odom_from_child: &Pose2, child_from_laser: &Po
         Track::Relocalized => Status::Relocalized,
     };
     let map_from_child = step.belief.mean;
+    // in place: the child frame's points become the map's
+    let mut detections_map = step.detections_child;
+    for p in &mut detections_map {
+        *p = map_from_child * *p;
+    }
     let inliers = step.pairs.iter().filter(|p| p.is_some()).count();
     // the correction as the transform of the predicted detections onto the corrected ones
     let transform = if status.corrected() {
@@ -346,7 +347,7 @@ fn corrected_of(step: RobustStep, odom_from_child: &Pose2, child_from_laser: &Po
         predicted: step.predicted,
         map_from_child,
         map_from_odom: map_from_child * odom_from_child.inverse(),
-        detections_map: step.detections_map,
+        detections_map,
         status,
         outliers: step.rejected,
         covariance,
