@@ -316,10 +316,11 @@ const ITERATIONS: usize = 4;
 /// The iterated update stops after a step whose square is below this: Gauss–Newton on this
 /// model converges quadratically (the residuals are small next to the landmarks' distances),
 /// the step after a step dx being about |dx|² (0.2–0.4 |dx|² on the `robust_step` bench's
-/// drive), so the next one would be shorter than this (10 µm and 10 µrad together), far below
-/// any detection's noise. A correction of a few millimetres takes one linearisation; one of
-/// centimetres or a degree is linearised again.
-const CONVERGED: f64 = 1e-5;
+/// drive), so the next one would be shorter than 40 µm and 40 µrad together, far below any
+/// detection's noise (the clean simulated log's error moves by under a micrometre RMS against
+/// a tenth of this bound). A correction of up to a centimetre takes one linearisation; one of
+/// several centimetres or a degree is linearised again.
+const CONVERGED: f64 = 1e-4;
 
 /// Detection predicted in the child frame by pose `x` for `landmark`, and its Jacobian with
 /// respect to (x, y, θ).

@@ -216,6 +216,8 @@ impl RobustMap {
 pub struct OffsetEstimate {
     /// Per class: the estimate (metres) and the samples it rests on.
     classes: Vec<(WeightedMean, u64)>,
+    /// The estimate over all classes as of the last [`Self::settle`].
+    overall: f64,
     /// The offset the detector placed the centres with.
     pub detector: f64,
     /// Whether the estimate follows the data (`--cylinder-offset auto`).
@@ -272,19 +274,32 @@ fn running_weight(n: u64, window: u64) -> f64 {
 impl OffsetEstimate {
     /// Starts every class at `start[class]`; fixed when `adapt` is false.
     pub fn new(start: Vec<f64>, detector: f64, adapt: bool) -> OffsetEstimate {
-        OffsetEstimate {
+        let mut estimate = OffsetEstimate {
             classes: start
                 .into_iter()
                 .map(|value| (WeightedMean { value, weight: 0.0 }, 0))
                 .collect(),
+            overall: detector,
             detector,
             adapt,
-        }
+        };
+        estimate.settle();
+        estimate
     }
 
     /// The estimate over all classes, weighted by their samples (the mean of their starts
-    /// while there are none); a single class's own estimate.
+    /// while there are none); a single class's own estimate. As of the last samples a scan
+    /// gave (a scan's own samples do not move it while they come).
     pub fn overall(&self) -> f64 {
+        self.overall
+    }
+
+    /// Takes the samples pushed so far into [`Self::overall`].
+    fn settle(&mut self) {
+        self.overall = self.weighted();
+    }
+
+    fn weighted(&self) -> f64 {
         if let [(m, _)] = self.classes[..] {
             // one class (a map of one diameter, or none given): its estimate
             return m.value;
@@ -615,15 +630,16 @@ impl RobustTracker {
             self.learn_residual_variance(ssq, pairs.len());
         }
         let mut di = 0;
+        let overall = self.offset.overall();
         let detections_child = scan
             .cyl_laser
             .iter()
             .enumerate()
             .map(|(k, c)| {
                 if di < finite.len() && finite[di] == k {
-                    let class = paired[k].map(|a| map.class[a]);
+                    let offset = paired[k].map_or(overall, |a| self.offset.of(map.class[a]));
                     di += 1;
-                    self.in_child(&detections[di - 1], class)
+                    self.placed(&detections[di - 1], offset)
                 } else {
                     scan.child_from_laser * c
                 }
@@ -830,6 +846,9 @@ impl RobustTracker {
         let mut candidates: SmallVec<[(f64, usize, usize); 32]> = SmallVec::new();
         let offset = self.offset.overall();
         let mut with_candidate = 0;
+        // whether a detection or a landmark may have two candidates: a bit per landmark index
+        // modulo 64 (a bit set twice is a conflict or an index 64 apart)
+        let (mut landmarks, mut conflict) = (0u64, false);
         for (i, d) in detections.iter().enumerate() {
             let child = self.placed(d, offset);
             let (q, s) = self.belief.place(&child, self.variance(d, offset));
@@ -851,11 +870,23 @@ impl RobustTracker {
                 let m = gate.distance_sq(&map.landmarks[a]);
                 if m < p.gate || !p.covariance_gate {
                     candidates.push((m, i, a));
+                    let bit = 1u64 << (a % 64);
+                    conflict |= landmarks & bit != 0;
+                    landmarks |= bit;
                 }
             });
-            with_candidate += usize::from(candidates.len() > before);
+            let found = candidates.len() - before;
+            conflict |= found > 1;
+            with_candidate += usize::from(found > 0);
         }
-        one_to_one(&mut candidates, pairs);
+        if conflict {
+            one_to_one(&mut candidates, pairs);
+        } else {
+            // a landmark for each detection with one, none twice (the common case): all of
+            // them, in the detections' order
+            pairs.clear();
+            pairs.extend(candidates.iter().map(|&(_, i, a)| (i, a)));
+        }
         with_candidate - pairs.len()
     }
 
@@ -1201,8 +1232,8 @@ impl RobustTracker {
     /// landmarks of one class), weighted by `g²` over the pair's variance.
     ///
     /// The pairs are in scan order, and each detection goes with the one half the list
-    /// further on (round the end): the pairs far apart in bearing, whose distance the offset
-    /// moves most, from one to `n` of them instead of all `n (n − 1) / 2`.
+    /// further on (the last of an odd count with the first): the pairs far apart in bearing,
+    /// whose distance the offset moves most, `⌈n / 2⌉` of them instead of all `n (n − 1) / 2`.
     ///
     /// The radial residuals of the fused pose say the same on a view all around, but not on
     /// a view to one side: a pose that leans ahead of the truth (a filter behind an odometry
@@ -1220,10 +1251,10 @@ impl RobustTracker {
         }
         let unit_weight = 2.0 * self.params.measurement.variance(1.0);
         let half = n.div_ceil(2);
-        // an even count pairs each detection once; an odd one twice (once each way round)
-        let firsts = if n % 2 == 0 { half } else { n };
-        for k in 0..firsts {
-            let ((i, a), (j, b)) = (pairs[k], pairs[(k + half) % n]);
+        // every detection once (an odd count's first twice): a scan gives ⌈n / 2⌉ samples,
+        // whether its count is odd or even
+        let (ahead, behind) = pairs.split_at(half);
+        for (&(i, a), &(j, b)) in ahead.iter().zip(behind.iter().chain(&pairs[..1])) {
             let (di, dj) = (&detections[i], &detections[j]);
             if di.range <= 0.0 || dj.range <= 0.0 {
                 continue;
@@ -1255,6 +1286,7 @@ impl RobustTracker {
                 sample(cb, ob, gj);
             }
         }
+        self.offset.settle();
     }
 }
 
