@@ -192,9 +192,7 @@ impl Belief {
     /// when the covariance has no inverse.
     pub fn pose_distance_sq(&self, pose: &Pose2) -> f64 {
         let d = difference(pose, &self.mean);
-        self.cov
-            .try_inverse()
-            .map_or(f64::INFINITY, |i| (d.transpose() * i * d)[(0, 0)])
+        inverse_symmetric(&self.cov).map_or(f64::INFINITY, |i| (d.transpose() * i * d)[(0, 0)])
     }
 
     /// The squared Mahalanobis distance of `landmark_map` from where the detection lands.
@@ -228,7 +226,7 @@ impl Belief {
         if observations.is_empty() {
             return 0.0;
         }
-        let Some(prior_info) = self.cov.try_inverse() else {
+        let Some(prior_info) = inverse_symmetric(&self.cov) else {
             residuals_at(&self.mean, residuals);
             return f64::INFINITY;
         };
@@ -241,7 +239,7 @@ impl Belief {
         let mut cov = self.cov;
         for _ in 0..ITERATIONS {
             let (a, b) = normal_equations(&x, &from_prior(&prior, &xv), &prior_info, observations);
-            let Some(a_inv) = a.try_inverse() else {
+            let Some(a_inv) = inverse_symmetric(&a) else {
                 residuals_at(&self.mean, residuals);
                 return f64::INFINITY;
             };
@@ -261,9 +259,26 @@ impl Belief {
         x.rotation.renormalize_fast();
         self.mean = x;
         self.heading = wrap(xv.z);
-        self.cov = symmetric(&cov);
+        self.cov = cov;
         cost
     }
+}
+
+/// The inverse of a symmetric 3×3 matrix (of its upper triangle), by its cofactors: symmetric to
+/// the bit, in fewer products than a general inverse. `None` when it is singular.
+pub fn inverse_symmetric(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let (a, b, c) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+    let (d, e, f) = (m[(1, 1)], m[(1, 2)], m[(2, 2)]);
+    let (c00, c01, c02) = (d * f - e * e, c * e - b * f, b * e - c * d);
+    let det = a * c00 + b * c01 + c * c02;
+    if det == 0.0 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let (c11, c12, c22) = (a * f - c * c, b * c - a * e, a * d - b * b);
+    let (i00, i01, i02) = (c00 * inv, c01 * inv, c02 * inv);
+    let (i11, i12, i22) = (c11 * inv, c12 * inv, c22 * inv);
+    Some(Matrix3::new(i00, i01, i02, i01, i11, i12, i02, i12, i22))
 }
 
 /// Where a detection lands in the map and the inverse of that position's covariance: the
@@ -371,10 +386,6 @@ fn normal_equations(
     (a, b)
 }
 
-fn symmetric(m: &Matrix3<f64>) -> Matrix3<f64> {
-    (m + m.transpose()) * 0.5
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -415,6 +426,17 @@ mod tests {
                 assert!((numeric[r] - j[(r, k)]).abs() < 1e-5, "∂h{r}/∂x{k}");
             }
         }
+    }
+
+    #[test]
+    fn the_symmetric_inverse_is_the_general_one_and_symmetric() {
+        let m = Matrix3::new(2.0, 0.3, -0.1, 0.3, 1.5, 0.2, -0.1, 0.2, 0.8);
+        let i = inverse_symmetric(&m).expect("regular");
+        assert!((i - m.try_inverse().unwrap()).abs().max() < 1e-15);
+        assert!((m * i - Matrix3::identity()).abs().max() < 1e-15);
+        assert_eq!(i, i.transpose(), "symmetric to the bit");
+        let singular = Matrix3::new(1.0, 2.0, 0.0, 2.0, 4.0, 0.0, 0.0, 0.0, 1.0);
+        assert!(inverse_symmetric(&singular).is_none());
     }
 
     #[test]

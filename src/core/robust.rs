@@ -50,7 +50,9 @@
 //! bias the filter would take for noise leaves it ahead of or behind the truth.
 
 use crate::core::estimate::{estimate, Similarity};
-use crate::core::filter::{difference, Belief, Gate, MeasurementNoise, MotionNoise, Observation};
+use crate::core::filter::{
+    difference, inverse_symmetric, Belief, Gate, MeasurementNoise, MotionNoise, Observation,
+};
 use crate::core::geometry::{pose, wrap, Point, Pose2};
 use crate::core::relocalize::{ambiguity, relocalize, PairTable, RelocalizeParams};
 use crate::core::smooth::FilterStep;
@@ -766,8 +768,7 @@ impl RobustTracker {
                         ..
                     } if kept.len() >= p.min_consensus => {
                         let d = difference(&alone.mean, &prior.mean);
-                        let outside = (prior.cov + alone.cov)
-                            .try_inverse()
+                        let outside = inverse_symmetric(&(prior.cov + alone.cov))
                             .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
                         (outside, self.fits_tracked(residual_ssq, kept.len()))
                     }

@@ -12,7 +12,7 @@
 //! Entries without a belief (scans without odometry) ride along in order and are not part of
 //! the chain.
 
-use crate::core::filter::Belief;
+use crate::core::filter::{inverse_symmetric, Belief};
 use crate::core::geometry::wrap;
 use nalgebra::{Matrix3, Vector3};
 use smallvec::{smallvec, SmallVec};
@@ -82,7 +82,7 @@ impl<T> FixedLag<T> {
             self.stepped += 1;
             if step.linked {
                 if let Some(previous) = self.window.iter_mut().rev().find_map(|e| e.0.as_mut()) {
-                    previous.gain = step.prior.cov.try_inverse().map(|prior_inv| {
+                    previous.gain = inverse_symmetric(&step.prior.cov).map(|prior_inv| {
                         previous.filtered.cov * step.jacobian.transpose() * prior_inv
                     });
                 }
