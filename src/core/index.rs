@@ -22,6 +22,10 @@
 use crate::core::geometry::Point;
 use smallvec::SmallVec;
 
+/// Maps of at most this many landmarks are searched whole by [`LandmarkIndex::for_each_within`]:
+/// a pass over 16 points costs less than finding the cells around a point.
+const SMALL_MAP: usize = 16;
+
 /// The indices a [`LandmarkIndex::within`] query found: on the stack up to 16.
 pub type Neighbours = SmallVec<[usize; 16]>;
 
@@ -127,9 +131,25 @@ impl LandmarkIndex {
     }
 
     /// Calls `f(index, distance²)` for every landmark strictly closer to `p` than `radius`
-    /// (metres), in grid order (deterministic, but not by index; [`Self::within`] sorts). A NaN
+    /// (metres), in grid order (deterministic, but not by index; [`Self::within`] sorts; a map
+    /// of at most 16 in index order). A NaN
     /// or non-positive radius, or a non-finite `p`, finds nothing.
     pub fn for_each_within(&self, p: &Point, radius: f64, mut f: impl FnMut(usize, f64)) {
+        if self.points.len() <= SMALL_MAP {
+            // a map this small is one bucket: all of it, in index order, costs less than the
+            // cells around `p` (a non-finite `p` or landmark is closer than no radius: its
+            // distance is NaN or infinite; a NaN radius, the same)
+            if radius > 0.0 {
+                let r_sq = radius * radius;
+                for (i, l) in self.points.iter().enumerate() {
+                    let d_sq = (l - p).norm_squared();
+                    if d_sq < r_sq {
+                        f(i, d_sq);
+                    }
+                }
+            }
+            return;
+        }
         // false for a NaN radius too
         let searchable = radius > 0.0 && is_finite(p) && self.finite > 0;
         if !searchable {
@@ -451,7 +471,12 @@ mod tests {
             Point::new(f64::NAN, 1.0),
             Point::new(f64::INFINITY, 1.0),
         ];
-        check(&map, &queries, &[0.5, 1.5, f64::INFINITY, f64::NAN, -1.0]);
+        let radii = [0.5, 1.5, f64::INFINITY, f64::NAN, -1.0];
+        check(&map, &queries, &radii);
+        // and in a map too large to be searched whole: through the grid's cells
+        let mut large = map.to_vec();
+        large.extend((0..2 * SMALL_MAP).map(|i| Point::new(4.0 + i as f64 * 0.7, 0.5)));
+        check(&large, &queries, &radii);
         let index = LandmarkIndex::new(&map);
         assert_eq!(index.nearest(&Point::new(2.0, 1.0)), Some((1, 1.0)));
 
