@@ -419,6 +419,8 @@ pub struct RobustTracker {
 /// A detection prepared for association: in the child frame, with its range and direction.
 #[derive(Debug, Clone, Copy)]
 struct Detection {
+    /// Its index in the scan's detections (`RobustScan::cyl_laser`).
+    input: usize,
     /// In the laser frame, as detected.
     laser: Point,
     range: f64,
@@ -431,10 +433,11 @@ struct Detection {
 }
 
 impl Detection {
-    fn new(laser: Point, child_from_laser: &Pose2) -> Detection {
+    fn new(input: usize, laser: Point, child_from_laser: &Pose2) -> Detection {
         let range = laser.coords.norm();
         let inv_range = if range > 0.0 { 1.0 / range } else { 0.0 };
         Detection {
+            input,
             laser,
             range,
             inv_range,
@@ -592,15 +595,14 @@ impl RobustTracker {
         self.last_odom = Some(scan.odom_from_child);
         let prior = self.belief;
         let predicted = self.belief.mean;
-        // the finite detections, and their indices into cyl_laser
-        let mut detections: SmallVec<[Detection; 16]> = SmallVec::new();
-        let mut finite: SmallVec<[usize; 16]> = SmallVec::new();
-        for (i, c) in scan.cyl_laser.iter().enumerate() {
-            if c.x.is_finite() && c.y.is_finite() {
-                detections.push(Detection::new(*c, &scan.child_from_laser));
-                finite.push(i);
-            }
-        }
+        // the finite detections
+        let detections: SmallVec<[Detection; 16]> = scan
+            .cyl_laser
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.x.is_finite() && c.y.is_finite())
+            .map(|(i, c)| Detection::new(i, *c, &scan.child_from_laser))
+            .collect();
         let mut pairs = Pairs::new();
         let Outcome {
             track,
@@ -613,7 +615,7 @@ impl RobustTracker {
         // results per input detection
         let mut paired = vec![None; scan.cyl_laser.len()];
         for &(i, a) in &pairs {
-            paired[finite[i]] = Some(a);
+            paired[detections[i].input] = Some(a);
         }
         let mean = self.belief.mean;
         if track == Track::Corrected && pairs.len() >= self.params.min_consensus {
@@ -638,7 +640,7 @@ impl RobustTracker {
             .iter()
             .enumerate()
             .map(|(k, c)| {
-                if di < finite.len() && finite[di] == k {
+                if di < detections.len() && detections[di].input == k {
                     let offset = paired[k].map_or(overall, |a| self.offset.of(map.class[a]));
                     di += 1;
                     self.placed(&detections[di - 1], offset)
@@ -1859,7 +1861,8 @@ mod tests {
         };
         let detections: Vec<Detection> = cyl
             .iter()
-            .map(|c| Detection::new(*c, &Pose2::identity()))
+            .enumerate()
+            .map(|(i, c)| Detection::new(i, *c, &Pose2::identity()))
             .collect();
         assert!(explains(&truth, 2, &detections, &scan, &map));
     }
@@ -2061,7 +2064,8 @@ mod tests {
             .iter()
             .map(|l| truth.inverse() * l)
             .filter(|c| c.coords.norm() < 6.0 && c.y.atan2(c.x).abs() < 2.0)
-            .map(|c| Detection::new(c, &Pose2::identity()))
+            .enumerate()
+            .map(|(i, c)| Detection::new(i, c, &Pose2::identity()))
             .collect();
         assert!(seen.len() >= 4, "{} landmarks in view", seen.len());
         let scan = RobustScan {
