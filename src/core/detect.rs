@@ -114,9 +114,23 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
     let edge_beams = params.edge_beams;
     // room for the cylinders of most scans: no reallocation while they are found
     let mut cylinders = Vec::with_capacity(16);
-    // the last falling edge with no edge after it yet, with its edge beam's depth where that
-    // counts
-    let mut open: Option<(usize, Option<f64>)> = None;
+    // the last falling edge with no edge after it yet
+    let mut open: Option<usize> = None;
+    // a falling edge's own beam with its depth where it counts (as `edge_beam` below, from the
+    // ranges: the edge may lie in an earlier tile); the beam before the first is the last on a
+    // circle, none otherwise
+    let falling_edge_beam = |from: usize| {
+        if !edge_beams {
+            return None;
+        }
+        let before = match from {
+            0 if wrap => n - 1,
+            0 => return None,
+            _ => from - 1,
+        };
+        let (r, beyond) = (class(ranges[from]), class(ranges[before]));
+        (r.is_finite() && r + jump < beyond).then_some(r)
+    };
     // the first edge of the scan (beam, rising, its edge beam's depth where that counts), for
     // a cylinder across the end of a circle
     let mut first_edge: Option<(usize, bool, Option<f64>)> = None;
@@ -164,8 +178,11 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
                 first_edge = Some((t + k, rising, edge_beam(rising)));
             }
             if !rising {
-                open = Some((t + k, edge_beam(false)));
+                // its edge beam's depth once a cylinder closes on it (most falling edges are
+                // followed by another before a rising one)
+                open = Some(t + k);
             } else if let Some(from) = open.take() {
+                let from = (from, falling_edge_beam(from));
                 let to = (t + k, edge_beam(true));
                 cylinders.extend(cylinder(ranges, from, to, beams, params, &class));
             }
@@ -175,7 +192,7 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
     if let (true, Some(from), Some((to, true, edge_beam))) = (wrap, open, first_edge) {
         cylinders.extend(cylinder(
             ranges,
-            from,
+            (from, falling_edge_beam(from)),
             (to + n, edge_beam),
             beams,
             params,
