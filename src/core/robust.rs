@@ -424,8 +424,6 @@ struct Detection {
     /// In the laser frame, as detected.
     laser: Point,
     range: f64,
-    /// 1 / range (0 at range 0).
-    inv_range: f64,
     /// In the child frame, as detected (placed with the detector's offset).
     child: Point,
     /// The beam's direction in the child frame (a unit vector; zero at range 0).
@@ -440,7 +438,6 @@ impl Detection {
             input,
             laser,
             range,
-            inv_range,
             // zero at range 0
             beam: child_from_laser.rotation * (laser.coords * inv_range),
             child: child_from_laser * laser,
@@ -1264,17 +1261,18 @@ impl RobustTracker {
             }
             let (ca, cb) = (map.class[a], map.class[b]);
             let (oa, ob) = (self.offset.of(ca), self.offset.of(cb));
-            let ui = di.laser.coords * di.inv_range;
-            let uj = dj.laser.coords * dj.inv_range;
-            let d = di.laser.coords + ui * (oa - self.offset.detector)
-                - (dj.laser.coords + uj * (ob - self.offset.detector));
+            // in the child frame, whose distances are the laser's: the detections placed, and
+            // their directions from the scanner
+            let (ui, uj) = (&di.beam, &dj.beam);
+            let d = self.placed(di, oa) - self.placed(dj, ob);
             let distance = d.norm();
             let gap = (map.landmarks[a] - map.landmarks[b]).norm() - distance;
             if distance <= 0.0 || gap.abs() > OFFSET_PAIR_GATE {
                 continue;
             }
             let w = unit_weight / (self.variance(di, oa) + self.variance(dj, ob));
-            let (gi, gj) = (d.dot(&ui) / distance, -d.dot(&uj) / distance);
+            let along = 1.0 / distance;
+            let (gi, gj) = (d.dot(ui) * along, -d.dot(uj) * along);
             let mut sample = |class, offset, g: f64| {
                 if g > OFFSET_MIN_GAIN {
                     self.offset.push(class, offset + gap / g, w * g * g);
