@@ -34,6 +34,10 @@ pub type Neighbours = SmallVec<[usize; 16]>;
 pub struct LandmarkIndex {
     /// The map as given (all of it, so indices are the caller's).
     points: Vec<Point>,
+    /// Its x and y coordinates apart, for a map of at most [`SMALL_MAP`] (its search takes
+    /// them a vector at a time; empty for a larger map).
+    xs: Vec<f64>,
+    ys: Vec<f64>,
     /// How many of them are finite (in a cell).
     finite: usize,
     /// The bounding box of the finite landmarks (`min_x, min_y, max_x, max_y`).
@@ -72,8 +76,19 @@ impl LandmarkIndex {
             (min_x, min_y, max_x, max_y) = (0.0, 0.0, 0.0, 0.0);
         }
         let (cell, nx, ny) = grid_shape(max_x - min_x, max_y - min_y, finite);
+        let small = landmarks.len() <= SMALL_MAP;
         let mut index = LandmarkIndex {
             points: landmarks.to_vec(),
+            xs: if small {
+                landmarks.iter().map(|l| l.x).collect()
+            } else {
+                Vec::new()
+            },
+            ys: if small {
+                landmarks.iter().map(|l| l.y).collect()
+            } else {
+                Vec::new()
+            },
             finite,
             min_x,
             min_y,
@@ -140,12 +155,21 @@ impl LandmarkIndex {
             // cells around `p` (a non-finite `p` or landmark is closer than no radius: its
             // distance is NaN or infinite; a NaN radius, the same)
             if radius > 0.0 {
+                // the distances and a bit for each within the radius, without a branch (vector
+                // instructions), then only the bits set
+                let mut d_sq = [0.0; SMALL_MAP];
                 let r_sq = radius * radius;
-                for (i, l) in self.points.iter().enumerate() {
-                    let d_sq = (l - p).norm_squared();
-                    if d_sq < r_sq {
-                        f(i, d_sq);
-                    }
+                let mut within = 0u32;
+                let coordinates = self.xs.iter().zip(&self.ys);
+                for (k, (d, (x, y))) in d_sq.iter_mut().zip(coordinates).enumerate() {
+                    let (dx, dy) = (x - p.x, y - p.y);
+                    *d = dx * dx + dy * dy;
+                    within |= u32::from(*d < r_sq) << k;
+                }
+                while within != 0 {
+                    let k = within.trailing_zeros() as usize;
+                    within &= within - 1;
+                    f(k, d_sq[k]);
                 }
             }
             return;
