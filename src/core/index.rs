@@ -146,14 +146,14 @@ impl LandmarkIndex {
     }
 
     /// Calls `f(index, distance²)` for every landmark strictly closer to `p` than `radius`
-    /// (metres), in grid order (deterministic, but not by index; [`Self::within`] sorts; a map
-    /// of at most 16 in index order). A NaN
-    /// or non-positive radius, or a non-finite `p`, finds nothing.
+    /// (metres), in grid order (deterministic, but not by index; [`Self::within`] sorts), or in
+    /// index order for a map of at most 16. A NaN or non-positive radius, or a non-finite `p`,
+    /// finds nothing.
     pub fn for_each_within(&self, p: &Point, radius: f64, mut f: impl FnMut(usize, f64)) {
         if self.points.len() <= SMALL_MAP {
             // a map this small is one bucket: all of it, in index order, costs less than the
-            // cells around `p` (a non-finite `p` or landmark is closer than no radius: its
-            // distance is NaN or infinite; a NaN radius, the same)
+            // cells around `p` (a non-finite `p` or landmark is within no radius: its distance
+            // is NaN or infinite; a NaN radius finds nothing either)
             if radius > 0.0 {
                 // the distances and a bit for each within the radius, without a branch (vector
                 // instructions), then only the bits set
