@@ -114,6 +114,9 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
     let edge_beams = params.edge_beams;
     // room for the cylinders of most scans: no reallocation while they are found
     let mut cylinders = Vec::with_capacity(16);
+    // an edge beam's depth `r` where it counts: a range nearer than the beam `beyond` its edge
+    // by more than the depth jump (`beyond` may be no return, +inf; a NaN is never beyond)
+    let near_side = |r: f64, beyond: f64| (r.is_finite() && r + jump < beyond).then_some(r);
     // the last falling edge with no edge after it yet
     let mut open: Option<usize> = None;
     // a falling edge's own beam with its depth where it counts (as `edge_beam` below, from the
@@ -128,8 +131,7 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
             0 => return None,
             _ => from - 1,
         };
-        let (r, beyond) = (class(ranges[from]), class(ranges[before]));
-        (r.is_finite() && r + jump < beyond).then_some(r)
+        near_side(class(ranges[from]), class(ranges[before]))
     };
     // the first edge of the scan (beam, rising, its edge beam's depth where that counts), for
     // a cylinder across the end of a circle
@@ -171,8 +173,7 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
                 if !edge_beams {
                     return None;
                 }
-                let (r, beyond) = (c[k + 1], if rising { c[k + 2] } else { c[k] });
-                (r.is_finite() && r + jump < beyond).then_some(r)
+                near_side(c[k + 1], if rising { c[k + 2] } else { c[k] })
             };
             if wrap && first_edge.is_none() {
                 first_edge = Some((t + k, rising, edge_beam(rising)));

@@ -631,16 +631,14 @@ impl RobustTracker {
             self.learn_residual_variance(ssq, pairs.len());
         }
         let mut di = 0;
-        let overall = self.offset.overall();
         let detections_child = scan
             .cyl_laser
             .iter()
             .enumerate()
             .map(|(k, c)| {
                 if di < detections.len() && detections[di].input == k {
-                    let offset = paired[k].map_or(overall, |a| self.offset.of(map.class[a]));
                     di += 1;
-                    self.placed(&detections[di - 1], offset)
+                    self.in_child(&detections[di - 1], paired[k].map(|a| map.class[a]))
                 } else {
                     scan.child_from_laser * c
                 }
@@ -722,7 +720,7 @@ impl RobustTracker {
         let loose = pairs.len() >= p.min_consensus
             && !self.fits_tracked(tracked_ssq / LOOSE_MARGIN, pairs.len());
         // the residuals at the belief are the results' too (a restart replaces them)
-        let mut tracked = Some(tracked_ssq);
+        let mut tracked = tracked_ssq;
         let inconsistent = !pairs.is_empty() && cost > chi2_99(2 * pairs.len()) || loose;
         // fewer pairs than the scan before by two or more: a slip may have moved the gates
         // off most landmarks while a few still pass
@@ -791,7 +789,7 @@ impl RobustTracker {
                     *pairs = h.pairs;
                     let fit = self.fuse_checked(detections, pairs, map);
                     rejected = h.rejected + fit.dropped;
-                    tracked = Some(fit.residual_ssq);
+                    tracked = fit.residual_ssq;
                     track = if inside {
                         Track::Corrected
                     } else {
@@ -835,7 +833,7 @@ impl RobustTracker {
         Outcome {
             track,
             rejected,
-            ssq: tracked,
+            ssq: Some(tracked),
         }
     }
 
@@ -865,7 +863,8 @@ impl RobustTracker {
                 p.max_gate
             };
             let before = candidates.len();
-            // in grid order: one_to_one orders the candidates fully
+            // in the index's order: one_to_one orders the candidates fully where two may
+            // conflict
             map.pairs.index().for_each_within(&q, radius, |a, _| {
                 let m = gate.distance_sq(&map.landmarks[a]);
                 if m < p.gate || !p.covariance_gate {
