@@ -11,7 +11,6 @@
 
 use crate::core::geometry::{angle_of, rotation, wrap, yaw, Point, Pose2};
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
-use smallvec::SmallVec;
 
 /// The state: the mean pose and its covariance (x, y, heading; m², m·rad, rad²).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -205,7 +204,7 @@ impl Belief {
     /// innovation squared of the result (the posterior's Σ residualᵀ R⁻¹ residual + its
     /// distance from the prior), whose expectation is about 2n for n consistent observations.
     pub fn update(&mut self, observations: &[Observation]) -> f64 {
-        self.update_with_residuals(observations, &mut SmallVec::new())
+        self.update_with_residuals(observations, &mut Vec::new())
     }
 
     /// [`Self::update`], which also gives each observation's residual at the posterior,
@@ -214,10 +213,10 @@ impl Belief {
     pub fn update_with_residuals(
         &mut self,
         observations: &[Observation],
-        residuals: &mut SmallVec<[f64; 16]>,
+        residuals: &mut Vec<f64>,
     ) -> f64 {
         residuals.clear();
-        let residuals_at = |x: &Pose2, residuals: &mut SmallVec<[f64; 16]>| {
+        let residuals_at = |x: &Pose2, residuals: &mut Vec<f64>| {
             residuals.extend(observations.iter().map(|o| {
                 let (h, _) = predict_detection(x, &o.landmark_map);
                 (o.detection_child.coords - h).norm_squared() / o.variance

@@ -414,6 +414,18 @@ pub struct RobustTracker {
     /// of m² (at most `SCALE_WINDOW`).
     odometry_scale: WeightedMean,
     params: RobustParams,
+    /// The scan's detections and the buffers of its association and fusion, kept from scan
+    /// to scan (nothing in them outlives a step).
+    detections: Vec<Detection>,
+    scratch: Scratch,
+}
+
+/// The buffers the association and the fusion fill on every scan.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    candidates: Vec<(f64, usize, usize)>,
+    observations: Vec<Observation>,
+    residuals: Vec<f64>,
 }
 
 /// A detection prepared for association: in the child frame, with its range and direction.
@@ -466,6 +478,8 @@ impl RobustTracker {
                 weight: SCALE_PRIOR,
             },
             params,
+            detections: Vec::new(),
+            scratch: Scratch::default(),
         }
     }
 
@@ -593,21 +607,24 @@ impl RobustTracker {
         let prior = self.belief;
         let predicted = self.belief.mean;
         // the finite detections
-        let detections: SmallVec<[Detection; 16]> = scan
-            .cyl_laser
-            .iter()
-            .enumerate()
-            .filter(|(_, c)| c.x.is_finite() && c.y.is_finite())
-            .map(|(i, c)| Detection::new(i, *c, &scan.child_from_laser))
-            .collect();
+        let mut detections = std::mem::take(&mut self.detections);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        detections.clear();
+        detections.extend(
+            scan.cyl_laser
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.x.is_finite() && c.y.is_finite())
+                .map(|(i, c)| Detection::new(i, *c, &scan.child_from_laser)),
+        );
         let mut pairs = Pairs::new();
         let Outcome {
             track,
             rejected,
             ssq,
         } = match self.state {
-            State::Tracking { .. } => self.track(&detections, scan, map, &mut pairs),
-            State::Lost { .. } => self.search(&detections, scan, map, &mut pairs),
+            State::Tracking { .. } => self.track(&detections, scan, map, &mut pairs, &mut scratch),
+            State::Lost { .. } => self.search(&detections, scan, map, &mut pairs, &mut scratch),
         };
         // results per input detection
         let mut paired = vec![None; scan.cyl_laser.len()];
@@ -669,6 +686,8 @@ impl RobustTracker {
             residual_rms,
             detections_child,
         };
+        self.detections = detections;
+        self.scratch = scratch;
         (step, filter)
     }
 
@@ -678,7 +697,7 @@ impl RobustTracker {
         detections: &[Detection],
         pairs: &[(usize, usize)],
         map: &RobustMap,
-        obs: &mut SmallVec<[Observation; 16]>,
+        obs: &mut Vec<Observation>,
     ) {
         obs.clear();
         obs.extend(pairs.iter().map(|&(i, a)| {
@@ -699,13 +718,14 @@ impl RobustTracker {
         scan: &RobustScan<'_>,
         map: &RobustMap,
         pairs: &mut Pairs,
+        scratch: &mut Scratch,
     ) -> Outcome {
         let p = self.params;
-        let mut rejected = self.gated_pairs(detections, map, pairs);
+        let mut rejected = self.gated_pairs(detections, map, pairs, &mut scratch.candidates);
         let prior = self.belief;
         let (mut cost, mut tracked_ssq) = (0.0, 0.0);
         if !pairs.is_empty() {
-            let fused = self.fuse_checked(detections, pairs, map);
+            let fused = self.fuse_checked(detections, pairs, map, scratch);
             rejected += fused.dropped;
             (cost, tracked_ssq) = (fused.cost, fused.residual_ssq);
         }
@@ -758,19 +778,20 @@ impl RobustTracker {
                 let mut kept = h.pairs.clone();
                 // and a restart from it must fit as tracking did (a look-alike of landmarks and
                 // clutter near the prediction fits three pairs within the inlier radius, loosely)
-                let (outside, fits) = match self.fit_checked(&flat, detections, &mut kept, map) {
-                    Fit {
-                        belief: Some((alone, _)),
-                        residual_ssq,
-                        ..
-                    } if kept.len() >= p.min_consensus => {
-                        let d = difference(&alone.mean, &prior.mean);
-                        let outside = inverse_symmetric(&(prior.cov + alone.cov))
-                            .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
-                        (outside, self.fits_tracked(residual_ssq, kept.len()))
-                    }
-                    _ => (false, true),
-                };
+                let (outside, fits) =
+                    match self.fit_checked(&flat, detections, &mut kept, map, scratch) {
+                        Fit {
+                            belief: Some((alone, _)),
+                            residual_ssq,
+                            ..
+                        } if kept.len() >= p.min_consensus => {
+                            let d = difference(&alone.mean, &prior.mean);
+                            let outside = inverse_symmetric(&(prior.cov + alone.cov))
+                                .is_none_or(|i| (d.transpose() * i * d)[(0, 0)] >= CHI2_3);
+                            (outside, self.fits_tracked(residual_ssq, kept.len()))
+                        }
+                        _ => (false, true),
+                    };
                 // rejecting the prediction takes more than one detection the gate refused: at
                 // least two more pairs than the gate gave, or a gate that gave fewer than two
                 // or an inconsistent set (a single biased detection, half hidden behind
@@ -787,7 +808,7 @@ impl RobustTracker {
                         self.belief = flat;
                     }
                     *pairs = h.pairs;
-                    let fit = self.fuse_checked(detections, pairs, map);
+                    let fit = self.fuse_checked(detections, pairs, map, scratch);
                     rejected = h.rejected + fit.dropped;
                     tracked = fit.residual_ssq;
                     track = if inside {
@@ -839,9 +860,15 @@ impl RobustTracker {
 
     /// The gated, one-to-one pairs of the current belief, into `pairs`; returns how many
     /// detections had a landmark in their gate but lost it to a closer detection.
-    fn gated_pairs(&self, detections: &[Detection], map: &RobustMap, pairs: &mut Pairs) -> usize {
+    fn gated_pairs(
+        &self,
+        detections: &[Detection],
+        map: &RobustMap,
+        pairs: &mut Pairs,
+        candidates: &mut Vec<(f64, usize, usize)>,
+    ) -> usize {
         let p = self.params;
-        let mut candidates: SmallVec<[(f64, usize, usize); 32]> = SmallVec::new();
+        candidates.clear();
         let offset = self.offset.overall();
         let mut with_candidate = 0;
         // whether a detection or a landmark may have two candidates: a bit per landmark index
@@ -879,7 +906,7 @@ impl RobustTracker {
             with_candidate += usize::from(found > 0);
         }
         if conflict {
-            one_to_one(&mut candidates, pairs);
+            one_to_one(candidates, pairs);
         } else {
             // a landmark for each detection with one, none twice (the common case): all of
             // them, in the detections' order
@@ -897,8 +924,9 @@ impl RobustTracker {
         detections: &[Detection],
         pairs: &mut Pairs,
         map: &RobustMap,
+        scratch: &mut Scratch,
     ) -> Fit {
-        let fit = self.fit_checked(&self.belief, detections, pairs, map);
+        let fit = self.fit_checked(&self.belief, detections, pairs, map, scratch);
         if let Some((belief, ssq)) = fit.belief {
             self.learn_noise(ssq, pairs.len());
             self.belief = belief;
@@ -914,21 +942,26 @@ impl RobustTracker {
         detections: &[Detection],
         pairs: &mut Pairs,
         map: &RobustMap,
+        scratch: &mut Scratch,
     ) -> Fit {
         let mut dropped = 0;
-        let (mut obs, mut residuals) = (SmallVec::new(), SmallVec::new());
+        let Scratch {
+            observations: obs,
+            residuals,
+            ..
+        } = scratch;
         while !pairs.is_empty() {
-            self.observations(detections, pairs, map, &mut obs);
+            self.observations(detections, pairs, map, obs);
             // from the prior: the iterated update converges from it in one to three steps, as
             // it did from a closed-form fit of the same pairs (the same poses on every hard
             // case, with less work)
             let mut b = *prior;
-            let cost = b.update_with_residuals(&obs, &mut residuals);
+            let cost = b.update_with_residuals(obs, residuals);
             // the residuals normalised by their noise: their sum, and the worst; and their sum
             // in m²
             let (mut ssq, mut residual_ssq) = (0.0, 0.0);
             let mut worst = (0.0, 0);
-            for (k, (&r, o)) in residuals.iter().zip(&obs).enumerate() {
+            for (k, (&r, o)) in residuals.iter().zip(obs.iter()).enumerate() {
                 ssq += r;
                 residual_ssq += r * o.variance;
                 if r > worst.0 {
@@ -1033,6 +1066,7 @@ impl RobustTracker {
         scan: &RobustScan<'_>,
         map: &RobustMap,
         pairs: &mut Pairs,
+        scratch: &mut Scratch,
     ) -> Outcome {
         let p = self.params;
         let State::Lost {
@@ -1058,9 +1092,9 @@ impl RobustTracker {
         let mut local_rejected = 0;
         let mut reckoning = None;
         if p.dead_reckoning && detections.len() >= 2 {
-            local_rejected = self.gated_pairs(detections, map, &mut local);
+            local_rejected = self.gated_pairs(detections, map, &mut local, &mut scratch.candidates);
             if local.len() >= 2 {
-                let fit = self.fit_checked(&self.belief, detections, &mut local, map);
+                let fit = self.fit_checked(&self.belief, detections, &mut local, map, scratch);
                 local_rejected += fit.dropped;
                 if let Some((b, _)) = fit.belief {
                     if local.len() >= 2
@@ -1173,8 +1207,8 @@ impl RobustTracker {
             );
             self.state = State::Tracking { misses: 0 };
             self.probation = p.probation;
-            let mut rejected = self.gated_pairs(detections, map, pairs);
-            let fit = self.fuse_checked(detections, pairs, map);
+            let mut rejected = self.gated_pairs(detections, map, pairs, &mut scratch.candidates);
+            let fit = self.fuse_checked(detections, pairs, map, scratch);
             rejected += fit.dropped;
             return Outcome {
                 track: Track::Relocalized,
