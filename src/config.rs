@@ -670,6 +670,7 @@ impl RunConfig {
             // the lecture's detector has ends; the robust method's wraps a full circle
             wrap: self.method == Method::Robust,
             edge_beams: self.method == Method::Robust,
+            series_sin_cos: self.method == Method::Robust,
         }
     }
 

@@ -548,6 +548,7 @@ fn detection_error(scans: usize, offset: f64) -> f64 {
         min_range: 0.05,
         wrap: false,
         edge_beams: false,
+        series_sin_cos: false,
     };
     let inc = (2.0 * std::f64::consts::PI / BEAMS as f64) as f32;
     let beams = posefix::core::detect::BeamGeometry {

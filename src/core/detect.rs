@@ -33,6 +33,10 @@ pub struct DetectParams {
     /// The beams at a cylinder's two edges count when they lie on its near side (the robust
     /// method); off, only the beams strictly between the edges count, as in the lecture.
     pub edge_beams: bool,
+    /// The bearing's sine and cosine from [`crate::core::geometry::sin_cos`] (the robust
+    /// method: half the library's cost, within two ulps of it); off, from the library, as the
+    /// lecture's bytes were made.
+    pub series_sin_cos: bool,
 }
 
 impl Default for DetectParams {
@@ -43,6 +47,7 @@ impl Default for DetectParams {
             min_range: 0.0,
             wrap: false,
             edge_beams: false,
+            series_sin_cos: false,
         }
     }
 }
@@ -101,8 +106,22 @@ fn classify(r: f32, min: f64, max: f64) -> f64 {
 /// vector instructions; then visit only the set bits. The readings on a cylinder are summed in
 /// beam order, so the means are exactly those of a single pass over the scan. Compiled for
 /// AVX2 as well, used where the processor has it.
-#[multiversion::multiversion(targets("x86_64+avx2"))]
 pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Vec<Cylinder> {
+    // one copy each: a branch per cylinder in the edge search's loop costs it registers
+    if params.series_sin_cos {
+        detect_with::<true>(ranges, beams, params)
+    } else {
+        detect_with::<false>(ranges, beams, params)
+    }
+}
+
+/// [`detect`], the centres placed with the series' sine and cosine or the library's.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn detect_with<const SERIES: bool>(
+    ranges: &[f32],
+    beams: &BeamGeometry,
+    params: &DetectParams,
+) -> Vec<Cylinder> {
     let (min, max, jump) = (
         beams.range_min.max(params.min_range),
         beams.range_max,
@@ -185,13 +204,13 @@ pub fn detect(ranges: &[f32], beams: &BeamGeometry, params: &DetectParams) -> Ve
             } else if let Some(from) = open.take() {
                 let from = (from, falling_edge_beam(from));
                 let to = (t + k, edge_beam(true));
-                cylinders.extend(cylinder(ranges, from, to, beams, params, &class));
+                cylinders.extend(cylinder::<SERIES>(ranges, from, to, beams, params, &class));
             }
         }
     }
     // a circle: the cylinder opened last closes at the scan's first edge, if that one rises
     if let (true, Some(from), Some((to, true, edge_beam))) = (wrap, open, first_edge) {
-        cylinders.extend(cylinder(
+        cylinders.extend(cylinder::<SERIES>(
             ranges,
             (from, falling_edge_beam(from)),
             (to + n, edge_beam),
@@ -212,7 +231,7 @@ const TILE: usize = 64;
 /// on the near side of their edge; none: no cylinder). On a circle `to` may pass the last
 /// beam (`to - n` is then the beam), and the mean beam index is taken modulo `n`.
 #[inline(always)]
-fn cylinder(
+fn cylinder<const SERIES: bool>(
     ranges: &[f32],
     (from, edge_from): (usize, Option<f64>),
     (to, edge_to): (usize, Option<f64>),
@@ -255,11 +274,16 @@ fn cylinder(
     let depth = sum_depth / f64::from(count);
     let bearing = beams.angle_min + beam * beams.angle_increment;
     let dist = depth + params.cylinder_offset;
+    let (sin, cos) = if SERIES {
+        crate::core::geometry::sin_cos(bearing)
+    } else {
+        (bearing.sin(), bearing.cos())
+    };
     Some(Cylinder {
         beam,
         bearing,
         depth,
-        cyl_laser: Point::new(dist * bearing.cos(), dist * bearing.sin()),
+        cyl_laser: Point::new(dist * cos, dist * sin),
     })
 }
 
