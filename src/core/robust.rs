@@ -224,6 +224,8 @@ pub struct OffsetEstimate {
     pub detector: f64,
     /// Whether the estimate follows the data (`--cylinder-offset auto`).
     pub adapt: bool,
+    /// The odometry's travel since the last scan that gave samples, metres.
+    travel: f64,
 }
 
 /// The weight (m²) the odometry's scale rests on at most: a thousand steps of 5 cm.
@@ -244,6 +246,12 @@ const OFFSET_PAIR_GATE: f64 = 0.2;
 /// Pairs whose distance moves by less than this per metre of offset are not used (nearly on
 /// one line with the scanner: their distance is the difference of their ranges).
 const OFFSET_MIN_GAIN: f64 = 0.3;
+/// Once the estimates a scan's pairs would move rest on their whole window, a scan gives
+/// samples only after the odometry travelled this far (metres) since the last that did: the
+/// samples of a view seen again from a few centimetres on are nearly its last ones, and a
+/// robot that stands (or turns on the spot: the constellation's shape does not turn with it)
+/// would fill the window with one view's.
+const OFFSET_SPACING: f64 = 0.2;
 
 /// A weighted running mean: the plain weighted mean until the weights reach a window, then an
 /// exponential one of that weight, so a wrong start is forgotten.
@@ -284,6 +292,7 @@ impl OffsetEstimate {
             overall: detector,
             detector,
             adapt,
+            travel: 0.0,
         };
         estimate.settle();
         estimate
@@ -325,6 +334,13 @@ impl OffsetEstimate {
 
     fn of(&self, class: usize) -> f64 {
         self.classes.get(class).map_or(self.detector, |c| c.0.value)
+    }
+
+    /// Whether the estimate of `class` rests on its whole window.
+    fn full(&self, class: usize) -> bool {
+        self.classes
+            .get(class)
+            .is_some_and(|c| c.0.weight >= OFFSET_WINDOW)
     }
 
     /// Moves the estimate of `class` towards `sample` by its share `weight` of the weights.
@@ -641,6 +657,7 @@ impl RobustTracker {
         } else {
             (ssq / pairs.len() as f64).sqrt()
         };
+        self.offset.travel += travel;
         if matches!(track, Track::Corrected | Track::Relocalized) {
             self.learn_offset(&detections, &pairs, map);
         }
@@ -1282,6 +1299,12 @@ impl RobustTracker {
         if !self.offset.adapt || n < self.params.min_consensus.max(2) {
             return;
         }
+        if self.offset.travel < OFFSET_SPACING
+            && pairs.iter().all(|&(_, a)| self.offset.full(map.class[a]))
+        {
+            return;
+        }
+        self.offset.travel = 0.0;
         let unit_weight = 2.0 * self.params.measurement.variance(1.0);
         let half = n.div_ceil(2);
         // every detection once (an odd count's first twice): a scan gives ⌈n / 2⌉ samples,
