@@ -149,16 +149,23 @@ impl LandmarkIndex {
     /// (metres), in grid order (deterministic, but not by index; [`Self::within`] sorts), or in
     /// index order for a map of at most 16. A NaN or non-positive radius, or a non-finite `p`,
     /// finds nothing.
-    pub fn for_each_within(&self, p: &Point, radius: f64, mut f: impl FnMut(usize, f64)) {
+    pub fn for_each_within(&self, p: &Point, radius: f64, f: impl FnMut(usize, f64)) {
+        if radius > 0.0 {
+            self.for_each_within_sq(p, radius * radius, f);
+        }
+    }
+
+    /// [`Self::for_each_within`] for the radius² `r_sq` (m²): no square root where the map is
+    /// small (a gate's radius² comes from a variance).
+    pub fn for_each_within_sq(&self, p: &Point, r_sq: f64, mut f: impl FnMut(usize, f64)) {
         if self.points.len() <= SMALL_MAP {
             // a map this small is one bucket: all of it, in index order, costs less than the
             // cells around `p` (a non-finite `p` or landmark is within no radius: its distance
             // is NaN or infinite; a NaN radius finds nothing either)
-            if radius > 0.0 {
+            if r_sq > 0.0 {
                 // the distances and a bit for each within the radius, without a branch (vector
                 // instructions), then only the bits set
                 let mut d_sq = [0.0; SMALL_MAP];
-                let r_sq = radius * radius;
                 let mut within = 0u32;
                 let coordinates = self.xs.iter().zip(&self.ys);
                 for (k, (d, (x, y))) in d_sq.iter_mut().zip(coordinates).enumerate() {
@@ -175,11 +182,12 @@ impl LandmarkIndex {
             return;
         }
         // false for a NaN radius too
-        let searchable = radius > 0.0 && is_finite(p) && self.finite > 0;
+        let searchable = r_sq > 0.0 && is_finite(p) && self.finite > 0;
         if !searchable {
             return;
         }
-        let r_sq = radius * radius;
+        // at least √r_sq: its rounding may fall short by half an ulp
+        let radius = r_sq.sqrt().next_up();
         // Exact: `d² < r²` implies `|fl(l.x - p.x)| < r`, hence `fl(p.x - r) <= l.x <=
         // fl(p.x + r)`, and the cell column is monotone in x, so the candidates' columns lie
         // between these two (the same for rows).

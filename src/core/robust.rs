@@ -899,17 +899,17 @@ impl RobustTracker {
             };
             // the circle around the gate's ellipse: its radius² is the gate times S's largest
             // eigenvalue, which the trace bounds (S is positive definite). A landmark inside the
-            // ellipse is inside either circle, so the wider one finds the same pairs, for one
-            // square root instead of two
-            let radius = if p.covariance_gate {
-                (p.gate * gate.trace()).min(p.max_gate * p.max_gate).sqrt()
+            // ellipse is inside either circle, so the wider one finds the same pairs, without
+            // a square root
+            let r_sq = if p.covariance_gate {
+                (p.gate * gate.trace()).min(p.max_gate * p.max_gate)
             } else {
-                p.max_gate
+                p.max_gate * p.max_gate
             };
             let before = candidates.len();
             // in the index's order: one_to_one orders the candidates fully where two may
             // conflict
-            map.pairs.index().for_each_within(&q, radius, |a, _| {
+            map.pairs.index().for_each_within_sq(&q, r_sq, |a, _| {
                 let m = gate.distance_sq(&map.landmarks[a]);
                 if m < p.gate || !p.covariance_gate {
                     candidates.push((m, i, a));
