@@ -79,6 +79,20 @@ pub struct Observation {
     pub landmark_map: Point,
     /// Variance of the detection per axis, m².
     pub variance: f64,
+    /// 1 / `variance`: the weight in the normal equations, divided once, not at each of the
+    /// iterated update's steps.
+    weight: f64,
+}
+
+impl Observation {
+    pub fn new(detection_child: Point, landmark_map: Point, variance: f64) -> Observation {
+        Observation {
+            detection_child,
+            landmark_map,
+            variance,
+            weight: 1.0 / variance,
+        }
+    }
 }
 
 /// (x, y, heading) of a pose.
@@ -370,7 +384,7 @@ fn normal_equations(
     for o in observations {
         let d = o.landmark_map - Point::from(x.translation.vector);
         let h = Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y);
-        let w = 1.0 / o.variance;
+        let w = o.weight;
         let nu = (o.detection_child.coords - h) * w;
         sw += w;
         sx -= d.y * w;
@@ -402,11 +416,7 @@ mod tests {
     fn observe(truth: &Pose2) -> Vec<Observation> {
         landmarks()
             .iter()
-            .map(|l| Observation {
-                detection_child: truth.inverse() * l,
-                landmark_map: *l,
-                variance: 0.02 * 0.02,
-            })
+            .map(|l| Observation::new(truth.inverse() * l, *l, 0.02 * 0.02))
             .collect()
     }
 
@@ -507,10 +517,12 @@ mod tests {
         let obs: Vec<Observation> = [(3.0, -1.0), (-2.0, 4.0), (0.5, 0.2)]
             .iter()
             .enumerate()
-            .map(|(k, &(lx, ly))| Observation {
-                detection_child: Point::new(0.3 * k as f64, 1.0 - 0.2 * k as f64),
-                landmark_map: Point::new(lx, ly),
-                variance: 0.02 + 0.01 * k as f64,
+            .map(|(k, &(lx, ly))| {
+                Observation::new(
+                    Point::new(0.3 * k as f64, 1.0 - 0.2 * k as f64),
+                    Point::new(lx, ly),
+                    0.02 + 0.01 * k as f64,
+                )
             })
             .collect();
         let (a, b) = normal_equations(&x, &to_prior, &prior_info, &obs);
@@ -570,11 +582,7 @@ mod tests {
             truth,
             Matrix3::from_diagonal(&Vector3::new(0.04, 0.04, 0.0001)),
         );
-        let o = Observation {
-            detection_child: Point::new(2.0, 0.0),
-            landmark_map: Point::new(2.0, 0.0),
-            variance: 1e-4,
-        };
+        let o = Observation::new(Point::new(2.0, 0.0), Point::new(2.0, 0.0), 1e-4);
         b.update(&[o]);
         assert!(
             b.cov[(0, 0)] < 2e-4,
@@ -591,11 +599,7 @@ mod tests {
             pose(0.0, 0.0, 0.0),
             Matrix3::from_diagonal(&Vector3::new(0.01, 0.01, 0.0)),
         );
-        let o = Observation {
-            detection_child: Point::new(2.0, 0.0),
-            landmark_map: Point::new(2.3, 0.0),
-            variance: 0.0,
-        };
+        let o = Observation::new(Point::new(2.0, 0.0), Point::new(2.3, 0.0), 0.0);
         // 0.3 m off with σ 0.1 m: 9
         assert!((b.mahalanobis_sq(&o) - 9.0).abs() < 1e-9);
     }

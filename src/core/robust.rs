@@ -719,11 +719,11 @@ impl RobustTracker {
         obs.clear();
         obs.extend(pairs.iter().map(|&(i, a)| {
             let (d, offset) = (&detections[i], self.offset.of(map.class[a]));
-            Observation {
-                detection_child: self.placed(d, offset),
-                landmark_map: map.landmarks[a],
-                variance: self.variance(d, offset),
-            }
+            Observation::new(
+                self.placed(d, offset),
+                map.landmarks[a],
+                self.variance(d, offset),
+            )
         }));
     }
 

@@ -220,11 +220,7 @@ mod tests {
                 )
                 .inverse()
                     * landmark;
-                let obs = Observation {
-                    detection_child: seen,
-                    landmark_map: landmark,
-                    variance: 0.05f64.powi(2),
-                };
+                let obs = Observation::new(seen, landmark, 0.05f64.powi(2));
                 b.update(&[obs]);
             }
             steps.push(FilterStep {
