@@ -34,8 +34,8 @@ pub struct DetectParams {
     /// method); off, only the beams strictly between the edges count, as in the lecture.
     pub edge_beams: bool,
     /// The bearing's sine and cosine from [`crate::core::geometry::sin_cos`] (the robust
-    /// method: half the library's cost, within two ulps of it); off, from the library, as the
-    /// lecture's bytes were made.
+    /// method: about 75 instructions where the library's call takes 120, within two ulps of
+    /// it); off, from the library, as the lecture's bytes were made.
     pub series_sin_cos: bool,
 }
 
