@@ -178,7 +178,11 @@ mod tests {
         let mut angles: Vec<f64> = (-200_000..=200_000).map(|k| k as f64 * 1.23e-4).collect();
         for k in -8..=8 {
             let edge = k as f64 * std::f64::consts::FRAC_PI_4;
-            angles.extend([edge, edge.next_up(), edge.next_down()]);
+            angles.extend([
+                edge,
+                edge * (1.0 + f64::EPSILON),
+                edge * (1.0 - f64::EPSILON),
+            ]);
         }
         angles.extend([0.0, -0.0, 1e-300, -1e-12, 99_999.9, -1e5, 1.5e5, 1e300]);
         for &a in &angles {

@@ -186,8 +186,8 @@ impl LandmarkIndex {
         if !searchable {
             return;
         }
-        // at least √r_sq: its rounding may fall short by half an ulp
-        let radius = r_sq.sqrt().next_up();
+        // at least √r_sq: its rounding may fall short by half an ulp, the product adds two
+        let radius = r_sq.sqrt() * (1.0 + 2.0 * f64::EPSILON);
         // Exact: `d² < r²` implies `|fl(l.x - p.x)| < r`, hence `fl(p.x - r) <= l.x <=
         // fl(p.x + r)`, and the cell column is monotone in x, so the candidates' columns lie
         // between these two (the same for rows).
