@@ -169,12 +169,20 @@ mod tests {
         }
     }
 
-    /// The series' sine and cosine agree with the library's to within two ulps of the larger
-    /// of the value and 1e-3 (near a zero both are within a few 1e-19 of it), at bearings
-    /// over several turns, at the quadrants' edges and far out; non-finite in, NaN out.
+    /// The series' sine and cosine agree with the library's to within two ulps (below 1e-3,
+    /// near a zero, to within two ulps of 1e-3: 4e-19), at bearings over several turns, at the
+    /// quadrants' edges and far out; non-finite in, NaN out.
     #[test]
     fn the_sine_and_cosine_agree_with_the_library() {
-        let close = |a: f64, b: f64| (a - b).abs() <= 2.0 * f64::EPSILON * b.abs().max(1e-3);
+        // two ulps: apart by at most two representable numbers (of one sign), or near a zero
+        // by at most two ulps of 1e-3
+        let close = |a: f64, b: f64| {
+            if b.abs() < 1e-3 {
+                (a - b).abs() <= 2.0 * (f64::from_bits(1e-3f64.to_bits() + 1) - 1e-3)
+            } else {
+                a.signum() == b.signum() && a.to_bits().abs_diff(b.to_bits()) <= 2
+            }
+        };
         let mut angles: Vec<f64> = (-200_000..=200_000).map(|k| k as f64 * 1.23e-4).collect();
         for k in -8..=8 {
             let edge = k as f64 * std::f64::consts::FRAC_PI_4;
