@@ -2214,6 +2214,57 @@ mod tests {
     }
 
     #[test]
+    fn a_full_offset_estimate_takes_samples_only_after_travel() {
+        // four landmarks seen without noise; with the estimate's window full, scans from a
+        // robot that stands give no samples, one after 0.25 m of odometry does; with the
+        // window not yet full every scan does
+        let lm = [
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(1.0, 2.0),
+            Point::new(-1.0, 1.5),
+        ];
+        let map = RobustMap::new(&lm, &[0.0; 4]);
+        let at = pose(0.5, -2.5, PI / 2.0);
+        let seen = |from: Pose2| -> Vec<Point> { lm.iter().map(|l| from.inverse() * l).collect() };
+        let samples = |t: &RobustTracker| t.offset.classes[0].1;
+        let tracker = |full: bool| {
+            let offset = OffsetEstimate::new(vec![0.1], 0.1, true);
+            let mut t = RobustTracker::new(at, offset, RobustParams::default());
+            if full {
+                t.offset.classes[0].0.weight = OFFSET_WINDOW;
+            }
+            t
+        };
+        let cyl = seen(at);
+        let mut filling = tracker(false);
+        let mut full = tracker(true);
+        for _ in 0..5 {
+            assert_eq!(filling.step(&still(&cyl), &map).0.track, Track::Corrected);
+            assert_eq!(full.step(&still(&cyl), &map).0.track, Track::Corrected);
+        }
+        assert!(samples(&filling) >= 5, "{}", samples(&filling));
+        assert_eq!(samples(&full), 0);
+        let ahead = pose(0.25, 0.0, 0.0);
+        let moved = RobustScan {
+            odom_from_child: ahead,
+            ..still(&[])
+        };
+        let cyl = seen(at * ahead);
+        let step = full
+            .step(
+                &RobustScan {
+                    cyl_laser: &cyl,
+                    ..moved
+                },
+                &map,
+            )
+            .0;
+        assert_eq!(step.track, Track::Corrected);
+        assert!(samples(&full) > 0);
+    }
+
+    #[test]
     fn the_odometry_scale_is_learnt_and_the_filter_no_longer_lags() {
         // an odometry 5 % long and a half-circle view: the filter, which takes the odometry's
         // errors for zero-mean noise, leans ahead of the truth along the path
