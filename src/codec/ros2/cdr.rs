@@ -105,6 +105,15 @@ fn hex(bytes: &[u8]) -> String {
 /// A value that can be written as CDR.
 pub trait Encode {
     fn encode_cdr(&self, w: &mut CdrWriter);
+
+    /// The elements of a sequence, after its count: one at a time unless the type knows
+    /// better (a type of fixed size writes them all at once, [`CdrWriter::fixed_seq`]).
+    fn encode_seq(items: &[Self], w: &mut CdrWriter)
+    where
+        Self: Sized,
+    {
+        items.iter().for_each(|x| x.encode_cdr(w));
+    }
 }
 
 /// A value that can be read from CDR.
@@ -192,7 +201,7 @@ impl CdrWriter {
 
     pub fn seq_f32(&mut self, v: &[f32]) {
         self.count(v.len());
-        v.iter().for_each(|&x| self.f32(x));
+        self.fixed_seq::<4, _>(v, 4, |x, out| *out = x.to_le_bytes());
     }
     pub fn seq_f64(&mut self, v: &[f64]) {
         self.count(v.len());
@@ -200,7 +209,8 @@ impl CdrWriter {
     }
     pub fn seq_i32(&mut self, v: &[i32]) {
         self.count(v.len());
-        v.iter().for_each(|&x| self.i32(x));
+        // after the count, aligned to 4: the elements stay aligned
+        self.fixed_seq::<4, _>(v, 4, |x, out| *out = x.to_le_bytes());
     }
     pub fn seq_string(&mut self, v: &[String]) {
         self.count(v.len());
@@ -208,7 +218,29 @@ impl CdrWriter {
     }
     pub fn seq<T: Encode>(&mut self, v: &[T]) {
         self.count(v.len());
-        v.iter().for_each(|x| x.encode_cdr(self));
+        T::encode_seq(v, self);
+    }
+
+    /// Elements of `N` bytes each, aligned once to `align` (`N` a multiple of it, so that the
+    /// elements after the first stay aligned), each written by `write` into its bytes: the
+    /// buffer grown once, no check of its capacity per field (a marker's points and colours,
+    /// an alignment's landmarks).
+    pub fn fixed_seq<const N: usize, T>(
+        &mut self,
+        v: &[T],
+        align: usize,
+        write: impl Fn(&T, &mut [u8; N]),
+    ) {
+        debug_assert_eq!(N % align, 0);
+        if v.is_empty() {
+            return;
+        }
+        self.align(align);
+        let start = self.buf.len();
+        self.buf.resize(start + N * v.len(), 0);
+        for (x, out) in v.iter().zip(self.buf[start..].chunks_exact_mut(N)) {
+            write(x, out.try_into().expect("N bytes"));
+        }
     }
     /// Fixed-size array: no count. Aligned once: the elements after the first stay aligned.
     pub fn array_f64(&mut self, v: &[f64]) {

@@ -316,6 +316,14 @@ impl Encode for Point {
     fn encode_cdr(&self, w: &mut CdrWriter) {
         w.array_f64(&[self.x, self.y, self.z]);
     }
+
+    fn encode_seq(items: &[Self], w: &mut CdrWriter) {
+        w.fixed_seq::<24, _>(items, 8, |p, out| {
+            for (out, v) in out.chunks_exact_mut(8).zip([p.x, p.y, p.z]) {
+                out.copy_from_slice(&v.to_le_bytes());
+            }
+        });
+    }
 }
 impl Decode for Point {
     fn decode_cdr(r: &mut CdrReader<'_>) -> Result<Self, DecodeError> {

@@ -112,6 +112,14 @@ impl Encode for ColorRgba {
         w.f32(self.b);
         w.f32(self.a);
     }
+
+    fn encode_seq(items: &[Self], w: &mut CdrWriter) {
+        w.fixed_seq::<16, _>(items, 4, |c, out| {
+            for (out, v) in out.chunks_exact_mut(4).zip([c.r, c.g, c.b, c.a]) {
+                out.copy_from_slice(&v.to_le_bytes());
+            }
+        });
+    }
 }
 impl Decode for ColorRgba {
     fn decode_cdr(r: &mut CdrReader<'_>) -> Result<Self, DecodeError> {
@@ -192,6 +200,48 @@ mod tests {
     use super::super::msgs::{Quaternion, Time};
     use super::super::schema::{check_standard, definition};
     use super::*;
+
+    /// A marker's points and colours and an alignment's landmarks are written a sequence at
+    /// once ([`CdrWriter::fixed_seq`]): the bytes of their elements one after another, each
+    /// aligned, whatever came before (the points' count ends 4 bytes into the payload: the
+    /// first point needs padding).
+    #[test]
+    fn sequences_written_at_once_are_their_elements_one_by_one() {
+        let points: Vec<Point> = (0..5)
+            .map(|k| Point {
+                x: k as f64 * 1.25,
+                y: -(k as f64) / 3.0,
+                z: f64::from(k).sqrt(),
+            })
+            .collect();
+        let colors: Vec<ColorRgba> = (0..3)
+            .map(|k| ColorRgba {
+                r: k as f32 / 7.0,
+                g: 0.5,
+                b: -1.0,
+                a: k as f32,
+            })
+            .collect();
+        let landmarks = [-1, 7, 123_456, i32::MIN];
+        let mut at_once = CdrWriter::new();
+        at_once.seq(&points);
+        at_once.u8(2);
+        at_once.seq(&colors);
+        at_once.u8(3);
+        at_once.seq_i32(&landmarks);
+        at_once.seq::<Point>(&[]);
+        let mut one_by_one = CdrWriter::new();
+        one_by_one.count(points.len());
+        points.iter().for_each(|p| p.encode_cdr(&mut one_by_one));
+        one_by_one.u8(2);
+        one_by_one.count(colors.len());
+        colors.iter().for_each(|c| c.encode_cdr(&mut one_by_one));
+        one_by_one.u8(3);
+        one_by_one.count(landmarks.len());
+        landmarks.iter().for_each(|&l| one_by_one.i32(l));
+        one_by_one.count(0);
+        assert_eq!(at_once.finish(), one_by_one.finish());
+    }
 
     fn sample() -> MarkerArray {
         let m = Marker {
