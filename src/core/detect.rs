@@ -202,9 +202,11 @@ fn detect_with<const SERIES: bool>(
                 // followed by another before a rising one)
                 open = Some(t + k);
             } else if let Some(from) = open.take() {
-                let from = (from, falling_edge_beam(from));
-                let to = (t + k, edge_beam(true));
-                cylinders.extend(cylinder::<SERIES>(ranges, from, to, beams, params, &class));
+                // the edge beams' depths once the beams between them are summed: not held
+                // in registers across that loop
+                let edges = || [falling_edge_beam(from), edge_beam(true)];
+                let found = cylinder::<SERIES>(ranges, (from, t + k), edges, beams, params, &class);
+                cylinders.extend(found);
             }
         }
     }
@@ -212,8 +214,8 @@ fn detect_with<const SERIES: bool>(
     if let (true, Some(from), Some((to, true, edge_beam))) = (wrap, open, first_edge) {
         cylinders.extend(cylinder::<SERIES>(
             ranges,
-            (from, falling_edge_beam(from)),
-            (to + n, edge_beam),
+            (from, to + n),
+            || [falling_edge_beam(from), edge_beam],
             beams,
             params,
             &class,
@@ -227,14 +229,14 @@ const TILE: usize = 64;
 
 /// The cylinder between a falling edge at beam `from` and a rising one at `to`: the mean beam
 /// index and depth of the valid readings strictly between them, and of the edge beams
-/// themselves where their depth is given (with [`DetectParams::edge_beams`], where they lie
-/// on the near side of their edge; none: no cylinder). On a circle `to` may pass the last
+/// themselves where `edges` gives their depth (with [`DetectParams::edge_beams`], where they
+/// lie on the near side of their edge; none: no cylinder). On a circle `to` may pass the last
 /// beam (`to - n` is then the beam), and the mean beam index is taken modulo `n`.
 #[inline(always)]
 fn cylinder<const SERIES: bool>(
     ranges: &[f32],
-    (from, edge_from): (usize, Option<f64>),
-    (to, edge_to): (usize, Option<f64>),
+    (from, to): (usize, usize),
+    edges: impl FnOnce() -> [Option<f64>; 2],
     beams: &BeamGeometry,
     params: &DetectParams,
     class: &impl Fn(f32) -> f64,
@@ -257,7 +259,7 @@ fn cylinder<const SERIES: bool>(
     }
     // the edge beams after the beams between them (a cylinder of two beams has no beam
     // strictly between its edges)
-    for (i, depth) in [(from, edge_from), (to, edge_to)] {
+    for (i, depth) in [from, to].into_iter().zip(edges()) {
         if let Some(r) = depth {
             sum_beam += i as f64;
             sum_depth += r;
