@@ -2,7 +2,7 @@
 //! the position error against the ground truth when the log has one. Printed on stderr at the
 //! end, and written as JSON with `--summary`.
 
-use crate::core::correct::{Corrected, Status};
+use crate::core::correct::{Status, Tally};
 use crate::core::geometry::Point;
 use crate::core::model::TruthSample;
 use crate::core::odometry::{bracket, Bracket};
@@ -502,12 +502,11 @@ impl Summary {
     }
 
     /// Tallies one aligned scan, at `at`.
-    pub fn tally(&mut self, corrected: &Corrected, at: ScanTime) {
-        self.statuses.add(corrected.status);
+    pub fn tally(&mut self, a: &Tally, at: ScanTime) {
+        self.statuses.add(a.status);
         self.note_log_time(at.log_time);
-        self.episodes.push(corrected.status, at);
-        let a = &corrected.alignment;
-        if a.transform.is_ok() {
+        self.episodes.push(a.status, at);
+        if a.transformed {
             self.scans_corrected += 1;
             // running mean
             self.mean_residual +=
@@ -676,6 +675,7 @@ pub fn seconds(ns: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::correct::Corrected;
     use crate::core::odometry::{OdomSample, OdomTrack};
 
     /// The comparison as it was made at the end of a run, over every position and truth sample.
@@ -931,7 +931,7 @@ mod tests {
             .into_iter()
             .enumerate()
         {
-            s.tally(&corrected(st), scan_time(k));
+            s.tally(&corrected(st).tally(), scan_time(k));
         }
         s.scans = 6;
         assert_eq!(
@@ -994,7 +994,7 @@ mod tests {
             .into_iter()
             .enumerate()
         {
-            s.tally(&corrected(st), scan_time(k));
+            s.tally(&corrected(st).tally(), scan_time(k));
         }
         s.scans = 4;
         // the pipeline reports tracking and offsets for the robust method only

@@ -185,6 +185,29 @@ pub struct Corrected {
     pub covariance: [f64; 36],
 }
 
+/// What the run's summary counts of an aligned scan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tally {
+    pub status: Status,
+    /// Whether a transform was estimated.
+    pub transformed: bool,
+    pub residual_rms: f64,
+    /// Detections paired (the inliers).
+    pub pairs: usize,
+}
+
+impl Corrected {
+    /// What the summary counts of it.
+    pub fn tally(&self) -> Tally {
+        Tally {
+            status: self.status,
+            transformed: self.alignment.transform.is_ok(),
+            residual_rms: self.alignment.residual_rms,
+            pairs: self.alignment.pairs,
+        }
+    }
+}
+
 /// What became of a scan, as `/posefix/alignment` says it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Status {

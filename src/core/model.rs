@@ -2,9 +2,11 @@
 //! reads from a log and what it writes back. Times are nanoseconds since the Unix epoch; lengths
 //! metres; angles radians (REP-103).
 
-use crate::core::correct::Corrected;
+use crate::core::correct::{Corrected, Tally};
 use crate::core::detect::{BeamGeometry, Cylinder};
 use crate::core::geometry::{Point, Pose2};
+use crate::core::robust::RobustStep;
+use std::borrow::Cow;
 
 /// A decoded laser scan.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,6 +79,61 @@ pub struct PoseInFrame {
     pub pose: Pose2,
 }
 
+/// An aligned scan's record: the output's [`Corrected`], or the robust method's step it is made
+/// from where the scan's messages are encoded (a worker), not where the scans are folded.
+#[derive(Debug, Clone, PartialEq)]
+// nearly every scan is aligned: boxing the large variant would cost an allocation per scan
+#[allow(clippy::large_enum_variant)]
+pub enum Record {
+    Corrected(Corrected),
+    Robust(RobustRecord),
+}
+
+/// The robust method's step of a scan, with the poses its record is made with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobustRecord {
+    pub step: RobustStep,
+    /// The odometry's pose of its child frame at the scan.
+    pub odom_from_child: Pose2,
+    /// The laser's pose in the child frame.
+    pub child_from_laser: Pose2,
+}
+
+impl Record {
+    /// What the summary counts of the scan.
+    pub fn tally(&self) -> Tally {
+        match self {
+            Record::Corrected(c) => c.tally(),
+            Record::Robust(r) => r.step.tally(),
+        }
+    }
+
+    /// Map pose of the odometry's child frame after correction.
+    pub fn map_from_child(&self) -> Pose2 {
+        match self {
+            Record::Corrected(c) => c.map_from_child,
+            Record::Robust(r) => r.step.belief.mean,
+        }
+    }
+
+    /// The record as the output writes it: borrowed when it is one, made from a robust step
+    /// (whose lists it takes: the step is left without detections and pairs).
+    pub fn corrected(&mut self) -> Cow<'_, Corrected> {
+        match self {
+            Record::Corrected(c) => Cow::Borrowed(c),
+            Record::Robust(r) => {
+                let s = &mut r.step;
+                let step = RobustStep {
+                    pairs: std::mem::take(&mut s.pairs),
+                    detections_child: std::mem::take(&mut s.detections_child),
+                    ..*s
+                };
+                Cow::Owned(step.into_corrected(&r.odom_from_child, &r.child_from_laser))
+            }
+        }
+    }
+}
+
 /// What happened to one scan.
 #[derive(Debug, Clone, PartialEq)]
 // nearly every scan is aligned: boxing the large variant would cost an allocation per scan
@@ -84,7 +141,7 @@ pub struct PoseInFrame {
 pub enum ScanOutcome {
     /// Odometry was found at the scan's stamp: it was aligned (corrected or not).
     Aligned {
-        corrected: Corrected,
+        record: Record,
         /// Map pose of the odometry's child frame from the odometry alone: the initial
         /// map→odom, never corrected.
         odometry: Pose2,

@@ -49,7 +49,8 @@
 //! scale (`RobustParams::odometry_scale`), from the corrections along the motion: a steady
 //! bias the filter would take for noise leaves it ahead of or behind the truth.
 
-use crate::core::estimate::{estimate, Similarity};
+use crate::core::correct::{unknown_covariance, Alignment, Corrected, Status, Tally, UNESTIMATED};
+use crate::core::estimate::{estimate, NoTransform, Similarity};
 use crate::core::filter::{
     difference, inverse_symmetric, Belief, Gate, MeasurementNoise, MotionNoise, Observation,
 };
@@ -383,6 +384,86 @@ pub struct RobustStep {
     /// The detections in the child frame, placed with the estimated offset (their landmark's
     /// class's where paired): the pose written places them in the map.
     pub detections_child: Vec<Point>,
+}
+
+impl Track {
+    /// The status `/posefix/alignment` gives it.
+    pub fn status(self) -> Status {
+        match self {
+            Track::Corrected => Status::Corrected,
+            Track::Predicted => Status::Predicted,
+            Track::Lost => Status::Lost,
+            Track::Relocalized => Status::Relocalized,
+        }
+    }
+}
+
+impl RobustStep {
+    /// What the summary counts of the step: what its record ([`Self::into_corrected`]) says.
+    pub fn tally(&self) -> Tally {
+        let status = self.track.status();
+        Tally {
+            status,
+            transformed: status.corrected(),
+            residual_rms: self.residual_rms,
+            pairs: self.pairs.iter().filter(|p| p.is_some()).count(),
+        }
+    }
+
+    /// The step as the output's record of a scan: its child frame at `odom_from_child` in the
+    /// odometry, its laser at `child_from_laser` in the child frame.
+    pub fn into_corrected(self, odom_from_child: &Pose2, child_from_laser: &Pose2) -> Corrected {
+        let status = self.track.status();
+        let map_from_child = self.belief.mean;
+        // in place: the child frame's points become the map's
+        let mut detections_map = self.detections_child;
+        for p in &mut detections_map {
+            *p = map_from_child * *p;
+        }
+        let inliers = self.pairs.iter().filter(|p| p.is_some()).count();
+        // the correction as the transform of the predicted detections onto the corrected ones
+        let transform = if status.corrected() {
+            let t =
+                (map_from_child * child_from_laser) * (self.predicted * child_from_laser).inverse();
+            Ok(Similarity {
+                scale: 1.0,
+                cos: t.rotation.cos_angle(),
+                sin: t.rotation.sin_angle(),
+                tx: t.translation.x,
+                ty: t.translation.y,
+            })
+        } else {
+            Err(NoTransform::TooFewPairs)
+        };
+        let c = self.belief.cov;
+        // z, roll and pitch are not estimated: as unknown as a 2-D driver says they are
+        let mut covariance = unknown_covariance(&UNESTIMATED);
+        for (r, i) in [(0, 0), (1, 1), (2, 5)] {
+            for (k, j) in [(0, 0), (1, 1), (2, 5)] {
+                // the mean of the two triangles: symmetric to the bit, whatever rounding the
+                // filter's updates left
+                covariance[i * 6 + j] = 0.5 * (c[(r, k)] + c[(k, r)]);
+            }
+        }
+        Corrected {
+            alignment: Alignment {
+                detections: self.pairs.len(),
+                pairs: inliers,
+                transform,
+                residual_rms: self.residual_rms,
+                spread_sq: 0.0,
+                landmark_centroid: Point::origin(),
+                paired: self.pairs,
+            },
+            predicted: self.predicted,
+            map_from_child,
+            map_from_odom: map_from_child * odom_from_child.inverse(),
+            detections_map,
+            status,
+            outliers: self.rejected,
+            covariance,
+        }
+    }
 }
 
 /// A relocalization hypothesis under verification.

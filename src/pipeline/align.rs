@@ -3,14 +3,11 @@
 //! alone, in parallel on the run's pool. The results are in the scans' order either way.
 
 use crate::config::{CylinderOffset, Method, Mode, RunConfig};
-use crate::core::correct::{
-    unknown_covariance, Alignment, Corrected, Points, ScanInput, Status, Tracker, UNESTIMATED,
-};
-use crate::core::estimate::{NoTransform, Similarity};
+use crate::core::correct::{Points, ScanInput, Tracker};
 use crate::core::filter::Belief;
 use crate::core::geometry::{Point, Pose2};
 use crate::core::model::Observation;
-use crate::core::model::{ScanOutcome, ScanResult};
+use crate::core::model::{Record, RobustRecord, ScanOutcome, ScanResult};
 use crate::core::odometry::OdomMiss;
 use crate::core::robust::{
     OffsetEstimate, RobustMap, RobustScan, RobustStep, RobustTracker, Track,
@@ -105,14 +102,15 @@ impl Aligner {
                 .map(|c| c.cyl_laser)
                 .collect()
         };
-        let outcomes: Vec<Option<Corrected>> = match config.mode {
+        let outcomes: Vec<Option<Record>> = match config.mode {
             Mode::Track => {
                 let tracker = self.tracker.as_mut().expect("started");
                 ready
                     .iter()
                     .map(|r| {
                         let cyl = cylinders(r);
-                        input(r, &cyl).map(|scan| tracker.step(&scan, landmarks, &params))
+                        input(r, &cyl)
+                            .map(|scan| Record::Corrected(tracker.step(&scan, landmarks, &params)))
                     })
                     .collect()
             }
@@ -123,9 +121,9 @@ impl Aligner {
                     .map(|r| {
                         let cyl = cylinders(r);
                         let scan = input(r, &cyl)?;
-                        Some(crate::core::correct::correct_scan(
+                        Some(Record::Corrected(crate::core::correct::correct_scan(
                             &start, &scan, landmarks, &params,
-                        ))
+                        )))
                     })
                     .collect()
             }),
@@ -135,8 +133,8 @@ impl Aligner {
             .zip(outcomes)
             .map(|((r, _), corrected)| {
                 let outcome = match (corrected, r.odom_from_child) {
-                    (Some(corrected), Ok(odom_from_child)) => ScanOutcome::Aligned {
-                        corrected,
+                    (Some(record), Ok(odom_from_child)) => ScanOutcome::Aligned {
+                        record,
                         odometry: start * odom_from_child,
                     },
                     (None, Err(miss)) => ScanOutcome::NoOdometry(miss),
@@ -264,8 +262,14 @@ impl Pending {
                 if let (Some(b), false) = (smoothed, step.track == Track::Lost) {
                     step.belief = b;
                 }
+                // its record is made where it is encoded (a worker)
+                let record = Record::Robust(RobustRecord {
+                    step,
+                    odom_from_child,
+                    child_from_laser,
+                });
                 ScanOutcome::Aligned {
-                    corrected: corrected_of(step, &odom_from_child, &child_from_laser),
+                    record,
                     odometry: start * odom_from_child,
                 }
             }
@@ -293,63 +297,5 @@ fn offset_estimate(map: &RobustMap, offset: CylinderOffset) -> OffsetEstimate {
             detector,
             true,
         ),
-    }
-}
-
-/// The robust method's step as the output's record of a scan.
-fn corrected_of(step: RobustStep, odom_from_child: &Pose2, child_from_laser: &Pose2) -> Corrected {
-    let status = match step.track {
-        Track::Corrected => Status::Corrected,
-        Track::Predicted => Status::Predicted,
-        Track::Lost => Status::Lost,
-        Track::Relocalized => Status::Relocalized,
-    };
-    let map_from_child = step.belief.mean;
-    // in place: the child frame's points become the map's
-    let mut detections_map = step.detections_child;
-    for p in &mut detections_map {
-        *p = map_from_child * *p;
-    }
-    let inliers = step.pairs.iter().filter(|p| p.is_some()).count();
-    // the correction as the transform of the predicted detections onto the corrected ones
-    let transform = if status.corrected() {
-        let t = (map_from_child * child_from_laser) * (step.predicted * child_from_laser).inverse();
-        Ok(Similarity {
-            scale: 1.0,
-            cos: t.rotation.cos_angle(),
-            sin: t.rotation.sin_angle(),
-            tx: t.translation.x,
-            ty: t.translation.y,
-        })
-    } else {
-        Err(NoTransform::TooFewPairs)
-    };
-    let c = step.belief.cov;
-    // z, roll and pitch are not estimated: as unknown as a 2-D driver says they are
-    let mut covariance = unknown_covariance(&UNESTIMATED);
-    for (r, i) in [(0, 0), (1, 1), (2, 5)] {
-        for (k, j) in [(0, 0), (1, 1), (2, 5)] {
-            // the mean of the two triangles: symmetric to the bit, whatever rounding the
-            // filter's updates left
-            covariance[i * 6 + j] = 0.5 * (c[(r, k)] + c[(k, r)]);
-        }
-    }
-    Corrected {
-        alignment: Alignment {
-            detections: step.pairs.len(),
-            pairs: inliers,
-            transform,
-            residual_rms: step.residual_rms,
-            spread_sq: 0.0,
-            landmark_centroid: Point::origin(),
-            paired: step.pairs,
-        },
-        predicted: step.predicted,
-        map_from_child,
-        map_from_odom: map_from_child * odom_from_child.inverse(),
-        detections_map,
-        status,
-        outliers: step.rejected,
-        covariance,
     }
 }

@@ -628,25 +628,19 @@ impl<'a, W: Write> Run<'a, W> {
     fn write_result(&mut self, r: ScanResult) -> Result<()> {
         let o = r.observation;
         let corrected = match r.outcome {
-            ScanOutcome::Aligned {
-                corrected,
-                odometry,
-            } => {
+            ScanOutcome::Aligned { record, odometry } => {
                 let at = ScanTime {
                     scan: o.ordinal,
                     log_time: o.log_time,
                     stamp: o.stamp,
                 };
-                self.summary.tally(&corrected, at);
+                self.summary.tally(&record.tally(), at);
                 self.truth_errors.push_position(TrackedPosition {
                     stamp: o.stamp,
-                    corrected: Point::from(corrected.map_from_child.translation.vector),
+                    corrected: Point::from(record.map_from_child().translation.vector),
                     odometry: Point::from(odometry.translation.vector),
                 });
-                output::AlignedScan {
-                    corrected,
-                    odometry,
-                }
+                output::AlignedScan { record, odometry }
             }
             ScanOutcome::NoOdometry(miss) => {
                 let (counter, why) = match miss {

@@ -3,8 +3,8 @@
 //! messages of one chunk of posefix's own by a worker ([`encode_batch`]).
 
 use crate::config::RunConfig;
-use crate::core::correct::Corrected;
 use crate::core::geometry::Pose2;
+use crate::core::model::Record;
 use crate::family::encode::{ChannelIds, Frames, ScanEncoder, ScanMessages};
 use crate::family::{Encoder, Family, Output, OUTPUT_CHANNELS};
 use crate::io::mcap_writer::{BuiltChunk, ChunkBuilder, Compression, WriteError};
@@ -26,7 +26,9 @@ pub(super) struct ScanOutput {
     log_time: u64,
     stamp: u64,
     sequence: u32,
-    corrected: Corrected,
+    /// Made into the output's [`Corrected`](crate::core::correct::Corrected) by the worker that
+    /// encodes it.
+    record: Record,
     segment: Option<crate::viz::PathSegment>,
     /// The odometry alone in the map frame.
     odometry: Pose2,
@@ -86,7 +88,7 @@ pub(super) struct Stamps {
 /// An aligned scan's result: the corrected pose and the odometry alone it started from, in the
 /// map frame.
 pub(super) struct AlignedScan {
-    pub corrected: Corrected,
+    pub record: Record,
     pub odometry: Pose2,
 }
 
@@ -115,11 +117,8 @@ impl Outputs {
             self.channels = Some(create_output_channels(sink, family, tf_channel, config)?);
         }
         let out = self.channels.as_mut().expect("created");
-        let AlignedScan {
-            corrected,
-            odometry,
-        } = result;
-        let position = corrected.map_from_child.translation.vector;
+        let AlignedScan { record, odometry } = result;
+        let position = record.map_from_child().translation.vector;
         let position = [position.x, position.y];
         let segment = out
             .last_position
@@ -147,7 +146,7 @@ impl Outputs {
             log_time: at.log_time,
             stamp: at.stamp,
             sequence: out.sequence,
-            corrected,
+            record,
             segment,
             odometry,
         });
@@ -182,7 +181,7 @@ fn bytes_per_scan(encoder: Encoder) -> usize {
 /// Encodes a batch's messages and compresses them into a chunk (on a worker): the landmark
 /// map first when the batch has it, then each scan's ([`ScanEncoder::push`]).
 pub(super) fn encode_batch(
-    batch: OutputBatch,
+    mut batch: OutputBatch,
     cx: &EncodeContext,
 ) -> Result<BuiltChunk, WriteError> {
     let mut chunk =
@@ -195,12 +194,13 @@ pub(super) fn encode_batch(
         odom: &cx.odom_frame,
     };
     let mut encoder = ScanEncoder::new(cx.encoder, frames, cx.ids);
-    for s in &batch.scans {
+    for s in &mut batch.scans {
+        let corrected = s.record.corrected();
         let scan = ScanMessages {
             log_time: s.log_time,
             stamp: s.stamp,
             sequence: s.sequence,
-            corrected: &s.corrected,
+            corrected: &corrected,
             segment: s.segment.as_ref(),
             odometry: &s.odometry,
         };
