@@ -25,7 +25,8 @@ pub struct FilterStep {
     pub prior: Belief,
     /// The belief after the scan.
     pub filtered: Belief,
-    /// The motion's Jacobian from the previous step's filtered mean to this prior.
+    /// The motion's Jacobian from the previous step's filtered mean to this prior: the
+    /// identity but for its last column (a, b, 1), as [`Belief::predict`] gives it.
     pub jacobian: Matrix3<f64>,
     /// Whether `prior` follows from the previous step's `filtered` by the motion model.
     pub linked: bool,
@@ -83,7 +84,7 @@ impl<T> FixedLag<T> {
             if step.linked {
                 if let Some(previous) = self.window.iter_mut().rev().find_map(|e| e.0.as_mut()) {
                     previous.gain = inverse_symmetric(&step.prior.cov).map(|prior_inv| {
-                        previous.filtered.cov * step.jacobian.transpose() * prior_inv
+                        times_motion_transposed(&previous.filtered.cov, &step.jacobian) * prior_inv
                     });
                 }
             }
@@ -167,6 +168,24 @@ impl<T> FixedLag<T> {
     }
 }
 
+/// P Fᵀ for a motion's Jacobian F, the identity but for its last column (a, b, 1): P's first
+/// two columns gain a and b times its last (the general product's value: its other terms are
+/// exact products by 0 and 1).
+fn times_motion_transposed(p: &Matrix3<f64>, f: &Matrix3<f64>) -> Matrix3<f64> {
+    debug_assert!(
+        f.fixed_view::<3, 2>(0, 0) == Matrix3::identity().fixed_view::<3, 2>(0, 0)
+            && f[(2, 2)] == 1.0,
+        "not a motion's Jacobian: {f}"
+    );
+    let (a, b) = (f[(0, 2)], f[(1, 2)]);
+    let mut m = *p;
+    for i in 0..3 {
+        m[(i, 0)] += a * p[(i, 2)];
+        m[(i, 1)] += b * p[(i, 2)];
+    }
+    m
+}
+
 /// C Δ Cᵀ for a symmetric Δ, symmetric to the bit: the upper triangle of (C Δ) Cᵀ, mirrored
 /// (fewer products than the general two, and no averaging of the two triangles after).
 fn sandwich(c: &Matrix3<f64>, delta: &Matrix3<f64>) -> Matrix3<f64> {
@@ -185,6 +204,15 @@ mod tests {
     use crate::core::filter::{MotionNoise, Observation};
     use crate::core::geometry::{pose, Point, Pose2};
     use nalgebra::Vector3;
+
+    #[test]
+    fn the_gain_through_the_motions_structure_is_the_general_product() {
+        let p = Matrix3::new(4e-4, 1e-5, 2e-5, 1e-5, 3e-4, -3e-5, 2e-5, -3e-5, 9e-4);
+        for (a, b) in [(0.0, 0.0), (-0.031, 0.0127), (1.7, -2.3)] {
+            let f = Matrix3::new(1.0, 0.0, a, 0.0, 1.0, b, 0.0, 0.0, 1.0);
+            assert_eq!(times_motion_transposed(&p, &f), p * f.transpose());
+        }
+    }
 
     fn belief(x: f64, var: f64) -> Belief {
         Belief::new(
