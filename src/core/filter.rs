@@ -306,12 +306,13 @@ pub struct Gate {
 }
 
 impl Gate {
-    /// The gate of a position `at` with covariance `s`; `None` when `s` is singular or not
-    /// finite.
+    /// The gate of a position `at` with covariance `s`; `None` when `s` is not positive
+    /// definite (a covariance's diagonal is positive: its determinant is not) or not finite.
     pub fn of(at: Point, s: &Matrix2<f64>) -> Option<Gate> {
         let (s00, s01, s11) = (s[(0, 0)], s[(0, 1)], s[(1, 1)]);
         let det = s00 * s11 - s01 * s01;
-        (det != 0.0 && det.is_finite()).then(|| Gate {
+        // false for NaN too; two comparisons, no test of the bits
+        ((det > 0.0) & (det < f64::INFINITY)).then(|| Gate {
             at,
             s: (s00, s01, s11),
             inv_det: 1.0 / det,
@@ -591,6 +592,22 @@ mod tests {
         );
         // across it, the heading's small uncertainty × 2 m lever still constrains a little
         assert!(b.cov[(1, 1)] > 4e-4, "across: {}", b.cov[(1, 1)]);
+    }
+
+    #[test]
+    fn a_gate_needs_a_positive_definite_finite_covariance() {
+        let at = Point::new(1.0, 2.0);
+        let s = |s00: f64, s01: f64, s11: f64| Matrix2::new(s00, s01, s01, s11);
+        assert!(Gate::of(at, &s(0.04, 0.01, 0.09)).is_some());
+        // singular, indefinite, not finite
+        for bad in [
+            s(1.0, 2.0, 4.0),
+            s(1.0, 3.0, 4.0),
+            s(f64::NAN, 0.0, 0.09),
+            s(f64::INFINITY, 0.0, 0.09),
+        ] {
+            assert!(Gate::of(at, &bad).is_none(), "{bad}");
+        }
     }
 
     #[test]

@@ -983,7 +983,13 @@ impl RobustTracker {
             // ellipse is inside either circle, so the wider one finds the same pairs, without
             // a square root
             let r_sq = if p.covariance_gate {
-                (p.gate * gate.trace()).min(p.max_gate * p.max_gate)
+                // both finite (the gate's S is): the smaller, without `min`'s care for NaN
+                let (r_sq, max_sq) = (p.gate * gate.trace(), p.max_gate * p.max_gate);
+                if r_sq < max_sq {
+                    r_sq
+                } else {
+                    max_sq
+                }
             } else {
                 p.max_gate * p.max_gate
             };
