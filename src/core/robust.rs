@@ -1814,6 +1814,39 @@ mod tests {
 
     use nalgebra::Vector2;
 
+    /// The summary counts what the written record says: the step's tally (on the main thread)
+    /// and its record's (made by a worker) agree for every track.
+    #[test]
+    fn a_steps_tally_is_its_records() {
+        for track in [
+            Track::Corrected,
+            Track::Predicted,
+            Track::Lost,
+            Track::Relocalized,
+        ] {
+            let step = RobustStep {
+                track,
+                predicted: pose(1.0, 2.0, 0.3),
+                belief: Belief::new(
+                    pose(1.02, 1.99, 0.31),
+                    Matrix3::from_diagonal(&Vector3::new(1e-4, 2e-4, 3e-5)),
+                ),
+                pairs: vec![Some(3), None, Some(0), Some(7)],
+                rejected: 1,
+                residual_rms: 0.012,
+                detections_child: vec![Point::new(2.0, 0.5); 4],
+            };
+            let tally = step.tally();
+            let record = step.into_corrected(&pose(0.5, 0.5, 0.1), &pose(0.1, 0.0, 0.0));
+            assert_eq!(tally, record.tally(), "{track:?}");
+            assert_eq!(tally.pairs, 3);
+            assert_eq!(
+                tally.transformed,
+                track != Track::Predicted && track != Track::Lost
+            );
+        }
+    }
+
     #[test]
     fn conflicts_are_found_whatever_the_indices() {
         let c = |v: &[(usize, usize)]| v.iter().map(|&(i, a)| (0.0, i, a)).collect::<Vec<_>>();

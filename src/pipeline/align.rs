@@ -131,8 +131,8 @@ impl Aligner {
         ready
             .into_iter()
             .zip(outcomes)
-            .map(|((r, _), corrected)| {
-                let outcome = match (corrected, r.odom_from_child) {
+            .map(|((r, _), record)| {
+                let outcome = match (record, r.odom_from_child) {
                     (Some(record), Ok(odom_from_child)) => ScanOutcome::Aligned {
                         record,
                         odometry: start * odom_from_child,

@@ -627,7 +627,7 @@ impl<'a, W: Write> Run<'a, W> {
 
     fn write_result(&mut self, r: ScanResult) -> Result<()> {
         let o = r.observation;
-        let corrected = match r.outcome {
+        let aligned = match r.outcome {
             ScanOutcome::Aligned { record, odometry } => {
                 let at = ScanTime {
                     scan: o.ordinal,
@@ -678,7 +678,7 @@ impl<'a, W: Write> Run<'a, W> {
         let sink = self.sink.as_mut().ok_or(PipelineError::NoHeader)?;
         let full = self.outputs.push(
             at,
-            corrected,
+            aligned,
             self.landmark_map.as_ref(),
             family,
             tf,
