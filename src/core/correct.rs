@@ -49,6 +49,7 @@ pub type Points = smallvec::SmallVec<[Point; 16]>;
 
 /// Aligns one scan: `cyl_laser` are the detected cylinder centres in the laser frame,
 /// `map_from_laser` the predicted laser pose, `landmarks_map` the map.
+#[inline(always)]
 pub fn align(
     map_from_laser: &Pose2,
     cyl_laser: &[Point],
@@ -126,6 +127,7 @@ impl Alignment {
     /// [`UNKNOWN_VARIANCE`]; so are x, y and heading when there is no transform or no
     /// redundancy (2 pairs for a similarity). Symmetric positive semi-definite: σ²/n · I plus
     /// var(yaw) · v vᵀ with v = (−a_y, a_x, 1) in x, y, yaw.
+    #[inline(always)]
     pub fn covariance(&self, map_from_child: &Pose2, similarity: bool) -> [f64; 36] {
         let mut cov = unknown_covariance(&UNESTIMATED);
         let dof = if similarity { 4 } else { 3 };
@@ -265,6 +267,7 @@ impl Status {
 }
 
 /// Aligns one scan from a given `map_from_odom` and returns the corrected poses.
+#[inline(always)]
 pub fn correct_scan(
     map_from_odom: &Pose2,
     scan: &ScanInput<'_>,
@@ -311,6 +314,7 @@ pub struct Tracker {
 }
 
 impl Tracker {
+    #[inline(always)]
     pub fn step(
         &mut self,
         scan: &ScanInput<'_>,

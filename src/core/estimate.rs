@@ -79,6 +79,7 @@ fn centroid(points: &[Point]) -> Vector2<f64> {
 }
 
 /// Estimates the transform taking `left[i]` onto `right[i]`; `fix_scale` gives the rigid case.
+#[inline(always)]
 pub fn estimate(
     left: &[Point],
     right: &[Point],

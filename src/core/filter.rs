@@ -139,6 +139,7 @@ impl Belief {
     /// Moves the belief by the odometry increment `step` (the pose of the new child frame in
     /// the old one): mean ⊕ step, covariance F P Fᵀ + G Q Gᵀ. Returns F, the motion's
     /// Jacobian (for the smoother).
+    #[inline(always)]
     pub fn predict(&mut self, step: &Pose2, noise: &MotionNoise) -> Matrix3<f64> {
         let (s, c) = sin_cos(&self.mean);
         let (dx, dy) = (step.translation.x, step.translation.y);
@@ -187,6 +188,7 @@ impl Belief {
 
     /// Where `detection_child` lands in the map, and the covariance of that position (the
     /// pose's uncertainty carried through, plus the detection's own).
+    #[inline(always)]
     pub fn place(&self, detection_child: &Point, variance: f64) -> (Point, Matrix2<f64>) {
         let q = self.mean * detection_child;
         let (s, c) = sin_cos(&self.mean);
@@ -224,6 +226,7 @@ impl Belief {
     /// [`Self::update`], which also gives each observation's residual at the posterior,
     /// normalised by its variance (`residuals`, cleared first; at the prior's mean when the
     /// update failed, which leaves the belief as it was and returns infinity).
+    #[inline(always)]
     pub fn update_with_residuals(
         &mut self,
         observations: &[Observation],
@@ -370,6 +373,7 @@ fn from_prior(prior: &Vector3<f64>, x: &Vector3<f64>) -> Vector3<f64> {
 
 /// The Gauss–Newton system at `x` (`to_prior`: prior − x): A = P⁻¹ + Σ Hᵀ R⁻¹ H,
 /// b = P⁻¹ (prior − x) + Σ Hᵀ R⁻¹ ν.
+#[inline(always)]
 fn normal_equations(
     x: &Pose2,
     to_prior: &Vector3<f64>,

@@ -157,6 +157,7 @@ impl LandmarkIndex {
 
     /// [`Self::for_each_within`] for the radius² `r_sq` (m²): no square root where the map is
     /// small (a gate's radius² comes from a variance).
+    #[inline(always)]
     pub fn for_each_within_sq(&self, p: &Point, r_sq: f64, mut f: impl FnMut(usize, f64)) {
         if self.points.len() <= SMALL_MAP {
             // a map this small is one bucket: all of it, in index order, costs less than the

@@ -16,6 +16,7 @@ pub type Pairs = smallvec::SmallVec<[Pair; 16]>;
 /// Pairs each detection (map frame) with the closest landmark strictly within `max_distance`.
 /// Ties go to the landmark listed first. Several detections may pair with one landmark, as in
 /// the lecture.
+#[inline(always)]
 pub fn pair(cyl_map: &[Point], landmarks_map: &[Point], max_distance: f64) -> Pairs {
     let max_sq = max_distance * max_distance;
     let mut pairs = Pairs::new();

@@ -683,6 +683,7 @@ impl RobustTracker {
     }
 
     /// Processes one scan: its result, and the filter's step for the smoother.
+    #[inline(always)]
     pub fn step(&mut self, scan: &RobustScan<'_>, map: &RobustMap) -> (RobustStep, FilterStep) {
         let mut jacobian = Matrix3::identity();
         let started = self.last_odom.is_some();
@@ -790,6 +791,7 @@ impl RobustTracker {
     }
 
     /// The observations of `pairs`, into `obs` (cleared first).
+    #[inline(always)]
     fn observations(
         &self,
         detections: &[Detection],
@@ -810,6 +812,7 @@ impl RobustTracker {
 
     /// Tracking: gated pairs, checked jointly; a consensus search when they are too few or
     /// their fusion is inconsistent with the prediction's covariance.
+    #[inline(always)]
     fn track(
         &mut self,
         detections: &[Detection],
@@ -958,6 +961,7 @@ impl RobustTracker {
 
     /// The gated, one-to-one pairs of the current belief, into `pairs`; returns how many
     /// detections had a landmark in their gate but lost it to a closer detection.
+    #[inline(always)]
     fn gated_pairs(
         &self,
         detections: &[Detection],
@@ -1023,6 +1027,7 @@ impl RobustTracker {
     /// Fuses `pairs` into the belief; a pair whose residual after the fusion exceeds the gate
     /// is dropped (the worst first) and the rest fused again from the prior. Returns the fit
     /// (how many were dropped, the fusion's cost, its residuals).
+    #[inline(always)]
     fn fuse_checked(
         &mut self,
         detections: &[Detection],
@@ -1040,6 +1045,7 @@ impl RobustTracker {
 
     /// `prior` with `pairs` fused, dropping the worst pair while its residual after the fusion
     /// exceeds the gate (`pairs` keeps the rest). `None` when no pair is left.
+    #[inline(always)]
     fn fit_checked(
         &self,
         prior: &Belief,
@@ -1342,6 +1348,7 @@ impl RobustTracker {
     /// along the path (a 3 % short one, 4.6 mm behind on a 180° view, smoothed): its model
     /// takes the odometry's errors for zero-mean noise, and no lag of smoothing takes a
     /// steady bias away.
+    #[inline(always)]
     fn learn_odometry_scale(
         &mut self,
         before: &Pose2,
@@ -1376,6 +1383,7 @@ impl RobustTracker {
     /// a view to one side: a pose that leans ahead of the truth (a filter behind an odometry
     /// that runs long) reads as a shorter offset, and the shorter offset pulls the pose
     /// further ahead (a 180° view learnt 52 mm for 65 mm).
+    #[inline(always)]
     fn learn_offset(
         &mut self,
         detections: &[Detection],

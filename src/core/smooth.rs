@@ -73,6 +73,7 @@ impl<T> FixedLag<T> {
 
     /// Adds an item; gives the items that leave the window to `emit`, in order, each with its
     /// smoothed belief (none for an item without a step).
+    #[inline(always)]
     pub fn push(
         &mut self,
         step: Option<FilterStep>,
@@ -139,6 +140,7 @@ impl<T> FixedLag<T> {
     /// with a step. One RTS step is x(k|N) = x(k|k) + C (x(k+1|N) − x(k+1|k)),
     /// P(k|N) = P(k|k) + C (P(k+1|N) − P(k+1|k)) Cᵀ. The smoothed belief is made (a pose of
     /// the vector) only for the entries `wanted`.
+    #[inline(always)]
     fn backward(&self, wanted: impl Fn(usize) -> bool, mut found: impl FnMut(usize, Belief)) {
         // the next step's smoothed mean and covariance and its prior
         let mut next: Option<(Vector3<f64>, Matrix3<f64>, &Kept)> = None;

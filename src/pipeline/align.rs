@@ -3,7 +3,7 @@
 //! alone, in parallel on the run's pool. The results are in the scans' order either way.
 
 use crate::config::{CylinderOffset, Method, Mode, RunConfig};
-use crate::core::correct::{Points, ScanInput, Tracker};
+use crate::core::correct::{AlignParams, Points, ScanInput, Tracker};
 use crate::core::filter::Belief;
 use crate::core::geometry::{Point, Pose2};
 use crate::core::model::Observation;
@@ -85,34 +85,10 @@ impl Aligner {
         }
         let params = config.align_params();
         let start = self.initial_map_from_odom;
-        fn input<'c>(
-            (r, child_from_laser): &(Ready, Pose2),
-            cyl: &'c Points,
-        ) -> Option<ScanInput<'c>> {
-            r.odom_from_child.ok().map(|odom_from_child| ScanInput {
-                odom_from_child,
-                child_from_laser: *child_from_laser,
-                cyl_laser: cyl,
-            })
-        }
-        let cylinders = |(r, _): &(Ready, Pose2)| -> Points {
-            r.observation
-                .cylinders
-                .iter()
-                .map(|c| c.cyl_laser)
-                .collect()
-        };
         let outcomes: Vec<Option<Record>> = match config.mode {
             Mode::Track => {
                 let tracker = self.tracker.as_mut().expect("started");
-                ready
-                    .iter()
-                    .map(|r| {
-                        let cyl = cylinders(r);
-                        input(r, &cyl)
-                            .map(|scan| Record::Corrected(tracker.step(&scan, landmarks, &params)))
-                    })
-                    .collect()
+                fold_lecture(tracker, &ready, landmarks, &params)
             }
             Mode::Estimate => pool.install(|| {
                 ready
@@ -165,42 +141,14 @@ impl Aligner {
             .get_or_insert_with(|| FixedLag::new(config.smoothing_lag));
         // the smoother lets scans go a block of up to lag + 1 at a time
         let mut out = Vec::with_capacity(ready.len() + config.smoothing_lag.min(1024) + 1);
-        for (r, child_from_laser) in ready {
-            let observation = r.observation;
-            let (filter, aligned) = match r.odom_from_child {
-                Err(miss) => (None, Err(miss)),
-                Ok(odom_from_child) => {
-                    let (tracker, map) = self.robust.get_or_insert_with(|| {
-                        let map = RobustMap::new(landmarks, diameters);
-                        let offset = offset_estimate(&map, config.cylinder_offset);
-                        let tracker = RobustTracker::new(
-                            start * odom_from_child,
-                            offset,
-                            config.robust_params(),
-                        );
-                        (tracker, map)
-                    });
-                    let cyl: Points = observation.cylinders.iter().map(|c| c.cyl_laser).collect();
-                    let scan = RobustScan {
-                        odom_from_child,
-                        child_from_laser,
-                        cyl_laser: &cyl,
-                    };
-                    let (step, filter) = tracker.step(&scan, map);
-                    let aligned = Aligned {
-                        step,
-                        odom_from_child,
-                        child_from_laser,
-                    };
-                    (Some(filter), Ok(aligned))
-                }
-            };
-            let pending = Pending {
-                observation,
-                aligned,
-            };
-            smoother.push(filter, pending, |b, p| out.push(p.result(b, &start)));
-        }
+        let fold = Fold {
+            robust: &mut self.robust,
+            smoother,
+            map: (landmarks, diameters),
+            config,
+            start,
+        };
+        fold_robust(fold, ready, &mut out);
         if end {
             smoother.finish(|b, p| out.push(p.result(b, &start)));
         }
@@ -228,6 +176,104 @@ impl Aligner {
                 .map(|(&d, (o, n))| (d, o, n))
                 .collect(),
         )
+    }
+}
+
+/// A released scan as the lecture's method takes it (none without odometry), its cylinders in
+/// `cyl`.
+#[inline(always)]
+fn input<'c>((r, child_from_laser): &(Ready, Pose2), cyl: &'c Points) -> Option<ScanInput<'c>> {
+    r.odom_from_child.ok().map(|odom_from_child| ScanInput {
+        odom_from_child,
+        child_from_laser: *child_from_laser,
+        cyl_laser: cyl,
+    })
+}
+
+/// A released scan's cylinder centres in the laser frame.
+#[inline(always)]
+fn cylinders((r, _): &(Ready, Pose2)) -> Points {
+    r.observation
+        .cylinders
+        .iter()
+        .map(|c| c.cyl_laser)
+        .collect()
+}
+
+/// The lecture's fold in track mode ([`Tracker::step`], each correction carried into the next
+/// scan): a record for each scan with odometry. Compiled for AVX2 as well, as the robust fold
+/// is ([`fold_robust`]); the same results.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn fold_lecture(
+    tracker: &mut Tracker,
+    ready: &[(Ready, Pose2)],
+    landmarks: &[Point],
+    params: &AlignParams,
+) -> Vec<Option<Record>> {
+    ready
+        .iter()
+        .map(|r| {
+            let cyl = cylinders(r);
+            input(r, &cyl).map(|scan| Record::Corrected(tracker.step(&scan, landmarks, params)))
+        })
+        .collect()
+}
+
+/// What the robust fold works on: the tracker and its map (made at the first scan with
+/// odometry), the smoother, and what starts the tracker.
+struct Fold<'a> {
+    robust: &'a mut Option<(RobustTracker, RobustMap)>,
+    smoother: &'a mut FixedLag<Pending>,
+    map: (&'a [Point], &'a [f64]),
+    config: &'a RunConfig,
+    start: Pose2,
+}
+
+/// The robust fold over released scans, [`RobustTracker::step`] and the smoother, their
+/// results into `out`. Compiled for AVX2 as well and chosen at run time: the step's and the
+/// smoother's many small products take fewer instructions there (the same results: no
+/// contraction into fused multiply-adds).
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn fold_robust<'a>(f: Fold<'a>, ready: Vec<(Ready, Pose2)>, out: &mut Vec<ScanResult>) {
+    let Fold {
+        robust,
+        smoother,
+        map: (landmarks, diameters),
+        config,
+        start,
+    } = f;
+    for (r, child_from_laser) in ready {
+        let observation = r.observation;
+        let (filter, aligned) = match r.odom_from_child {
+            Err(miss) => (None, Err(miss)),
+            Ok(odom_from_child) => {
+                let (tracker, map) = robust.get_or_insert_with(|| {
+                    let map = RobustMap::new(landmarks, diameters);
+                    let offset = offset_estimate(&map, config.cylinder_offset);
+                    let tracker =
+                        RobustTracker::new(start * odom_from_child, offset, config.robust_params());
+                    (tracker, map)
+                });
+                let cyl: Points = observation.cylinders.iter().map(|c| c.cyl_laser).collect();
+                let scan = RobustScan {
+                    odom_from_child,
+                    child_from_laser,
+                    cyl_laser: &cyl,
+                };
+                let (step, filter) = tracker.step(&scan, map);
+                let aligned = Aligned {
+                    step,
+                    odom_from_child,
+                    child_from_laser,
+                };
+                (Some(filter), Ok(aligned))
+            }
+        };
+        let pending = Pending {
+            observation,
+            aligned,
+        };
+        smoother.push(filter, pending, |b, p| out.push(p.result(b, &start)));
     }
 }
 
