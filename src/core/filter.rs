@@ -310,7 +310,8 @@ pub struct Gate {
 
 impl Gate {
     /// The gate of a position `at` with covariance `s`; `None` when `s` is not positive
-    /// definite (a covariance's diagonal is positive: its determinant is not) or not finite.
+    /// definite or not finite (a covariance's diagonal is positive, so a determinant that is
+    /// not tells it).
     pub fn of(at: Point, s: &Matrix2<f64>) -> Option<Gate> {
         let (s00, s01, s11) = (s[(0, 0)], s[(0, 1)], s[(1, 1)]);
         let det = s00 * s11 - s01 * s01;
